@@ -1,0 +1,30 @@
+"""Exceptions shared by every part of HERO.
+
+User-facing errors derive from :class:`HeroError`; the CLI prints their message and exits non-zero
+without a traceback.
+"""
+
+
+class HeroError(Exception):
+    """Base class for every error HERO raises on purpose."""
+
+
+class InvalidInputError(HeroError, ValueError):
+    """A target, option or file given by the user is malformed or out of range."""
+
+
+class UnreachableTargetError(HeroError):
+    """No IK solution meets the tolerance; carries the best residual found."""
+
+    def __init__(self, message: str, translation_residual_m: float, rotation_residual_rad: float):
+        super().__init__(message)
+        self.translation_residual_m = float(translation_residual_m)
+        self.rotation_residual_rad = float(rotation_residual_rad)
+
+
+class PlanningError(HeroError):
+    """No collision-free, limit-respecting reference trajectory could be found."""
+
+
+class ModelNotFoundError(HeroError, FileNotFoundError):
+    """The robot model file could not be located."""

@@ -1,0 +1,39 @@
+"""SE(3) algebra, rotation representations, pose errors and Kabsch–Umeyama alignment."""
+
+from hero.geometry.kabsch import kabsch_umeyama
+from hero.geometry.rotations import (
+    matrix_from_quat,
+    matrix_from_rot6d,
+    matrix_from_rpy,
+    quat_from_matrix,
+    rot6d_from_matrix,
+    rotation_angle,
+    rpy_from_matrix,
+)
+from hero.geometry.se3 import (
+    compose,
+    inverse,
+    inverse_compose,
+    make_pose,
+    pose_error,
+    rotation_of,
+    translation_of,
+)
+
+__all__ = [
+    "compose",
+    "inverse",
+    "inverse_compose",
+    "kabsch_umeyama",
+    "make_pose",
+    "matrix_from_quat",
+    "matrix_from_rot6d",
+    "matrix_from_rpy",
+    "pose_error",
+    "quat_from_matrix",
+    "rot6d_from_matrix",
+    "rotation_angle",
+    "rotation_of",
+    "rpy_from_matrix",
+    "translation_of",
+]

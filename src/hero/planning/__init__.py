@@ -1,0 +1,1 @@
+"""Collision world and collision-free, limit-respecting reference trajectories (joints + EE + base height)."""
