@@ -1,1 +1,1 @@
-"""cli."""
+"""The `hero` command: thin over the parts above."""

@@ -30,6 +30,9 @@ class TrackerInput:
     obs_history: tuple[Proprioception, ...] = ()  # oldest first, at most HISTORY_LENGTH
     action_history: tuple[JointCommand, ...] = ()
     hand_closure: dict[Hand, float] = field(default_factory=lambda: {Hand.LEFT: 0.0, Hand.RIGHT: 0.0})
+    # True on the first step of a new reference planned from the measured state (a replan): integral
+    # corrections built against the old reference no longer apply.
+    reference_restarted: bool = False
 
 
 class Tracker(Protocol):

@@ -1,1 +1,1 @@
-"""tasks."""
+"""Episodes end to end: a reach (plan → track → replan → judge against the simulator's true palm)."""

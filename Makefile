@@ -1,0 +1,30 @@
+# Targets mirror the README quick start.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+
+.PHONY: setup demo test bench-quick bench bench-speed clean
+
+$(BIN)/hero: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[test]'
+	@touch $(BIN)/hero
+
+setup: $(BIN)/hero
+
+demo: setup  ## the main job with its embedded defaults
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/hero reach --out runs/demo
+
+test: setup
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q -n 2 tests
+
+bench-quick: setup
+	$(BIN)/hero bench reach --quick --out runs/bench_reach_quick
+
+bench: setup
+	$(BIN)/hero bench reach --out runs/bench_reach
+	$(BIN)/hero bench speed --out runs/bench_speed
+
+clean:
+	rm -rf runs .pytest_cache

@@ -1,0 +1,38 @@
+"""The paper's published reach-tracking numbers, in one place, for side-by-side tables.
+
+Each row maps a metric to (mean, std) in the paper's units (cm, deg, rad), or None where the paper prints "–".
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Mapping
+
+PaperRow = Mapping[str, "tuple[float, float] | None"]
+
+
+def _row(trans: tuple[float, float], rot: tuple[float, float], joint: tuple[float, float] | None) -> PaperRow:
+    return MappingProxyType({"translation_cm": trans, "rotation_deg": rot, "joint_rad": joint})
+
+
+# Paper Table 2 ("Simulation tracking comparison", MuJoCo, averaged over the three table heights).
+PAPER_TABLE2_SIM: Mapping[str, PaperRow] = MappingProxyType({
+    "HERO": _row((2.48, 1.15), (11.23, 3.97), (0.17, 0.03)),
+    "SONIC": _row((4.10, 2.12), (16.65, 9.27), None),
+    "AMO": _row((8.29, 3.82), (13.85, 5.91), (0.02, 0.00)),
+    "FALCON": _row((13.57, 4.41), (19.33, 5.30), (0.02, 0.00)),
+})
+
+# Paper Table 3 ("Real-world tracking comparison", MoCap on hardware).
+PAPER_TABLE3_REAL: Mapping[str, PaperRow] = MappingProxyType({
+    "PD Controller": _row((12.09, 3.14), (40.82, 36.27), (0.24, 0.03)),
+    "SONIC": _row((13.38, 1.43), (16.75, 10.06), None),
+    "HERO (full)": _row((2.44, 0.86), (8.22, 3.52), (0.21, 0.05)),
+})
+
+# Paper Table 5 ("Closed-loop feedback ablation", real-world MoCap).
+PAPER_TABLE5_ABLATION: Mapping[str, PaperRow] = MappingProxyType({
+    "HERO (full)": _row((2.44, 0.86), (8.22, 3.52), (0.21, 0.05)),
+    "w/o Replan": _row((5.17, 2.21), (16.13, 4.66), (0.21, 0.03)),
+    "w/o Goal Adj.": _row((2.71, 0.87), (9.38, 2.72), (0.20, 0.03)),
+})

@@ -1,0 +1,151 @@
+"""Human- and machine-readable benchmark outputs: the reach table in Markdown beside the paper's rows, and JSON.
+
+Numbers appear in report units (cm, deg, rad); the inputs are :func:`hero.bench.metrics.aggregate` dicts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import tempfile
+from collections.abc import Mapping
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hero.bench.paper_numbers import PAPER_TABLE2_SIM
+
+DASH = "–"
+_HEADER = (
+    "| source | method | trans. (cm) | orient. (deg) | joint (rad) | trans. p50/p80/p90 (cm) "
+    "| orient. p50/p80/p90 (deg) | S7.5 | S5 | C3 | fall | n |"
+)
+
+
+def _num(x: Any, digits: int) -> str:
+    return DASH if x is None or not math.isfinite(float(x)) else f"{float(x):.{digits}f}"
+
+
+def _mean_std(stats: Mapping[str, Any] | None, digits: int) -> str:
+    if not stats or not stats.get("n", 1) or not math.isfinite(float(stats.get("mean", math.nan))):
+        return DASH
+    return f"{_num(stats['mean'], digits)} ± {_num(stats['std'], digits)}"
+
+
+def _percentiles(stats: Mapping[str, Any] | None, digits: int) -> str:
+    if not stats or not stats.get("n", 1):
+        return DASH
+    return "/".join(_num(stats.get(k), digits) for k in ("p50", "p80", "p90"))
+
+
+def _rate(r: Mapping[str, Any] | None) -> str:
+    if not r or not r.get("n"):
+        return DASH
+    lo, hi = r["ci95"]
+    return f"{100 * r['rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] ({r['k']}/{r['n']})"
+
+
+def _count(res: Mapping[str, Any]) -> str:
+    n = int(res.get("n", 0))
+    expected = int(res.get("n_expected", n))
+    missing = int(res.get("n_missing", expected - n))
+    text = f"{n}/{expected}"
+    return f"{text} (**{missing} missing**)" if missing > 0 else text
+
+
+def _ours_row(name: str, res: Mapping[str, Any]) -> str:
+    fall = res.get("fall_rate")
+    fall_txt = DASH if not fall or not fall.get("n") else f"{100 * fall['rate']:.1f} % ({fall['k']}/{fall['n']})"
+    cells = [
+        "ours", name,
+        _mean_std(res.get("translation_cm"), 2), _mean_std(res.get("rotation_deg"), 2),
+        _mean_std(res.get("joint_rad"), 3),
+        _percentiles(res.get("translation_cm"), 2), _percentiles(res.get("rotation_deg"), 1),
+        _rate(res.get("S7.5")), _rate(res.get("S5")), _rate(res.get("C3")), fall_txt, _count(res),
+    ]
+    return "| " + " | ".join(cells) + " |"
+
+
+def _paper_row(name: str, row: Mapping[str, Any], label: str) -> str:
+    def ms(key: str, digits: int) -> str:
+        v = row.get(key)
+        return DASH if v is None else f"{v[0]:.{digits}f} ± {v[1]:.{digits}f}"
+
+    cells = [label, name, ms("translation_cm", 2), ms("rotation_deg", 2), ms("joint_rad", 2)] + [DASH] * 7
+    return "| " + " | ".join(cells) + " |"
+
+
+def reach_table_markdown(
+    results: Mapping[str, Mapping[str, Any]],
+    paper: Mapping[str, Mapping[str, Any]] = PAPER_TABLE2_SIM,
+    paper_label: str = "paper Tab. 2",
+) -> str:
+    """A Markdown table: one row per method/ablation of ours (``aggregate`` dicts), then the paper's rows.
+
+    Rates show the percentage, the Wilson 95 % interval and k/n; the last column shows how many targets ran
+    out of how many the protocol asked for, and flags missed targets.
+    """
+    lines = [_HEADER, _separator()]
+    lines += [_ours_row(name, res) for name, res in results.items()]
+    lines += [_paper_row(name, row, paper_label) for name, row in paper.items()]
+    missing = {name: int(r.get("n_missing", 0)) for name, r in results.items() if int(r.get("n_missing", 0)) > 0}
+    notes = [
+        "",
+        "Errors are the active palm's window means (final window for closed-loop runs, hold window otherwise) "
+        "over episodes that did not fall; S7.5 / S5 / C3 count every episode, fails as failures.",
+    ]
+    if missing:
+        notes.append("Missed targets: " + ", ".join(f"{k}: {v}" for k, v in missing.items()) + ".")
+    return "\n".join(lines + notes) + "\n"
+
+
+def _separator() -> str:
+    return "|" + "---|" * (_HEADER.count("|") - 1)
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Plain JSON types from numpy scalars/arrays, enums, dataclasses, paths and mappings; NaN/inf → null."""
+    if isinstance(obj, Enum):
+        return to_jsonable(obj.value)
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, str):
+        return obj
+    if obj is None:
+        return None
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, Mapping):
+        return {str(to_jsonable(k)) if not isinstance(k, str) else k: to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, set, frozenset)):
+        return [to_jsonable(v) for v in obj]
+    raise TypeError(f"cannot write {type(obj).__name__} as JSON")
+
+
+def write_json(path: str | os.PathLike, obj: Any) -> Path:
+    """Write ``obj`` as indented JSON (numpy-aware, strict: no NaN tokens); parents are created; atomic."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(to_jsonable(obj), indent=2, allow_nan=False)
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text + "\n")
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return p

@@ -1,0 +1,114 @@
+"""`hero bench speed`: medians and p99 of a control step per tracker, an IK solve, a plan, and the
+closed-loop real-time factor with the Dex-3 model. Timings are wall-clock on this process's core."""
+
+from __future__ import annotations
+
+import platform
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from hero.bench.report import write_json
+from hero.bench.targets import ReachTarget, sample_reach_targets
+from hero.kinematics.ik import neutral_palm_rotation
+
+# issue-2 targets (speed): wbc step ≤ 2 ms, IK ≤ 5 ms, plan ≤ 20 ms (cuRobo's GPU figure, paper §3.3), RTF ≥ 10×
+TARGETS = {"control step wbc": 2.0, "ik solve": 5.0, "plan": 20.0}
+RTF_TARGET = 10.0
+
+
+def _stats(samples_s: list[float]) -> dict[str, float]:
+    a = 1e3 * np.asarray(samples_s)
+    return {"median_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)), "n": int(a.size)}
+
+
+def _time(fn: Callable[[], object], repeats: int) -> list[float]:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def _targets(n: int) -> list[ReachTarget]:
+    return sample_reach_targets(per_height=max(2, 2 * ((n + 5) // 6)), seed=123, neutral_rotation=neutral_palm_rotation)[:n]
+
+
+def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
+    from tqdm import tqdm
+
+    from hero.tasks.reach import ReachConfig, ReachEpisode
+
+    out.mkdir(parents=True, exist_ok=True)
+    results: dict[str, dict[str, float]] = {}
+    targets = _targets(12)
+    steps = tqdm(total=5, desc="bench speed", unit="part")
+
+    # IK and planning from the standing pose, over the benchmark's target distribution
+    ep = ReachEpisode(ReachConfig())
+    obs = ep.plant.read()
+    T0 = ep.plant.true_pelvis_pose()
+    ik_times, plan_times, sols = [], [], []
+    for k in range(repeats):
+        t = targets[k % len(targets)]
+        t0 = time.perf_counter()
+        sol = ep.ik.solve(t.T_heading_palm, t.hand, obs.q, T0)
+        ik_times.append(time.perf_counter() - t0)
+        if sol.success and len(sols) < len(targets):
+            sols.append((sol, t.hand))
+    results["ik solve"] = _stats(ik_times)
+    steps.update()
+    for k in range(min(repeats, 100)):
+        sol, hand = sols[k % len(sols)]
+        t0 = time.perf_counter()
+        ep.planner.plan(obs.q, T0, sol.q_body, sol.T_heading_pelvis, hand, obs.dq)
+        plan_times.append(time.perf_counter() - t0)
+    results["plan"] = _stats(plan_times)
+    steps.update()
+
+    # control steps and real-time factor on a closed-loop reach per tracker
+    rtf = {}
+    for controller in ("wbc", "pd"):
+        cfg = ReachConfig(controller=controller, seconds=8.0)
+        episode = ReachEpisode(cfg)
+        tracker = episode.tracker
+        step_times: list[float] = []
+        original = tracker.step
+
+        def timed(inp, _orig=original):
+            t0 = time.perf_counter()
+            cmd = _orig(inp)
+            step_times.append(time.perf_counter() - t0)
+            return cmd
+
+        tracker.step = timed  # type: ignore[method-assign]
+        t0 = time.perf_counter()
+        log = episode.run()
+        wall = time.perf_counter() - t0
+        results[f"control step {controller}"] = _stats(step_times)
+        rtf[controller] = float(log.time[-1] / wall)
+        steps.update()
+    results["closed-loop real-time factor"] = {"wbc": rtf["wbc"], "pd": rtf["pd"]}
+    steps.update()
+    steps.close()
+
+    lines = ["# Speed benchmark", "", f"Command: `{command}`", "",
+             f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
+             "one process, wall-clock; the closed loop includes physics (500 Hz), estimation, the tracker and replanning.", "",
+             "| measurement | median (ms) | p99 (ms) | n | target | met |", "|---|---|---|---|---|---|"]
+    for name, st in results.items():
+        if "median_ms" in st:
+            tgt = TARGETS.get(name)
+            met = "–" if tgt is None else ("yes" if st["median_ms"] <= tgt else "**no**")
+            lines.append(f"| {name} | {st['median_ms']:.3f} | {st['p99_ms']:.3f} | {st['n']} | "
+                         f"{'–' if tgt is None else f'≤ {tgt:g} ms'} | {met} |")
+    for c, v in rtf.items():
+        lines.append(f"| real-time factor, closed loop ({c}) | {v:.1f}× | – | – | ≥ {RTF_TARGET:g}× | "
+                     f"{'yes' if v >= RTF_TARGET else '**no**'} |")
+    report = "\n".join(lines) + "\n"
+    (out / "report.md").write_text(report)
+    write_json(out / "results.json", {"command": command, "results": results})
+    return report

@@ -1,0 +1,74 @@
+"""`hero bench reach|speed`."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+
+def add_parser(sub) -> None:
+    from hero.cli.main import finite_float
+
+    p = sub.add_parser("bench", help="benchmarks that reproduce the paper's tables")
+    bsub = p.add_subparsers(dest="bench", required=True, parser_class=type(p))
+
+    r = bsub.add_parser("reach", help="the paper's 180-target reach benchmark (Tables 2, 3, 5; CDF figure)")
+    r.add_argument("--quick", action="store_true", help="2 targets per table height, full loop only (for CI)")
+    r.add_argument("--controllers", nargs="+", default=None, choices=["wbc", "pd"])
+    r.add_argument("--ablations", nargs="+", default=None, choices=["full", "no_replan", "no_goal_adjust"])
+    r.add_argument("--per-height", type=int, default=None, help="targets per table height (even; paper: 60)")
+    r.add_argument("--seconds", type=finite_float, default=14.0, help="minimum horizon per episode (s)")
+    r.add_argument("--workers", type=int, default=2, help="worker processes (default: 2, one per core)")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--stress", type=int, default=None, metavar="N",
+                   help="instead: N random reachable targets in a row on one robot, checking for falls and NaNs")
+    r.add_argument("--out", default=None, help="output folder (default: runs/bench_reach[_quick])")
+    r.set_defaults(func=run_reach)
+
+    s = bsub.add_parser("speed", help="latency of control, IK and planning; closed-loop real-time factor")
+    s.add_argument("--repeats", type=int, default=300, help="timed calls per measurement")
+    s.add_argument("--out", default="runs/bench_speed")
+    s.set_defaults(func=run_speed)
+
+
+def _command() -> str:
+    return "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def run_reach(args: argparse.Namespace) -> int:
+    from hero.bench.reach import ReachBenchConfig, run_reach_bench
+    from hero.errors import InvalidInputError
+
+    if args.stress is not None:
+        from hero.bench.stress import run_stress
+
+        if not 1 <= args.stress <= 100_000:
+            raise InvalidInputError(f"--stress takes 1–100000 targets, got {args.stress}")
+        out = Path(args.out or "runs/bench_stress")
+        return run_stress(args.stress, out, seed=args.seed, command=_command())
+    quick = args.quick
+    cfg = ReachBenchConfig(
+        controllers=tuple(args.controllers or ("wbc", "pd")),
+        ablations=tuple(args.ablations or (("full",) if quick else ("full", "no_replan", "no_goal_adjust"))),
+        per_height=args.per_height or (2 if quick else 60),
+        seconds=args.seconds, workers=args.workers, seed=args.seed,
+    )
+    out = Path(args.out or ("runs/bench_reach_quick" if quick else "runs/bench_reach"))
+    run_reach_bench(cfg, out, command=_command())
+    print((out / "report.md").read_text())
+    print(f"wrote {out}/report.md, results.json, episodes.jsonl and the CDF / error-vs-time plots")
+    return 0
+
+
+def run_speed(args: argparse.Namespace) -> int:
+    from hero.bench.speed import run_speed_bench
+    from hero.errors import InvalidInputError
+
+    if not 10 <= args.repeats <= 100_000:
+        raise InvalidInputError(f"--repeats must lie in [10, 100000], got {args.repeats}")
+    out = Path(args.out)
+    report = run_speed_bench(out, repeats=args.repeats, command=_command())
+    print(report)
+    return 0

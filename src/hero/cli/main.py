@@ -1,0 +1,55 @@
+"""`hero …` entry point. User errors print one clear line and exit 2, never a traceback."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+
+from hero.errors import HeroError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own errors: usage + message, exit 2
+        self.print_usage(sys.stderr)
+        print(f"hero: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def finite_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from hero.cli import bench_cmd, reach_cmd
+
+    parser = _Parser(prog="hero", description="HERO: whole-body end-effector control for the Unitree G1 (simulation).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    reach_cmd.add_parser(sub)
+    bench_cmd.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except HeroError as exc:
+        print(f"hero: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hero: interrupted; results recorded so far are kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

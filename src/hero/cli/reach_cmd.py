@@ -1,0 +1,114 @@
+"""`hero reach`: one reach episode with a progress bar, a summary, logs, a plot and optionally a video."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from hero.control.loop import LoopConfig
+from hero.robot.g1 import Hand
+from hero.sim import PushConfig
+
+
+def add_parser(sub) -> None:
+    from hero.cli.main import finite_float
+
+    p = sub.add_parser("reach", help="reach a palm target with the HERO loop in simulation")
+    p.add_argument("--hand", choices=[h.value for h in Hand], default="right")
+    p.add_argument("--target", nargs=3, type=finite_float, metavar=("X", "Y", "Z"), default=[0.40, -0.20, 0.85],
+                   help="palm target position (m) in --frame (default: 0.40 -0.20 0.85)")
+    p.add_argument("--rpy", nargs=3, type=finite_float, metavar=("ROLL", "PITCH", "YAW"), default=[0.0, 0.0, 0.0],
+                   help="palm target orientation in degrees: yaw 0 = fingers forward, palm facing the midline; "
+                        "negative pitch = fingers down (default: 0 0 0)")
+    p.add_argument("--frame", choices=["heading", "pelvis", "world"], default="heading",
+                   help="heading (default) = the paper's robot frame: gravity-aligned, origin on the floor "
+                        "between the feet, x forward; pelvis = the base link; world = the simulator's world")
+    p.add_argument("--table-height", type=finite_float, default=0.74, help="table top height (m); 0 for no table")
+    p.add_argument("--table-distance", type=finite_float, default=0.30, help="table edge distance from the feet centre (m)")
+    p.add_argument("--controller", choices=["wbc", "pd"], default="wbc")
+    p.add_argument("--seconds", type=finite_float, default=14.0, help="episode length (s), 1–600")
+    p.add_argument("--no-replan", action="store_true", help="ablation: never replan")
+    p.add_argument("--no-goal-adjust", action="store_true", help="ablation: no goal adjustment")
+    p.add_argument("--replan-every", type=int, default=300, help="replan every k control steps (paper: 300)")
+    p.add_argument("--odometry", choices=["ground_truth", "leg_fk"], default="ground_truth")
+    p.add_argument("--delay", type=int, default=0, help="control delay in control steps (0–2)")
+    p.add_argument("--noise", action="store_true", help="add encoder and IMU noise")
+    p.add_argument("--push", nargs=3, type=finite_float, metavar=("FX", "FY", "FZ"), default=None,
+                   help="push the pelvis with this force (N) for 0.2 s at t = 2 s")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--model", default=None, help="robot model file (default: $HERO_G1_MODEL or Menagerie's g1_with_hands.xml)")
+    p.add_argument("--out", default="runs/reach", help="output folder (default: runs/reach)")
+    p.add_argument("--video", action="store_true", help="also render an MP4 offscreen")
+    p.set_defaults(func=run)
+
+
+def config_from_args(args: argparse.Namespace):
+    from hero.tasks.reach import ReachConfig
+
+    return ReachConfig(
+        hand=Hand(args.hand),
+        position=tuple(args.target),
+        rpy=tuple(np.deg2rad(args.rpy)),
+        frame=args.frame,
+        table_height=None if args.table_height == 0 else args.table_height,
+        table_edge_x=args.table_distance,
+        controller=args.controller,
+        seconds=args.seconds,
+        loop=LoopConfig(replan=not args.no_replan, goal_adjust=not args.no_goal_adjust, replan_every_steps=args.replan_every),
+        odometry=args.odometry,
+        control_delay_steps=args.delay,
+        sensor_noise=args.noise,
+        push=None if args.push is None else PushConfig(force=tuple(args.push), start=2.0, duration=0.2),
+        seed=args.seed,
+        model_file=args.model,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from hero.bench.reach import summarise_episode as episode_summary
+    from hero.bench.plots import plot_episode
+    from hero.bench.report import write_json
+    from hero.tasks.reach import ReachEpisode
+
+    cfg = config_from_args(args)  # validates everything before anything runs
+    out = Path(args.out)
+    episode = ReachEpisode(cfg)
+    recorder = None
+    if args.video:
+        from hero.tasks.video import VideoRecorder
+
+        recorder = VideoRecorder(episode.plant, out / "reach.mp4")
+    out.mkdir(parents=True, exist_ok=True)
+    with tqdm(total=100, desc=f"reach ({cfg.controller}, {cfg.hand.value} hand)", unit="%", file=sys.stderr,
+              bar_format="{l_bar}{bar}| {elapsed}<{remaining}", mininterval=0.5) as bar:
+        def progress(frac: float) -> None:
+            pct = int(frac * 100)
+            if pct > bar.n:
+                bar.update(pct - bar.n)
+
+        log = episode.run(progress=progress, frame_callback=recorder)
+    if recorder is not None:
+        recorder.close()
+    log.save_npz(out / "log.npz")
+    summary = episode_summary(log)
+    summary["command"] = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    summary["config"] = {"hand": cfg.hand.value, "target": list(cfg.position), "rpy_deg": list(np.rad2deg(cfg.rpy)),
+                         "frame": cfg.frame, "table_height": cfg.table_height, "controller": cfg.controller,
+                         "seconds": cfg.seconds, "replan": cfg.loop.replan, "goal_adjust": cfg.loop.goal_adjust,
+                         "odometry": cfg.odometry, "seed": cfg.seed}
+    write_json(out / "summary.json", summary)
+    plot_episode(log.time, log.translation_error, log.rotation_error, out / "error_vs_time.png",
+                 events=[(t, "replan") for t in log.replan_times]
+                 + ([(log.grasp_trigger_time, "grasp trigger")] if log.grasp_trigger_time is not None else []))
+    print(f"translation error {summary['translation_error_cm']:.2f} cm, rotation error {summary['rotation_error_deg']:.2f}°, "
+          f"joint error {summary['joint_error_rad']:.3f} rad (final-second means); fell: {summary['fell']}; "
+          f"reached: {summary['reached']}")
+    print(f"wrote {out}/summary.json, log.npz, error_vs_time.png" + (", reach.mp4" if args.video else ""))
+    return 0

@@ -1,0 +1,210 @@
+"""The HERO loop (paper §3.3): plan → track at 50 Hz → replan every k steps toward the odometry-corrected
+goal → goal adjustment on translation → grasp trigger when the palm is within δ of the grasp."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from hero.control.tracker import History, Tracker, TrackerInput
+from hero.errors import HeroError, InvalidInputError
+from hero.estimation.ee import EndEffectorEstimator
+from hero.estimation.odometry import BaseOdometry
+from hero.geometry import compose, inverse_compose
+from hero.kinematics.ik import IkSolution, ReachIK
+from hero.planning.planner import ReferencePlanner
+from hero.planning.trajectory import ReferencePoint, ReferenceTrajectory
+from hero.robot.g1 import Hand
+from hero.robot.interface import JointCommand, Proprioception, RobotInterface
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    replan: bool = True
+    replan_every_steps: int = 300  # paper §3.3: k = 300 control steps (6 s)
+    goal_adjust: bool = True
+    goal_adjust_gain: float = 0.6  # paper §3.3: β = 0.6
+    goal_adjust_radius: float = 0.15  # paper §3.3: active only when |e| ≤ 15 cm
+    goal_adjust_max_step: float = 0.005  # paper §3.3: clipped to 5 mm per step (the authors' code: 1 cm, facts §10)
+    goal_adjust_stop: float = 0.015  # paper §3.3: stopped once |e| < 1.5 cm
+    grasp_threshold: float = 0.015  # appendix "Grasping Threshold": δ = 1.5 cm
+    # Goal adjustment corrects a steady-state offset, so it waits until the reference has ended and the
+    # palm has had this many control steps to settle (the transient right after a reach is not an offset).
+    goal_adjust_settle_steps: int = 25
+    waist: bool = True
+
+    def __post_init__(self) -> None:
+        if self.goal_adjust_settle_steps < 0:
+            raise InvalidInputError(f"goal-adjust settle steps must be ≥ 0, got {self.goal_adjust_settle_steps}")
+        if self.replan_every_steps < 1:
+            raise InvalidInputError(f"replan interval must be ≥ 1 control step, got {self.replan_every_steps}")
+        if not 0.0 < self.goal_adjust_gain <= 1.0:
+            raise InvalidInputError(f"goal-adjust gain β must lie in (0, 1], got {self.goal_adjust_gain}")
+        for name in ("goal_adjust_radius", "goal_adjust_max_step", "goal_adjust_stop", "grasp_threshold"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise InvalidInputError(f"{name} must be a positive distance in metres, got {v}")
+
+
+@dataclass
+class LoopStep:
+    """What one control step did, for logs and plots."""
+
+    time: float
+    ref_index: int
+    ref: ReferencePoint
+    command: JointCommand
+    obs: Proprioception
+    T_heading_pelvis_est: np.ndarray
+    T_heading_palm_est: np.ndarray
+    goal_error_est: float  # |f_EE ⊕ odometry − T_EE| translation (m), estimated
+    replanned: bool = False
+    goal_adjusted: bool = False
+    grasp_triggered: bool = False
+
+
+@dataclass
+class LoopEvents:
+    replans: list[float] = field(default_factory=list)
+    failed_replans: list[tuple[float, str]] = field(default_factory=list)
+    goal_adjustments: list[tuple[float, float]] = field(default_factory=list)  # (time, step size m)
+    grasp_trigger: float | None = None
+
+
+class HeroLoop:
+    """Closed-loop end-effector control of one hand toward a goal fixed in the heading frame."""
+
+    def __init__(
+        self,
+        robot: RobotInterface,
+        tracker: Tracker,
+        ee_estimator: EndEffectorEstimator,
+        odometry: BaseOdometry,
+        ik: ReachIK,
+        planner: ReferencePlanner,
+        config: LoopConfig | None = None,
+        on_grasp_trigger: Callable[["HeroLoop"], None] | None = None,
+    ):
+        self.robot = robot
+        self.tracker = tracker
+        self.ee = ee_estimator
+        self.odometry = odometry
+        self.ik = ik
+        self.planner = planner
+        self.cfg = config or LoopConfig()
+        self.on_grasp_trigger = on_grasp_trigger
+        self.events = LoopEvents()
+        self.trajectory: ReferenceTrajectory | None = None
+        self.hand_closure = {Hand.LEFT: 0.0, Hand.RIGHT: 0.0}
+
+    # ------------------------------------------------------------------ setup
+    def start(self, T_heading_goal: np.ndarray, hand: Hand) -> IkSolution:
+        """Solve IK for the goal from the current state, plan the first reference, reset the tracker.
+
+        Raises UnreachableTargetError (with the IK residual) or PlanningError before any motion.
+        """
+        T_heading_goal = np.asarray(T_heading_goal, dtype=float)
+        if T_heading_goal.shape != (4, 4) or not np.all(np.isfinite(T_heading_goal)):
+            raise InvalidInputError("the goal must be a finite 4×4 pose")
+        self.hand = hand
+        self.T_heading_target = T_heading_goal.copy()  # T_EE: never changes
+        self.T_heading_command = T_heading_goal.copy()  # g: the adjusted command
+        obs = self.robot.read()
+        self.odometry.reset(obs)
+        self.history = History()
+        solution = self._plan_from(obs, self.T_heading_command, raise_errors=True)
+        self.tracker.reset(obs)
+        self._steps_since_plan = 0
+        self._plans = 1
+        self._goal_adjust_done = False
+        self.first_reach_steps = len(self.trajectory)
+        return solution
+
+    def _plan_from(self, obs: Proprioception, T_heading_goal: np.ndarray, raise_errors: bool) -> IkSolution | None:
+        T_heading_pelvis = self.odometry.T_heading_pelvis(obs)
+        try:
+            sol = self.ik.solve_or_raise(T_heading_goal, self.hand, obs.q, T_heading_pelvis, waist=self.cfg.waist)
+            traj = self.planner.plan(obs.q, T_heading_pelvis, sol.q_body, sol.T_heading_pelvis, self.hand, obs.dq)
+        except HeroError as exc:
+            if raise_errors:
+                raise
+            self.events.failed_replans.append((obs.time, str(exc)))
+            return None
+        self.trajectory = traj
+        self._steps_since_plan = 0
+        return sol
+
+    # ------------------------------------------------------------------ 50 Hz
+    def step(self) -> LoopStep:
+        if self.trajectory is None:
+            raise RuntimeError("HeroLoop.start() must be called before step()")
+        obs = self.robot.read()
+        T_heading_pelvis = self.odometry.T_heading_pelvis(obs)
+        T_pelvis_palm = {h: self.ee.T_pelvis_palm(h, obs) for h in Hand}
+        T_heading_palm = compose(T_heading_pelvis, T_pelvis_palm[self.hand])
+        goal_error = float(np.linalg.norm(T_heading_palm[:3, 3] - self.T_heading_target[:3, 3]))
+
+        replanned = adjusted = triggered = False
+        settled = self._steps_since_plan >= len(self.trajectory) - 1 + self.cfg.goal_adjust_settle_steps
+        if self.cfg.replan and self._replan_due():
+            if self.cfg.goal_adjust and settled:
+                adjusted = self._adjust_goal(T_heading_palm, obs.time)
+            replanned = self._plan_from(obs, self.T_heading_command, raise_errors=False) is not None
+            self._plans += 1
+            if replanned:
+                self.events.replans.append(obs.time)
+            T_pelvis_palm = {h: self.ee.T_pelvis_palm(h, obs) for h in Hand}
+
+        ref = self.trajectory.at(self._steps_since_plan)
+        delta_ee = {h: inverse_compose(T_pelvis_palm[h], ref.T_pelvis_palm[h]) for h in Hand}
+        at_end = self._steps_since_plan >= len(self.trajectory) - 1
+        if self.events.grasp_trigger is None and at_end and goal_error <= self.cfg.grasp_threshold:
+            self.events.grasp_trigger = obs.time
+            triggered = True
+            if self.on_grasp_trigger is not None:
+                self.on_grasp_trigger(self)
+        inp = TrackerInput(
+            obs=obs, ref=ref, delta_ee=delta_ee, T_heading_pelvis=T_heading_pelvis,
+            obs_history=tuple(self.history.obs), action_history=tuple(self.history.actions),
+            hand_closure=dict(self.hand_closure), reference_restarted=replanned,
+        )
+        cmd = self.tracker.step(inp)
+        self.robot.send(cmd)
+        self.history.push(obs, cmd)
+        self._steps_since_plan += 1
+        return LoopStep(
+            time=obs.time, ref_index=self._steps_since_plan - 1, ref=ref, command=cmd, obs=obs,
+            T_heading_pelvis_est=T_heading_pelvis, T_heading_palm_est=T_heading_palm,
+            goal_error_est=goal_error, replanned=replanned, goal_adjusted=adjusted, grasp_triggered=triggered,
+        )
+
+    def _replan_due(self) -> bool:
+        """Replan when the first reach ends (the authors' replan.py, facts §7), then every k steps."""
+        if self._plans == 1:
+            return self._steps_since_plan >= len(self.trajectory)
+        return self._steps_since_plan >= self.cfg.replan_every_steps
+
+    def _adjust_goal(self, T_heading_palm: np.ndarray, time: float) -> bool:
+        """g^p ← g^p − β·e^p on translation only (paper §3.3), e measured against the original target."""
+        if self._goal_adjust_done:
+            return False
+        e = T_heading_palm[:3, 3] - self.T_heading_target[:3, 3]
+        norm = float(np.linalg.norm(e))
+        if norm < self.cfg.goal_adjust_stop:
+            self._goal_adjust_done = True
+            return False
+        if norm > self.cfg.goal_adjust_radius:
+            return False
+        delta = -self.cfg.goal_adjust_gain * e
+        step = float(np.linalg.norm(delta))
+        if step > self.cfg.goal_adjust_max_step:
+            delta *= self.cfg.goal_adjust_max_step / step
+            step = self.cfg.goal_adjust_max_step
+        g = self.T_heading_command.copy()
+        g[:3, 3] += delta
+        self.T_heading_command = g
+        self.events.goal_adjustments.append((time, step))
+        return True
+

@@ -1,0 +1,240 @@
+"""The nominal G1 model standing on two planted feet: kinematics, statics and leg IK for the controllers.
+
+A controller owns one :class:`StanceModel`: its own MjData of the nominal robot (never the plant's), so it can
+compute from measured joints + IMU + odometry what the real robot's firmware could compute. The data's qvel
+is kept at zero, so ``mj_rne`` without accelerations returns the pure gravity torques.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from hero.errors import InvalidInputError
+from hero.geometry.rotations import matrix_from_quat, quat_from_matrix
+from hero.geometry.se3 import make_pose
+from hero.robot import g1
+from hero.robot.g1 import Hand
+from hero.robot.model import RobotModel
+
+
+def log_so3(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (axis·angle, rad) of a rotation matrix; exact up to angles near π."""
+    cos = np.clip((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0, -1.0, 1.0)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2.0
+    sin = np.linalg.norm(w)
+    angle = np.arctan2(sin, cos)
+    if sin < 1e-9:
+        return w  # small angle: the skew part is the rotation vector to first order
+    return w * (angle / sin)
+
+
+def yaw_rotation(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def yaw_of(R: np.ndarray) -> float:
+    """Heading angle of a rotation: the direction its x-axis points to in the ground plane."""
+    return float(np.arctan2(R[1, 0], R[0, 0]))
+
+
+@dataclass(frozen=True)
+class LegIKConfig:
+    """Gauss–Newton leg IK (6 joints per leg, sole pose fixed, pelvis pose given)."""
+
+    max_iterations: int = 20
+    tolerance: float = 1e-7  # stop when the squared 6-D sole error (m², rad²) falls below this
+    damping: float = 1e-6  # Levenberg damping λ² on JᵀJ
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.max_iterations <= 1000:
+            raise InvalidInputError(f"leg IK max_iterations must lie in [1, 1000], got {self.max_iterations}")
+        if not (0 < self.tolerance < 1):
+            raise InvalidInputError(f"leg IK tolerance must lie in (0, 1), got {self.tolerance}")
+        if not (0 <= self.damping < 1):
+            raise InvalidInputError(f"leg IK damping must lie in [0, 1), got {self.damping}")
+
+
+class StanceModel:
+    """Kinematics and statics of the nominal G1 with both feet on the floor, in the heading frame."""
+
+    def __init__(self, robot: RobotModel | None = None, leg_ik: LegIKConfig | None = None):
+        self.robot = robot or RobotModel.load()
+        self.model = self.robot.model
+        self.data = mujoco.MjData(self.model)
+        self.leg_ik_cfg = leg_ik or LegIKConfig()
+        self.mass = float(self.model.body_subtreemass[self.robot.pelvis_body])
+        r = self.robot
+        self._leg_dof = {h: r.legs[h].dof for h in Hand}
+        self._leg_qpos = {h: r.legs[h].qpos for h in Hand}
+        self._leg_cols = {h: np.arange(6) + (0 if h is Hand.LEFT else 6) for h in Hand}  # within BODY_JOINTS
+        self._jacp = np.zeros((3, self.model.nv))
+        self._jacr = np.zeros((3, self.model.nv))
+        self._qfrc = np.zeros(self.model.nv)
+        self.lower = self.robot.body_lower_limits
+        self.upper = self.robot.body_upper_limits
+        self.set_configuration(np.eye(4), g1.default_body_pose())
+
+    # ------------------------------------------------------------------ configuration
+    def set_configuration(
+        self, T_heading_pelvis: np.ndarray, q_body: np.ndarray, q_hands: dict[Hand, np.ndarray] | None = None
+    ) -> None:
+        """Place the model: pelvis pose (heading frame), 29 body joints, optional finger joints."""
+        qpos = self.data.qpos
+        a = self.robot.free_qpos
+        qpos[a : a + 3] = T_heading_pelvis[:3, 3]
+        qpos[a + 3 : a + 7] = quat_from_matrix(T_heading_pelvis[:3, :3])
+        qpos[self.robot.body.qpos] = q_body
+        if q_hands is not None:
+            for h in Hand:
+                qpos[self.robot.hands[h].qpos] = q_hands[h]
+        self._update()
+
+    def _update(self) -> None:
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+
+    @property
+    def q_body(self) -> np.ndarray:
+        return self.data.qpos[self.robot.body.qpos].copy()
+
+    @property
+    def T_heading_pelvis(self) -> np.ndarray:
+        a = self.robot.free_qpos
+        return make_pose(matrix_from_quat(self.data.qpos[a + 3 : a + 7]), self.data.qpos[a : a + 3])
+
+    # ------------------------------------------------------------------ queries at the current configuration
+    def site_pose(self, site_id: int) -> np.ndarray:
+        return make_pose(self.data.site_xmat[site_id].reshape(3, 3), self.data.site_xpos[site_id])
+
+    def sole_pose(self, hand: Hand) -> np.ndarray:
+        """T_heading_sole of the foot on ``hand``'s side."""
+        return self.site_pose(self.robot.sole_site[hand])
+
+    def palm_pose_in_pelvis(self, hand: Hand) -> np.ndarray:
+        """T_pelvis_palm: nominal palm FK of the current joints (independent of the pelvis pose)."""
+        b = self.robot.pelvis_body
+        R_wp = self.data.xmat[b].reshape(3, 3)
+        p_wp = self.data.xpos[b]
+        s = self.robot.palm_site[hand]
+        return make_pose(R_wp.T @ self.data.site_xmat[s].reshape(3, 3), R_wp.T @ (self.data.site_xpos[s] - p_wp))
+
+    def com(self) -> np.ndarray:
+        """Whole-robot centre of mass in the heading frame."""
+        return self.data.subtree_com[self.robot.pelvis_body].copy()
+
+    def com_jacobian(self) -> np.ndarray:
+        """3×nv Jacobian of the whole-robot centre of mass (MuJoCo's free-joint velocity convention)."""
+        J = np.zeros((3, self.model.nv))
+        mujoco.mj_jacSubtreeCom(self.model, self.data, J, self.robot.pelvis_body)
+        return J
+
+    def site_jacobian(self, site_id: int) -> np.ndarray:
+        """6×nv Jacobian [linear; angular] of a site, heading-frame axes."""
+        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, site_id)
+        return np.vstack([self._jacp, self._jacr])
+
+    def palm_jacobian(self, hand: Hand) -> np.ndarray:
+        """6×17 palm Jacobian w.r.t. the upper-body joints, pelvis-frame axes (pelvis held still)."""
+        J = self.site_jacobian(self.robot.palm_site[hand])[:, self.robot.upper.dof]
+        R = self.data.xmat[self.robot.pelvis_body].reshape(3, 3)
+        return np.vstack([R.T @ J[:3], R.T @ J[3:]])
+
+    def gravity(self) -> np.ndarray:
+        """Generalised gravity forces (nv) at the current configuration: the torques that hold it still
+        against gravity if the floating base were fixed."""
+        self.data.qvel[:] = 0.0
+        mujoco.mj_rne(self.model, self.data, 0, self._qfrc)
+        return self._qfrc.copy()
+
+    def joint_inertia_torque(self, qdd_body: np.ndarray) -> np.ndarray:
+        """M(q)·q̈ on the 29 body joints for body-joint accelerations ``qdd_body`` (base and fingers still)."""
+        mujoco.mj_crb(self.model, self.data)
+        qacc = np.zeros(self.model.nv)
+        qacc[self.robot.body.dof] = qdd_body
+        out = np.zeros(self.model.nv)
+        mujoco.mj_mulM(self.model, self.data, out, qacc)
+        return out[self.robot.body.dof]
+
+    # ------------------------------------------------------------------ leg IK
+    def solve_legs(
+        self, T_heading_pelvis: np.ndarray, soles: dict[Hand, np.ndarray], q_body: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """Leg joints that put the pelvis at ``T_heading_pelvis`` with each sole at ``soles[h]``.
+
+        Gauss–Newton on MuJoCo's site Jacobians, warm-started from ``q_body`` (its upper body is kept).
+        Leaves the model at the solution; returns (q_body with solved legs, worst squared sole error).
+        """
+        q = np.array(q_body, dtype=float)
+        cfg = self.leg_ik_cfg
+        a = self.robot.free_qpos
+        self.data.qpos[a : a + 3] = T_heading_pelvis[:3, 3]
+        self.data.qpos[a + 3 : a + 7] = quat_from_matrix(T_heading_pelvis[:3, :3])
+        self.data.qpos[self.robot.body.qpos] = q
+        self._update()
+        worst = np.inf
+        for _ in range(cfg.max_iterations):
+            worst = 0.0
+            for h in Hand:
+                s = self.robot.sole_site[h]
+                T_target = soles[h]
+                e = np.concatenate([
+                    T_target[:3, 3] - self.data.site_xpos[s],
+                    log_so3(T_target[:3, :3] @ self.data.site_xmat[s].reshape(3, 3).T),
+                ])
+                err = float(e @ e)
+                worst = max(worst, err)
+                if err < cfg.tolerance:
+                    continue
+                J = self.site_jacobian(s)[:, self._leg_dof[h]]
+                dq = np.linalg.solve(J.T @ J + cfg.damping * np.eye(6), J.T @ e)
+                cols = self._leg_cols[h]
+                q[cols] = np.clip(q[cols] + dq, self.lower[cols], self.upper[cols])
+                self.data.qpos[self._leg_qpos[h]] = q[cols]
+            if worst < cfg.tolerance:
+                break
+            self._update()
+        return q, worst
+
+    def balanced_pelvis_pose(
+        self,
+        q_body: np.ndarray,
+        base_height: float,
+        soles: dict[Hand, np.ndarray],
+        R_heading_pelvis: np.ndarray | None = None,
+        com_target_xy: np.ndarray | None = None,
+        iterations: int = 30,
+        tolerance: float = 1e-5,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A statically balanced whole-body pose for the upper body of ``q_body`` at ``base_height``.
+
+        Shifts the pelvis horizontally (orientation ``R_heading_pelvis``, upright by default) and solves the
+        legs until the centre of mass lies over ``com_target_xy`` (default: the centre between the soles).
+        Returns (T_heading_pelvis, q_body with solved legs).
+        """
+        R = np.eye(3) if R_heading_pelvis is None else np.asarray(R_heading_pelvis, float)
+        target = (
+            np.mean([soles[h][:2, 3] for h in Hand], axis=0) if com_target_xy is None else np.asarray(com_target_xy)
+        )
+        xy = target.astype(float).copy()
+        q = np.array(q_body, dtype=float)
+        for _ in range(iterations):
+            T = make_pose(R, [xy[0], xy[1], base_height])
+            q, _ = self.solve_legs(T, soles, q)
+            miss = target - self.com()[:2]
+            if float(np.linalg.norm(miss)) < tolerance:
+                break
+            xy = xy + miss
+        return make_pose(R, [xy[0], xy[1], base_height]), q
+
+
+def flat_sole_poses(stance: StanceModel) -> dict[Hand, np.ndarray]:
+    """The current soles projected flat onto the floor z = 0 (yaw and xy kept): the planted-feet model."""
+    out = {}
+    for h in Hand:
+        T = stance.sole_pose(h)
+        out[h] = make_pose(yaw_rotation(yaw_of(T[:3, :3])), [T[0, 3], T[1, 3], 0.0])
+    return out

@@ -1,0 +1,151 @@
+"""Analytical forward kinematics of the nominal G1: palms, soles, centre of mass and palm Jacobians.
+
+This is the paper's "analytical FK" (§3, the FK baseline of Table 6): MuJoCo's kinematics of the nominal
+model with the pelvis placed at the identity, so every result is expressed in the pelvis (base) frame.
+It keeps its own ``MjData`` and never touches a plant's state. Only ``mj_kinematics`` (and ``mj_comPos``
+for Jacobians) run, so one palm FK call costs tens of microseconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from hero.errors import InvalidInputError
+from hero.robot import g1
+from hero.robot.g1 import Hand
+from hero.robot.model import RobotModel
+
+
+def _check_q_body(q_body: ArrayLike) -> NDArray[np.float64]:
+    q = np.asarray(q_body, dtype=float)
+    if q.shape != (g1.NUM_BODY_JOINTS,):
+        raise InvalidInputError(f"q_body must have shape ({g1.NUM_BODY_JOINTS},), got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise InvalidInputError("q_body must be finite")
+    return q
+
+
+def _check_pose(T: ArrayLike, name: str) -> NDArray[np.float64]:
+    T = np.asarray(T, dtype=float)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise InvalidInputError(f"{name} must be a finite 4x4 pose, got shape {T.shape}")
+    return T
+
+
+@dataclass(frozen=True)
+class WholeBodyPose:
+    """Palms, soles (4×4) and the centre of mass (3,) of one configuration, all in one frame."""
+
+    palms: dict[Hand, NDArray[np.float64]]
+    soles: dict[Hand, NDArray[np.float64]]
+    com: NDArray[np.float64]
+    pelvis: NDArray[np.float64]
+
+
+class Kinematics:
+    """FK and Jacobians of the nominal G1 in the pelvis frame, w.r.t. the 29 body joints.
+
+    ``q_body`` is always the 29-vector in :data:`hero.robot.g1.BODY_JOINTS` order; finger joints stay
+    at zero (open hands) unless :meth:`set_hand_pose` changes them.
+    """
+
+    def __init__(self, robot: RobotModel | None = None):
+        self.robot = robot if robot is not None else RobotModel.load()
+        self.model = self.robot.model
+        self._data = mujoco.MjData(self.model)
+        self._data.qpos[:] = 0.0
+        self._data.qpos[self.robot.free_qpos + 3] = 1.0  # pelvis at the identity
+        self._q_cached: NDArray[np.float64] | None = None
+        self._com_pos_done = False
+        self._mass = self.model.body_mass.copy()
+        self._total_mass = float(self._mass.sum())
+        self._upper_dof = self.robot.upper.dof
+        self._jacp = np.zeros((3, self.model.nv))
+        self._jacr = np.zeros((3, self.model.nv))
+
+    # ------------------------------------------------------------------ state
+    def set_hand_pose(self, hand: Hand, q_hand: ArrayLike) -> None:
+        """Finger joints (7, HAND_JOINTS order) used by every later call (they move the CoM slightly)."""
+        q = np.asarray(q_hand, dtype=float)
+        if q.shape != (7,) or not np.all(np.isfinite(q)):
+            raise InvalidInputError(f"q_hand must be 7 finite values, got shape {q.shape}")
+        self._data.qpos[self.robot.hands[hand].qpos] = q
+        self._q_cached = None
+
+    def _update(self, q_body: ArrayLike, com_pos: bool = False) -> mujoco.MjData:
+        q = _check_q_body(q_body)
+        d = self._data
+        if self._q_cached is None or not np.array_equal(q, self._q_cached):
+            d.qpos[self.robot.body.qpos] = q
+            mujoco.mj_kinematics(self.model, d)
+            self._q_cached = q.copy()
+            self._com_pos_done = False
+        if com_pos and not self._com_pos_done:
+            mujoco.mj_comPos(self.model, d)
+            self._com_pos_done = True
+        return d
+
+    def _site_pose(self, site_id: int) -> NDArray[np.float64]:
+        T = np.eye(4)
+        T[:3, :3] = self._data.site_xmat[site_id].reshape(3, 3)
+        T[:3, 3] = self._data.site_xpos[site_id]
+        return T
+
+    # ------------------------------------------------------------------ FK in the pelvis frame
+    def T_pelvis_palm(self, hand: Hand, q_body: ArrayLike) -> NDArray[np.float64]:
+        """The palm site's pose in the pelvis frame."""
+        self._update(q_body)
+        return self._site_pose(self.robot.palm_site[hand])
+
+    def T_pelvis_sole(self, hand: Hand, q_body: ArrayLike) -> NDArray[np.float64]:
+        """The sole site's pose (bottom centre of the box foot) in the pelvis frame."""
+        self._update(q_body)
+        return self._site_pose(self.robot.sole_site[hand])
+
+    def com_in_pelvis(self, q_body: ArrayLike) -> NDArray[np.float64]:
+        """Whole-robot centre of mass in the pelvis frame."""
+        d = self._update(q_body)
+        return self._mass @ d.xipos / self._total_mass
+
+    @property
+    def total_mass(self) -> float:
+        return self._total_mass
+
+    # ------------------------------------------------------------------ Jacobians
+    def palm_jacobian_body(self, hand: Hand, q_body: ArrayLike) -> NDArray[np.float64]:
+        """(6, 29) palm Jacobian in the pelvis frame w.r.t. the 29 body joints; rows: linear, angular."""
+        self._update(q_body, com_pos=True)
+        mujoco.mj_jacSite(self.model, self._data, self._jacp, self._jacr, self.robot.palm_site[hand])
+        dof = self.robot.body.dof
+        return np.vstack([self._jacp[:, dof], self._jacr[:, dof]])
+
+    def palm_jacobian(self, hand: Hand, q_body: ArrayLike) -> NDArray[np.float64]:
+        """(6, 17) palm Jacobian in the pelvis frame w.r.t. the upper-body joints (waist + both arms).
+
+        Rows are the palm's linear velocity, then its angular velocity, both in pelvis coordinates.
+        """
+        return self.palm_jacobian_body(hand, q_body)[:, g1.UPPER_BODY_SLICE]
+
+    # ------------------------------------------------------------------ helpers in another frame
+    def whole_body_pose(self, q_body: ArrayLike, T_heading_pelvis: ArrayLike) -> WholeBodyPose:
+        """Palms, soles and CoM in the heading frame for a pelvis placed at ``T_heading_pelvis``."""
+        T_hp = _check_pose(T_heading_pelvis, "T_heading_pelvis")
+        self._update(q_body)
+        palms = {h: T_hp @ self._site_pose(self.robot.palm_site[h]) for h in Hand}
+        soles = {h: T_hp @ self._site_pose(self.robot.sole_site[h]) for h in Hand}
+        com = T_hp[:3, :3] @ self.com_in_pelvis(q_body) + T_hp[:3, 3]
+        return WholeBodyPose(palms=palms, soles=soles, com=com, pelvis=T_hp.copy())
+
+    def standing_pelvis_pose(self, q_body: ArrayLike | None = None) -> NDArray[np.float64]:
+        """T_heading_pelvis of a robot standing upright in ``q_body`` (default pose when omitted) with
+        both soles at z = 0 and the heading origin midway between them (as the plant's reset)."""
+        q = g1.default_body_pose() if q_body is None else _check_q_body(q_body)
+        self._update(q)
+        soles = np.array([self._data.site_xpos[self.robot.sole_site[h]] for h in Hand])
+        T = np.eye(4)
+        T[:3, 3] = -soles.mean(axis=0)
+        return T

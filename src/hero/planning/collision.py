@@ -1,0 +1,268 @@
+"""The planner's collision world: the G1 (fingers open) against itself and against box obstacles (tables).
+
+Every checked geom pair is an explicit MuJoCo contact pair, so ``mj_collision`` tests exactly those pairs and
+nothing else. A pair's contact margin is its required clearance when asking "is this configuration in
+collision?" and the (larger) detection distance when asking "how far is the nearest obstacle?". Pairs that
+are adjacent in the kinematic tree or already touch in the default standing pose are left out once, at
+construction. The floor is not part of the world: feet on the floor are not collisions.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Iterable
+
+import mujoco
+import numpy as np
+
+from hero.errors import InvalidInputError
+from hero.robot import g1
+from hero.robot.g1 import Hand
+from hero.robot.model import RobotModel, build_robot_spec
+from hero.sim.scene import SceneConfig, TableConfig
+
+Box = tuple[tuple[float, float, float], tuple[float, float, float]]  # (centre, half-size) in the heading frame
+
+_UPPER_ARM_LINKS = ("shoulder_roll_link", "shoulder_yaw_link")
+
+
+@dataclass(frozen=True)
+class CollisionConfig:
+    """Clearances (m) a configuration must keep, and how pairs are chosen."""
+
+    clearance: float = 0.02  # facts §5 (IK generator): collision min distance 0.02 m
+    upper_arm_clearance: float = 0.01  # facts §5: 0.01 m for the upper arm
+    detection_distance: float = 0.12  # facts §5: collision detection distance 0.12 m
+    # Pairs closer than (their clearance + this) in the default standing pose are treated as permanently
+    # touching (e.g. the shoulder housings against the torso) and are not checked.
+    standing_slack: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("clearance", "upper_arm_clearance", "standing_slack"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 0.2:
+                raise InvalidInputError(f"CollisionConfig.{name} must lie in [0, 0.2] m, got {v}")
+        top = max(self.clearance, self.upper_arm_clearance)
+        if not top < self.detection_distance <= 0.5:
+            raise InvalidInputError(
+                f"CollisionConfig.detection_distance must lie in ({top}, 0.5] m, got {self.detection_distance}"
+            )
+
+
+@dataclass(frozen=True)
+class ContactReport:
+    """One checked pair closer than the queried distance: geom names, signed distance and required clearance."""
+
+    geom1: str
+    geom2: str
+    distance: float
+    clearance: float
+
+
+def table_box(table: TableConfig) -> Box:
+    """The (centre, half-size) box of a table, as the scene builds it."""
+    return (
+        (table.edge_x + table.depth / 2, table.center_y, table.height / 2),
+        (table.depth / 2, table.width / 2, table.height / 2),
+    )
+
+
+def _validate_box(box: Box) -> Box:
+    try:
+        center, half = (tuple(float(v) for v in part) for part in box)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"an obstacle box is ((cx, cy, cz), (hx, hy, hz)), got {box!r}") from exc
+    if len(center) != 3 or len(half) != 3 or not np.all(np.isfinite(center + half)):
+        raise InvalidInputError(f"an obstacle box is ((cx, cy, cz), (hx, hy, hz)) with finite values, got {box!r}")
+    if min(half) <= 0.0:
+        raise InvalidInputError(f"obstacle half-sizes must be positive, got {half}")
+    return center, half  # type: ignore[return-value]
+
+
+def _name_collision_geoms(spec: mujoco.MjSpec) -> dict[str, str]:
+    """Name every colliding robot geom ``<body>:<k>`` (pairs refer to geoms by name) and switch off the
+    contype/conaffinity broad phase, so that only explicit pairs are tested. Returns geom name -> body name."""
+    body_of: dict[str, str] = {}
+    count: dict[str, int] = {}
+    for geom in spec.geoms:
+        if geom.contype == 0 and geom.conaffinity == 0:
+            continue
+        body = geom.parent.name
+        k = count.get(body, 0)
+        count[body] = k + 1
+        geom.name = f"{body}:{k}"
+        geom.contype, geom.conaffinity = 0, 0
+        body_of[geom.name] = body
+    return body_of
+
+
+def _pair_clearance(cfg: CollisionConfig, *bodies: str) -> float:
+    upper = any(k in b for b in bodies for k in _UPPER_ARM_LINKS)
+    return cfg.upper_arm_clearance if upper else cfg.clearance
+
+
+def _body_group(body: str) -> str:
+    """legs / arm_left / arm_right (arm links, hand, fingers) / torso / pelvis."""
+    for h in Hand:
+        if body.startswith(f"{h.value}_"):
+            return "legs" if any(k in body for k in ("hip", "knee", "ankle")) else f"arm_{h.value}"
+    return "torso" if body == g1.TORSO_BODY else "pelvis"
+
+
+def _is_checked(group_a: str, group_b: str) -> bool:
+    if group_a == group_b:
+        return False
+    if group_a.startswith("arm_") or group_b.startswith("arm_"):
+        return True  # an arm against anything outside itself
+    return {group_a, group_b} == {"torso", "legs"}
+
+
+@lru_cache(maxsize=8)
+def _self_pairs(model_file: str | None, cfg: CollisionConfig) -> tuple[tuple[str, str, float], ...]:
+    """The self-collision pairs to check, with their clearances: computed once per model and config from
+    the default standing pose (fingers open), leaving out adjacent links and pairs that already touch."""
+    spec = build_robot_spec(model_file, self_collision=True)
+    body_of = _name_collision_geoms(spec)
+    robot = RobotModel(spec.compile())
+    m = robot.model
+    has_geom = {m.body(b).id for b in body_of.values()}
+
+    def collapsed_parent(b: int) -> int:
+        p = int(m.body_parentid[b])
+        while p != 0 and p not in has_geom:
+            p = int(m.body_parentid[p])
+        return p
+
+    data = mujoco.MjData(m)
+    data.qpos[:] = robot.standing_qpos()
+    for h in Hand:
+        data.qpos[robot.hands[h].qpos] = g1.hand_pose(h, 0.0)
+    mujoco.mj_kinematics(m, data)
+
+    names = list(body_of)
+    pairs = []
+    for i, na in enumerate(names):
+        ba = m.body(body_of[na]).id
+        for nb in names[i + 1 :]:
+            bb = m.body(body_of[nb]).id
+            if not _is_checked(_body_group(body_of[na]), _body_group(body_of[nb])):
+                continue
+            if collapsed_parent(ba) == bb or collapsed_parent(bb) == ba:
+                continue  # adjacent links
+            c = _pair_clearance(cfg, body_of[na], body_of[nb])
+            touch = c + cfg.standing_slack
+            if mujoco.mj_geomDistance(m, data, m.geom(na).id, m.geom(nb).id, touch, None) < touch:
+                continue  # already touching in the standing pose
+            pairs.append((na, nb, c))
+    return tuple(pairs)
+
+
+class CollisionWorld:
+    """Self-collision and obstacle checks for a whole-body configuration (q_body, T_heading_pelvis).
+
+    Self-collision checks each arm (links, hand, fingers) against the torso, pelvis, legs and the other arm,
+    and the torso against the legs; every robot geom is checked against every obstacle box. Fingers are at
+    the open pose. Not thread-safe: one MjData is reused for every query.
+    """
+
+    def __init__(
+        self,
+        obstacles: Iterable[TableConfig | Box] = (),
+        *,
+        tables: Iterable[TableConfig] = (),
+        boxes: Iterable[Box] = (),
+        config: CollisionConfig | None = None,
+        model_file: str | os.PathLike | None = None,
+    ):
+        """``obstacles`` may mix tables and (centre, half-size) boxes; ``tables`` and ``boxes`` add more."""
+        self.config = config or CollisionConfig()
+        items = [*obstacles, *tables, *boxes]
+        self.obstacles: tuple[Box, ...] = tuple(
+            table_box(o) if isinstance(o, TableConfig) else _validate_box(o) for o in items
+        )
+        model_key = None if model_file is None else str(model_file)
+        pairs = list(_self_pairs(model_key, self.config))
+        spec = build_robot_spec(model_file, self_collision=True)
+        body_of = _name_collision_geoms(spec)
+        for k, (center, half) in enumerate(self.obstacles):
+            name = f"obstacle_{k}"
+            spec.worldbody.add_geom(
+                name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half), pos=list(center), contype=0, conaffinity=0
+            )
+            pairs += [(g, name, _pair_clearance(self.config, b)) for g, b in body_of.items()]
+        for name1, name2, _ in pairs:
+            spec.add_pair(geomname1=name1, geomname2=name2, margin=self.config.detection_distance)
+        self.robot = RobotModel(spec.compile())
+        self.model = self.robot.model
+        self.data = mujoco.MjData(self.model)
+        self._clearance_margin = np.array([c for _, _, c in pairs], dtype=float)
+        self._detection_margin = np.full(len(pairs), self.config.detection_distance)
+        self._pair_clearance = {frozenset((self.model.geom(a).id, self.model.geom(b).id)): c for a, b, c in pairs}
+        self._fingers_open = {h: g1.hand_pose(h, 0.0) for h in Hand}
+        self._quat = np.zeros(4)
+
+    @classmethod
+    def from_scene(cls, scene: SceneConfig, config: CollisionConfig | None = None) -> "CollisionWorld":
+        """The tables and boxes of a simulation scene (its floor is not an obstacle)."""
+        return cls(tables=scene.tables, boxes=scene.boxes, config=config, model_file=scene.model_file)
+
+    @property
+    def num_pairs(self) -> int:
+        return len(self._clearance_margin)
+
+    # ------------------------------------------------------------------ queries
+    def _pose(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> None:
+        q_body = np.asarray(q_body, dtype=float)
+        T = np.asarray(T_heading_pelvis, dtype=float)
+        if q_body.shape != (29,) or T.shape != (4, 4):
+            raise InvalidInputError(f"expected q_body (29,) and T_heading_pelvis (4, 4), got {q_body.shape}, {T.shape}")
+        qpos = self.data.qpos
+        f = self.robot.free_qpos
+        qpos[f : f + 3] = T[:3, 3]
+        mujoco.mju_mat2Quat(self._quat, T[:3, :3].ravel())
+        qpos[f + 3 : f + 7] = self._quat
+        qpos[self.robot.body.qpos] = q_body
+        for h in Hand:
+            qpos[self.robot.hands[h].qpos] = self._fingers_open[h]
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def _collide(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray, margins: np.ndarray) -> int:
+        self._pose(q_body, T_heading_pelvis)
+        self.model.pair_margin[:] = margins
+        mujoco.mj_collision(self.model, self.data)
+        return int(self.data.ncon)
+
+    def in_collision(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> bool:
+        """True when any checked pair is closer than its clearance (or penetrates)."""
+        return self._collide(q_body, T_heading_pelvis, self._clearance_margin) > 0
+
+    def contacts(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray, within: float | None = None) -> list[ContactReport]:
+        """Checked pairs closer than their clearance (``within=None``) or than ``within`` metres, nearest first."""
+        margins = self._clearance_margin if within is None else np.full(self.num_pairs, float(within))
+        n = self._collide(q_body, T_heading_pelvis, margins)
+        best: dict[frozenset, ContactReport] = {}
+        con = self.data.contact
+        for g1_, g2_, dist in zip(con.geom1[:n], con.geom2[:n], con.dist[:n]):
+            key = frozenset((int(g1_), int(g2_)))
+            if key not in best or dist < best[key].distance:
+                best[key] = ContactReport(
+                    self.model.geom(int(g1_)).name, self.model.geom(int(g2_)).name,
+                    float(dist), self._pair_clearance[key],
+                )
+        return sorted(best.values(), key=lambda r: r.distance)
+
+    def min_distance(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> float:
+        """Smallest signed distance (m, negative = penetration) over the checked pairs, capped at the
+        detection distance."""
+        n = self._collide(q_body, T_heading_pelvis, self._detection_margin)
+        if n == 0:
+            return self.config.detection_distance
+        return float(min(self.config.detection_distance, self.data.contact.dist[:n].min()))
+
+    def min_clearance(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> float:
+        """Smallest (distance − required clearance) over the checked pairs; negative means in collision."""
+        reports = self.contacts(q_body, T_heading_pelvis, within=self.config.detection_distance)
+        base = self.config.detection_distance - max(self.config.clearance, self.config.upper_arm_clearance)
+        return min([r.distance - r.clearance for r in reports], default=base)

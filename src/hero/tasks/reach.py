@@ -1,0 +1,177 @@
+"""One reach episode in simulation: the HERO loop drives the plant toward a palm goal fixed in the world.
+
+Judging uses the simulator's true palm pose; the controllers see only encoders, IMU and the estimators.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from hero.control.loop import HeroLoop, LoopConfig
+from hero.control.registry import make_tracker
+from hero.errors import InvalidInputError
+from hero.estimation import AnalyticalEndEffector, GroundTruthOdometry, LegOdometry
+from hero.geometry import matrix_from_rpy, pose_error, make_pose
+from hero.kinematics.fk import Kinematics
+from hero.kinematics.ik import IkConfig, ReachIK, target_rotation
+from hero.planning.collision import CollisionWorld
+from hero.planning.planner import PlannerConfig, ReferencePlanner
+from hero.robot.g1 import Hand, UPPER_BODY_SLICE
+from hero.robot.interface import JointCommand
+from hero.sim import Plant, PlantConfig, PushConfig, SceneConfig, TableConfig
+
+FRAMES = ("heading", "pelvis", "world")
+HOLD_SECONDS = 3.0  # facts §5/§7: hold window of 3 s after the reach
+HORIZON_PADDING_SECONDS = 6.0  # facts §7: horizon max(14 s, clip + 6 s)
+
+
+@dataclass(frozen=True)
+class ReachConfig:
+    """One reach: a palm goal for one hand, a table, a controller, a duration."""
+
+    hand: Hand = Hand.RIGHT
+    position: tuple[float, float, float] = (0.40, -0.20, 0.85)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)  # roll, pitch, yaw (rad), facts §8 convention
+    frame: str = "heading"
+    table_height: float | None = 0.74
+    table_edge_x: float = 0.30
+    controller: str = "wbc"
+    seconds: float = 14.0
+    pad_horizon: bool = False  # benchmark horizon: max(seconds, reach + hold + 6 s) (facts §7 "Closed loop")
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    odometry: str = "ground_truth"  # "ground_truth" (simulator) or "leg_fk" (analytical leg odometry)
+    control_delay_steps: int = 0
+    sensor_noise: bool = False
+    push: PushConfig | None = None
+    seed: int = 0
+    model_file: str | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.hand, Hand):
+            raise InvalidInputError(f"hand must be 'left' or 'right', got {self.hand!r}")
+        for name, v in (("position", self.position), ("rpy", self.rpy)):
+            arr = np.asarray(v, dtype=float)
+            if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+                raise InvalidInputError(f"{name} must be three finite numbers, got {v!r}")
+        if np.any(np.abs(self.rpy) > np.pi):
+            raise InvalidInputError(f"roll, pitch, yaw must lie in [−π, π] rad, got {self.rpy}")
+        if np.linalg.norm(self.position) > 3.0:
+            raise InvalidInputError(f"target lies {np.linalg.norm(self.position):.2f} m away; the valid range is ≤ 3 m")
+        if self.frame not in FRAMES:
+            raise InvalidInputError(f"frame must be one of {FRAMES}, got {self.frame!r}")
+        if not (np.isfinite(self.seconds) and 1.0 <= self.seconds <= 600.0):
+            raise InvalidInputError(f"seconds must lie in [1, 600], got {self.seconds}")
+        if self.odometry not in ("ground_truth", "leg_fk"):
+            raise InvalidInputError(f"odometry must be 'ground_truth' or 'leg_fk', got {self.odometry!r}")
+        if self.table_height is not None:
+            TableConfig(height=self.table_height, edge_x=self.table_edge_x)  # validates ranges
+
+
+@dataclass
+class ReachLog:
+    """Per-step arrays of one episode (50 Hz) plus events; saved as NPZ."""
+
+    time: np.ndarray
+    translation_error: np.ndarray  # true world palm vs goal (m)
+    rotation_error: np.ndarray  # rad
+    joint_error: np.ndarray  # mean |q_ref − q| over the 17 upper-body joints (rad)
+    palm_world: np.ndarray  # (T, 3)
+    pelvis_world: np.ndarray  # (T, 3)
+    goal_error_estimated: np.ndarray  # what the loop believed (m)
+    q: np.ndarray  # (T, 29)
+    q_ref: np.ndarray  # (T, 29)
+    tau_ff: np.ndarray  # (T, 29)
+    fell: np.ndarray  # (T,) bool
+    reach_end_time: float
+    replan_times: list[float]
+    goal_adjust_times: list[float]
+    grasp_trigger_time: float | None
+    T_world_goal: np.ndarray
+    ik_translation_residual: float
+    ik_rotation_residual: float
+    max_velocity_ratio: float
+
+    def save_npz(self, path) -> None:
+        arrays = {k: np.asarray(v) for k, v in asdict(self).items() if v is not None}
+        np.savez_compressed(path, **arrays)
+
+
+def goal_in_world(cfg: ReachConfig, T_world_pelvis0: np.ndarray) -> np.ndarray:
+    """The goal pose in the world (== heading frame at t = 0)."""
+    R = target_rotation(cfg.hand, *cfg.rpy)
+    T = make_pose(R, cfg.position)
+    if cfg.frame == "pelvis":
+        return T_world_pelvis0 @ T
+    return T
+
+
+class ReachEpisode:
+    """Builds plant, estimators, IK, planner, tracker and the HERO loop for one ReachConfig."""
+
+    def __init__(self, cfg: ReachConfig, kinematics: Kinematics | None = None):
+        self.cfg = cfg
+        tables = () if cfg.table_height is None else (TableConfig(height=cfg.table_height, edge_x=cfg.table_edge_x),)
+        noise = dict(joint_pos_noise=0.002, joint_vel_noise=0.02, gyro_noise=0.01, imu_tilt_noise=0.002) if cfg.sensor_noise else {}
+        self.plant = Plant(PlantConfig(
+            scene=SceneConfig(tables=tables, model_file=cfg.model_file),
+            control_delay_steps=cfg.control_delay_steps, push=cfg.push, seed=cfg.seed, **noise,
+        ))
+        self.kinematics = kinematics or Kinematics()
+        self.ik = ReachIK(self.kinematics, IkConfig())
+        self.collision = CollisionWorld(tables=tables)
+        self.planner = ReferencePlanner(self.collision, PlannerConfig())
+        self.tracker = make_tracker(cfg.controller)
+        odometry = GroundTruthOdometry(self.plant) if cfg.odometry == "ground_truth" else LegOdometry(self.kinematics, self.plant.true_pelvis_pose())
+        self.loop = HeroLoop(
+            self.plant, self.tracker, AnalyticalEndEffector(self.kinematics), odometry, self.ik, self.planner, cfg.loop,
+        )
+        self.T_world_goal = goal_in_world(cfg, self.plant.true_pelvis_pose())
+
+    def run(self, progress: Callable[[float], None] | None = None, frame_callback: Callable[[Plant], None] | None = None) -> ReachLog:
+        cfg, plant = self.cfg, self.plant
+        sol = self.loop.start(self.T_world_goal, cfg.hand)
+        reach_end = plant.time + self.loop.trajectory.duration
+        seconds = cfg.seconds
+        if cfg.pad_horizon:
+            seconds = max(seconds, reach_end + HOLD_SECONDS + HORIZON_PADDING_SECONDS)
+        n_steps = int(round(seconds / plant.control_dt))
+        rec: dict[str, list] = {k: [] for k in ("time", "te", "re", "je", "palm", "pelvis", "ge", "q", "qref", "tau", "fell")}
+        fell_latched = False
+        for i in range(n_steps):
+            st = self.loop.step()
+            T_palm = plant.true_palm_pose(cfg.hand)
+            te, re = pose_error(T_palm, self.T_world_goal)
+            q_true = plant.data.qpos[plant.robot.body.qpos]
+            ref = st.ref
+            fell_latched = fell_latched or plant.fell()
+            rec["time"].append(plant.time)
+            rec["te"].append(te)
+            rec["re"].append(re)
+            rec["je"].append(float(np.mean(np.abs(ref.q_body[UPPER_BODY_SLICE] - q_true[UPPER_BODY_SLICE]))))
+            rec["palm"].append(T_palm[:3, 3].copy())
+            rec["pelvis"].append(plant.true_pelvis_pose()[:3, 3].copy())
+            rec["ge"].append(st.goal_error_est)
+            rec["q"].append(q_true.copy())
+            rec["qref"].append(ref.q_body.copy())
+            rec["tau"].append(st.command.tau_ff.copy())
+            rec["fell"].append(fell_latched)
+            if frame_callback is not None:
+                frame_callback(plant)
+            if progress is not None:
+                progress((i + 1) / n_steps)
+            if fell_latched and plant.data.xpos[plant.robot.pelvis_body][2] < 0.2:
+                break
+        ev = self.loop.events
+        return ReachLog(
+            time=np.array(rec["time"]), translation_error=np.array(rec["te"]), rotation_error=np.array(rec["re"]),
+            joint_error=np.array(rec["je"]), palm_world=np.array(rec["palm"]), pelvis_world=np.array(rec["pelvis"]),
+            goal_error_estimated=np.array(rec["ge"]), q=np.array(rec["q"]), q_ref=np.array(rec["qref"]),
+            tau_ff=np.array(rec["tau"]), fell=np.array(rec["fell"]), reach_end_time=float(reach_end),
+            replan_times=list(ev.replans), goal_adjust_times=[t for t, _ in ev.goal_adjustments],
+            grasp_trigger_time=ev.grasp_trigger, T_world_goal=self.T_world_goal,
+            ik_translation_residual=sol.translation_residual, ik_rotation_residual=sol.rotation_residual,
+            max_velocity_ratio=plant.max_velocity_ratio,
+        )

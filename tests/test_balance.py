@@ -1,0 +1,143 @@
+"""The shared balance layer: planted-feet kinematics, leg IK, CoM balance, contact wrench distribution."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hero.control.balance import GRAVITY, BalanceConfig, BalanceLayer
+from hero.control.contact import ContactConfig, ContactWrenchSolver
+from hero.control.stance import StanceModel, flat_sole_poses, log_so3
+from hero.errors import InvalidInputError
+from hero.geometry.rotations import matrix_from_rpy, rotation_angle
+from hero.geometry.se3 import make_pose, pose_error
+from hero.planning.trajectory import ReferencePoint
+from hero.robot import g1
+from hero.robot.g1 import Hand
+from hero.robot.model import RobotModel
+from hero.sim.plant import Plant
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return RobotModel.load()
+
+
+@pytest.fixture(scope="module")
+def stance(robot) -> StanceModel:
+    return StanceModel(robot)
+
+
+def _standing(stance: StanceModel) -> dict[Hand, np.ndarray]:
+    q0 = g1.default_body_pose()
+    T0 = np.eye(4)
+    T0[:3, 3] = stance.robot.standing_qpos(q0)[:3]
+    stance.set_configuration(T0, q0)
+    return flat_sole_poses(stance)
+
+
+def test_log_so3_matches_rotation_angle_and_axis():
+    R = matrix_from_rpy(0.3, -0.2, 1.1)
+    w = log_so3(R)
+    assert np.linalg.norm(w) == pytest.approx(rotation_angle(R), abs=1e-12)
+    axis = w / np.linalg.norm(w)
+    assert np.allclose(R @ axis, axis, atol=1e-12)  # the rotation vector is the rotation's axis
+    assert np.allclose(log_so3(np.eye(3)), 0.0)
+
+
+def test_standing_soles_are_flat_on_the_floor(stance):
+    soles = _standing(stance)
+    for h in Hand:
+        assert soles[h][2, 3] == 0.0
+        assert np.allclose(soles[h][:3, :3], np.eye(3), atol=1e-9)
+    assert soles[Hand.LEFT][1, 3] > 0.05 > -0.05 > soles[Hand.RIGHT][1, 3]
+
+
+def test_leg_ik_puts_soles_back_on_their_poses_for_a_lowered_tilted_pelvis(stance):
+    soles = _standing(stance)
+    T = make_pose(matrix_from_rpy(0.02, 0.05, 0.1), [-0.05, 0.01, 0.62])
+    q, worst = stance.solve_legs(T, soles, g1.default_body_pose())
+    assert worst < 1e-7
+    stance.set_configuration(T, q)
+    for h in Hand:
+        dp, dr = pose_error(stance.sole_pose(h), soles[h])
+        assert dp < 1e-4 and dr < 1e-3
+    assert np.all(q >= stance.lower - 1e-12) and np.all(q <= stance.upper + 1e-12)
+    assert np.allclose(q[12:], g1.default_body_pose()[12:])  # the upper body is left alone
+
+
+def test_balanced_pelvis_pose_centres_the_com_over_the_feet(stance):
+    soles = _standing(stance)
+    q = g1.default_body_pose()
+    q[14] = 0.4  # waist pitch forward: the pelvis must move back
+    T, q_full = stance.balanced_pelvis_pose(q, 0.68, soles)
+    stance.set_configuration(T, q_full)
+    centre = np.mean([soles[h][:2, 3] for h in Hand], axis=0)
+    assert np.linalg.norm(stance.com()[:2] - centre) < 1e-4
+    assert T[2, 3] == pytest.approx(0.68)
+    assert T[0, 3] < -0.05  # pelvis behind the feet to carry the leaning torso
+
+
+def test_contact_solver_splits_the_weight_and_keeps_the_cop_inside_the_feet(stance):
+    soles = _standing(stance)
+    solver = ContactWrenchSolver()
+    centre = np.mean([soles[h][:3, 3] for h in Hand], axis=0) + [0, 0, 0.67]
+    weight = np.array([0, 0, stance.mass * GRAVITY, 0, 0, 0])
+    w = solver.solve(weight, centre, soles)
+    assert solver.last_exitflag == 1
+    assert w[Hand.LEFT][2] == pytest.approx(w[Hand.RIGHT][2], rel=1e-3)
+    assert w[Hand.LEFT][2] + w[Hand.RIGHT][2] == pytest.approx(weight[2], rel=1e-3)
+    # demand a CoP far beyond the toes: the answer saturates at the foot edge instead of failing
+    cfg = ContactConfig()
+    ahead = centre + [0.3, 0, 0]
+    w = solver.solve(weight, ahead, soles)
+    X = cfg.half_length * (1 - cfg.cop_margin)
+    for h in Hand:
+        f, m = w[h][:3], w[h][3:]
+        assert f[2] >= cfg.min_normal_force - 1e-6
+        assert abs(m[1]) <= X * f[2] + 1e-6
+        assert np.hypot(f[0], f[1]) <= cfg.friction * f[2] + 1e-6
+
+
+def test_balance_layer_holds_the_weight_of_a_still_robot(robot):
+    plant = Plant()
+    obs = plant.read()
+    layer = BalanceLayer(robot=robot)
+    layer.reset(obs, plant.true_pelvis_pose())
+    q0 = g1.default_body_pose()
+    stance = layer.stance
+    T_ref, q_ref = stance.balanced_pelvis_pose(q0, plant.true_pelvis_pose()[2, 3], layer.soles)
+    ref = ReferencePoint(q_ref, np.zeros(29), float(T_ref[2, 3]), {}, T_ref)
+    out = layer.step(obs, ref, plant.true_pelvis_pose(), q0[12:])
+    fz = sum(out.foot_wrenches[h][2] for h in Hand)
+    assert fz == pytest.approx(stance.mass * GRAVITY, rel=0.05)
+    assert np.linalg.norm(out.com[:2] - out.com_target[:2]) < 0.005
+    assert np.linalg.norm(out.com_velocity) < 1e-6
+    est = out.T_heading_pelvis_estimate
+    assert np.linalg.norm(est[:3, 3] - plant.true_pelvis_pose()[:3, 3]) < 2e-3
+    effort = np.array([m.effort for m in g1.BODY_MOTORS])
+    assert np.all(np.abs(out.tau_gravity) <= effort)
+    assert abs(out.tau_gravity[3]) > 1.0  # knees carry load: the feed-forward is not trivially zero
+
+
+def test_balance_layer_refuses_to_step_before_reset(robot):
+    layer = BalanceLayer(robot=robot)
+    plant_obs = Plant().read()
+    ref = ReferencePoint(g1.default_body_pose(), np.zeros(29), 0.75, {}, np.eye(4))
+    with pytest.raises(InvalidInputError, match="reset"):
+        layer.step(plant_obs, ref, np.eye(4), g1.default_body_pose()[12:])
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: BalanceConfig(com_kp=-1.0),
+        lambda: BalanceConfig(support_margin=0.5),
+        lambda: ContactConfig(friction=0.0),
+        lambda: ContactConfig(cop_margin=1.0),
+        lambda: BalanceLayer(control_dt=0.0),
+    ],
+)
+def test_configs_reject_out_of_range_values(make):
+    with pytest.raises(InvalidInputError, match="must lie in"):
+        make()

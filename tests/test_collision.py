@@ -1,0 +1,144 @@
+"""CollisionWorld: self-collision and obstacle checks of whole-body configurations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hero.errors import InvalidInputError
+from hero.geometry.se3 import make_pose
+from hero.kinematics.fk import Kinematics
+from hero.planning.collision import CollisionConfig, CollisionWorld, table_box
+from hero.robot import g1
+from hero.robot.g1 import Hand
+from hero.sim.scene import SceneConfig, TableConfig
+
+R_SHOULDER_PITCH, R_SHOULDER_ROLL, R_ELBOW = 22, 23, 25
+
+
+@pytest.fixture(scope="module")
+def table_world() -> CollisionWorld:
+    return CollisionWorld([TableConfig(height=0.74, edge_x=0.30)])
+
+
+@pytest.fixture(scope="module")
+def kin(table_world: CollisionWorld) -> Kinematics:
+    return Kinematics(table_world.robot)
+
+
+@pytest.fixture(scope="module")
+def standing(kin: Kinematics) -> tuple[np.ndarray, np.ndarray]:
+    q = g1.default_body_pose()
+    return q, kin.standing_pelvis_pose(q)
+
+
+def test_default_standing_pose_is_free(table_world, standing):
+    q, T = standing
+    assert not table_world.in_collision(q, T)
+    assert table_world.contacts(q, T) == []
+    assert table_world.min_distance(q, T) > 0.0
+    assert table_world.min_clearance(q, T) > 0.0
+
+
+def test_arm_swung_into_torso_is_flagged(table_world, standing):
+    q, T = standing
+    q = q.copy()
+    q[R_SHOULDER_ROLL] = 0.5  # right upper arm swung inwards through the torso
+    assert table_world.in_collision(q, T)
+    hits = table_world.contacts(q, T)
+    assert any("torso_link" in (h.geom1 + h.geom2) and "right_" in (h.geom1 + h.geom2) for h in hits)
+    assert table_world.min_distance(q, T) < 0.0
+
+
+def test_right_hand_inside_pelvis_is_flagged(table_world, kin, standing):
+    q, T = standing
+    q = q.copy()
+    # Arm hanging, elbow bent back in: the hand folds into the pelvis/hip region.
+    q[R_SHOULDER_PITCH], q[R_SHOULDER_ROLL], q[R_ELBOW] = 0.6, 0.9, 0.0
+    hits = table_world.contacts(q, T)
+    assert table_world.in_collision(q, T)
+    assert any("right_" in h.geom1 + h.geom2 and h.distance < 0.0 for h in hits)
+
+
+def test_palm_inside_table_is_flagged_and_pelvis_pose_matters(table_world, standing):
+    q, T = standing
+    q = q.copy()
+    q[R_SHOULDER_PITCH] = -1.0  # arm forward: fingertips sweep past the table's near edge
+    T_forward = T.copy()
+    T_forward[0, 3] += 0.25  # the whole robot stepped 25 cm towards the table
+    assert table_world.in_collision(q, T_forward)
+    assert any(h.geom1.startswith("obstacle") or h.geom2.startswith("obstacle") for h in table_world.contacts(q, T_forward))
+    T_back = T.copy()
+    T_back[0, 3] -= 0.3
+    assert not table_world.in_collision(q, T_back)
+
+
+def test_box_distance_shrinks_as_box_approaches_palm(kin, standing):
+    q, T = standing
+    palm = (T @ kin.T_pelvis_palm(Hand.RIGHT, q))[:3, 3]
+    world = CollisionWorld(boxes=[(tuple(palm + [0.0, -0.08, 0.0]), (0.02, 0.02, 0.02))])
+    d_far = world.min_distance(q, T)
+    assert world.config.clearance < d_far < 0.08
+    assert not world.in_collision(q, T)
+    # the same box moved onto the palm
+    world_on = CollisionWorld(boxes=[(tuple(palm), (0.02, 0.02, 0.02))])
+    assert world_on.in_collision(q, T)
+    assert world_on.min_distance(q, T) < 0.0
+
+
+def test_feet_on_the_floor_are_not_collisions(table_world, standing):
+    q, T = standing
+    # soles exactly at z = 0 and slightly below: there is no floor in the collision world
+    T_low = T.copy()
+    T_low[2, 3] -= 0.01
+    assert not table_world.in_collision(q, T_low)
+
+
+def test_no_checked_self_pair_touches_in_the_standing_pose(standing):
+    q, T = standing
+    world = CollisionWorld()
+    slack = world.config.clearance + world.config.standing_slack
+    reports = world.contacts(q, T, within=slack)
+    assert all(r.distance >= r.clearance + world.config.standing_slack for r in reports)
+
+
+def test_pair_selection_skips_own_arm_adjacent_links_and_legs(table_world):
+    names = [table_world.model.geom(int(g)).name for g in table_world.model.pair_geom1] + [
+        table_world.model.geom(int(g)).name for g in table_world.model.pair_geom2
+    ]
+    pairs = set(zip(names[: table_world.num_pairs], names[table_world.num_pairs :]))
+    bodies = {frozenset((a.split(":")[0], b.split(":")[0])) for a, b in pairs}
+    assert frozenset(("right_wrist_yaw_link", "right_hand_index_0_link")) not in bodies  # same arm
+    assert frozenset(("torso_link", "right_shoulder_pitch_link")) not in bodies  # adjacent
+    assert frozenset(("torso_link", "right_elbow_link")) in bodies
+    assert frozenset(("left_wrist_yaw_link", "right_wrist_yaw_link")) in bodies
+    assert frozenset(("left_knee_link", "right_knee_link")) not in bodies  # legs are not planned
+
+
+def test_table_box_matches_scene_geometry():
+    center, half = table_box(TableConfig(height=0.74, edge_x=0.30))
+    assert np.allclose(center, (0.60, 0.0, 0.37))
+    assert np.allclose(half, (0.30, 0.70, 0.37))
+
+
+def test_from_scene_and_keyword_obstacles(standing):
+    q, T = standing
+    world = CollisionWorld.from_scene(SceneConfig(tables=(TableConfig(height=0.74, edge_x=0.30),)))
+    assert len(world.obstacles) == 1
+    assert not world.in_collision(q, T)
+
+
+def test_invalid_inputs_raise():
+    with pytest.raises(InvalidInputError, match="clearance"):
+        CollisionConfig(clearance=-0.01)
+    with pytest.raises(InvalidInputError, match="detection_distance"):
+        CollisionConfig(detection_distance=0.01)
+    with pytest.raises(InvalidInputError, match="half-sizes"):
+        CollisionWorld(boxes=[((0.0, 0.0, 0.0), (0.1, 0.0, 0.1))])
+    with pytest.raises(InvalidInputError, match="obstacle box"):
+        CollisionWorld(boxes=[((0.0, 0.0), (0.1, 0.1, 0.1))])
+
+
+def test_query_shapes_are_checked(table_world):
+    with pytest.raises(InvalidInputError, match="q_body"):
+        table_world.in_collision(np.zeros(17), make_pose())

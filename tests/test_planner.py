@@ -1,0 +1,214 @@
+"""ReferencePlanner: collision-free, limit-respecting 50 Hz references with matching palm poses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hero.errors import InvalidInputError, PlanningError
+from hero.kinematics.fk import Kinematics
+from hero.planning.collision import CollisionWorld, table_box
+from hero.planning.planner import PlannerConfig, ReferencePlanner
+from hero.planning.trajectory import ReferenceTrajectory
+from hero.robot import g1
+from hero.robot.g1 import Hand
+from hero.sim.scene import TableConfig
+
+R_SHOULDER_PITCH, R_SHOULDER_ROLL, R_ELBOW = 22, 23, 25
+
+
+@pytest.fixture(scope="module")
+def far_table() -> ReferencePlanner:
+    """A table far enough that typical right-arm reaches have a free straight segment."""
+    return ReferencePlanner(CollisionWorld([TableConfig(height=0.74, edge_x=0.45)]))
+
+
+@pytest.fixture(scope="module")
+def near_table() -> ReferencePlanner:
+    return ReferencePlanner(CollisionWorld([TableConfig(height=0.74, edge_x=0.30)]))
+
+
+@pytest.fixture(scope="module")
+def start() -> tuple[np.ndarray, np.ndarray]:
+    q = g1.default_body_pose()
+    return q, Kinematics().standing_pelvis_pose(q)
+
+
+def reach_goal() -> np.ndarray:
+    q = g1.default_body_pose()
+    q[R_SHOULDER_PITCH], q[R_ELBOW] = -1.0, 0.3
+    return q
+
+
+def assert_valid(traj: ReferenceTrajectory, planner: ReferencePlanner) -> None:
+    cfg = planner.config
+    q = traj.q_body
+    lo, hi = planner.world.robot.body_lower_limits, planner.world.robot.body_upper_limits
+    assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
+    v = np.abs(np.diff(q, axis=0)) / cfg.dt
+    a = np.abs(np.diff(q, n=2, axis=0)) / cfg.dt**2
+    assert v.max() <= cfg.max_velocity + 1e-6
+    assert a.max() <= cfg.max_acceleration + 1e-6
+    assert np.abs(traj.dq_body).max() <= cfg.max_velocity + 1e-6
+    for k in range(len(traj)):
+        assert not planner.world.in_collision(q[k], traj.T_heading_pelvis[k]), f"sample {k} collides"
+    assert np.allclose(traj.base_height, traj.T_heading_pelvis[:, 2, 3])
+
+
+def test_straight_reach_is_valid_and_matches_start_goal_and_fk(far_table, start):
+    q0, T0 = start
+    q1 = reach_goal()
+    traj = far_table.plan(q0, T0, q1, T0, Hand.RIGHT)
+    assert not far_table.last_used_ompl
+    assert traj.dt == pytest.approx(0.02) and traj.hand is Hand.RIGHT
+    assert_valid(traj, far_table)
+    assert np.allclose(traj.q_body[0], q0) and np.allclose(traj.q_body[-1], q1, atol=1e-9)
+    assert np.allclose(traj.dq_body[0], 0.0) and np.allclose(traj.dq_body[-1], 0.0, atol=1e-9)
+    assert np.allclose(traj.T_heading_pelvis, T0)
+    kin = Kinematics()
+    for h in Hand:
+        assert np.allclose(traj.T_pelvis_palm[h][-1], kin.T_pelvis_palm(h, q1), atol=1e-9)
+        assert np.allclose(traj.T_pelvis_palm[h][0], kin.T_pelvis_palm(h, q0), atol=1e-9)
+    # the left arm and legs did not move; the right arm moved along the straight joint-space line
+    assert np.allclose(traj.q_body[:, :22], q0[:22])
+    rel = (traj.q_body - q0) @ (q1 - q0) / ((q1 - q0) @ (q1 - q0))
+    assert np.allclose(traj.q_body, q0 + rel[:, None] * (q1 - q0), atol=1e-9)
+    assert np.all(np.diff(rel) >= -1e-12)
+
+
+def test_duration_floor_is_applied(far_table, start):
+    q0, T0 = start
+    q1 = q0.copy()
+    q1[R_ELBOW] += 0.05  # a tiny move: Ruckig alone would take ~0.2 s
+    traj = far_table.plan(q0, T0, q1, T0, Hand.RIGHT)
+    assert traj.duration >= 1.5 - 1e-9  # facts §5: T_reach ≥ 1.5 s
+    cfg = PlannerConfig()
+    assert cfg.duration_floor(0.0, 0.0) == pytest.approx(1.5)
+    assert cfg.duration_floor(1.0, 0.0) == pytest.approx(2.4)
+    assert cfg.duration_floor(0.5, 1.0) == pytest.approx(1.95)
+    assert cfg.duration_floor(5.0, 0.0) == pytest.approx(6.0)
+
+
+def test_legs_and_pelvis_share_the_upper_body_time_scaling(start):
+    free_space = ReferencePlanner(CollisionWorld())
+    q0, T0 = start
+    q1 = reach_goal()
+    q1[[0, 6]] -= 0.2  # hips
+    q1[[3, 9]] += 0.3  # knees
+    T1 = T0.copy()
+    T1[2, 3] -= 0.06  # pelvis lowered 6 cm
+    T1[:3, :3] = np.array([[np.cos(0.1), -np.sin(0.1), 0], [np.sin(0.1), np.cos(0.1), 0], [0, 0, 1]])
+    traj = free_space.plan(q0, T0, q1, T1, Hand.RIGHT)
+    assert not free_space.last_used_ompl
+    assert_valid(traj, free_space)
+    assert np.allclose(traj.T_heading_pelvis[-1], T1, atol=1e-9)
+    assert traj.base_height[0] == pytest.approx(T0[2, 3]) and traj.base_height[-1] == pytest.approx(T1[2, 3])
+    assert np.all(np.diff(traj.base_height) <= 1e-12)  # monotone descent
+    d = q1 - q0
+    sigma_upper = (traj.q_body[:, 22] - q0[22]) / d[22]
+    sigma_knee = (traj.q_body[:, 3] - q0[3]) / d[3]
+    sigma_pelvis = (traj.base_height - T0[2, 3]) / (T1[2, 3] - T0[2, 3])
+    assert np.allclose(sigma_upper, sigma_knee, atol=1e-6)
+    assert np.allclose(sigma_upper, sigma_pelvis, atol=1e-6)
+
+
+def test_start_velocity_is_continued_and_limits_hold(far_table, start):
+    q0, T0 = start
+    dq0 = np.zeros(29)
+    dq0[22:29] = [-0.6, 0.2, 0.1, 0.4, -0.3, 0.2, 0.1]
+    traj = far_table.plan(q0, T0, reach_goal(), T0, Hand.RIGHT, dq_body_start=dq0)
+    assert np.allclose(traj.dq_body[0], dq0)
+    assert np.allclose(traj.dq_body[-1], 0.0, atol=1e-9)
+    assert_valid(traj, far_table)
+
+
+def test_goal_with_palm_inside_table_raises(near_table, start):
+    q0, T0 = start
+    q1 = q0.copy()
+    q1[14], q1[R_SHOULDER_PITCH], q1[R_ELBOW] = 0.3, -0.3, 0.3  # lean forward, arm forward and down
+    T1 = T0.copy()
+    T1[0, 3] += 0.1
+    T1[2, 3] -= 0.1
+    palm = (T1 @ Kinematics().T_pelvis_palm(Hand.RIGHT, q1))[:3, 3]
+    center, half = table_box(TableConfig(height=0.74, edge_x=0.30))
+    assert np.all(np.abs(palm - center) < half), "precondition: the palm lies inside the table"
+    with pytest.raises(PlanningError, match="goal configuration in collision"):
+        near_table.plan(q0, T0, q1, T1, Hand.RIGHT)
+
+
+def test_start_in_collision_raises(near_table, start):
+    q0, T0 = start
+    bad = q0.copy()
+    bad[R_SHOULDER_ROLL] = 0.5  # upper arm inside the torso
+    with pytest.raises(PlanningError, match="start configuration in collision"):
+        near_table.plan(bad, T0, reach_goal(), T0, Hand.RIGHT)
+
+
+def test_straight_line_through_table_edge_is_replanned(near_table, start):
+    """Lifting the arm forward sweeps the fingertips through the near table edge at 0.30 m."""
+    q0, T0 = start
+    q1 = reach_goal()
+    world = near_table.world
+    assert any(world.in_collision(q0 + f * (q1 - q0), T0) for f in np.linspace(0, 1, 21))
+    traj = near_table.plan(q0, T0, q1, T0, Hand.RIGHT)
+    assert near_table.last_used_ompl
+    assert_valid(traj, near_table)
+    assert np.allclose(traj.q_body[-1], q1, atol=1e-9)
+
+
+def test_detour_around_box_in_front_of_chest():
+    """The right hand moves from one side of a thin box in front of the chest to the other."""
+    q0 = g1.default_body_pose()
+    T0 = Kinematics().standing_pelvis_pose(q0)
+    qa = q0.copy()
+    qa[R_SHOULDER_PITCH], qa[R_SHOULDER_ROLL], qa[R_ELBOW] = -1.3, -1.0, 0.2
+    qb = qa.copy()
+    qb[R_SHOULDER_ROLL] = 0.1
+    planner = ReferencePlanner(CollisionWorld(boxes=[((0.267, -0.10, 1.227), (0.12, 0.01, 0.04))]))
+    world = planner.world
+    assert not world.in_collision(qa, T0) and not world.in_collision(qb, T0)
+    assert any(world.in_collision(qa + f * (qb - qa), T0) for f in np.linspace(0, 1, 21))
+    traj = planner.plan(qa, T0, qb, T0, Hand.RIGHT)
+    assert planner.last_used_ompl
+    assert_valid(traj, planner)
+    assert np.allclose(traj.q_body[0], qa) and np.allclose(traj.q_body[-1], qb, atol=1e-9)
+    # the palm reference follows the detour: FK of every sample
+    kin = Kinematics()
+    for k in range(0, len(traj), 10):
+        assert np.allclose(traj.T_pelvis_palm[Hand.RIGHT][k], kin.T_pelvis_palm(Hand.RIGHT, traj.q_body[k]), atol=1e-9)
+
+
+def test_start_equal_to_goal_holds_for_the_floor(far_table, start):
+    q0, T0 = start
+    traj = far_table.plan(q0, T0, q0, T0, Hand.LEFT)
+    assert traj.duration == pytest.approx(1.5)
+    assert np.allclose(traj.q_body, q0) and np.allclose(traj.dq_body, 0.0)
+    assert traj.hand is Hand.LEFT
+
+
+def test_goal_outside_joint_limits_raises(far_table, start):
+    q0, T0 = start
+    q1 = reach_goal()
+    q1[R_ELBOW] = 3.0
+    with pytest.raises(PlanningError, match="goal outside joint limits"):
+        far_table.plan(q0, T0, q1, T0, Hand.RIGHT)
+
+
+def test_bad_inputs_raise(far_table, start):
+    q0, T0 = start
+    with pytest.raises(InvalidInputError, match="q_body_goal"):
+        far_table.plan(q0, T0, np.zeros(17), T0, Hand.RIGHT)
+    with pytest.raises(InvalidInputError, match="hand"):
+        far_table.plan(q0, T0, reach_goal(), T0, "right")
+    with pytest.raises(InvalidInputError, match="rotation"):
+        far_table.plan(q0, T0, reach_goal(), 2.0 * T0, Hand.RIGHT)
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("dt", 0.0), ("max_velocity", 7.0), ("max_acceleration", 100.0), ("collision_check_resolution", 0.0),
+     ("ompl_time_budget", 0.0), ("duration_floor_max", 1.0)],
+)
+def test_config_validation(field, value):
+    with pytest.raises(InvalidInputError, match=field):
+        PlannerConfig(**{field: value})
