@@ -120,6 +120,48 @@ def test_balance_layer_holds_the_weight_of_a_still_robot(robot):
     assert abs(out.tau_gravity[3]) > 1.0  # knees carry load: the feed-forward is not trivially zero
 
 
+def test_reset_without_estimate_centres_flat_soles_on_the_origin_for_a_tilted_pelvis(robot):
+    plant = Plant()
+    obs = plant.read()
+    tilt = np.array([np.cos(0.1), 0.0, np.sin(0.1), 0.0])  # pelvis pitched 0.2 rad, as after a bend
+    obs = type(obs)(time=obs.time, q=obs.q, dq=obs.dq, q_hands=obs.q_hands, quat_imu=tilt, gyro=obs.gyro)
+    layer = BalanceLayer(robot=robot)
+    layer.reset(obs)
+    centre = layer.support_center()
+    assert np.allclose(centre, 0.0, atol=1e-9)
+    for h in Hand:
+        assert layer.soles[h][2, 3] == 0.0 and np.allclose(layer.soles[h][:3, :3], np.eye(3), atol=1e-9)
+
+
+def test_measured_com_matches_the_plant(robot):
+    plant = Plant()
+    obs = plant.read()
+    layer = BalanceLayer(robot=robot)
+    layer.reset(obs, plant.true_pelvis_pose())
+    m = layer.measure(obs, plant.true_pelvis_pose())
+    true_com = plant.data.subtree_com[plant.robot.pelvis_body]
+    assert np.linalg.norm(m.com - true_com) < 2e-3
+    assert np.linalg.norm(m.T_heading_pelvis[:3, 3] - plant.true_pelvis_pose()[:3, 3]) < 2e-3
+
+
+def test_com_goal_stays_near_the_support_centre_for_an_unbalanced_reference(robot):
+    plant = Plant()
+    obs = plant.read()
+    layer = BalanceLayer(robot=robot)
+    layer.reset(obs, plant.true_pelvis_pose())
+    T_ref = plant.true_pelvis_pose()
+    T_ref[0, 3] -= 0.06  # the reference pelvis 6 cm back: its CoM far behind the support centre
+    ref = ReferencePoint(np.array(obs.q), np.zeros(29), float(T_ref[2, 3]), {}, T_ref)
+    shifts = []
+    for _ in range(5):
+        out = layer.step(obs, ref, plant.true_pelvis_pose(), obs.q[12:])
+        shifts.append(out.pelvis_shift[0])
+    centre = layer.support_center()
+    assert abs(out.com_target[0] - centre[0]) <= layer.cfg.com_box_x + 1e-9
+    assert shifts[-1] > 0.03  # the legs' pelvis target moves forward to carry the CoM over the feet
+    assert abs(shifts[-1] - shifts[-2]) < abs(shifts[1] - shifts[0])  # and settles
+
+
 def test_balance_layer_refuses_to_step_before_reset(robot):
     layer = BalanceLayer(robot=robot)
     plant_obs = Plant().read()

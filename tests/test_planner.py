@@ -145,15 +145,23 @@ def test_start_in_collision_raises(near_table, start):
 
 
 def test_straight_line_through_table_edge_is_replanned(near_table, start):
-    """Lifting the arm forward sweeps the fingertips through the near table edge at 0.30 m."""
+    """Lifting the arm forward sweeps the fingertips through the near table edge at 0.30 m: the planner
+    lifts the hand over the edge instead, without stopping on the way."""
     q0, T0 = start
     q1 = reach_goal()
     world = near_table.world
     assert any(world.in_collision(q0 + f * (q1 - q0), T0) for f in np.linspace(0, 1, 21))
     traj = near_table.plan(q0, T0, q1, T0, Hand.RIGHT)
-    assert near_table.last_used_ompl
+    assert near_table.last_strategy == "lift" and near_table.last_smooth
     assert_valid(traj, near_table)
     assert np.allclose(traj.q_body[-1], q1, atol=1e-9)
+    assert_no_interior_stop(traj)
+
+
+def assert_no_interior_stop(traj: ReferenceTrajectory) -> None:
+    """The joint speed only reaches zero at the ends."""
+    speed = np.abs(traj.dq_body).max(axis=1)
+    assert np.all(speed[1:-1] > 1e-4), f"stops at samples {np.flatnonzero(speed[1:-1] <= 1e-4) + 1}"
 
 
 def test_detour_around_box_in_front_of_chest():

@@ -77,6 +77,24 @@ def test_survives_a_50_newton_push(robot, stance):
     assert np.linalg.norm(p[-1] - p[0]) < 0.01  # and it came back
 
 
+def test_survives_a_backward_push_in_the_middle_of_a_reach(robot, stance, reach_ref):
+    plant = Plant(PlantConfig(push=PushConfig(force=(-50.0, 0.0, 0.0), start=1.0, duration=0.2)))
+    log = rollout(plant, WholeBodyController(robot=robot), reach_ref, len(reach_ref), stance=stance)
+    assert not log.fell and log.steps == len(reach_ref)
+    h = Hand.RIGHT
+    assert pose_error(log.T_pelvis_palm[h][-1], log.ee_ref[h][-1])[0] < 0.01
+
+
+def test_rejects_a_wrongly_shaped_observation(robot, reach_ref):
+    plant = Plant()
+    wbc = WholeBodyController(robot=robot)
+    obs = plant.read()
+    wbc.reset(obs, plant.true_pelvis_pose())
+    bad = dataclasses.replace(obs, dq=np.zeros(28))
+    with pytest.raises(InvalidInputError, match="obs.dq must have shape"):
+        wbc.step(TrackerInput(bad, reach_ref.at(0), {h: np.eye(4) for h in Hand}, plant.true_pelvis_pose()))
+
+
 def test_whole_body_reach_tracks_the_palm_in_pelvis_and_world(reach_log, reach_ref):
     log = reach_log
     assert not log.fell and log.steps == len(reach_ref)

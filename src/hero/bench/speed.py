@@ -40,6 +40,13 @@ def _targets(n: int) -> list[ReachTarget]:
 def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
     from tqdm import tqdm
 
+    from hero.errors import PlanningError
+    from hero.kinematics.fk import Kinematics
+    from hero.kinematics.ik import ReachIK
+    from hero.planning.collision import CollisionWorld
+    from hero.planning.planner import PlannerConfig, ReferencePlanner
+    from hero.robot.g1 import default_body_pose
+    from hero.sim import TableConfig
     from hero.tasks.reach import ReachConfig, ReachEpisode
 
     out.mkdir(parents=True, exist_ok=True)
@@ -47,26 +54,33 @@ def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
     targets = _targets(12)
     steps = tqdm(total=5, desc="bench speed", unit="part")
 
-    # IK and planning from the standing pose, over the benchmark's target distribution
-    ep = ReachEpisode(ReachConfig())
-    obs = ep.plant.read()
-    T0 = ep.plant.true_pelvis_pose()
+    # IK and planning from the standing pose, over the benchmark's target distribution and tables
+    kin = Kinematics()
+    ik = ReachIK(kin)
+    q0 = default_body_pose()
+    T0 = kin.standing_pelvis_pose(q0)
     ik_times, plan_times, sols = [], [], []
     for k in range(repeats):
         t = targets[k % len(targets)]
         t0 = time.perf_counter()
-        sol = ep.ik.solve(t.T_heading_palm, t.hand, obs.q, T0)
+        sol = ik.solve(t.T_heading_palm, t.hand, q0, T0)
         ik_times.append(time.perf_counter() - t0)
-        if sol.success and len(sols) < len(targets):
-            sols.append((sol, t.hand))
+        if sol.success and k < len(targets):
+            table = TableConfig(height=t.table_height, edge_x=t.table_edge_x)
+            sols.append((sol, t.hand, ReferencePlanner(CollisionWorld(tables=(table,)), PlannerConfig())))
     results["ik solve"] = _stats(ik_times)
     steps.update()
+    plan_failures = 0
     for k in range(min(repeats, 100)):
-        sol, hand = sols[k % len(sols)]
+        sol, hand, planner = sols[k % len(sols)]
         t0 = time.perf_counter()
-        ep.planner.plan(obs.q, T0, sol.q_body, sol.T_heading_pelvis, hand, obs.dq)
+        try:
+            planner.plan(q0, T0, sol.q_body, sol.T_heading_pelvis, hand)
+        except PlanningError:
+            plan_failures += 1
         plan_times.append(time.perf_counter() - t0)
     results["plan"] = _stats(plan_times)
+    results["plan"]["failures"] = plan_failures
     steps.update()
 
     # control steps and real-time factor on a closed-loop reach per tracker

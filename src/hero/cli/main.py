@@ -7,7 +7,10 @@ import math
 import os
 import sys
 
-from hero.errors import HeroError
+from hero.errors import HeroError, InvalidInputError, ModelNotFoundError
+
+EXIT_BAD_INPUT = 2  # malformed or out-of-range input (argparse uses 2 as well)
+EXIT_NOT_FEASIBLE = 3  # a valid request the robot cannot do: unreachable target, no collision-free plan
 
 
 class _Parser(argparse.ArgumentParser):
@@ -43,9 +46,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except HeroError as exc:
+    except (InvalidInputError, ModelNotFoundError) as exc:
         print(f"hero: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
+    except HeroError as exc:
+        print(f"hero: {type(exc).__name__.removesuffix('Error').lower()}: {exc} (the robot did not move)", file=sys.stderr)
+        return EXIT_NOT_FEASIBLE
     except KeyboardInterrupt:
         print("hero: interrupted; results recorded so far are kept", file=sys.stderr)
         return 130

@@ -29,7 +29,7 @@ class ContactConfig:
     friction: float = 0.7  # used μ: below the box's 1.0 (facts §1) for a safety margin, pyramid inscribed
     half_length: float = g1.FOOT_BOX_HALF_SIZE[0]  # m, CoP range along the foot (x)
     half_width: float = g1.FOOT_BOX_HALF_SIZE[1]  # m, CoP range across the foot (y)
-    cop_margin: float = 0.15  # fraction of the half-sizes kept free of the CoP (toe/heel/edge)
+    cop_margin: float = 0.08  # fraction of the half-sizes kept free of the CoP (toe/heel/edge)
     torsion: float = 0.02  # m, |m_z| ≤ torsion·f_z
     min_normal_force: float = 5.0  # N per foot (keeps both feet loaded: no stepping)
     force_weight: float = 1.0  # weight of the net-force residual (per N)
@@ -102,17 +102,11 @@ class ContactWrenchSolver:
     ) -> dict[Hand, np.ndarray]:
         """Foot wrenches [f; m] (heading-frame axes, moment about each sole centre) whose sum about ``point``
         best matches ``desired`` = [F; M] within the contact constraints."""
-        G = np.zeros((6, 12))
-        for k, h in enumerate(Hand):
-            R = soles[h][:3, :3]
-            r = soles[h][:3, 3] - point
-            blk = np.zeros((6, 6))
-            blk[:3, :3] = R
-            blk[3:, :3] = skew(r) @ R
-            blk[3:, 3:] = R
-            G[:, 6 * k : 6 * k + 6] = blk
-        H = G.T @ self._W @ G + self.cfg.regularisation * np.eye(12)
-        f = -G.T @ self._W @ desired
+        G = self._wrench_map(point, soles)
+        GW = G.T @ self._W
+        H = GW @ G
+        H[np.diag_indices(12)] += self.cfg.regularisation
+        f = -GW @ desired
         x, _, exitflag, _ = daqp.solve(H, f, self._A, self._bu.copy(), self._bl.copy(), self._sense.copy())
         self.last_exitflag = int(exitflag)
         x = np.asarray(x, dtype=float)
@@ -123,6 +117,17 @@ class ContactWrenchSolver:
             R = soles[h][:3, :3]
             out[h] = np.concatenate([R @ x[6 * k : 6 * k + 3], R @ x[6 * k + 3 : 6 * k + 6]])
         return out
+
+    def _wrench_map(self, point: np.ndarray, soles: dict[Hand, np.ndarray]) -> np.ndarray:
+        """6×12 map from the two local foot wrenches to the net wrench about ``point``."""
+        G = np.zeros((6, 12))
+        for k, h in enumerate(Hand):
+            R = soles[h][:3, :3]
+            c = 6 * k
+            G[:3, c : c + 3] = R
+            G[3:, c + 3 : c + 6] = R
+            G[3:, c : c + 3] = skew(soles[h][:3, 3] - point) @ R
+        return G
 
     def _fallback(self, desired: np.ndarray) -> np.ndarray:
         """Equal split of the vertical load (used only if the QP solver fails)."""

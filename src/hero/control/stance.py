@@ -7,13 +7,14 @@ is kept at zero, so ``mj_rne`` without accelerations returns the pure gravity to
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from hero.errors import InvalidInputError
-from hero.geometry.rotations import matrix_from_quat, quat_from_matrix
+from hero.geometry.rotations import matrix_from_quat
 from hero.geometry.se3 import make_pose
 from hero.robot import g1
 from hero.robot.g1 import Hand
@@ -22,23 +23,29 @@ from hero.robot.model import RobotModel
 
 def log_so3(R: np.ndarray) -> np.ndarray:
     """Rotation vector (axis·angle, rad) of a rotation matrix; exact up to angles near π."""
-    cos = np.clip((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0, -1.0, 1.0)
+    cos = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0, -1.0), 1.0)
     w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2.0
-    sin = np.linalg.norm(w)
-    angle = np.arctan2(sin, cos)
+    sin = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
     if sin < 1e-9:
         return w  # small angle: the skew part is the rotation vector to first order
-    return w * (angle / sin)
+    return w * (math.atan2(sin, cos) / sin)
+
+
+def quat_of(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix (MuJoCo's conversion; the sign is arbitrary)."""
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
+    return q
 
 
 def yaw_rotation(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def yaw_of(R: np.ndarray) -> float:
     """Heading angle of a rotation: the direction its x-axis points to in the ground plane."""
-    return float(np.arctan2(R[1, 0], R[0, 0]))
+    return math.atan2(R[1, 0], R[0, 0])
 
 
 @dataclass(frozen=True)
@@ -71,9 +78,17 @@ class StanceModel:
         self._leg_dof = {h: r.legs[h].dof for h in Hand}
         self._leg_qpos = {h: r.legs[h].qpos for h in Hand}
         self._leg_cols = {h: np.arange(6) + (0 if h is Hand.LEFT else 6) for h in Hand}  # within BODY_JOINTS
+        self._body_qpos = r.body.qpos
+        self._hand_qpos = {h: r.hands[h].qpos for h in Hand}
         self._jacp = np.zeros((3, self.model.nv))
         self._jacr = np.zeros((3, self.model.nv))
+        self._jac = np.zeros((6, self.model.nv))
         self._qfrc = np.zeros(self.model.nv)
+        self._qacc = np.zeros(self.model.nv)
+        self._damping6 = self.leg_ik_cfg.damping * np.eye(6)
+        root = self.model.body_rootid[r.pelvis_body]
+        in_robot = self.model.body_rootid == root
+        self._mass_share = np.where(in_robot, self.model.body_mass, 0.0) / self.mass
         self.lower = self.robot.body_lower_limits
         self.upper = self.robot.body_upper_limits
         self.set_configuration(np.eye(4), g1.default_body_pose())
@@ -83,19 +98,35 @@ class StanceModel:
         self, T_heading_pelvis: np.ndarray, q_body: np.ndarray, q_hands: dict[Hand, np.ndarray] | None = None
     ) -> None:
         """Place the model: pelvis pose (heading frame), 29 body joints, optional finger joints."""
+        self.set_configuration_quat(T_heading_pelvis[:3, 3], quat_of(T_heading_pelvis[:3, :3]), q_body, q_hands)
+
+    def set_configuration_quat(
+        self, position: np.ndarray, quat: np.ndarray, q_body: np.ndarray, q_hands: dict[Hand, np.ndarray] | None = None
+    ) -> None:
+        """Place the model from a pelvis position and unit quaternion (w, x, y, z), see set_configuration."""
         qpos = self.data.qpos
         a = self.robot.free_qpos
-        qpos[a : a + 3] = T_heading_pelvis[:3, 3]
-        qpos[a + 3 : a + 7] = quat_from_matrix(T_heading_pelvis[:3, :3])
-        qpos[self.robot.body.qpos] = q_body
+        qpos[a : a + 3] = position
+        qpos[a + 3 : a + 7] = quat
+        qpos[self._body_qpos] = q_body
         if q_hands is not None:
             for h in Hand:
-                qpos[self.robot.hands[h].qpos] = q_hands[h]
+                qpos[self._hand_qpos[h]] = q_hands[h]
         self._update()
 
     def _update(self) -> None:
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
+
+    def place_kinematics_only(self, T_heading_pelvis: np.ndarray, q_body: np.ndarray) -> None:
+        """Place the model for poses and the centre of mass only (no mj_comPos: no Jacobians, gravity or
+        mass matrix at this configuration until the next set_configuration)."""
+        qpos = self.data.qpos
+        a = self.robot.free_qpos
+        qpos[a : a + 3] = T_heading_pelvis[:3, 3]
+        qpos[a + 3 : a + 7] = quat_of(T_heading_pelvis[:3, :3])
+        qpos[self._body_qpos] = q_body
+        mujoco.mj_kinematics(self.model, self.data)
 
     @property
     def q_body(self) -> np.ndarray:
@@ -124,24 +155,25 @@ class StanceModel:
 
     def com(self) -> np.ndarray:
         """Whole-robot centre of mass in the heading frame."""
-        return self.data.subtree_com[self.robot.pelvis_body].copy()
+        return self._mass_share @ self.data.xipos
 
     def com_jacobian(self) -> np.ndarray:
         """3×nv Jacobian of the whole-robot centre of mass (MuJoCo's free-joint velocity convention)."""
-        J = np.zeros((3, self.model.nv))
+        J = np.empty((3, self.model.nv))
         mujoco.mj_jacSubtreeCom(self.model, self.data, J, self.robot.pelvis_body)
         return J
 
     def site_jacobian(self, site_id: int) -> np.ndarray:
         """6×nv Jacobian [linear; angular] of a site, heading-frame axes."""
-        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, site_id)
-        return np.vstack([self._jacp, self._jacr])
+        J = np.empty((6, self.model.nv))
+        mujoco.mj_jacSite(self.model, self.data, J[:3], J[3:], site_id)
+        return J
 
     def palm_jacobian(self, hand: Hand) -> np.ndarray:
         """6×17 palm Jacobian w.r.t. the upper-body joints, pelvis-frame axes (pelvis held still)."""
         J = self.site_jacobian(self.robot.palm_site[hand])[:, self.robot.upper.dof]
         R = self.data.xmat[self.robot.pelvis_body].reshape(3, 3)
-        return np.vstack([R.T @ J[:3], R.T @ J[3:]])
+        return (R.T @ J.reshape(2, 3, -1)).reshape(6, -1)
 
     def gravity(self) -> np.ndarray:
         """Generalised gravity forces (nv) at the current configuration: the torques that hold it still
@@ -153,9 +185,10 @@ class StanceModel:
     def joint_inertia_torque(self, qdd_body: np.ndarray) -> np.ndarray:
         """M(q)·q̈ on the 29 body joints for body-joint accelerations ``qdd_body`` (base and fingers still)."""
         mujoco.mj_crb(self.model, self.data)
-        qacc = np.zeros(self.model.nv)
+        qacc = self._qacc
+        qacc[:] = 0.0
         qacc[self.robot.body.dof] = qdd_body
-        out = np.zeros(self.model.nv)
+        out = np.empty(self.model.nv)
         mujoco.mj_mulM(self.model, self.data, out, qacc)
         return out[self.robot.body.dof]
 
@@ -170,33 +203,30 @@ class StanceModel:
         """
         q = np.array(q_body, dtype=float)
         cfg = self.leg_ik_cfg
-        a = self.robot.free_qpos
-        self.data.qpos[a : a + 3] = T_heading_pelvis[:3, 3]
-        self.data.qpos[a + 3 : a + 7] = quat_from_matrix(T_heading_pelvis[:3, :3])
-        self.data.qpos[self.robot.body.qpos] = q
-        self._update()
+        self.set_configuration_quat(T_heading_pelvis[:3, 3], quat_of(T_heading_pelvis[:3, :3]), q)
+        d, J = self.data, self._jac
         worst = np.inf
         for _ in range(cfg.max_iterations):
             worst = 0.0
             for h in Hand:
                 s = self.robot.sole_site[h]
                 T_target = soles[h]
-                e = np.concatenate([
-                    T_target[:3, 3] - self.data.site_xpos[s],
-                    log_so3(T_target[:3, :3] @ self.data.site_xmat[s].reshape(3, 3).T),
-                ])
+                e = np.empty(6)
+                e[:3] = T_target[:3, 3] - d.site_xpos[s]
+                e[3:] = log_so3(T_target[:3, :3] @ d.site_xmat[s].reshape(3, 3).T)
                 err = float(e @ e)
                 worst = max(worst, err)
                 if err < cfg.tolerance:
                     continue
-                J = self.site_jacobian(s)[:, self._leg_dof[h]]
-                dq = np.linalg.solve(J.T @ J + cfg.damping * np.eye(6), J.T @ e)
+                mujoco.mj_jacSite(self.model, d, J[:3], J[3:], s)
+                Jl = J[:, self._leg_dof[h]]
+                dq = np.linalg.solve(Jl.T @ Jl + self._damping6, Jl.T @ e)
                 cols = self._leg_cols[h]
                 q[cols] = np.clip(q[cols] + dq, self.lower[cols], self.upper[cols])
-                self.data.qpos[self._leg_qpos[h]] = q[cols]
+                d.qpos[self._leg_qpos[h]] = q[cols]
             if worst < cfg.tolerance:
                 break
-            self._update()
+            self._update()  # MuJoCo's Jacobians need mj_comPos (cdof)
         return q, worst
 
     def balanced_pelvis_pose(

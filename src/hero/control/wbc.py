@@ -104,7 +104,7 @@ class WholeBodyController:
             n = float(np.linalg.norm(e))
             if n > cfg.max_residual:
                 e *= cfg.max_residual / n
-            J = self.stance.palm_jacobian(h)
+            J = self.stance.palm_jacobian(h)  # at the measured configuration (BalanceLayer.measure)
             J[3:] *= cfg.ee_rotation_weight
             rows.append(J)
             errs.append(e)
@@ -120,27 +120,34 @@ class WholeBodyController:
         check_tracker_input(inp)
         cfg = self.cfg
         ref = inp.ref
-        # palm Jacobians at the measured upper body (pelvis frame, so the base pose does not matter)
         if inp.reference_restarted:
             self.correction = np.zeros(17)  # the new reference starts at the measured, corrected posture
-        self.stance.set_configuration(np.eye(4), inp.obs.q, inp.obs.q_hands)
+        # the measured state: palm Jacobians (pelvis frame) and the mass matrix are read at it
+        self.balance.measure(inp.obs, inp.T_heading_pelvis)
         dq = self._ee_correction_step(inp)
         self.correction = np.clip(self.correction + cfg.ee_integral_gain * dq, -cfg.max_correction, cfg.max_correction)
         q_upper = np.clip(ref.q_upper + self.correction, self._lo[12:], self._hi[12:])
         self.correction = q_upper - ref.q_upper  # anti-windup at the joint limits
+        tau_inertia = self._inertia_feedforward(ref.dq_body)
         out = self.balance.step(inp.obs, ref, inp.T_heading_pelvis, q_upper)
         q_target = np.concatenate([out.q_legs, q_upper])
         q_target = np.clip(finite_or(q_target, self._last_q), self._lo, self._hi)
-        dq_target = finite_or(np.concatenate([out.dq_legs, ref.dq_body[12:]]), np.zeros(29))
+        dq_target = np.concatenate([out.dq_legs, ref.dq_body[12:]])
         tau = out.tau_gravity - self._damping * (inp.obs.dq - ref.dq_body)
-        if cfg.inertia_feedforward and self._dq_ref_prev is not None:
-            qdd = np.zeros(29)
-            qdd[12:] = (ref.dq_body[12:] - self._dq_ref_prev[12:]) / self._dt
-            tau = tau + self.stance.joint_inertia_torque(qdd)
-        self._dq_ref_prev = np.array(ref.dq_body, dtype=float)
+        if tau_inertia is not None:
+            tau += tau_inertia
         tau = np.clip(finite_or(tau, np.zeros(29)), -self._effort, self._effort)
         self._last_q = q_target
         return JointCommand(
-            q_target=q_target, dq_target=dq_target, tau_ff=tau,
-            hand_closure={h: float(np.clip(inp.hand_closure.get(h, 0.0), 0.0, 1.0)) for h in Hand},
+            q_target=q_target, dq_target=finite_or(dq_target, np.zeros(29)), tau_ff=tau,
+            hand_closure={h: min(max(float(inp.hand_closure.get(h, 0.0)), 0.0), 1.0) for h in Hand},
         )
+
+    def _inertia_feedforward(self, dq_ref: np.ndarray) -> np.ndarray | None:
+        """M(q)·q̈_ref on the upper body (finite-differenced q̇_ref) at the measured configuration, or None."""
+        prev, self._dq_ref_prev = self._dq_ref_prev, np.array(dq_ref, dtype=float)
+        if not self.cfg.inertia_feedforward or prev is None:
+            return None
+        qdd = np.zeros(29)
+        qdd[12:] = (self._dq_ref_prev[12:] - prev[12:]) / self._dt
+        return self.stance.joint_inertia_torque(qdd)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -16,6 +17,13 @@ def _as_matrix(R: ArrayLike) -> NDArray[np.float64]:
 def matrix_from_quat(quat_wxyz: ArrayLike) -> NDArray[np.float64]:
     """Rotation matrix from a unit quaternion (w, x, y, z); normalises the input."""
     q = np.asarray(quat_wxyz, dtype=float)
+    if q.shape == (4,):  # the 50 Hz hot path: one quaternion, no broadcasting machinery
+        n = float(np.sqrt(q @ q))
+        if n < 1e-12:
+            raise ValueError("zero-norm quaternion")
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, q / n)
+        return R.reshape(3, 3)
     if q.shape[-1] != 4:
         raise ValueError(f"expected quaternions of shape (..., 4), got {q.shape}")
     n = np.linalg.norm(q, axis=-1, keepdims=True)

@@ -159,6 +159,64 @@ def _self_pairs(model_file: str | None, cfg: CollisionConfig) -> tuple[tuple[str
     return tuple(pairs)
 
 
+@dataclass(frozen=True)
+class _SphereFilter:
+    """Lower bounds on every checked pair's distance from bounding spheres: centre distance minus both
+    radii for robot–robot pairs, exact point-to-box distance minus the robot geom's radius for obstacles
+    (axis-aligned boxes in the heading frame). A pair whose bound reaches its clearance cannot collide."""
+
+    pair_geoms: np.ndarray  # (P, 2) int, the robot geom first; P = self pairs then obstacle pairs
+    clearance: np.ndarray  # (P,)
+    self_a: np.ndarray  # (S,) the two robot geoms of each self pair
+    self_b: np.ndarray
+    self_reach2: np.ndarray  # (S,) (radius sum + clearance)²: closer centres may collide
+    box_geom: np.ndarray  # (B,) robot geom of each obstacle pair
+    box_center: np.ndarray  # (B, 3)
+    box_half: np.ndarray  # (B, 3)
+    box_reach2: np.ndarray  # (B,) (radius + clearance)²
+
+    @staticmethod
+    def build(model: mujoco.MjModel, obstacles: tuple[Box, ...], clearance: np.ndarray) -> "_SphereFilter":
+        boxes = {int(model.geom(f"obstacle_{k}").id): box for k, box in enumerate(obstacles)}
+        rb = model.geom_rbound
+        self_rows, box_rows = [], []
+        for a, b, c in zip(model.pair_geom1.astype(int), model.pair_geom2.astype(int), clearance):
+            if a in boxes:
+                a, b = b, a
+            (box_rows if b in boxes else self_rows).append((a, b, float(c)))
+        rows = self_rows + box_rows
+        S = np.array(self_rows, dtype=float).reshape(-1, 3)
+        B = np.array(box_rows, dtype=float).reshape(-1, 3)
+        sa, sb, bg = S[:, 0].astype(int), S[:, 1].astype(int), B[:, 0].astype(int)
+        return _SphereFilter(
+            pair_geoms=np.array([(a, b) for a, b, _ in rows], dtype=int).reshape(-1, 2),
+            clearance=np.array([c for _, _, c in rows], dtype=float),
+            self_a=sa, self_b=sb, self_reach2=(rb[sa] + rb[sb] + S[:, 2]) ** 2,
+            box_geom=bg,
+            box_center=np.array([boxes[int(b)][0] for b in B[:, 1]], dtype=float).reshape(-1, 3),
+            box_half=np.array([boxes[int(b)][1] for b in B[:, 1]], dtype=float).reshape(-1, 3),
+            box_reach2=(rb[bg] + B[:, 2]) ** 2,
+        )
+
+    def candidates(self, geom_xpos: np.ndarray) -> np.ndarray:
+        """Indices (into ``pair_geoms``) of the pairs that may be closer than their clearance, nearest
+        bound first."""
+        d = np.take(geom_xpos, self.self_a, axis=0)
+        d -= np.take(geom_xpos, self.self_b, axis=0)
+        d *= d
+        d2_self = d[:, 0] + d[:, 1] + d[:, 2]
+        g = np.take(geom_xpos, self.box_geom, axis=0)
+        g -= self.box_center
+        np.abs(g, out=g)
+        g -= self.box_half
+        np.maximum(g, 0.0, out=g)
+        g *= g
+        d2_box = g[:, 0] + g[:, 1] + g[:, 2]
+        slack = np.concatenate((d2_self - self.self_reach2, d2_box - self.box_reach2))
+        close = np.flatnonzero(slack < 0.0)
+        return close[np.argsort(slack[close])]
+
+
 class CollisionWorld:
     """Self-collision and obstacle checks for a whole-body configuration (q_body, T_heading_pelvis).
 
@@ -202,6 +260,11 @@ class CollisionWorld:
         self._pair_clearance = {frozenset((self.model.geom(a).id, self.model.geom(b).id)): c for a, b, c in pairs}
         self._fingers_open = {h: g1.hand_pose(h, 0.0) for h in Hand}
         self._quat = np.zeros(4)
+        self._margins_set: np.ndarray | None = None
+        self._body_qpos = np.asarray(self.robot.body.qpos, dtype=int)
+        for h in Hand:
+            self.data.qpos[self.robot.hands[h].qpos] = self._fingers_open[h]
+        self._filter = _SphereFilter.build(self.model, self.obstacles, self._clearance_margin)
 
     @classmethod
     def from_scene(cls, scene: SceneConfig, config: CollisionConfig | None = None) -> "CollisionWorld":
@@ -223,20 +286,30 @@ class CollisionWorld:
         qpos[f : f + 3] = T[:3, 3]
         mujoco.mju_mat2Quat(self._quat, T[:3, :3].ravel())
         qpos[f + 3 : f + 7] = self._quat
-        qpos[self.robot.body.qpos] = q_body
-        for h in Hand:
-            qpos[self.robot.hands[h].qpos] = self._fingers_open[h]
+        qpos[self._body_qpos] = q_body  # the fingers stay open: set once in __init__
         mujoco.mj_kinematics(self.model, self.data)
 
     def _collide(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray, margins: np.ndarray) -> int:
         self._pose(q_body, T_heading_pelvis)
-        self.model.pair_margin[:] = margins
+        if self._margins_set is not margins:  # writing 700+ margins costs more than the check of a pose
+            self.model.pair_margin[:] = margins
+            self._margins_set = margins
         mujoco.mj_collision(self.model, self.data)
         return int(self.data.ncon)
 
     def in_collision(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> bool:
-        """True when any checked pair is closer than its clearance (or penetrates)."""
-        return self._collide(q_body, T_heading_pelvis, self._clearance_margin) > 0
+        """True when any checked pair is closer than its clearance (or penetrates).
+
+        Bounding spheres (and the exact point-to-box distance for obstacles) rule out most pairs at once;
+        only the rest get MuJoCo's exact distance, nearest first, stopping at the first pair too close.
+        Same answer as ``contacts(...) != []`` (tests check this)."""
+        self._pose(q_body, T_heading_pelvis)
+        f = self._filter
+        for k in f.candidates(self.data.geom_xpos):
+            c = f.clearance[k]
+            if mujoco.mj_geomDistance(self.model, self.data, f.pair_geoms[k, 0], f.pair_geoms[k, 1], c, None) < c:
+                return True
+        return False
 
     def contacts(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray, within: float | None = None) -> list[ContactReport]:
         """Checked pairs closer than their clearance (``within=None``) or than ``within`` metres, nearest first."""

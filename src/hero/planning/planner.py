@@ -3,15 +3,22 @@
 The paper plans with cuRobo on the GPU; on the CPU we plan the path with OMPL and time it with Ruckig:
 
 1. Path. The 17 upper-body joints plus one progress coordinate s ∈ [0, 1] that carries the legs and the
-   pelvis from start to goal (legs linear in s, pelvis translation linear, rotation slerp). The straight
-   segment is tried first; if any configuration on it collides, RRTConnect searches the 18-D box of joint
-   limits × progress, and the path is shortcut.
-2. Time. Ruckig moves every joint (and a scaled pelvis-progress coordinate) segment by segment, rest to rest
-   at each interior waypoint, under velocity, acceleration and jerk limits, from the measured joint velocity
-   to rest at the goal; segments are stretched so that the whole reach lasts at least the reference
-   implementation's T_reach (facts §5). Each segment's duration is a multiple of dt, so samples land on it.
-3. Verification. The sampled reference is rejected (PlanningError) unless every sample is collision-free,
-   within joint limits and within the velocity/acceleration limits by finite differences.
+   pelvis from start to goal (legs linear in s, pelvis translation linear, rotation slerp). Tried in order:
+   (a) the straight segment; (b) a lift detour, what a person does over a table: the palm rises from the
+   start (beside the hip) to above the table top, moves over to above the goal and comes down onto it;
+   the rising and lowering parts follow a straight palm line by differential IK of the active arm (the
+   lowering part is traced backwards from the goal configuration, so it ends there exactly), the idle arm
+   swings out a little on the way; (c) RRTConnect in the 18-D box of joint limits × progress (seeded per
+   plan), shortcut. Every candidate polyline is checked segment by segment at a joint resolution.
+2. Time. A C¹ piecewise-cubic path through the waypoints (shape-preserving tangents, so no coordinate
+   overshoots its neighbouring waypoints; the start tangent continues the measured joint velocity) is
+   timed by one scalar Ruckig profile under velocity / acceleration / jerk limits bounded through the
+   path's derivatives, stretched to at least the reference implementation's T_reach (facts §5): the arm
+   does not stop at interior waypoints. If that smooth path fails verification, the same waypoints are
+   retried with zero tangents at interior waypoints, which traces the checked polyline exactly (stopping
+   at each waypoint).
+3. Verification. The sampled reference is rejected unless every sample is collision-free, within joint
+   limits and within the velocity/acceleration limits by finite differences.
 """
 
 from __future__ import annotations
@@ -25,7 +32,8 @@ from numpy.typing import ArrayLike, NDArray
 from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
-from scipy.spatial.transform import Rotation
+from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
+from scipy.spatial.transform import Rotation, Slerp
 
 from hero.errors import InvalidInputError, PlanningError
 from hero.kinematics.fk import Kinematics
@@ -40,6 +48,29 @@ _UPPER = g1.UPPER_BODY_SLICE
 _LEGS = g1.LOWER_BODY_SLICE
 _N_UPPER = 17
 _LIMIT_TOL = 1e-9
+# The active arm's 7 joints inside the 17 upper-body coordinates (BODY_JOINTS order, waist first).
+_ARM = {Hand.LEFT: slice(3, 10), Hand.RIGHT: slice(10, 17)}
+_SHOULDER_ROLL = 1  # within an arm's 7 joints
+_STRETCH_TRIES = 6  # times a smooth path's duration is stretched to meet the limits
+_TABLE_MARGIN = 0.10  # m: a table counts as "under the goal" when the goal palm lies within this of its top
+
+
+@dataclass(frozen=True)
+class LiftDetour:
+    """One try of the lift detour: palm up beside the body, over to above the goal, down onto it."""
+
+    height: float = 0.15  # m, palm height above the table top under the goal while moving over it
+    lateral: float = 0.0  # m, extra outward palm offset while rising (keeps the upper arm off the torso)
+    s_up: float = 0.3  # progress of legs / pelvis / waist when the palm is up
+    s_over: float = 0.7  # progress when the palm is above the goal
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.height) and 0.0 <= self.height <= 0.5):
+            raise InvalidInputError(f"LiftDetour.height must lie in [0, 0.5] m, got {self.height}")
+        if not (np.isfinite(self.lateral) and 0.0 <= self.lateral <= 0.3):
+            raise InvalidInputError(f"LiftDetour.lateral must lie in [0, 0.3] m, got {self.lateral}")
+        if not 0.0 <= self.s_up <= self.s_over <= 1.0:
+            raise InvalidInputError(f"LiftDetour needs 0 ≤ s_up ≤ s_over ≤ 1, got {self.s_up}, {self.s_over}")
 
 
 @dataclass(frozen=True)
@@ -65,6 +96,12 @@ class PlannerConfig:
     collision_check_resolution: float = 0.05  # rad: largest joint step between two checked configurations
     ompl_time_budget: float = 1.0  # s for RRTConnect, all attempts together
     start_limit_tolerance: float = 0.05  # rad a start joint may lie outside its limits (it is clipped in)
+    seed: int = 0  # OMPL is reseeded from this at every plan, so plans are deterministic
+    # Lift detours, tried in order after the straight segment (our choice, measured on the benchmark goals).
+    lift_detours: tuple[LiftDetour, ...] = (LiftDetour(), LiftDetour(height=0.2, lateral=0.06))
+    lift_steps: int = 4  # waypoints along each traced palm line (rising, lowering)
+    lift_orientation_weight: float = 0.3  # m/rad: palm rotation against position in the traced lines
+    idle_arm_abduction: float = 0.2  # rad, the idle arm swings out this much while the palm rises
 
     def __post_init__(self) -> None:
         def check(name: str, lo: float, hi: float) -> None:
@@ -87,6 +124,14 @@ class PlannerConfig:
         check("collision_check_resolution", 1e-3, 0.5)
         check("ompl_time_budget", 0.01, 60.0)
         check("start_limit_tolerance", 0.0, 0.5)
+        check("lift_orientation_weight", 0.0, 10.0)
+        check("idle_arm_abduction", 0.0, 1.0)
+        if int(self.lift_steps) != self.lift_steps or not 1 <= self.lift_steps <= 50:
+            raise InvalidInputError(f"PlannerConfig.lift_steps must be an integer in [1, 50], got {self.lift_steps}")
+        if int(self.seed) != self.seed or self.seed < 0:
+            raise InvalidInputError(f"PlannerConfig.seed must be an integer ≥ 0, got {self.seed}")
+        if not all(isinstance(d, LiftDetour) for d in self.lift_detours):
+            raise InvalidInputError("PlannerConfig.lift_detours must hold LiftDetour values")
 
     def duration_floor(self, palm_path: float, base_travel: float) -> float:
         """facts §5: T_reach = clip(0.8 + 1.6·path + 0.35·base_travel, 1.5, 6.0)·time_scale."""
@@ -106,23 +151,35 @@ class _WholeBodyPath:
         self.base_travel = float(np.linalg.norm(self.p1 - self.p0))
         self._T0 = T_start.copy()
         self.moves = self.base_travel > 0.0 or bool(np.any(self.rotvec != 0.0))
+        self._R0m = T_start[:3, :3].copy()
+        self._angle = float(np.linalg.norm(self.rotvec))
+        axis = self.rotvec / self._angle if self._angle > 0.0 else np.zeros(3)
+        self._K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+        self._K2 = self._K @ self._K
         # Pelvis progress as a joint-like coordinate λ ∈ [0, pelvis_range]: moving λ at the joint velocity
         # limit moves the pelvis at its own speed limits.
         self.pelvis_range = cfg.max_velocity * max(
             self.base_travel / cfg.max_pelvis_speed, float(np.linalg.norm(self.rotvec)) / cfg.max_pelvis_angular_speed
         )
+        # (upper joints, s) → joint-like units: s moves the legs and the pelvis progress by this much
+        self.scale = np.ones(_N_UPPER + 1)
+        self.scale[_N_UPPER] = max(self.pelvis_range, float(np.abs(self.legs1 - self.legs0).max(initial=0.0)))
 
     def legs(self, s: NDArray | float) -> NDArray:
         s = np.asarray(s, dtype=float)[..., None]
         return self.legs0 + s * (self.legs1 - self.legs0)
 
     def pelvis(self, s: NDArray | float) -> NDArray:
-        """(…, 4, 4) pelvis poses at progress s (clipped to [0, 1])."""
+        """(…, 4, 4) pelvis poses at progress s (clipped to [0, 1]); the rotation by Rodrigues' formula
+        (scipy's Rotation costs ~100 µs a call, and this runs once per collision check)."""
         s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
         flat = np.atleast_1d(s).ravel()
         T = np.broadcast_to(self._T0, (flat.size, 4, 4)).copy()
         if self.moves:
-            T[:, :3, :3] = (self.R0 * Rotation.from_rotvec(flat[:, None] * self.rotvec)).as_matrix()
+            theta = flat * self._angle
+            sin, cos = np.sin(theta)[:, None, None], np.cos(theta)[:, None, None]
+            R_rel = np.eye(3) + sin * self._K + (1.0 - cos) * self._K2
+            T[:, :3, :3] = self._R0m @ R_rel
             T[:, :3, 3] = self.p0 + flat[:, None] * (self.p1 - self.p0)
         return T.reshape(s.shape + (4, 4))
 
@@ -133,22 +190,104 @@ class _WholeBodyPath:
         return q
 
 
-class _Segment:
-    """A timed piece of the reference: either a Ruckig trajectory of every coordinate (``a``/``b`` None),
-    or a scalar Ruckig profile σ(t) ∈ [0, 1] along the straight segment a → b (``traj`` None: at rest)."""
+class _Spline:
+    """C¹ piecewise-cubic x(u), u ∈ [0, 1], through (K, 18) waypoints, knots spaced by segment length.
+    ``smooth``: shape-preserving (PCHIP) tangents, so no coordinate overshoots its neighbouring waypoints; otherwise zero tangents at interior waypoints and chord tangents at the ends,
+    which traces the polyline exactly. ``start_tangent`` replaces the tangent at u = 0 (a moving start)."""
 
-    def __init__(self, traj: ruckig.Trajectory | None, a: NDArray | None, b: NDArray | None, duration: float = 0.0):
-        self.traj, self.a, self.b = traj, a, b
-        self.duration = float(traj.duration) if traj is not None else duration
+    def __init__(self, xs: NDArray, scale: NDArray, smooth: bool, start_tangent: NDArray | None = None):
+        self.knots = _knots(xs, scale)
+        secant = np.diff(xs, axis=0) / np.diff(self.knots)[:, None]
+        if len(xs) == 2:
+            m = np.stack([secant[0], secant[0]])
+        elif smooth:
+            m = PchipInterpolator(self.knots, xs, axis=0).derivative()(self.knots)
+        else:
+            m = np.zeros_like(xs)
+            m[0], m[-1] = secant[0], secant[-1]
+        if start_tangent is not None:
+            m[0] = start_tangent
+        self.curve = CubicHermiteSpline(self.knots, xs, m, axis=0)
+        self.d1 = self.curve.derivative()
 
-    def at(self, t: float) -> tuple[NDArray, NDArray]:
-        if self.a is None:
-            p, v, _ = self.traj.at_time(t)
-            return np.asarray(p), np.asarray(v)
-        if self.traj is None:
-            return self.a.copy(), np.zeros_like(self.a)
-        p, v, _ = self.traj.at_time(t)
-        return self.a + p[0] * (self.b - self.a), v[0] * (self.b - self.a)
+    def speed_bound(self, scale: NDArray) -> float:
+        """Largest |dx/du| over the path (scaled coordinates), from a fine grid over every piece."""
+        f = np.linspace(0.0, 1.0, 17)
+        u = np.concatenate([a + f * (b - a) for a, b in zip(self.knots[:-1], self.knots[1:])])
+        return float(np.abs(self.d1(u) * scale).max())
+
+
+def _knots(xs: NDArray, scale: NDArray) -> NDArray:
+    """Knots in [0, 1] spaced by each segment's length (scaled coordinates)."""
+    chord = np.linalg.norm(np.diff(xs, axis=0) * scale, axis=1)
+    return np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
+
+
+def _start_tangent(xs: NDArray, scale: NDArray, smooth: bool) -> NDArray:
+    """The tangent the spline uses at u = 0 when the start is at rest."""
+    u = _knots(xs, scale)
+    if len(xs) == 2 or not smooth:
+        return (xs[1] - xs[0]) / u[1]
+    return PchipInterpolator(u, xs, axis=0).derivative()(0.0)
+
+
+class _PathTiming:
+    """Time-scaling u(t) of a spline path by a forward–backward pass on a fine grid of u: the path speed u̇
+    is capped by the velocity limit (|x'| u̇ ≤ v) and half the acceleration limit for the curvature term
+    (|x''| u̇² ≤ a/2), and changes at most by the other half (|x'| |ü| ≤ a/2); piecewise-constant ü between
+    grid points. Starts at u̇0 and ends at rest; slows down only where the path bends."""
+
+    def __init__(self, spline: _Spline, scale: NDArray, cfg: PlannerConfig, u_dot0: float):
+        inner = np.linspace(1e-9, 1.0 - 1e-9, 24)  # both sides of every knot (x'' jumps there)
+        u = np.concatenate([a + inner * (b - a) for a, b in zip(spline.knots[:-1], spline.knots[1:])])
+        self.u = np.concatenate([[0.0], u, [1.0]])
+        x1 = np.abs(spline.d1(self.u) * scale).max(axis=1)
+        x2 = np.abs(spline.curve.derivative(2)(self.u) * scale).max(axis=1)
+        with np.errstate(divide="ignore"):
+            self.w_cap = np.minimum((cfg.max_velocity / x1) ** 2, 0.5 * cfg.max_acceleration / x2)  # u̇² caps
+            acc = 0.5 * cfg.max_acceleration / np.maximum(x1[:-1], x1[1:])
+        self.acc = np.minimum(acc, 1e12)
+        self.du = np.diff(self.u)
+        self.w0 = u_dot0**2
+
+    def _profile(self, cruise: float) -> tuple[NDArray, NDArray]:
+        """u̇² at the grid points and the time at each, with u̇ also capped at ``cruise``."""
+        cap = np.minimum(self.w_cap, cruise**2)
+        w = np.empty_like(self.u)
+        w[0] = self.w0
+        reach = 2.0 * self.acc * self.du
+        for i in range(len(self.du)):
+            w[i + 1] = min(cap[i + 1], w[i] + reach[i])
+        w[-1] = 0.0
+        for i in range(len(self.du) - 1, -1, -1):
+            w[i] = min(w[i], w[i + 1] + reach[i])
+        v = np.sqrt(w)
+        dt = 2.0 * self.du / np.maximum(v[:-1] + v[1:], 1e-12)
+        return w, np.concatenate([[0.0], np.cumsum(dt)])
+
+    def sample(self, floor: float, dt: float, stretch: float) -> tuple[NDArray, NDArray]:
+        """(u, u̇) every dt; the profile is slowed (cruise cap, or uniformly from rest) to last ≥ floor, then
+        stretched to a whole number of samples (and by ``stretch``)."""
+        w, t = self._profile(np.inf)
+        if t[-1] < floor and self.w0 > 0.0:  # moving start: keep u̇0, lower the cruise speed
+            lo, hi = 0.0, float(np.sqrt(w.max()))
+            for _ in range(12):
+                mid = 0.5 * (lo + hi)
+                w_mid, t_mid = self._profile(mid)
+                lo, hi = (lo, mid) if t_mid[-1] < floor else (mid, hi)
+            w, t = self._profile(hi)
+        total = max(t[-1], floor) * stretch
+        n = int(np.ceil(total / dt - 1e-9))
+        k = n * dt / t[-1]  # uniform time stretch factor ≥ 1
+        v = np.sqrt(w)
+        acc = (w[1:] - w[:-1]) / (2.0 * self.du)
+        ts = np.minimum(np.arange(n + 1) * dt / k, t[-1])
+        i = np.clip(np.searchsorted(t, ts, side="right") - 1, 0, len(self.du) - 1)
+        tau = ts - t[i]
+        u = np.clip(self.u[i] + v[i] * tau + 0.5 * acc[i] * tau**2, 0.0, 1.0)
+        u_dot = np.maximum(v[i] + acc[i] * tau, 0.0) / k
+        u[-1], u_dot[-1] = 1.0, 0.0
+        return u, u_dot
 
 
 class ReferencePlanner:
@@ -161,8 +300,9 @@ class ReferencePlanner:
         robot = collision_world.robot
         self.lower = robot.body_lower_limits
         self.upper = robot.body_upper_limits
-        self._dofs = 29 + 1  # body joints + pelvis progress
         self.last_used_ompl = False  # whether the last successful plan needed the OMPL fallback
+        self.last_strategy = ""  # "straight", "lift" or "ompl": the path of the last successful plan
+        self.last_smooth = False  # whether the last plan passed its interior waypoints without stopping
 
     # ------------------------------------------------------------------ public
     def plan(
@@ -174,7 +314,10 @@ class ReferencePlanner:
         hand: Hand,
         dq_body_start: ArrayLike | None = None,
     ) -> ReferenceTrajectory:
-        """A verified reference from the start state to rest at the goal (raises PlanningError)."""
+        """A verified reference from the start state to rest at the goal (raises PlanningError).
+
+        Afterwards ``last_strategy`` names the path used ("straight", "lift" or "ompl") and
+        ``last_smooth`` whether it was timed without stopping at interior waypoints."""
         cfg = self.config
         q0, T0, q1, T1, dq0 = self._check_inputs(
             q_body_start, T_heading_pelvis_start, q_body_goal, T_heading_pelvis_goal, hand, dq_body_start
@@ -185,28 +328,40 @@ class ReferencePlanner:
                 raise PlanningError(f"{name} configuration in collision: {_describe(hits)}")
         path = _WholeBodyPath(q0, T0, q1, T1, cfg)
         t_start = time.perf_counter()
-
-        reason = ""
         a, b = np.append(q0[_UPPER], 0.0), np.append(q1[_UPPER], 1.0)  # (upper joints, progress s)
-        if self._segment_free(path, a, b):
-            traj, reason = self._time_and_verify(path, np.stack([a, b]), q0, dq0, hand)
+        reasons = []
+        candidates = [("straight", lambda: np.stack([a, b]))]
+        candidates += [("lift", lambda d=d: self._lift_waypoints(path, a, b, hand, d)) for d in cfg.lift_detours]
+        for strategy, make in candidates:
+            waypoints = make()
+            if not self._polyline_free(path, waypoints):
+                continue
+            traj, reason = self._time_and_verify(path, waypoints, dq0, hand)
             if traj is not None:
-                self.last_used_ompl = False
-                return traj
+                return self._done(traj, strategy)
+            reasons.append(f"{strategy}: {reason}")
         # OMPL fallback, retried while the budget lasts (a found path can still fail verification).
+        attempt = 0
         while time.perf_counter() - t_start < cfg.ompl_time_budget:
             remaining = cfg.ompl_time_budget - (time.perf_counter() - t_start)
-            waypoints = self._ompl_path(path, a, b, remaining)
+            waypoints = self._ompl_path(path, a, b, remaining, cfg.seed + attempt)
+            attempt += 1
             if waypoints is None:
-                reason = "RRTConnect found no collision-free path" + (f" (earlier: {reason})" if reason else "")
+                reasons.append("RRTConnect found no collision-free path")
                 break
-            traj, reason = self._time_and_verify(path, waypoints, q0, dq0, hand)
+            traj, reason = self._time_and_verify(path, waypoints, dq0, hand)
             if traj is not None:
-                self.last_used_ompl = True
-                return traj
+                return self._done(traj, "ompl")
+            reasons.append(f"ompl: {reason}")
         raise PlanningError(
-            f"no verified reference within the OMPL time budget ({cfg.ompl_time_budget:.2f} s): {reason}"
+            f"no verified reference within the OMPL time budget ({cfg.ompl_time_budget:.2f} s): {'; '.join(reasons)}"
         )
+
+    def _done(self, traj: tuple[ReferenceTrajectory, bool], strategy: str) -> ReferenceTrajectory:
+        self.last_strategy = strategy
+        self.last_used_ompl = strategy == "ompl"
+        self.last_smooth = traj[1]
+        return traj[0]
 
     # ------------------------------------------------------------------ inputs
     def _check_inputs(self, qs, Ts, qg, Tg, hand, dqs):
@@ -244,17 +399,95 @@ class ReferencePlanner:
         return not self.world.in_collision(path.body(x[:_N_UPPER], s), path.pelvis(s))
 
     def _segment_free(self, path: _WholeBodyPath, a: NDArray, b: NDArray) -> bool:
-        step = np.abs(b - a)
-        step[_N_UPPER] *= max(path.pelvis_range, float(np.abs(path.legs1 - path.legs0).max(initial=0.0)))
-        n = max(1, int(np.ceil(step.max() / self.config.collision_check_resolution)))
-        return all(self._valid(path, a + (b - a) * k / n) for k in range(1, n + 1))
+        """Every configuration on a → b, at the joint resolution, from the far end back (a is known free)."""
+        n = max(1, int(np.ceil(np.abs((b - a) * path.scale).max() / self.config.collision_check_resolution)))
+        return all(self._valid(path, a + (b - a) * k / n) for k in range(n, 0, -1))
 
-    def _ompl_path(self, path: _WholeBodyPath, a: NDArray, b: NDArray, budget: float) -> NDArray | None:
-        """RRTConnect in (17 upper joints × progress), then shortcutting; None when no exact path in time."""
+    def _polyline_free(self, path: _WholeBodyPath, waypoints: NDArray) -> bool:
+        """Waypoints first (cheap early exit), then every segment."""
+        if not all(self._valid(path, x) for x in waypoints[1:-1]):
+            return False
+        return all(self._segment_free(path, x, y) for x, y in zip(waypoints[:-1], waypoints[1:]))
+
+    # ------------------------------------------------------------------ lift detour
+    def _lift_waypoints(self, path: _WholeBodyPath, a: NDArray, b: NDArray, hand: Hand, d: LiftDetour) -> NDArray:
+        """Palm up beside the body, over to above the goal, down onto it: (K, 18) waypoints a … b.
+
+        The rising part traces a straight palm line from the start with the other coordinates moving to
+        progress ``d.s_up`` (the idle arm to its goal pose, swung out); the lowering part is traced from
+        the goal backwards to progress ``d.s_over``; the middle is one straight joint-space segment."""
+        p_start, _ = self._palm(path, a, hand)
+        p_goal, R_goal = self._palm(path, b, hand)
+        z = max(p_goal[2], p_start[2], self._table_top_under(p_goal) + d.height)
+        outward = np.sign(p_start[1]) * (max(abs(p_start[1]), abs(p_goal[1])) + d.lateral)
+        idle = _ARM[Hand.LEFT if hand is Hand.RIGHT else Hand.RIGHT]
+        up = a + d.s_up * (b - a)
+        up[idle] = b[idle]
+        up[idle.start + _SHOULDER_ROLL] += self.config.idle_arm_abduction * (1.0 if hand is Hand.RIGHT else -1.0)  # outwards
+        over = a + d.s_over * (b - a)
+        over[idle] = b[idle]
+        rising = self._trace(path, a, up, hand, np.array([p_start[0], outward, z]), R_goal)
+        lowering = self._trace(path, b, over, hand, np.array([p_goal[0], p_goal[1], z]), R_goal)
+        return np.vstack([a[None], rising, lowering[::-1], b[None]])
+
+    def _table_top_under(self, p: NDArray) -> float:
+        """Highest obstacle top whose footprint holds the point's xy (within _TABLE_MARGIN); −inf if none."""
+        tops = [c[2] + h[2] for c, h in self.world.obstacles
+                if abs(p[0] - c[0]) <= h[0] + _TABLE_MARGIN and abs(p[1] - c[1]) <= h[1] + _TABLE_MARGIN]
+        return max(tops, default=-np.inf)
+
+    def _palm(self, path: _WholeBodyPath, x: NDArray, hand: Hand) -> tuple[NDArray, NDArray]:
+        """Palm position and rotation in the heading frame at x = (upper joints, s)."""
+        s = float(np.clip(x[_N_UPPER], 0.0, 1.0))
+        T = path.pelvis(s) @ self.kinematics.T_pelvis_palm(hand, path.body(x[:_N_UPPER], s))
+        return T[:3, 3], T[:3, :3]
+
+    def _trace(self, path: _WholeBodyPath, x_from: NDArray, x_to: NDArray, hand: Hand,
+               p_end: NDArray, R_end: NDArray) -> NDArray:
+        """(lift_steps, 18): the active arm moves the palm along the straight line to p_end (rotation slerped
+        to R_end) by damped least squares, while every other coordinate goes linearly to x_to."""
+        cfg = self.config
+        arm = _ARM[hand]
+        lo, hi = self.lower[_UPPER][arm], self.upper[_UPPER][arm]
+        p0, R0 = self._palm(path, x_from, hand)
+        slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([R0, R_end])))
+        x = x_from.copy()
+        out = np.empty((cfg.lift_steps, len(x)))
+        for k in range(1, cfg.lift_steps + 1):
+            f = k / cfg.lift_steps
+            q_arm = x[arm].copy()
+            x = x_from + f * (x_to - x_from)
+            x[arm] = q_arm
+            target_p, target_R = p0 + f * (p_end - p0), slerp(f).as_matrix()
+            for _ in range(2 if k < cfg.lift_steps else 4):
+                x[arm] = np.clip(x[arm] + self._arm_step(path, x, hand, target_p, target_R), lo, hi)
+            out[k - 1] = x
+        return out
+
+    def _arm_step(self, path: _WholeBodyPath, x: NDArray, hand: Hand, p: NDArray, R: NDArray) -> NDArray:
+        """One damped least-squares step of the active arm towards palm pose (p, R) in the heading frame."""
+        w = self.config.lift_orientation_weight
+        s = float(np.clip(x[_N_UPPER], 0.0, 1.0))
+        q = path.body(x[:_N_UPPER], s)
+        T_pelvis = path.pelvis(s)
+        T = T_pelvis @ self.kinematics.T_pelvis_palm(hand, q)
+        e = np.concatenate([p - T[:3, 3], w * _rotvec(R @ T[:3, :3].T)])
+        J = self.kinematics.palm_jacobian_body(hand, q)[:, 12:][:, _ARM[hand]]
+        Rp = T_pelvis[:3, :3]
+        J = np.vstack([Rp @ J[:3], w * (Rp @ J[3:])])
+        step = np.linalg.solve(J.T @ J + 1e-2 * np.eye(7), J.T @ e)
+        return step * min(1.0, 0.3 / max(float(np.abs(step).max()), 1e-12))  # ≤ 0.3 rad per step
+
+    def _ompl_path(self, path: _WholeBodyPath, a: NDArray, b: NDArray, budget: float, seed: int) -> NDArray | None:
+        """RRTConnect in (17 upper joints × progress), then shortcutting; None when no exact path in time.
+        OMPL's generator is reseeded first, so the same inputs give the same path."""
         cfg = self.config
         dim = _N_UPPER + 1
         # The progress axis is scaled like a joint moving the legs/pelvis the same amount.
-        s_scale = max(path.pelvis_range, float(np.abs(path.legs1 - path.legs0).max(initial=0.0)), 1e-2)
+        s_scale = max(float(path.scale[_N_UPPER]), 1e-2)
+        ou.setLogLevel(ou.LOG_NONE)  # reseeding after first use logs an error, but works
+        ou.RNG.setSeed(int(seed) + 1)  # OMPL rejects seed 0
+        ou.setLogLevel(ou.LOG_ERROR)
         space = ob.RealVectorStateSpace(dim)
         bounds = ob.RealVectorBounds(dim)
         for i in range(_N_UPPER):
@@ -300,16 +533,106 @@ class ReferencePlanner:
 
     # ------------------------------------------------------------------ time
     def _time_and_verify(
-        self, path: _WholeBodyPath, waypoints: NDArray, q0: NDArray, dq0: NDArray, hand: Hand
-    ) -> tuple[ReferenceTrajectory | None, str]:
+        self, path: _WholeBodyPath, waypoints: NDArray, dq0: NDArray, hand: Hand
+    ) -> tuple[tuple[ReferenceTrajectory, bool] | None, str]:
+        """The smooth timing through the waypoints, else the exact polyline (stopping at each waypoint)."""
+        waypoints = _distinct(waypoints, path.scale)
+        reason = ""
+        for smooth in ((True, False) if len(waypoints) > 2 else (True,)):
+            try:
+                pos, vel = self._timed_samples(path, waypoints, dq0, hand, smooth)
+            except PlanningError as exc:
+                reason = str(exc)
+                continue
+            traj, reason = self._reference(path, pos, vel, hand)
+            if traj is not None:
+                return (traj, smooth), ""
+        return None, reason
+
+    def _timed_samples(
+        self, path: _WholeBodyPath, xs: NDArray, dq0: NDArray, hand: Hand, smooth: bool
+    ) -> tuple[NDArray, NDArray]:
+        """(T, 18) positions and velocities every dt along the spline through xs, from the start velocity to
+        rest, lasting at least the facts §5 floor."""
+        cfg = self.config
+        if len(xs) < 2:  # start == goal: hold for the floor
+            n = int(np.ceil(cfg.duration_floor(0.0, 0.0) / cfg.dt - 1e-9)) + 1
+            return np.repeat(xs[:1], n, axis=0), np.zeros((n, xs.shape[1]))
+        u_dot0, tangent = self._start_rate(xs, dq0, path.scale, smooth)
+        spline = _Spline(xs, path.scale, smooth, tangent)
+        floor = cfg.duration_floor(self._palm_path_length(path, xs, hand), path.base_travel)
+        if len(xs) == 2:  # a straight segment: one jerk-limited Ruckig profile along it, exact
+            return self._straight_samples(spline, path.scale, u_dot0, floor)
+        timing = _PathTiming(spline, path.scale, cfg, u_dot0)
+        stretch = 1.0
+        for _ in range(_STRETCH_TRIES):
+            u, u_dot = timing.sample(floor, cfg.dt, stretch)
+            pos = spline.curve(u)
+            ratio = self._limit_ratio(pos * path.scale)
+            if ratio <= 1.0:
+                return pos, spline.d1(u) * u_dot[:, None]
+            stretch *= ratio * 1.02
+        raise PlanningError(f"the path could not be timed within the limits in {_STRETCH_TRIES} stretches")
+
+    def _straight_samples(self, spline: "_Spline", scale: NDArray, u_dot0: float, floor: float) -> tuple[NDArray, NDArray]:
+        """Ruckig along a straight segment: joint limits divided by the largest coordinate change."""
+        cfg = self.config
+        p1 = spline.speed_bound(scale)
+        profile = self._ruckig(u_dot0, cfg.max_velocity / p1, cfg.max_acceleration / p1, cfg.max_jerk / p1, floor)
+        n = int(round(profile.duration / cfg.dt))
+        t = np.minimum(np.arange(n + 1) * cfg.dt, profile.duration)
+        uv = np.array([profile.at_time(float(tk))[:2] for tk in t])[:, :, 0]
+        u = np.clip(uv[:, 0], 0.0, 1.0)
+        return spline.curve(u), spline.d1(u) * uv[:, 1:2]
+
+    def _limit_ratio(self, x: NDArray) -> float:
+        """How far sampled (scaled) coordinates exceed the velocity / acceleration limits: ≤ 1 when within;
+        stretching the timing uniformly by this factor brings them to the limits."""
+        cfg = self.config
+        ratio = np.abs(np.diff(x, axis=0)).max(initial=0.0) / cfg.dt / cfg.max_velocity
+        if len(x) > 2:
+            acc = np.abs(np.diff(x, n=2, axis=0)).max() / cfg.dt**2 / cfg.max_acceleration
+            ratio = max(ratio, np.sqrt(acc))
+        return float(ratio)
+
+    def _start_rate(self, xs: NDArray, dq0: NDArray, scale: NDArray, smooth: bool) -> tuple[float, NDArray | None]:
+        """(u̇ at t = 0, the spline's start tangent or None): a moving start keeps its upper-body velocity by
+        pointing the tangent along it, sized like the tangent a start at rest would get."""
+        if not np.any(dq0[_UPPER] != 0.0):
+            return 0.0, None
+        rest = _start_tangent(xs, scale, smooth)
+        u_dot0 = float(np.linalg.norm(dq0[_UPPER]) / max(np.linalg.norm(rest[:_N_UPPER]), 1e-9))
+        tangent = rest.copy()
+        tangent[:_N_UPPER] = dq0[_UPPER] / u_dot0
+        return u_dot0, tangent
+
+    def _ruckig(self, u_dot0: float, v: float, a: float, j: float, min_duration: float) -> ruckig.Trajectory:
+        """Scalar profile u: 0 → 1 from velocity u_dot0 to rest, duration a multiple of dt, ≥ min_duration."""
+        inp = ruckig.InputParameter(1)
+        inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [u_dot0], [0.0]
+        inp.target_position, inp.target_velocity, inp.target_acceleration = [1.0], [0.0], [0.0]
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [max(v, u_dot0)], [a], [j]
+        inp.duration_discretization = ruckig.DurationDiscretization.Discrete  # durations are k·dt
+        inp.minimum_duration = min_duration
+        traj = ruckig.Trajectory(1)
         try:
-            segments = self._time_parameterise(path, waypoints, q0, dq0, hand)
-        except PlanningError as exc:
-            return None, str(exc)
-        pos, vel = self._sample(segments)
-        q = pos[:, :29]
-        # λ = s·pelvis_range; a pelvis that does not move (range 0) is the same pose at every s.
-        s = pos[:, 29] / path.pelvis_range if path.pelvis_range > 0 else np.zeros(len(q))
+            result = ruckig.Ruckig(1, self.config.dt).calculate(inp, traj)
+        except RuntimeError as exc:
+            raise PlanningError(f"time parameterisation failed: {exc}") from exc
+        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+            raise PlanningError(f"time parameterisation failed: {result}")
+        return traj
+
+    def _reference(
+        self, path: _WholeBodyPath, pos: NDArray, vel: NDArray, hand: Hand
+    ) -> tuple[ReferenceTrajectory | None, str]:
+        """Whole-body samples from (upper, s) samples, verified; None and why when they fail."""
+        s = np.clip(pos[:, _N_UPPER], 0.0, 1.0)
+        q = np.empty((len(pos), 29))
+        dq = np.empty((len(pos), 29))
+        q[:, _UPPER], dq[:, _UPPER] = pos[:, :_N_UPPER], vel[:, :_N_UPPER]
+        q[:, _LEGS] = path.legs(s)
+        dq[:, _LEGS] = vel[:, _N_UPPER:] * (path.legs1 - path.legs0)
         T_pelvis = path.pelvis(s)
         reason = self._verify(q, T_pelvis)
         if reason:
@@ -320,108 +643,17 @@ class ReferencePlanner:
                 palms[h][k] = self.kinematics.T_pelvis_palm(h, q[k])
         return (
             ReferenceTrajectory(
-                dt=self.config.dt, q_body=q, dq_body=vel[:, :29], base_height=T_pelvis[:, 2, 3].copy(),
+                dt=self.config.dt, q_body=q, dq_body=dq, base_height=T_pelvis[:, 2, 3].copy(),
                 T_pelvis_palm=palms, T_heading_pelvis=T_pelvis, hand=hand,
             ),
             "",
         )
 
-    def _whole_waypoints(self, path: _WholeBodyPath, waypoints: NDArray) -> NDArray:
-        """(K, 30): body joints and pelvis progress λ at each (upper, s) waypoint."""
-        out = np.empty((len(waypoints), self._dofs))
-        out[:, _UPPER] = waypoints[:, :_N_UPPER]
-        out[:, _LEGS] = path.legs(waypoints[:, _N_UPPER])
-        out[:, 29] = waypoints[:, _N_UPPER] * path.pelvis_range
-        return out
-
-    def _time_parameterise(
-        self, path: _WholeBodyPath, waypoints: NDArray, q0: NDArray, dq0: NDArray, hand: Hand
-    ) -> list[_Segment]:
-        cfg = self.config
-        targets = self._whole_waypoints(path, waypoints)
-        targets[0, :29] = q0
-        palm_path = self._palm_path_length(path, targets, hand)
-        floor = cfg.duration_floor(palm_path, path.base_travel)
-        minimal = self._segments(targets, dq0, None)
-        total = sum(seg.duration for seg in minimal)
-        if total >= floor:
-            return minimal
-        if total == 0.0:  # start == goal: hold for the floor
-            return self._segments(targets, dq0, [floor / len(minimal)] * len(minimal))
-        return self._segments(targets, dq0, [seg.duration * floor / total for seg in minimal])
-
-    def _segments(self, targets: NDArray, dq0: NDArray, min_durations: list[float] | None) -> list[_Segment]:
-        """One Ruckig trajectory per waypoint pair. Rest-to-rest segments are timed as a scalar σ ∈ [0, 1]
-        along the straight segment (so every coordinate shares one time scaling); a segment starting in
-        motion is timed joint by joint (time-synchronised)."""
-        cfg = self.config
-        out: list[_Segment] = []
-        for k in range(1, len(targets)):
-            a, b = targets[k - 1], targets[k]
-            v0 = np.zeros(self._dofs)
-            if k == 1:
-                v0[:29] = dq0
-            min_duration = None if min_durations is None else float(min_durations[k - 1])
-            if np.any(v0 != 0.0):
-                traj = self._ruckig(a, b, v0, np.full(self._dofs, cfg.max_velocity),
-                                    np.full(self._dofs, cfg.max_acceleration), np.full(self._dofs, cfg.max_jerk),
-                                    min_duration, k)
-                out.append(_Segment(traj, None, None))
-                continue
-            span = float(np.abs(b - a).max())
-            if span == 0.0:
-                n = 0 if min_duration is None else int(np.ceil(min_duration / cfg.dt - 1e-9))
-                out.append(_Segment(None, a, b, n * cfg.dt))
-                continue
-            # σ limits: the coordinate with the largest change reaches the joint limits first.
-            traj = self._ruckig(np.zeros(1), np.ones(1), np.zeros(1), np.array([cfg.max_velocity / span]),
-                                np.array([cfg.max_acceleration / span]), np.array([cfg.max_jerk / span]),
-                                min_duration, k)
-            out.append(_Segment(traj, a, b))
-        return out
-
-    def _ruckig(self, a, b, v0, vmax, amax, jmax, min_duration: float | None, k: int) -> ruckig.Trajectory:
-        n = len(a)
-        inp = ruckig.InputParameter(n)
-        inp.current_position = a.tolist()
-        inp.current_velocity = v0.tolist()
-        inp.current_acceleration = [0.0] * n
-        inp.target_position = b.tolist()
-        inp.target_velocity = [0.0] * n
-        inp.target_acceleration = [0.0] * n
-        inp.max_velocity = vmax.tolist()
-        inp.max_acceleration = amax.tolist()
-        inp.max_jerk = jmax.tolist()
-        inp.duration_discretization = ruckig.DurationDiscretization.Discrete  # durations are k·dt
-        if min_duration is not None:
-            inp.minimum_duration = min_duration
-        traj = ruckig.Trajectory(n)
-        try:
-            result = ruckig.Ruckig(n, self.config.dt).calculate(inp, traj)
-        except RuntimeError as exc:
-            raise PlanningError(f"time parameterisation failed on segment {k}: {exc}") from exc
-        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-            raise PlanningError(f"time parameterisation failed on segment {k}: {result}")
-        return traj
-
-    def _palm_path_length(self, path: _WholeBodyPath, targets: NDArray, hand: Hand) -> float:
+    def _palm_path_length(self, path: _WholeBodyPath, xs: NDArray, hand: Hand) -> float:
         """Length (m) of the active palm's polyline through the waypoints, in the heading frame."""
-        s = targets[:, 29] / path.pelvis_range if path.pelvis_range > 0 else np.linspace(0, 1, len(targets))
-        T_pel = path.pelvis(s)
-        pts = np.array([(T_pel[k] @ self.kinematics.T_pelvis_palm(hand, targets[k, :29]))[:3, 3] for k in range(len(targets))])
+        pts = np.array([self._palm(path, x, hand)[0] for x in xs])
         return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
 
-    def _sample(self, segments: list[_Segment]) -> tuple[NDArray, NDArray]:
-        """Positions and velocities every dt over the concatenated segments (each a multiple of dt)."""
-        dt = self.config.dt
-        pos, vel = [], []
-        for k, seg in enumerate(segments):
-            n = int(round(seg.duration / dt))
-            for i in range(0 if k == 0 else 1, n + 1):
-                p, v = seg.at(min(i * dt, seg.duration))
-                pos.append(p)
-                vel.append(v)
-        return np.array(pos), np.array(vel)
 
     # ------------------------------------------------------------------ verification
     def _verify(self, q: NDArray, T_pelvis: NDArray) -> str:
@@ -450,6 +682,26 @@ class ReferencePlanner:
                 hits = self.world.contacts(q[k], T_pelvis[k])
                 return f"sample {k} (t = {k * cfg.dt:.2f} s) in collision: {_describe(hits)}"
         return ""
+
+
+def _rotvec(R: NDArray) -> NDArray:
+    """Rotation vector of a rotation matrix (scipy's costs ~50 µs); scipy only near a half turn."""
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    sin, cos = 0.5 * np.linalg.norm(w), 0.5 * (np.trace(R) - 1.0)
+    if sin < 1e-6 and cos < 0.0:
+        return Rotation.from_matrix(R).as_rotvec()
+    angle = np.arctan2(sin, cos)
+    return w * (0.5 if sin < 1e-9 else angle / (2.0 * sin))
+
+
+def _distinct(xs: NDArray, scale: NDArray, tol: float = 1e-9) -> NDArray:
+    """Waypoints without repeats (a spline needs distinct knots); the last one is always kept."""
+    keep = [xs[0]]
+    for x in xs[1:]:
+        if np.abs((x - keep[-1]) * scale).max() > tol:
+            keep.append(x)
+    keep[-1] = xs[-1]  # the goal itself, or a point within tol of it
+    return np.array(keep)
 
 
 def _describe(hits) -> str:
