@@ -142,3 +142,27 @@ def test_invalid_inputs_raise():
 def test_query_shapes_are_checked(table_world):
     with pytest.raises(InvalidInputError, match="q_body"):
         table_world.in_collision(np.zeros(17), make_pose())
+
+
+def test_fast_check_agrees_with_mujoco_contacts(table_world, standing):
+    """in_collision (bounding-sphere filter + exact distances) answers as the full mj_collision pass."""
+    q, T = standing
+    rng = np.random.default_rng(0)
+    agree = colliding = 0
+    for _ in range(150):
+        qr = q.copy()
+        qr[12:] += rng.normal(0.0, 0.3, 17)
+        Tr = T.copy()
+        Tr[0, 3] += rng.uniform(0.0, 0.2)
+        fast, full = table_world.in_collision(qr, Tr), table_world.contacts(qr, Tr) != []
+        agree += fast == full
+        colliding += full
+    assert agree == 150
+    assert 10 < colliding < 140  # both answers were exercised
+
+
+def test_palm_poses_are_those_of_the_last_query(table_world, kin, standing):
+    q, T = standing
+    table_world.in_collision(q, T)
+    for h, T_palm in table_world.palm_poses().items():
+        assert np.allclose(T_palm, T @ kin.T_pelvis_palm(h, q), atol=1e-9)

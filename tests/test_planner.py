@@ -220,3 +220,41 @@ def test_bad_inputs_raise(far_table, start):
 def test_config_validation(field, value):
     with pytest.raises(InvalidInputError, match=field):
         PlannerConfig(**{field: value})
+
+
+def test_plans_are_deterministic_given_the_seed():
+    """The OMPL fallback (a box in front of the chest) gives the same reference twice, from fresh planners."""
+    q0 = g1.default_body_pose()
+    T0 = Kinematics().standing_pelvis_pose(q0)
+    qa = q0.copy()
+    qa[R_SHOULDER_PITCH], qa[R_SHOULDER_ROLL], qa[R_ELBOW] = -1.3, -1.0, 0.2
+    qb = qa.copy()
+    qb[R_SHOULDER_ROLL] = 0.1
+    box = ((0.267, -0.10, 1.227), (0.12, 0.01, 0.04))
+    runs = []
+    for _ in range(2):
+        planner = ReferencePlanner(CollisionWorld(boxes=[box]), PlannerConfig(seed=7))
+        runs.append(planner.plan(qa, T0, qb, T0, Hand.RIGHT).q_body)
+        assert planner.last_strategy == "ompl"
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_moving_start_at_a_joint_limit_stays_within_limits(far_table, start):
+    _, T0 = start
+    q = reach_goal()
+    q[27] = far_table.upper[27]  # arm forward, right wrist pitch at its limit ...
+    dq = np.zeros(29)
+    dq[27] = 1.0  # ... still moving outwards
+    traj = far_table.plan(q, T0, reach_goal(), T0, Hand.RIGHT, dq_body_start=dq)
+    assert_valid(traj, far_table)
+
+
+def test_new_config_fields_are_validated():
+    from hero.planning.planner import LiftDetour
+
+    with pytest.raises(InvalidInputError, match="lift_steps"):
+        PlannerConfig(lift_steps=0)
+    with pytest.raises(InvalidInputError, match="seed"):
+        PlannerConfig(seed=-1)
+    with pytest.raises(InvalidInputError, match="s_up"):
+        LiftDetour(s_up=0.8, s_over=0.5)

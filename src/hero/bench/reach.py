@@ -129,15 +129,29 @@ def reach_targets(cfg: ReachBenchConfig) -> tuple[list[ReachTarget], dict[str, A
     """The benchmark's targets: facts §7 sampling, kept when our IK reaches them from the standing pose."""
     from hero.kinematics.fk import Kinematics
     from hero.kinematics.ik import ReachIK
+    from hero.planning.collision import CollisionWorld
     from hero.robot.g1 import default_body_pose
+    from hero.sim import TableConfig
 
     kin = Kinematics()
     ik = ReachIK(kin)
     q0 = default_body_pose()
     T0 = kin.standing_pelvis_pose(q0)
 
+    worlds: dict[float, tuple[CollisionWorld, float]] = {}
+
     def accept(t: ReachTarget) -> bool:
-        return ik.solve(t.T_heading_palm, t.hand, q0, T0).success
+        """IK meets its tolerance from the standing pose and the goal posture is collision-free
+        (facts §7: collisions and limit hits always reject)."""
+        sol = ik.solve(t.T_heading_palm, t.hand, q0, T0)
+        if not sol.success:
+            return False
+        if t.table_height not in worlds:  # one world per height; tables differ only in their edge
+            worlds[t.table_height] = (CollisionWorld(tables=(TableConfig(t.table_height, edge_x=t.table_edge_x),)), t.table_edge_x)
+        world, edge0 = worlds[t.table_height]
+        T = sol.T_heading_pelvis.copy()
+        T[0, 3] += edge0 - t.table_edge_x  # the robot moved instead of the table: the same relative geometry
+        return not world.in_collision(sol.q_body, T)
 
     bench = select_reach_benchmark(cfg.table_heights, cfg.per_height, cfg.seed, neutral_palm_rotation, accept)
     info = {"heights": [{"table_height": h.table_height, "candidates_drawn": h.candidates_drawn,

@@ -51,7 +51,7 @@ def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
 
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, dict[str, float]] = {}
-    targets = _targets(12)
+    targets = _targets(30)
     steps = tqdm(total=5, desc="bench speed", unit="part")
 
     # IK and planning from the standing pose, over the benchmark's target distribution and tables

@@ -311,6 +311,17 @@ class CollisionWorld:
                 return True
         return False
 
+    def palm_poses(self) -> dict[Hand, np.ndarray]:
+        """Heading-frame palm poses (4×4) of the configuration last queried."""
+        out = {}
+        for h in Hand:
+            T = np.eye(4)
+            site = self.robot.palm_site[h]
+            T[:3, :3] = self.data.site_xmat[site].reshape(3, 3)
+            T[:3, 3] = self.data.site_xpos[site]
+            out[h] = T
+        return out
+
     def contacts(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray, within: float | None = None) -> list[ContactReport]:
         """Checked pairs closer than their clearance (``within=None``) or than ``within`` metres, nearest first."""
         margins = self._clearance_margin if within is None else np.full(self.num_pairs, float(within))

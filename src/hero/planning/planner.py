@@ -334,9 +334,10 @@ class ReferencePlanner:
         candidates += [("lift", lambda d=d: self._lift_waypoints(path, a, b, hand, d)) for d in cfg.lift_detours]
         for strategy, make in candidates:
             waypoints = make()
-            if not self._polyline_free(path, waypoints):
+            if strategy == "straight" and not self._coarse_free(path, waypoints[0], waypoints[-1]):
+                reasons.append("straight: the straight segment collides")
                 continue
-            traj, reason = self._time_and_verify(path, waypoints, dq0, hand)
+            traj, reason = self._time_and_verify(path, waypoints, dq0, hand, polyline_checked=False)
             if traj is not None:
                 return self._done(traj, strategy)
             reasons.append(f"{strategy}: {reason}")
@@ -349,7 +350,7 @@ class ReferencePlanner:
             if waypoints is None:
                 reasons.append("RRTConnect found no collision-free path")
                 break
-            traj, reason = self._time_and_verify(path, waypoints, dq0, hand)
+            traj, reason = self._time_and_verify(path, waypoints, dq0, hand, polyline_checked=True)
             if traj is not None:
                 return self._done(traj, "ompl")
             reasons.append(f"ompl: {reason}")
@@ -390,6 +391,9 @@ class ReferencePlanner:
             )
         q0 = np.clip(q0, self.lower, self.upper)
         dq0 = np.clip(dq0, -cfg.max_velocity, cfg.max_velocity)  # the reference never asks for more
+        # a joint moving towards a limit it cannot stop before (at half the acceleration limit) starts slower
+        brake = 0.5 * cfg.max_acceleration
+        dq0 = np.clip(dq0, -np.sqrt(2.0 * brake * (q0 - self.lower)), np.sqrt(2.0 * brake * (self.upper - q0)))
         return q0, T0, np.clip(q1, self.lower, self.upper), T1, dq0
 
     # ------------------------------------------------------------------ path
@@ -397,6 +401,12 @@ class ReferencePlanner:
         """x = (17 upper joints, progress s)."""
         s = float(np.clip(x[_N_UPPER], 0.0, 1.0))
         return not self.world.in_collision(path.body(x[:_N_UPPER], s), path.pelvis(s))
+
+    def _coarse_free(self, path: _WholeBodyPath, a: NDArray, b: NDArray, samples: int = 8) -> bool:
+        """A cheap early rejection of a segment: a few evenly spaced configurations, middle first (where
+        a reach across the table edge collides). Passing it proves nothing; the timed samples are verified."""
+        order = sorted(range(1, samples), key=lambda k: abs(k - samples / 2))
+        return all(self._valid(path, a + (b - a) * k / samples) for k in order)
 
     def _segment_free(self, path: _WholeBodyPath, a: NDArray, b: NDArray) -> bool:
         """Every configuration on a → b, at the joint resolution, from the far end back (a is known free)."""
@@ -533,12 +543,16 @@ class ReferencePlanner:
 
     # ------------------------------------------------------------------ time
     def _time_and_verify(
-        self, path: _WholeBodyPath, waypoints: NDArray, dq0: NDArray, hand: Hand
+        self, path: _WholeBodyPath, waypoints: NDArray, dq0: NDArray, hand: Hand, polyline_checked: bool
     ) -> tuple[tuple[ReferenceTrajectory, bool] | None, str]:
-        """The smooth timing through the waypoints, else the exact polyline (stopping at each waypoint)."""
+        """The smooth timing through the waypoints, else the exact polyline (stopping at each waypoint),
+        which is only tried once its segments are known to be free. The samples are verified either way,
+        so a straight segment needs no separate check."""
         waypoints = _distinct(waypoints, path.scale)
         reason = ""
         for smooth in ((True, False) if len(waypoints) > 2 else (True,)):
+            if not smooth and not (polyline_checked or self._polyline_free(path, waypoints)):
+                return None, reason + "; the waypoint polyline collides"
             try:
                 pos, vel = self._timed_samples(path, waypoints, dq0, hand, smooth)
             except PlanningError as exc:
@@ -634,13 +648,10 @@ class ReferencePlanner:
         q[:, _LEGS] = path.legs(s)
         dq[:, _LEGS] = vel[:, _N_UPPER:] * (path.legs1 - path.legs0)
         T_pelvis = path.pelvis(s)
-        reason = self._verify(q, T_pelvis)
+        palms = {h: np.empty((len(q), 4, 4)) for h in Hand}
+        reason = self._verify(q, T_pelvis, palms)
         if reason:
             return None, reason
-        palms = {h: np.empty((len(q), 4, 4)) for h in Hand}
-        for k in range(len(q)):
-            for h in Hand:
-                palms[h][k] = self.kinematics.T_pelvis_palm(h, q[k])
         return (
             ReferenceTrajectory(
                 dt=self.config.dt, q_body=q, dq_body=dq, base_height=T_pelvis[:, 2, 3].copy(),
@@ -656,8 +667,9 @@ class ReferencePlanner:
 
 
     # ------------------------------------------------------------------ verification
-    def _verify(self, q: NDArray, T_pelvis: NDArray) -> str:
-        """'' when the sampled reference is acceptable, else why not."""
+    def _verify(self, q: NDArray, T_pelvis: NDArray, palms: dict[Hand, NDArray]) -> str:
+        """'' when the sampled reference is acceptable, else why not. Fills ``palms`` (ee_t per hand, in
+        the pelvis frame) from the collision world's kinematics of each checked sample."""
         cfg = self.config
         bad = np.flatnonzero(((q < self.lower - _LIMIT_TOL) | (q > self.upper + _LIMIT_TOL)).any(axis=0))
         if bad.size:
@@ -670,17 +682,21 @@ class ReferencePlanner:
             a = np.abs(np.diff(q, n=2, axis=0)) / cfg.dt**2
             if a.max() > cfg.max_acceleration * (1 + 1e-6) + 1e-6:
                 return f"acceleration limit exceeded: {a.max():.3f} > {cfg.max_acceleration} rad/s²"
-        for k in range(len(q)):
-            if k > 0:
-                n = int(np.ceil(np.abs(q[k] - q[k - 1]).max() / cfg.collision_check_resolution))
-                for j in range(1, n):  # in-between configurations when a step is coarser than the resolution
-                    f = j / n
-                    T = T_pelvis[k - 1] if f < 0.5 else T_pelvis[k]
-                    if self.world.in_collision(q[k - 1] + f * (q[k] - q[k - 1]), T):
-                        return f"collision between samples {k - 1} and {k}"
+        for k in range(1, len(q)):
+            n = int(np.ceil(np.abs(q[k] - q[k - 1]).max() / cfg.collision_check_resolution))
+            for j in range(1, n):  # in-between configurations when a step is coarser than the resolution
+                f = j / n
+                T = T_pelvis[k - 1] if f < 0.5 else T_pelvis[k]
+                if self.world.in_collision(q[k - 1] + f * (q[k] - q[k - 1]), T):
+                    return f"collision between samples {k - 1} and {k}"
+        # every sample, in a scattered (golden-ratio) order: a colliding path is usually rejected early
+        for k in np.argsort((np.arange(len(q)) * 0.6180339887) % 1.0):
             if self.world.in_collision(q[k], T_pelvis[k]):
                 hits = self.world.contacts(q[k], T_pelvis[k])
                 return f"sample {k} (t = {k * cfg.dt:.2f} s) in collision: {_describe(hits)}"
+            T_inv = _inverse(T_pelvis[k])
+            for h, T_palm in self.world.palm_poses().items():
+                palms[h][k] = T_inv @ T_palm
         return ""
 
 
@@ -692,6 +708,14 @@ def _rotvec(R: NDArray) -> NDArray:
         return Rotation.from_matrix(R).as_rotvec()
     angle = np.arctan2(sin, cos)
     return w * (0.5 if sin < 1e-9 else angle / (2.0 * sin))
+
+
+def _inverse(T: NDArray) -> NDArray:
+    """Inverse of a rigid transform."""
+    out = np.eye(4)
+    out[:3, :3] = T[:3, :3].T
+    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return out
 
 
 def _distinct(xs: NDArray, scale: NDArray, tol: float = 1e-9) -> NDArray:
