@@ -14,18 +14,7 @@ from hero.geometry.se3 import make_pose, pose_error
 from hero.planning.trajectory import ReferencePoint
 from hero.robot import g1
 from hero.robot.g1 import Hand
-from hero.robot.model import RobotModel
 from hero.sim.plant import Plant
-
-
-@pytest.fixture(scope="module")
-def robot() -> RobotModel:
-    return RobotModel.load()
-
-
-@pytest.fixture(scope="module")
-def stance(robot) -> StanceModel:
-    return StanceModel(robot)
 
 
 def _standing(stance: StanceModel) -> dict[Hand, np.ndarray]:

@@ -198,3 +198,29 @@ def test_bad_goal_refused_before_motion():
 def test_loop_config_validation(kwargs):
     with pytest.raises(InvalidInputError):
         LoopConfig(**kwargs)
+
+
+class FailingPlanner(FakePlanner):
+    """Plans once, then refuses every replan (e.g. the start is within the table clearance)."""
+
+    def plan(self, *args, **kwargs):
+        if self.calls >= 1:
+            self.calls += 1
+            from hero.errors import PlanningError
+
+            raise PlanningError("start configuration in collision")
+        return super().plan(*args, **kwargs)
+
+
+def test_failed_replan_keeps_the_plan_retries_after_k_steps_and_drops_the_goal_adjustment():
+    robot, ik, planner = FakeRobot(), FakeIK(), FailingPlanner(10)
+    loop = HeroLoop(robot, FakeTracker(), FakeEE((0.03, 0, 0)), FakeOdometry(), ik, planner,
+                    LoopConfig(replan_every_steps=20, goal_adjust_settle_steps=0))
+    loop.start(GOAL, Hand.RIGHT)
+    for _ in range(10 + 20 * 3):
+        assert not loop.step().replanned
+    # attempts at the reach's end (step 10) and every 20 steps after it, not at every step
+    assert planner.calls == 1 + 3  # steps 10, 30, 50
+    assert len(loop.events.failed_replans) == 3
+    assert loop.events.goal_adjustments == []
+    np.testing.assert_allclose(loop.T_heading_command, GOAL)

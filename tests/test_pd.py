@@ -6,33 +6,13 @@ import numpy as np
 import pytest
 
 from hero.control.pd import PDTracker
-from hero.control.rollout import interpolated_reference, rollout
-from hero.control.stance import StanceModel
+from hero.control.rollout import rollout
 from hero.control.tracker import TrackerInput
 from hero.control.wbc import WholeBodyController
 from hero.errors import InvalidInputError
 from hero.geometry.se3 import inverse_compose, pose_error
-from hero.robot import g1
 from hero.robot.g1 import Hand
-from hero.robot.model import RobotModel
 from hero.sim.plant import Plant
-
-
-@pytest.fixture(scope="module")
-def robot() -> RobotModel:
-    return RobotModel.load()
-
-
-@pytest.fixture(scope="module")
-def stance(robot) -> StanceModel:
-    return StanceModel(robot)
-
-
-@pytest.fixture(scope="module")
-def reach_ref(stance):
-    q = g1.default_body_pose()
-    q[12], q[14], q[22], q[25] = -0.3, 0.3, -1.0, 0.4
-    return interpolated_reference(stance, q, base_drop=0.08, hand=Hand.RIGHT, duration=2.0, hold=3.0)
 
 
 def test_pd_balances_but_its_palm_error_is_far_larger_than_wbc(robot, stance, reach_ref):

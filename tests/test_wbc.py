@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from hero.control.rollout import interpolated_reference, rollout
-from hero.control.stance import StanceModel
 from hero.control.tracker import TrackerInput
 from hero.control.wbc import WBCConfig, WholeBodyController, residual_twist
 from hero.errors import InvalidInputError
@@ -16,31 +15,7 @@ from hero.geometry.rotations import matrix_from_rpy
 from hero.geometry.se3 import inverse_compose, make_pose, pose_error
 from hero.robot import g1
 from hero.robot.g1 import Hand
-from hero.robot.model import RobotModel
 from hero.sim.plant import Plant, PlantConfig, PushConfig
-
-
-def reach_goal() -> np.ndarray:
-    """Bend (waist pitch 0.3), twist (waist yaw −0.3), right arm forward (shoulder pitch −1.0, elbow 0.4)."""
-    q = g1.default_body_pose()
-    q[12], q[14] = -0.3, 0.3
-    q[22], q[25] = -1.0, 0.4
-    return q
-
-
-@pytest.fixture(scope="module")
-def robot() -> RobotModel:
-    return RobotModel.load()
-
-
-@pytest.fixture(scope="module")
-def stance(robot) -> StanceModel:
-    return StanceModel(robot)
-
-
-@pytest.fixture(scope="module")
-def reach_ref(stance):
-    return interpolated_reference(stance, reach_goal(), base_drop=0.08, hand=Hand.RIGHT, duration=2.0, hold=3.0)
 
 
 @pytest.fixture(scope="module")

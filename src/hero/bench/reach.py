@@ -78,6 +78,7 @@ def summarise_episode(log: ReachLog) -> dict[str, Any]:
         "reach_end_s": log.reach_end_time,
         "duration_s": float(log.time[-1]) if log.time.size else 0.0,
         "replans_s": log.replan_times,
+        "failed_replans": log.failed_replans,
         "goal_adjustments_s": log.goal_adjust_times,
         "grasp_trigger_s": log.grasp_trigger_time,
         "ik_residual_cm": 100.0 * log.ik_translation_residual,
@@ -214,15 +215,20 @@ def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]
             eps = [m for m in (_metrics(r) for r in recs) if m is not None]
             results[name] = aggregate(eps, n_expected=n_targets)
             results[name]["not_finite"] = sum(1 for r in recs if r.get("finite") is False)
+            results[name]["replans"] = sum(len(r.get("replans_s", [])) for r in recs)
+            results[name]["failed_replans"] = sum(len(r.get("failed_replans", [])) for r in recs)
             errors[name] = [f"{r['target']}: {r['error']}" for r in recs if "error" in r]
             for h in cfg.table_heights:
                 eh = [m for m, r in ((_metrics(r), r) for r in recs) if m is not None and r["table_height"] == h]
                 results[name].setdefault("by_height", {})[f"{h:.2f}"] = aggregate(eh)
     table = reach_table_markdown(results, PAPER_TABLE2_SIM)
-    lines = [f"# Reach benchmark", "", f"Command: `{command}`", "",
+    lines = ["# Reach benchmark", "", f"Command: `{command}`", "",
              f"{n_targets} targets ({', '.join(f'{h:.2f}' for h in cfg.table_heights)} m tables); "
              "errors are final-second means of the true palm pose against the goal, fallen episodes "
              "excluded from the error statistics and counted in the fall rate.", "", table, ""]
+    lines += ["| method | replans | refused replans (plan kept) | episodes with NaN |", "|---|---|---|---|"]
+    lines += [f"| {name} | {r['replans']} | {r['failed_replans']} | {r['not_finite']} |" for name, r in results.items()]
+    lines.append("")
     for name, errs in errors.items():
         if errs:
             lines += [f"**{name}: {len(errs)} episodes refused before motion**", ""] + [f"- {e}" for e in errs[:20]] + [""]

@@ -117,6 +117,7 @@ class HeroLoop:
         solution = self._plan_from(obs, self.T_heading_command, raise_errors=True)
         self.tracker.reset(obs)
         self._steps_since_plan = 0
+        self._steps_since_replan_attempt = 0
         self._plans = 1
         self._goal_adjust_done = False
         self.first_reach_steps = len(self.trajectory)
@@ -149,13 +150,19 @@ class HeroLoop:
         replanned = adjusted = triggered = False
         settled = self._steps_since_plan >= len(self.trajectory) - 1 + self.cfg.goal_adjust_settle_steps
         if self.cfg.replan and self._replan_due():
-            if self.cfg.goal_adjust and settled:
-                adjusted = self._adjust_goal(T_heading_palm, obs.time)
-            replanned = self._plan_from(obs, self.T_heading_command, raise_errors=False) is not None
             self._plans += 1
+            self._steps_since_replan_attempt = 0
+            command = self.T_heading_command
+            if self.cfg.goal_adjust and settled:
+                command = self._adjusted_goal(T_heading_palm)
+            replanned = self._plan_from(obs, command, raise_errors=False) is not None
             if replanned:
                 self.events.replans.append(obs.time)
-            T_pelvis_palm = {h: self.ee.T_pelvis_palm(h, obs) for h in Hand}
+                if command is not self.T_heading_command:
+                    step = float(np.linalg.norm(command[:3, 3] - self.T_heading_command[:3, 3]))
+                    self.T_heading_command = command
+                    self.events.goal_adjustments.append((obs.time, step))
+                    adjusted = True
 
         ref = self.trajectory.at(self._steps_since_plan)
         delta_ee = {h: inverse_compose(T_pelvis_palm[h], ref.T_pelvis_palm[h]) for h in Hand}
@@ -174,6 +181,7 @@ class HeroLoop:
         self.robot.send(cmd)
         self.history.push(obs, cmd)
         self._steps_since_plan += 1
+        self._steps_since_replan_attempt += 1
         return LoopStep(
             time=obs.time, ref_index=self._steps_since_plan - 1, ref=ref, command=cmd, obs=obs,
             T_heading_pelvis_est=T_heading_pelvis, T_heading_palm_est=T_heading_palm,
@@ -181,30 +189,29 @@ class HeroLoop:
         )
 
     def _replan_due(self) -> bool:
-        """Replan when the first reach ends (the authors' replan.py, facts §7), then every k steps."""
+        """Replan when the first reach ends (the authors' replan.py, facts §7), then every k steps; a failed
+        attempt (the current plan is kept) waits k steps before the next one."""
         if self._plans == 1:
             return self._steps_since_plan >= len(self.trajectory)
-        return self._steps_since_plan >= self.cfg.replan_every_steps
+        return self._steps_since_replan_attempt >= self.cfg.replan_every_steps
 
-    def _adjust_goal(self, T_heading_palm: np.ndarray, time: float) -> bool:
-        """g^p ← g^p − β·e^p on translation only (paper §3.3), e measured against the original target."""
+    def _adjusted_goal(self, T_heading_palm: np.ndarray) -> np.ndarray:
+        """g^p − β·e^p on translation only (paper §3.3), e measured against the original target; returns the
+        current command unchanged when the rule is inactive. Kept only if the replan toward it succeeds."""
         if self._goal_adjust_done:
-            return False
+            return self.T_heading_command
         e = T_heading_palm[:3, 3] - self.T_heading_target[:3, 3]
         norm = float(np.linalg.norm(e))
         if norm < self.cfg.goal_adjust_stop:
             self._goal_adjust_done = True
-            return False
+            return self.T_heading_command
         if norm > self.cfg.goal_adjust_radius:
-            return False
+            return self.T_heading_command
         delta = -self.cfg.goal_adjust_gain * e
         step = float(np.linalg.norm(delta))
         if step > self.cfg.goal_adjust_max_step:
             delta *= self.cfg.goal_adjust_max_step / step
-            step = self.cfg.goal_adjust_max_step
         g = self.T_heading_command.copy()
         g[:3, 3] += delta
-        self.T_heading_command = g
-        self.events.goal_adjustments.append((time, step))
-        return True
+        return g
 

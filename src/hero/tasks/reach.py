@@ -14,13 +14,12 @@ from hero.control.loop import HeroLoop, LoopConfig
 from hero.control.registry import make_tracker
 from hero.errors import InvalidInputError
 from hero.estimation import AnalyticalEndEffector, GroundTruthOdometry, LegOdometry
-from hero.geometry import matrix_from_rpy, pose_error, make_pose
+from hero.geometry import make_pose, pose_error
 from hero.kinematics.fk import Kinematics
 from hero.kinematics.ik import IkConfig, ReachIK, target_rotation
 from hero.planning.collision import CollisionWorld
 from hero.planning.planner import PlannerConfig, ReferencePlanner
 from hero.robot.g1 import Hand, UPPER_BODY_SLICE
-from hero.robot.interface import JointCommand
 from hero.sim import Plant, PlantConfig, PushConfig, SceneConfig, TableConfig
 
 FRAMES = ("heading", "pelvis", "world")
@@ -87,6 +86,7 @@ class ReachLog:
     fell: np.ndarray  # (T,) bool
     reach_end_time: float
     replan_times: list[float]
+    failed_replans: list[str]  # "t=…: reason" for each replan the IK or the planner refused (plan kept)
     goal_adjust_times: list[float]
     grasp_trigger_time: float | None
     T_world_goal: np.ndarray
@@ -170,7 +170,8 @@ class ReachEpisode:
             joint_error=np.array(rec["je"]), palm_world=np.array(rec["palm"]), pelvis_world=np.array(rec["pelvis"]),
             goal_error_estimated=np.array(rec["ge"]), q=np.array(rec["q"]), q_ref=np.array(rec["qref"]),
             tau_ff=np.array(rec["tau"]), fell=np.array(rec["fell"]), reach_end_time=float(reach_end),
-            replan_times=list(ev.replans), goal_adjust_times=[t for t, _ in ev.goal_adjustments],
+            replan_times=list(ev.replans), failed_replans=[f"t={t:.2f} s: {why}" for t, why in ev.failed_replans],
+            goal_adjust_times=[t for t, _ in ev.goal_adjustments],
             grasp_trigger_time=ev.grasp_trigger, T_world_goal=self.T_world_goal,
             ik_translation_residual=sol.translation_residual, ik_rotation_residual=sol.rotation_residual,
             max_velocity_ratio=plant.max_velocity_ratio,
