@@ -80,7 +80,7 @@ class FakePlanner:
 class FakeTracker:
     name = "fake"
 
-    def reset(self, obs):
+    def reset(self, obs, T_heading_pelvis=None):
         pass
 
     def step(self, inp):

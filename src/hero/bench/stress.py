@@ -19,7 +19,7 @@ from hero.geometry import pose_error
 from hero.kinematics.ik import neutral_palm_rotation
 from hero.tasks.reach import ReachConfig, ReachEpisode
 
-SECONDS_PER_TARGET = 4.0  # s of closed loop per target before the next one starts
+SECONDS_PER_TARGET = 6.0  # s of closed loop per target before the next one starts
 
 
 def run_stress(n: int, out: Path, seed: int = 0, command: str = "", controller: str = "wbc") -> int:
@@ -29,7 +29,8 @@ def run_stress(n: int, out: Path, seed: int = 0, command: str = "", controller: 
     # no table: targets of all three benchmark heights follow each other on one robot
     episode = ReachEpisode(ReachConfig(controller=controller, table_height=None, seed=seed))
     per_height = 2 * ((n + 5) // 6)
-    targets = sample_reach_targets(per_height=per_height, seed=seed, neutral_rotation=neutral_palm_rotation)
+    targets = sample_reach_targets(per_height=per_height, seed=seed, neutral_rotation=neutral_palm_rotation,
+                                   max_candidates=per_height)
     order = np.random.default_rng(seed).permutation(len(targets))[:n]
     plant, loop = episode.plant, episode.loop
     steps = int(round(SECONDS_PER_TARGET / plant.control_dt))

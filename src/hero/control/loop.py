@@ -115,7 +115,7 @@ class HeroLoop:
         self.odometry.reset(obs)
         self.history = History()
         solution = self._plan_from(obs, self.T_heading_command, raise_errors=True)
-        self.tracker.reset(obs)
+        self.tracker.reset(obs, self.odometry.T_heading_pelvis(obs))
         self._steps_since_plan = 0
         self._steps_since_replan_attempt = 0
         self._plans = 1

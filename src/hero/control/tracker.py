@@ -38,8 +38,8 @@ class TrackerInput:
 class Tracker(Protocol):
     name: str
 
-    def reset(self, obs: Proprioception) -> None:
-        """Called once before the first step with the robot standing still."""
+    def reset(self, obs: Proprioception, T_heading_pelvis: np.ndarray | None = None) -> None:
+        """Called before the first step of each new goal, with the base pose estimate when there is one."""
         ...
 
     def step(self, inp: TrackerInput) -> JointCommand:

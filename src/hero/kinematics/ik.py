@@ -250,7 +250,18 @@ class ReachIK:
         q0 = self._q_default if q_body_start is None else _check_q_body(q_body_start)
         T_p0 = (self.kin.standing_pelvis_pose(q0) if T_heading_pelvis_start is None
                 else _check_pose(T_heading_pelvis_start, "T_heading_pelvis_start"))
-        return _Solve(self, T_t, hand, q0, T_p0, waist).run()
+        sol = _Solve(self, T_t, hand, q0, T_p0, waist).run()
+        if sol.success:
+            return sol
+        # A second start from the default upper-body posture (feet and pelvis where they are): a bent or
+        # twisted start is often a poor local minimum for the next goal.
+        q_alt = q0.copy()
+        upper = slice(g1.WAIST_SLICE.stop if not waist else g1.UPPER_BODY_SLICE.start, g1.NUM_BODY_JOINTS)
+        q_alt[upper] = self._q_default[upper]
+        if np.abs(q_alt - q0).max() < 1e-6:
+            return sol
+        alt = _Solve(self, T_t, hand, q_alt, T_p0, waist).run()
+        return alt if alt.success or alt.translation_residual < sol.translation_residual else sol
 
     def solve_or_raise(
         self,

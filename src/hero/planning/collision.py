@@ -311,6 +311,10 @@ class CollisionWorld:
                 return True
         return False
 
+    def pose(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> None:
+        """Place the model in a configuration without checking it (``palm_poses`` then reads it)."""
+        self._pose(q_body, T_heading_pelvis)
+
     def palm_poses(self) -> dict[Hand, np.ndarray]:
         """Heading-frame palm poses (4×4) of the configuration last queried."""
         out = {}

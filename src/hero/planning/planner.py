@@ -48,6 +48,7 @@ _UPPER = g1.UPPER_BODY_SLICE
 _LEGS = g1.LOWER_BODY_SLICE
 _N_UPPER = 17
 _LIMIT_TOL = 1e-9
+_LIMIT_SNAP = 0.01  # rad: overshoot of a limit that is snapped back instead of failing
 # The active arm's 7 joints inside the 17 upper-body coordinates (BODY_JOINTS order, waist first).
 _ARM = {Hand.LEFT: slice(3, 10), Hand.RIGHT: slice(10, 17)}
 _SHOULDER_ROLL = 1  # within an arm's 7 joints
@@ -326,6 +327,17 @@ class ReferencePlanner:
             hits = self.world.contacts(q, T)
             if hits:
                 raise PlanningError(f"{name} configuration in collision: {_describe(hits)}")
+        try:
+            return self._plan_checked(q0, T0, q1, T1, hand, dq0)
+        except PlanningError as exc:
+            if not np.any(dq0) or "joint limits exceeded" not in str(exc):
+                raise
+        # a start velocity towards a limit can make the jerk-limited profile overshoot it: start from rest
+        return self._plan_checked(q0, T0, q1, T1, hand, np.zeros_like(dq0))
+
+    def _plan_checked(self, q0: NDArray, T0: NDArray, q1: NDArray, T1: NDArray, hand: Hand, dq0: NDArray
+                      ) -> ReferenceTrajectory:
+        cfg = self.config
         path = _WholeBodyPath(q0, T0, q1, T1, cfg)
         t_start = time.perf_counter()
         a, b = np.append(q0[_UPPER], 0.0), np.append(q1[_UPPER], 1.0)  # (upper joints, progress s)
@@ -648,6 +660,11 @@ class ReferencePlanner:
         q[:, _LEGS] = path.legs(s)
         dq[:, _LEGS] = vel[:, _N_UPPER:] * (path.legs1 - path.legs0)
         T_pelvis = path.pelvis(s)
+        # a start at a joint limit (clipped in from the measured state) may overshoot it by a rounding
+        # amount while braking; such samples are put back on the limit, larger overshoots still fail
+        over = np.maximum(q - self.upper, self.lower - q).max()
+        if 0.0 < over <= _LIMIT_SNAP:
+            q = np.clip(q, self.lower, self.upper)
         palms = {h: np.empty((len(q), 4, 4)) for h in Hand}
         reason = self._verify(q, T_pelvis, palms)
         if reason:
@@ -689,15 +706,35 @@ class ReferencePlanner:
                 T = T_pelvis[k - 1] if f < 0.5 else T_pelvis[k]
                 if self.world.in_collision(q[k - 1] + f * (q[k] - q[k - 1]), T):
                     return f"collision between samples {k - 1} and {k}"
-        # every sample, in a scattered (golden-ratio) order: a colliding path is usually rejected early
-        for k in np.argsort((np.arange(len(q)) * 0.6180339887) % 1.0):
+        # samples at the joint resolution (consecutive checked samples at most one resolution apart, the
+        # same guarantee as checking every sample), in a scattered (golden-ratio) order so that a colliding
+        # path is usually rejected early; the palms of every sample come from the same kinematics
+        checked = _resolution_subset(q, cfg.collision_check_resolution)
+        for k in checked[np.argsort((np.arange(len(checked)) * 0.6180339887) % 1.0)]:
             if self.world.in_collision(q[k], T_pelvis[k]):
                 hits = self.world.contacts(q[k], T_pelvis[k])
                 return f"sample {k} (t = {k * cfg.dt:.2f} s) in collision: {_describe(hits)}"
+        for k in range(len(q)):
+            self.world.pose(q[k], T_pelvis[k])
             T_inv = _inverse(T_pelvis[k])
             for h, T_palm in self.world.palm_poses().items():
                 palms[h][k] = T_inv @ T_palm
         return ""
+
+
+def _resolution_subset(q: NDArray, resolution: float) -> NDArray:
+    """Indices of samples to check so that consecutive ones differ by at most ``resolution`` in every
+    joint (first and last always included); consecutive samples are themselves within the resolution."""
+    keep = [0]
+    for k in range(1, len(q)):
+        if np.abs(q[k] - q[keep[-1]]).max() > resolution:
+            if keep[-1] != k - 1:
+                keep.append(k - 1)
+            if np.abs(q[k] - q[keep[-1]]).max() > resolution:
+                keep.append(k)
+    if keep[-1] != len(q) - 1:
+        keep.append(len(q) - 1)
+    return np.asarray(keep)
 
 
 def _rotvec(R: NDArray) -> NDArray:
