@@ -71,16 +71,17 @@ def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
     results["ik solve"] = _stats(ik_times)
     steps.update()
     plan_failures = 0
-    for k in range(min(repeats, 100)):
+    for k in range(min(repeats, 150)):
         sol, hand, planner = sols[k % len(sols)]
         t0 = time.perf_counter()
         try:
             planner.plan(q0, T0, sol.q_body, sol.T_heading_pelvis, hand)
-        except PlanningError:
+        except PlanningError:  # e.g. a goal posture within the table clearance: refused, not timed
             plan_failures += 1
+            continue
         plan_times.append(time.perf_counter() - t0)
-    results["plan"] = _stats(plan_times)
-    results["plan"]["failures"] = plan_failures
+    results["plan"] = _stats(plan_times)  # successful plans only
+    results["plan"]["refused"] = plan_failures
     steps.update()
 
     # control steps and real-time factor on a closed-loop reach per tracker
