@@ -319,7 +319,6 @@ class ReferencePlanner:
 
         Afterwards ``last_strategy`` names the path used ("straight", "lift" or "ompl") and
         ``last_smooth`` whether it was timed without stopping at interior waypoints."""
-        cfg = self.config
         q0, T0, q1, T1, dq0 = self._check_inputs(
             q_body_start, T_heading_pelvis_start, q_body_goal, T_heading_pelvis_goal, hand, dq_body_start
         )
