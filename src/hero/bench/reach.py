@@ -60,9 +60,10 @@ class ReachBenchConfig:
             raise InvalidInputError(f"seconds must lie in [3, 120], got {self.seconds}")
 
 
-def summarise_episode(log: ReachLog) -> dict[str, Any]:
-    """The numbers a reach run reports: final-second means (closed loop), hold-window means, flags."""
-    metrics = judge(log)
+def summarise_episode(log: ReachLog, metrics: EpisodeMetrics | None = None) -> dict[str, Any]:
+    """The numbers a reach run reports: final-second means (closed loop), hold-window means, flags
+    (``metrics`` when the caller has already judged the log)."""
+    metrics = metrics or judge(log)
     fell = bool(np.any(log.fell))
     return {
         "translation_error_cm": 100.0 * metrics.final_translation,
@@ -111,8 +112,8 @@ def _job(controller: str, ablation: str, target: ReachTarget, seconds: float) ->
     except HeroError as exc:
         record.update(error=f"{type(exc).__name__}: {exc}")
         return record
-    record.update(summarise_episode(log))
     m = judge(log)
+    record.update(summarise_episode(log, m))
     record["metrics"] = {"hold": [m.hold_translation, m.hold_rotation, m.hold_joint],
                          "final": [m.final_translation, m.final_rotation, m.final_joint], "fell": m.fell}
     stride = max(1, int(round(CURVE_DT / (log.time[1] - log.time[0])))) if log.time.size > 1 else 1

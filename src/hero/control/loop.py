@@ -53,7 +53,6 @@ class LoopStep:
     """What one control step did, for logs and plots."""
 
     time: float
-    ref_index: int
     ref: ReferencePoint
     command: JointCommand
     obs: Proprioception
@@ -120,7 +119,6 @@ class HeroLoop:
         self._steps_since_replan_attempt = 0
         self._plans = 1
         self._goal_adjust_done = False
-        self.first_reach_steps = len(self.trajectory)
         return solution
 
     def _plan_from(self, obs: Proprioception, T_heading_goal: np.ndarray, raise_errors: bool) -> IkSolution | None:
@@ -183,7 +181,7 @@ class HeroLoop:
         self._steps_since_plan += 1
         self._steps_since_replan_attempt += 1
         return LoopStep(
-            time=obs.time, ref_index=self._steps_since_plan - 1, ref=ref, command=cmd, obs=obs,
+            time=obs.time, ref=ref, command=cmd, obs=obs,
             T_heading_pelvis_est=T_heading_pelvis, T_heading_palm_est=T_heading_palm,
             goal_error_est=goal_error, replanned=replanned, goal_adjusted=adjusted, grasp_triggered=triggered,
         )
