@@ -1,5 +1,8 @@
 # Targets mirror the README quick start.
 PYTHON ?= python3
+# The PyTorch build installed before the extras; on the project's CPU machines this is a CPU wheel on disk,
+# elsewhere pip takes PyPI's default build for the platform (CUDA on Linux x86_64).
+TORCH ?= torch==2.13.0
 VENV ?= .venv
 BIN := $(VENV)/bin
 
@@ -8,6 +11,7 @@ BIN := $(VENV)/bin
 $(BIN)/hero: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q '$(TORCH)'
 	$(BIN)/pip install -q -e '.[test]'
 	@touch $(BIN)/hero
 
