@@ -7,9 +7,9 @@ import pytest
 
 from hero.control.balance import GRAVITY, BalanceConfig, BalanceLayer
 from hero.control.contact import ContactConfig, ContactWrenchSolver
-from hero.control.stance import StanceModel, flat_sole_poses, log_so3
+from hero.control.stance import StanceModel, flat_sole_poses
 from hero.errors import InvalidInputError
-from hero.geometry.rotations import matrix_from_rpy, rotation_angle
+from hero.geometry.rotations import matrix_from_rpy
 from hero.geometry.se3 import make_pose, pose_error
 from hero.planning.trajectory import ReferencePoint
 from hero.robot import g1
@@ -23,15 +23,6 @@ def _standing(stance: StanceModel) -> dict[Hand, np.ndarray]:
     T0[:3, 3] = stance.robot.standing_qpos(q0)[:3]
     stance.set_configuration(T0, q0)
     return flat_sole_poses(stance)
-
-
-def test_log_so3_matches_rotation_angle_and_axis():
-    R = matrix_from_rpy(0.3, -0.2, 1.1)
-    w = log_so3(R)
-    assert np.linalg.norm(w) == pytest.approx(rotation_angle(R), abs=1e-12)
-    axis = w / np.linalg.norm(w)
-    assert np.allclose(R @ axis, axis, atol=1e-12)  # the rotation vector is the rotation's axis
-    assert np.allclose(log_so3(np.eye(3)), 0.0)
 
 
 def test_standing_soles_are_flat_on_the_floor(stance):
@@ -53,6 +44,21 @@ def test_leg_ik_puts_soles_back_on_their_poses_for_a_lowered_tilted_pelvis(stanc
         assert dp < 1e-4 and dr < 1e-3
     assert np.all(q >= stance.lower - 1e-12) and np.all(q <= stance.upper + 1e-12)
     assert np.allclose(q[12:], g1.default_body_pose()[12:])  # the upper body is left alone
+
+
+def test_leg_ik_from_straight_knees_bends_them_instead_of_swinging_the_hips(stance):
+    """A robot standing tall with hyperextended knees (measured slightly past the joint limit) is asked to
+    lower its pelvis by 1 cm: the legs must bend at the knees, not jump to another IK branch."""
+    soles = _standing(stance)
+    T_tall, q_tall = stance.balanced_pelvis_pose(g1.default_body_pose(), 0.80, soles)  # as high as legs go
+    knees = [g1.BODY_JOINTS.index(f"{h.value}_knee_joint") for h in Hand]
+    q_tall[knees] = stance.lower[knees] - 0.003
+    T_low = T_tall.copy()
+    T_low[2, 3] -= 0.01
+    q_low, worst = stance.solve_legs(T_low, soles, q_tall)
+    assert worst < 1e-7
+    assert np.all(q_low[knees] > 0.0)
+    assert np.abs(q_low[:12] - q_tall[:12]).max() < 0.5
 
 
 def test_balanced_pelvis_pose_centres_the_com_over_the_feet(stance):

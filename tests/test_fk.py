@@ -120,6 +120,18 @@ def test_palm_jacobian_matches_finite_differences(kin: Kinematics, hand: Hand) -
     assert np.all(J_body[:, g1.LOWER_BODY_SLICE] == 0.0)
 
 
+@pytest.mark.parametrize("hand", list(Hand))
+def test_batched_palm_fk_matches_mujoco(kin: Kinematics, hand: Hand) -> None:
+    rng = np.random.default_rng(3)
+    q = rng.uniform(kin.robot.body_lower_limits, kin.robot.body_upper_limits, (25, 29))
+    batch = kin.T_pelvis_palm_batch(hand, q)
+    assert batch.shape == (25, 4, 4)
+    for k in range(len(q)):
+        np.testing.assert_allclose(batch[k], kin.T_pelvis_palm(hand, q[k]), atol=1e-12)
+    with pytest.raises(InvalidInputError):
+        kin.T_pelvis_palm_batch(hand, q[0])
+
+
 def test_cache_does_not_leak_between_configurations(kin: Kinematics) -> None:
     q1 = g1.default_body_pose()
     q2 = q1.copy()

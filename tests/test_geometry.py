@@ -14,12 +14,14 @@ from hero.geometry import (
     make_pose,
     matrix_from_quat,
     matrix_from_rot6d,
+    matrix_from_rotvec,
     matrix_from_rpy,
     pose_error,
     quat_from_matrix,
     rot6d_from_matrix,
     rotation_angle,
     rotation_of,
+    rotvec_from_matrix,
     rpy_from_matrix,
     translation_of,
 )
@@ -202,6 +204,32 @@ def test_rotation_angle_near_zero_and_pi(angle):
 def test_rotation_angle_batched():
     Rs = np.stack([axis_angle([1, 0, 0], a) for a in (0.1, 0.5, 2.0)])
     np.testing.assert_allclose(rotation_angle(Rs), [0.1, 0.5, 2.0], atol=1e-12)
+
+
+@given(vec3.filter(lambda v: np.linalg.norm(v) > 1e-3), st.floats(0.0, np.pi - 1e-6))
+def test_rotvec_matches_rodrigues_both_ways(axis, angle):
+    k = axis / np.linalg.norm(axis)
+    R = axis_angle(k, angle)
+    np.testing.assert_allclose(matrix_from_rotvec(angle * k), R, atol=1e-12)
+    w = rotvec_from_matrix(R)
+    np.testing.assert_allclose(matrix_from_rotvec(w), R, atol=1e-7)
+    assert np.linalg.norm(w) == pytest.approx(angle, abs=1e-7)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-4, np.pi - 1e-4, np.pi])
+def test_rotvec_near_zero_and_half_turn(angle):
+    k = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    w = rotvec_from_matrix(axis_angle(k, angle))
+    np.testing.assert_allclose(matrix_from_rotvec(w), axis_angle(k, angle), atol=1e-7)
+    assert np.linalg.norm(w) == pytest.approx(angle, abs=1e-7)
+
+
+def test_matrix_from_rotvec_is_batched():
+    w = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 2.0, 0.0]])
+    Rs = matrix_from_rotvec(w)
+    assert Rs.shape == (3, 3, 3)
+    np.testing.assert_allclose(Rs[0], np.eye(3))
+    np.testing.assert_allclose(Rs[2], axis_angle([0, 1, 0], 2.0), atol=1e-12)
 
 
 # ---------------------------------------------------------------- pose error

@@ -92,6 +92,10 @@ def test_benchmark_style_targets_including_a_squat(kin: Kinematics, ik: ReachIK,
         sols.append(sol)
     # the low target needs the pelvis to come down from its standing height
     assert sols[2].base_height < T_p0[2, 3] - 0.1
+    # the high one stands tall, but never on straight knees (the legs' singularity)
+    knees = [g1.BODY_JOINTS.index(f"{h.value}_knee_joint") for h in Hand]
+    for sol in sols:
+        assert np.all(sol.q_body[knees] >= ik.cfg.min_knee_flexion - 1e-9)
     # the idle arm goes to the configured idle pose, clear of the hip, and stays there
     idle_hand = Hand.RIGHT if hand is Hand.LEFT else Hand.LEFT
     idle = g1.ARM_SLICE[idle_hand]

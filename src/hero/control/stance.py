@@ -14,21 +14,11 @@ import mujoco
 import numpy as np
 
 from hero.errors import InvalidInputError
-from hero.geometry.rotations import matrix_from_quat
+from hero.geometry.rotations import matrix_from_quat, rotvec_from_matrix
 from hero.geometry.se3 import make_pose
 from hero.robot import g1
 from hero.robot.g1 import Hand
 from hero.robot.model import RobotModel
-
-
-def log_so3(R: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis·angle, rad) of a rotation matrix; exact up to angles near π."""
-    cos = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0, -1.0), 1.0)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2.0
-    sin = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-    if sin < 1e-9:
-        return w  # small angle: the skew part is the rotation vector to first order
-    return w * (math.atan2(sin, cos) / sin)
 
 
 def quat_of(R: np.ndarray) -> np.ndarray:
@@ -55,6 +45,12 @@ class LegIKConfig:
     max_iterations: int = 20
     tolerance: float = 1e-7  # stop when the squared 6-D sole error (m², rad²) falls below this
     damping: float = 1e-6  # Levenberg damping λ² on JᵀJ
+    # rad: largest joint change per iteration; near a straight knee (singular) an undamped step jumps
+    # whole radians to a far branch
+    max_step: float = 0.4
+    # rad: the warm start's knees are bent at least this much. At a straight (or hyperextended) knee the
+    # pelvis cannot be lowered to first order, and Gauss–Newton swings the hips instead.
+    knee_seed_min: float = 0.1
 
     def __post_init__(self) -> None:
         if not 1 <= self.max_iterations <= 1000:
@@ -63,6 +59,10 @@ class LegIKConfig:
             raise InvalidInputError(f"leg IK tolerance must lie in (0, 1), got {self.tolerance}")
         if not (0 <= self.damping < 1):
             raise InvalidInputError(f"leg IK damping must lie in [0, 1), got {self.damping}")
+        if not (0 < self.max_step <= 1):
+            raise InvalidInputError(f"leg IK max_step must lie in (0, 1] rad, got {self.max_step}")
+        if not (0 <= self.knee_seed_min <= 1):
+            raise InvalidInputError(f"leg IK knee_seed_min must lie in [0, 1] rad, got {self.knee_seed_min}")
 
 
 class StanceModel:
@@ -90,6 +90,7 @@ class StanceModel:
         in_robot = self.model.body_rootid == root
         self._mass_share = np.where(in_robot, self.model.body_mass, 0.0) / self.mass
         self.lower = self.robot.body_lower_limits
+        self._knees = [g1.BODY_JOINTS.index(f"{h.value}_knee_joint") for h in Hand]
         self.upper = self.robot.body_upper_limits
         self.set_configuration(np.eye(4), g1.default_body_pose())
 
@@ -203,6 +204,9 @@ class StanceModel:
         """
         q = np.array(q_body, dtype=float)
         cfg = self.leg_ik_cfg
+        legs = slice(0, 12)
+        q[legs] = np.clip(q[legs], self.lower[legs], self.upper[legs])  # a measured start may lie just outside
+        q[self._knees] = np.maximum(q[self._knees], cfg.knee_seed_min)
         self.set_configuration_quat(T_heading_pelvis[:3, 3], quat_of(T_heading_pelvis[:3, :3]), q)
         d, J = self.data, self._jac
         worst = np.inf
@@ -213,7 +217,7 @@ class StanceModel:
                 T_target = soles[h]
                 e = np.empty(6)
                 e[:3] = T_target[:3, 3] - d.site_xpos[s]
-                e[3:] = log_so3(T_target[:3, :3] @ d.site_xmat[s].reshape(3, 3).T)
+                e[3:] = rotvec_from_matrix(T_target[:3, :3] @ d.site_xmat[s].reshape(3, 3).T)
                 err = float(e @ e)
                 worst = max(worst, err)
                 if err < cfg.tolerance:
@@ -221,6 +225,7 @@ class StanceModel:
                 mujoco.mj_jacSite(self.model, d, J[:3], J[3:], s)
                 Jl = J[:, self._leg_dof[h]]
                 dq = np.linalg.solve(Jl.T @ Jl + self._damping6, Jl.T @ e)
+                dq *= min(1.0, cfg.max_step / max(float(np.abs(dq).max()), 1e-12))
                 cols = self._leg_cols[h]
                 q[cols] = np.clip(q[cols] + dq, self.lower[cols], self.upper[cols])
                 d.qpos[self._leg_qpos[h]] = q[cols]

@@ -14,9 +14,9 @@ import numpy as np
 
 from hero.control.balance import BalanceConfig, BalanceLayer
 from hero.control.checks import check_observation, check_tracker_input, finite_or
-from hero.control.stance import log_so3
 from hero.control.tracker import TrackerInput
 from hero.errors import InvalidInputError
+from hero.geometry.rotations import rotvec_from_matrix
 from hero.robot import g1
 from hero.robot.g1 import Hand
 from hero.robot.interface import JointCommand, Proprioception
@@ -55,7 +55,7 @@ class WBCConfig:
 def residual_twist(delta_ee: np.ndarray, ee_ref: np.ndarray) -> np.ndarray:
     """6-D palm error [Δp; Δθ] in pelvis-frame axes from ΔE = T_meas ⊖ ee (T_meas = ee · ΔE)."""
     R = ee_ref[:3, :3]
-    return np.concatenate([R @ delta_ee[:3, 3], R @ log_so3(delta_ee[:3, :3])])
+    return np.concatenate([R @ delta_ee[:3, 3], R @ rotvec_from_matrix(delta_ee[:3, :3])])
 
 
 class WholeBodyController:

@@ -4,10 +4,12 @@ from hero.geometry.kabsch import kabsch_umeyama
 from hero.geometry.rotations import (
     matrix_from_quat,
     matrix_from_rot6d,
+    matrix_from_rotvec,
     matrix_from_rpy,
     quat_from_matrix,
     rot6d_from_matrix,
     rotation_angle,
+    rotvec_from_matrix,
     rpy_from_matrix,
 )
 from hero.geometry.se3 import (
@@ -28,12 +30,14 @@ __all__ = [
     "make_pose",
     "matrix_from_quat",
     "matrix_from_rot6d",
+    "matrix_from_rotvec",
     "matrix_from_rpy",
     "pose_error",
     "quat_from_matrix",
     "rot6d_from_matrix",
     "rotation_angle",
     "rotation_of",
+    "rotvec_from_matrix",
     "rpy_from_matrix",
     "translation_of",
 ]

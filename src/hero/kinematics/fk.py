@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hero.errors import InvalidInputError
+from hero.kinematics.serial_chain import SerialChain
 from hero.robot import g1
 from hero.robot.g1 import Hand
 from hero.robot.model import RobotModel
@@ -66,6 +67,14 @@ class Kinematics:
         self._upper_dof = self.robot.upper.dof
         self._jacp = np.zeros((3, self.model.nv))
         self._jacr = np.zeros((3, self.model.nv))
+        # vectorised palm FK along waist + arm (for many configurations at once)
+        self._palm_chain_joints = {h: g1.WAIST_JOINTS + g1.ARM_JOINTS[h] for h in Hand}
+        self._palm_chain = {
+            h: SerialChain(self.robot, g1.PALM_SITE[h], names) for h, names in self._palm_chain_joints.items()
+        }
+        self._palm_chain_index = {
+            h: np.array([g1.BODY_JOINTS.index(n) for n in names]) for h, names in self._palm_chain_joints.items()
+        }
 
     # ------------------------------------------------------------------ state
     def set_hand_pose(self, hand: Hand, q_hand: ArrayLike) -> None:
@@ -100,6 +109,17 @@ class Kinematics:
         """The palm site's pose in the pelvis frame."""
         self._update(q_body)
         return self._site_pose(self.robot.palm_site[hand])
+
+    def T_pelvis_palm_batch(self, hand: Hand, q_body: ArrayLike) -> NDArray[np.float64]:
+        """(N, 4, 4) palm poses in the pelvis frame for (N, 29) configurations, vectorised along the palm's
+        chain (waist and arm joints); the same poses as :meth:`T_pelvis_palm` to rounding."""
+        q = np.asarray(q_body, dtype=float)
+        if q.ndim != 2 or q.shape[1] != g1.NUM_BODY_JOINTS or not np.all(np.isfinite(q)):
+            raise InvalidInputError(f"q_body must be finite with shape (N, {g1.NUM_BODY_JOINTS}), got {q.shape}")
+        fk = self._palm_chain[hand].fk(q[:, self._palm_chain_index[hand]])
+        T = np.broadcast_to(np.eye(4), (len(q), 4, 4)).copy()
+        T[:, :3, :3], T[:, :3, 3] = fk.R, fk.p
+        return T
 
     def T_pelvis_sole(self, hand: Hand, q_body: ArrayLike) -> NDArray[np.float64]:
         """The sole site's pose (bottom centre of the box foot) in the pelvis frame."""

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hero.errors import InvalidInputError, UnreachableTargetError
-from hero.geometry.rotations import matrix_from_rpy
+from hero.geometry.rotations import matrix_from_rpy, rotvec_from_matrix
 from hero.kinematics.fk import Kinematics, _check_pose, _check_q_body
 from hero.robot import g1
 from hero.robot.g1 import Hand
@@ -88,6 +88,9 @@ class IkConfig:
     max_iterations: int = 60
     joint_limit_fraction: float = 0.98  # facts §5 "IK generator": joint limits at 98 %
     base_height_range: tuple[float, float] = (0.45, 0.80)  # m, pelvis z above the floor
+    # rad, knees at least this bent (our choice): a straight knee is the legs' singularity, where the
+    # balance layer's leg IK cannot move the pelvis; 0.2 rad costs the pelvis ~3 mm of height
+    min_knee_flexion: float = 0.2
     com_margin: float = 0.008  # m, |CoM_xy − sole midpoint| bound per axis, enforced in each QP
     com_tolerance: float = 0.01  # m, the same bound accepted at the end ("within a cm")
     # rad, forward lean positive; facts §7 "Base": lean ≤ 55°, 40 % of it in the pelvis ≈ 22° ≈ 0.38 rad
@@ -142,6 +145,8 @@ class IkConfig:
                 f"got {self.com_tolerance}")
         if not 0 < self.stop_fraction <= 1:
             raise InvalidInputError(f"IkConfig.stop_fraction must lie in (0, 1], got {self.stop_fraction}")
+        if not (np.isfinite(self.min_knee_flexion) and 0.0 <= self.min_knee_flexion <= 1.0):
+            raise InvalidInputError(f"IkConfig.min_knee_flexion must lie in [0, 1] rad, got {self.min_knee_flexion}")
         if not 0.5 <= self.joint_limit_fraction <= 1.0:
             raise InvalidInputError(
                 f"IkConfig.joint_limit_fraction must lie in [0.5, 1], got {self.joint_limit_fraction}")
@@ -192,27 +197,6 @@ def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-def _rotvec(R: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rotation vector (axis·angle) of a rotation matrix, robust near 0 and π."""
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    s = 0.5 * np.linalg.norm(w)
-    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
-    angle = np.arctan2(s, c)
-    if s > 1e-6:
-        return w * (angle / (2.0 * s))
-    if c > 0:  # near identity
-        return 0.5 * w
-    # near π: axis from the symmetric part
-    B = 0.5 * (R + np.eye(3))
-    axis = np.sqrt(np.clip(np.diag(B), 0.0, None))
-    k = int(np.argmax(axis))
-    axis = B[k] / max(axis[k], 1e-12)
-    axis /= np.linalg.norm(axis)
-    if axis @ w < 0:
-        axis = -axis
-    return axis * angle
-
-
 class ReachIK:
     """Whole-body palm reach IK with planted feet, a balanced CoM and hard joint limits.
 
@@ -229,6 +213,9 @@ class ReachIK:
         lo, hi = r.body_lower_limits, r.body_upper_limits
         mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * self.cfg.joint_limit_fraction
         self.q_min, self.q_max = mid - half, mid + half
+        for h in Hand:
+            k = g1.BODY_JOINTS.index(f"{h.value}_knee_joint")
+            self.q_min[k] = max(self.q_min[k], self.cfg.min_knee_flexion)
         self._dq_full = np.zeros(self.model.nv)
         self._q_default = g1.default_body_pose()
 
@@ -362,11 +349,11 @@ class _Solve:
         e = np.empty(23)
         ps = r.palm_site[self.hand]
         e[0:3] = d.site_xpos[ps] - self.p_t
-        e[3:6] = _rotvec(d.site_xmat[ps].reshape(3, 3) @ self.R_t.T)
+        e[3:6] = rotvec_from_matrix(d.site_xmat[ps].reshape(3, 3) @ self.R_t.T)
         for i, h in enumerate(Hand):
             s = r.sole_site[h]
             e[6 + 6 * i:9 + 6 * i] = d.site_xpos[s] - self.sole_p0[h]
-            e[9 + 6 * i:12 + 6 * i] = _rotvec(d.site_xmat[s].reshape(3, 3) @ self.sole_R0[h].T)
+            e[9 + 6 * i:12 + 6 * i] = rotvec_from_matrix(d.site_xmat[s].reshape(3, 3) @ self.sole_R0[h].T)
         e[18:20] = d.subtree_com[r.pelvis_body][:2] - self.com_target
         R_p = d.xmat[r.pelvis_body].reshape(3, 3)
         e[20] = R_p[2, 1]  # roll: the pelvis y-axis' height component → 0

@@ -33,9 +33,10 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from hero.errors import InvalidInputError, PlanningError
+from hero.geometry import matrix_from_rotvec, rotvec_from_matrix
 from hero.kinematics.fk import Kinematics
 from hero.planning.collision import CollisionWorld
 from hero.planning.trajectory import ReferenceTrajectory
@@ -157,6 +158,7 @@ class _WholeBodyPath:
         axis = self.rotvec / self._angle if self._angle > 0.0 else np.zeros(3)
         self._K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
         self._K2 = self._K @ self._K
+        self._I3 = np.eye(3)
         # Pelvis progress as a joint-like coordinate λ ∈ [0, pelvis_range]: moving λ at the joint velocity
         # limit moves the pelvis at its own speed limits.
         self.pelvis_range = cfg.max_velocity * max(
@@ -173,6 +175,8 @@ class _WholeBodyPath:
     def pelvis(self, s: NDArray | float) -> NDArray:
         """(…, 4, 4) pelvis poses at progress s (clipped to [0, 1]); the rotation by Rodrigues' formula
         (scipy's Rotation costs ~100 µs a call, and this runs once per collision check)."""
+        if np.ndim(s) == 0:
+            return self._pelvis_at(min(max(float(s), 0.0), 1.0))
         s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
         flat = np.atleast_1d(s).ravel()
         T = np.broadcast_to(self._T0, (flat.size, 4, 4)).copy()
@@ -183,6 +187,15 @@ class _WholeBodyPath:
             T[:, :3, :3] = self._R0m @ R_rel
             T[:, :3, 3] = self.p0 + flat[:, None] * (self.p1 - self.p0)
         return T.reshape(s.shape + (4, 4))
+
+    def _pelvis_at(self, s: float) -> NDArray:
+        """One pelvis pose, s ∈ [0, 1] (the collision checks' hot path: no array broadcasting)."""
+        T = self._T0.copy()
+        if self.moves:
+            theta = s * self._angle
+            T[:3, :3] = self._R0m @ (self._I3 + np.sin(theta) * self._K + (1.0 - np.cos(theta)) * self._K2)
+            T[:3, 3] = self.p0 + s * (self.p1 - self.p0)
+        return T
 
     def body(self, q_upper: NDArray, s: float) -> NDArray:
         q = np.empty(29)
@@ -471,7 +484,7 @@ class ReferencePlanner:
         arm = _ARM[hand]
         lo, hi = self.lower[_UPPER][arm], self.upper[_UPPER][arm]
         p0, R0 = self._palm(path, x_from, hand)
-        slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([R0, R_end])))
+        turn = rotvec_from_matrix(R0.T @ R_end)  # R0 → R_end about one axis, in R0's frame
         x = x_from.copy()
         out = np.empty((cfg.lift_steps, len(x)))
         for k in range(1, cfg.lift_steps + 1):
@@ -479,7 +492,7 @@ class ReferencePlanner:
             q_arm = x[arm].copy()
             x = x_from + f * (x_to - x_from)
             x[arm] = q_arm
-            target_p, target_R = p0 + f * (p_end - p0), slerp(f).as_matrix()
+            target_p, target_R = p0 + f * (p_end - p0), R0 @ matrix_from_rotvec(f * turn)
             for _ in range(2 if k < cfg.lift_steps else 4):
                 x[arm] = np.clip(x[arm] + self._arm_step(path, x, hand, target_p, target_R), lo, hi)
             out[k - 1] = x
@@ -492,8 +505,8 @@ class ReferencePlanner:
         q = path.body(x[:_N_UPPER], s)
         T_pelvis = path.pelvis(s)
         T = T_pelvis @ self.kinematics.T_pelvis_palm(hand, q)
-        e = np.concatenate([p - T[:3, 3], w * _rotvec(R @ T[:3, :3].T)])
-        J = self.kinematics.palm_jacobian_body(hand, q)[:, 12:][:, _ARM[hand]]
+        e = np.concatenate([p - T[:3, 3], w * rotvec_from_matrix(R @ T[:3, :3].T)])
+        J = self.kinematics.palm_jacobian_body(hand, q)[:, _UPPER][:, _ARM[hand]]
         Rp = T_pelvis[:3, :3]
         J = np.vstack([Rp @ J[:3], w * (Rp @ J[3:])])
         step = np.linalg.solve(J.T @ J + 1e-2 * np.eye(7), J.T @ e)
@@ -685,7 +698,7 @@ class ReferencePlanner:
     # ------------------------------------------------------------------ verification
     def _verify(self, q: NDArray, T_pelvis: NDArray, palms: dict[Hand, NDArray]) -> str:
         """'' when the sampled reference is acceptable, else why not. Fills ``palms`` (ee_t per hand, in
-        the pelvis frame) from the collision world's kinematics of each checked sample."""
+        the pelvis frame) for every sample."""
         cfg = self.config
         bad = np.flatnonzero(((q < self.lower - _LIMIT_TOL) | (q > self.upper + _LIMIT_TOL)).any(axis=0))
         if bad.size:
@@ -707,17 +720,14 @@ class ReferencePlanner:
                     return f"collision between samples {k - 1} and {k}"
         # samples at the joint resolution (consecutive checked samples at most one resolution apart, the
         # same guarantee as checking every sample), in a scattered (golden-ratio) order so that a colliding
-        # path is usually rejected early; the palms of every sample come from the same kinematics
+        # path is usually rejected early
         checked = _resolution_subset(q, cfg.collision_check_resolution)
         for k in checked[np.argsort((np.arange(len(checked)) * 0.6180339887) % 1.0)]:
             if self.world.in_collision(q[k], T_pelvis[k]):
                 hits = self.world.contacts(q[k], T_pelvis[k])
                 return f"sample {k} (t = {k * cfg.dt:.2f} s) in collision: {_describe(hits)}"
-        for k in range(len(q)):
-            self.world.pose(q[k], T_pelvis[k])
-            T_inv = _inverse(T_pelvis[k])
-            for h, T_palm in self.world.palm_poses().items():
-                palms[h][k] = T_inv @ T_palm
+        for h in Hand:
+            palms[h][:] = self.kinematics.T_pelvis_palm_batch(h, q)
         return ""
 
 
@@ -734,24 +744,6 @@ def _resolution_subset(q: NDArray, resolution: float) -> NDArray:
     if keep[-1] != len(q) - 1:
         keep.append(len(q) - 1)
     return np.asarray(keep)
-
-
-def _rotvec(R: NDArray) -> NDArray:
-    """Rotation vector of a rotation matrix (scipy's costs ~50 µs); scipy only near a half turn."""
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    sin, cos = 0.5 * np.linalg.norm(w), 0.5 * (np.trace(R) - 1.0)
-    if sin < 1e-6 and cos < 0.0:
-        return Rotation.from_matrix(R).as_rotvec()
-    angle = np.arctan2(sin, cos)
-    return w * (0.5 if sin < 1e-9 else angle / (2.0 * sin))
-
-
-def _inverse(T: NDArray) -> NDArray:
-    """Inverse of a rigid transform."""
-    out = np.eye(4)
-    out[:3, :3] = T[:3, :3].T
-    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
-    return out
 
 
 def _distinct(xs: NDArray, scale: NDArray, tol: float = 1e-9) -> NDArray:
