@@ -28,3 +28,20 @@ class PlanningError(HeroError):
 
 class ModelNotFoundError(HeroError, FileNotFoundError):
     """The robot model file could not be located."""
+
+
+class PerceptionError(HeroError):
+    """A perception stage could not produce its output from the image it was given."""
+
+
+class NoMatchError(PerceptionError):
+    """No object in view matches the language query well enough; carries the best score seen."""
+
+    def __init__(self, message: str, best_score: float | None = None, best_label: str | None = None):
+        super().__init__(message)
+        self.best_score = best_score
+        self.best_label = best_label
+
+
+class NoGraspError(PerceptionError):
+    """No grasp survived proposal and selection for the detected object."""

@@ -21,10 +21,15 @@ from hero.robot.g1 import Hand
 MODEL_ENV_VAR = "HERO_G1_MODEL"
 _MENAGERIE_REL = Path("mujoco/playground/assets/mujoco_menagerie/unitree_g1/g1_with_hands.xml")
 
-# Collision bits: robot geoms collide with the world (floor, tables, objects) but not with each other;
-# the planner checks self-collision on its own model (planning.collision).
+# Collision bits: robot geoms collide with the world (tables, boxes, objects) but not with each other (the
+# planner checks self-collision on its own model, planning.collision). The floor touches only the legs,
+# pelvis and torso: a plane pairs with every geom it may touch, and the arms' and fingers' ~60 geoms
+# against it cost a fifth of a physics step, for contacts that only happen after a fall.
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
-WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
+ROBOT_FLOOR_CONTYPE = ROBOT_CONTYPE | 4  # legs, pelvis, torso
+WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 7
+FLOOR_CONTYPE, FLOOR_CONAFFINITY = 4, 4
+_ARM_BODY_KEYS = ("shoulder", "elbow", "wrist", "hand")
 
 
 def locate_model_file(path: str | os.PathLike | None = None) -> Path:
@@ -89,7 +94,9 @@ def build_robot_spec(model_file: str | os.PathLike | None = None, self_collision
         if self_collision:
             geom.contype, geom.conaffinity = 1, 1
         else:
-            geom.contype, geom.conaffinity = ROBOT_CONTYPE, ROBOT_CONAFFINITY
+            arm = any(k in geom.parent.name for k in _ARM_BODY_KEYS)
+            geom.contype = ROBOT_CONTYPE if arm else ROBOT_FLOOR_CONTYPE
+            geom.conaffinity = ROBOT_CONAFFINITY
     return spec
 
 
@@ -117,7 +124,9 @@ class RobotModel:
         self.arms = {h: self._index(g1.ARM_JOINTS[h]) for h in Hand}
         self.legs = {h: self._index(g1.LEG_JOINTS[h]) for h in Hand}
         self.waist = self._index(g1.WAIST_JOINTS)
-        free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+        pelvis = model.body(g1.PELVIS_BODY).id  # scenes may add free-floating objects; the robot's is the pelvis's
+        free = [j for j in range(model.njnt)
+                if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE and model.jnt_bodyid[j] == pelvis]
         if len(free) != 1:
             raise ModelNotFoundError("the G1 model must have exactly one free joint (the pelvis)")
         self.free_qpos = int(model.jnt_qposadr[free[0]])
@@ -157,8 +166,8 @@ class RobotModel:
         """A full qpos standing with both soles on z = 0 in the default pose, pelvis over the origin
         between the feet, facing +x."""
         q_body = g1.default_body_pose() if q_body is None else np.asarray(q_body, float)
-        qpos = np.zeros(self.model.nq)
-        qpos[self.free_qpos + 3] = 1.0
+        qpos = self.model.qpos0.copy()  # hinges at 0; objects of a scene rest where the scene put them
+        qpos[self.free_qpos : self.free_qpos + 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
         qpos[self.body.qpos] = q_body
         data = mujoco.MjData(self.model)
         data.qpos[:] = qpos

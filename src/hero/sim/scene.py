@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
 
 from hero.errors import InvalidInputError
 from hero.robot import g1
-from hero.robot.model import WORLD_CONAFFINITY, WORLD_CONTYPE, build_robot_spec
+from hero.robot.model import FLOOR_CONAFFINITY, FLOOR_CONTYPE, WORLD_CONAFFINITY, WORLD_CONTYPE, build_robot_spec
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,9 @@ class SceneConfig:
     model_file: str | None = None
     timestep: float = 0.002  # 500 Hz physics (paper appendix "Policy Training")
     extra: dict = field(default_factory=dict, hash=False, compare=False)
+    # Hooks called in order on the finished spec (e.g. sim.objects.ObjectsBuilder, sim.camera.HeadCameraMount):
+    # objects, cameras and other additions that leave the robot and tables as they are.
+    builders: tuple[Callable[[mujoco.MjSpec], None], ...] = ()
 
     def __post_init__(self) -> None:
         if self.gains not in ("real", "stiff"):
@@ -63,7 +67,7 @@ def build_scene(cfg: SceneConfig) -> mujoco.MjSpec:
     spec.add_material(name="floor", textures=["", "grid"], texrepeat=[5, 5], texuniform=True)
     world.add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], material="floor",
-        contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY, friction=[1.0, 0.005, 0.0001],
+        contype=FLOOR_CONTYPE, conaffinity=FLOOR_CONAFFINITY, friction=[1.0, 0.005, 0.0001],
     )
     for light in spec.lights:
         light.castshadow = False  # shadows off: offscreen CPU rendering is much faster without them
@@ -96,4 +100,6 @@ def build_scene(cfg: SceneConfig) -> mujoco.MjSpec:
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = [-effort, effort]
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    for build in cfg.builders:
+        build(spec)
     return spec
