@@ -36,3 +36,10 @@ PAPER_TABLE5_ABLATION: Mapping[str, PaperRow] = MappingProxyType({
     "w/o Replan": _row((5.17, 2.21), (16.13, 4.66), (0.21, 0.03)),
     "w/o Goal Adj.": _row((2.71, 0.87), (9.38, 2.72), (0.20, 0.03)),
 })
+
+# Paper appendix "Whole-Body Reaching Workspace Analysis", Table 7 ("Reachable workspace volume"), m³:
+# single arm and both arms (union), arms-only (14 DoFs) and arms + waist (17 DoFs).
+PAPER_TABLE7_WORKSPACE_M3: Mapping[str, Mapping[str, float]] = MappingProxyType({
+    "arms_only": MappingProxyType({"single": 0.166, "both": 0.248}),
+    "arms_waist": MappingProxyType({"single": 0.426, "both": 0.523}),
+})

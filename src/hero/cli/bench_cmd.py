@@ -1,4 +1,4 @@
-"""`hero bench reach|speed`."""
+"""`hero bench reach|speed|workspace`."""
 
 from __future__ import annotations
 
@@ -31,6 +31,14 @@ def add_parser(sub) -> None:
     s.add_argument("--repeats", type=int, default=300, help="timed calls per measurement")
     s.add_argument("--out", default="runs/bench_speed")
     s.set_defaults(func=run_speed)
+
+    w = bsub.add_parser("workspace", help="batched reachability vs a per-point mink reference; table wall time")
+    w.add_argument("--points", type=int, default=2000, help="random grid points checked against the reference")
+    w.add_argument("--resolution", type=finite_float, default=0.02, help="grid step (m) of the points and the table")
+    w.add_argument("--no-table", action="store_true", help="skip timing the full four-setting table")
+    w.add_argument("--seed", type=int, default=0)
+    w.add_argument("--out", default="runs/bench_workspace")
+    w.set_defaults(func=run_workspace)
 
 
 def _command() -> str:
@@ -71,4 +79,30 @@ def run_speed(args: argparse.Namespace) -> int:
     out = Path(args.out)
     report = run_speed_bench(out, repeats=args.repeats, command=_command())
     print(report)
+    return 0
+
+
+def run_workspace(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from hero.bench.workspace import WorkspaceBenchConfig, run_workspace_bench
+
+    cfg = WorkspaceBenchConfig(points=args.points, resolution=args.resolution, seed=args.seed, table=not args.no_table)
+    out = Path(args.out)
+    bars: dict = {}
+
+    def progress(stage: str, done: int, total: int) -> None:
+        bar = bars.get(stage)
+        if bar is None:
+            bar = bars[stage] = tqdm(total=total, desc=stage, file=sys.stderr, mininterval=0.5)
+        bar.total = total
+        bar.update(done - bar.n)
+
+    try:
+        run_workspace_bench(cfg, out, command=_command(), progress=progress)
+    finally:
+        for bar in bars.values():
+            bar.close()
+    print((out / "report.md").read_text())
+    print(f"wrote {out}/report.md and results.json")
     return 0

@@ -68,6 +68,20 @@ def config_from_args(args: argparse.Namespace):
     )
 
 
+def screen_target(cfg) -> None:
+    """Raise UnreachableTargetError when the batched solver's relaxed whole-body check cannot reach the goal."""
+    from hero.errors import UnreachableTargetError
+    from hero.kinematics.batched_ik import quick_reachability, standing_T_heading_pelvis
+    from hero.tasks.reach import goal_in_world
+
+    T_goal = goal_in_world(cfg, standing_T_heading_pelvis(cfg.model_file))  # world == heading at t = 0
+    verdict = quick_reachability(cfg.hand, T_goal, model_file=cfg.model_file)
+    if not verdict.reachable:
+        raise UnreachableTargetError(f"{cfg.hand.value} palm target {np.round(T_goal[:3, 3], 3).tolist()} (heading "
+                                     f"frame) is out of reach: {verdict.reason}",
+                                     verdict.position_residual, verdict.rotation_residual)
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -77,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
     from hero.tasks.reach import ReachEpisode
 
     cfg = config_from_args(args)  # validates everything before anything runs
+    screen_target(cfg)  # an unreachable target is refused in milliseconds, before the plant is built
     out = Path(args.out)
     episode = ReachEpisode(cfg)
     recorder = None
