@@ -166,3 +166,28 @@ def test_palm_poses_are_those_of_the_last_query(table_world, kin, standing):
     table_world.in_collision(q, T)
     for h, T_palm in table_world.palm_poses().items():
         assert np.allclose(T_palm, T @ kin.T_pelvis_palm(h, q), atol=1e-9)
+
+
+def test_every_checked_pair_gets_the_clearance_of_its_links(table_world):
+    """Upper-arm links keep 1 cm, everything else 2 cm (facts §5), pair by pair as compiled."""
+    m, f = table_world.model, table_world._filter
+    for k, (a, b) in enumerate(f.pair_geoms):
+        names = (m.geom(int(a)).name, m.geom(int(b)).name)
+        upper = any(link in n for n in names for link in ("shoulder_roll_link", "shoulder_yaw_link"))
+        assert f.clearance[k] == pytest.approx(0.01 if upper else 0.02), names
+
+
+def test_hand_obstacle_clearance_applies_to_hand_table_pairs_only():
+    world = CollisionWorld(tables=(TableConfig(0.74),), config=CollisionConfig(hand_obstacle_clearance=0.005))
+    m, f = world.model, world._filter
+    seen = set()
+    for k, (a, b) in enumerate(f.pair_geoms):
+        names = (m.geom(int(a)).name, m.geom(int(b)).name)
+        if any(n.startswith("obstacle") for n in names) and any("hand" in n or "wrist" in n for n in names):
+            assert f.clearance[k] == pytest.approx(0.005), names
+            seen.add("hand")
+        elif not any(n.startswith("obstacle") for n in names) and any("hand" in n for n in names):
+            upper = any("shoulder_roll" in n or "shoulder_yaw" in n for n in names)
+            assert f.clearance[k] == pytest.approx(0.01 if upper else 0.02), names  # self pairs unchanged
+            seen.add("self")
+    assert seen == {"hand", "self"}

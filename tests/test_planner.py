@@ -144,6 +144,21 @@ def test_start_in_collision_raises(near_table, start):
         near_table.plan(bad, T0, reach_goal(), T0, Hand.RIGHT)
 
 
+def test_start_a_little_inside_a_clearance_is_planned_away_from(near_table, start):
+    """Tracking can leave the idle upper arm 8 mm from the torso (clearance 1 cm): the plan leaves from
+    there, never closer than the start minus the slack, and the clearance is back afterwards."""
+    q0, T0 = start
+    tight = q0.copy()
+    tight[g1.BODY_JOINTS.index("left_shoulder_roll_joint")] = 0.0
+    world = near_table.world
+    hits = world.contacts(tight, T0)
+    assert hits and all(0.005 < h.distance < h.clearance for h in hits), "precondition"
+    traj = near_table.plan(tight, T0, reach_goal(), T0, Hand.RIGHT)
+    worst = min(world.min_distance(q, T) for q, T in zip(traj.q_body, traj.T_heading_pelvis))
+    assert worst >= min(h.distance for h in hits) - 0.002 - 1e-6
+    assert world.in_collision(tight, T0)  # the tolerance ended with the plan
+
+
 def test_straight_line_through_table_edge_is_replanned(near_table, start):
     """Lifting the arm forward sweeps the fingertips through the near table edge at 0.30 m: the planner
     lifts the hand over the edge instead, without stopping on the way."""

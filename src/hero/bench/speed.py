@@ -1,13 +1,15 @@
 """`hero bench speed`: medians and p99 of a control step per tracker, an IK solve, a plan, and the
-closed-loop real-time factor with the Dex-3 model. Timings are wall-clock on this process's core."""
+closed-loop real-time factor with the Dex-3 model.
+
+Timings are wall-clock, and beside them the process's CPU time: on a shared machine the wall clock also
+counts the time other processes hold the core, the CPU time does not. The load average is recorded."""
 
 from __future__ import annotations
 
+import os
 import platform
 import time
 from pathlib import Path
-from typing import Callable
-
 import numpy as np
 
 from hero.bench.report import write_json
@@ -19,18 +21,25 @@ TARGETS = {"control step wbc": 2.0, "ik solve": 5.0, "plan": 20.0}
 RTF_TARGET = 10.0
 
 
-def _stats(samples_s: list[float]) -> dict[str, float]:
-    a = 1e3 * np.asarray(samples_s)
-    return {"median_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)), "n": int(a.size)}
+class _Clock:
+    """Wall and CPU time of timed sections."""
 
+    def __init__(self) -> None:
+        self.wall: list[float] = []
+        self.cpu: list[float] = []
+        self._t = (0.0, 0.0)
 
-def _time(fn: Callable[[], object], repeats: int) -> list[float]:
-    out = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return out
+    def start(self) -> None:
+        self._t = (time.perf_counter(), time.process_time())
+
+    def stop(self) -> None:
+        self.wall.append(time.perf_counter() - self._t[0])
+        self.cpu.append(time.process_time() - self._t[1])
+
+    def stats(self) -> dict[str, float]:
+        a, c = 1e3 * np.asarray(self.wall), 1e3 * np.asarray(self.cpu)
+        return {"median_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)),
+                "cpu_median_ms": float(np.median(c)), "n": int(a.size)}
 
 
 def _targets(n: int) -> list[ReachTarget]:
@@ -59,71 +68,79 @@ def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
     ik = ReachIK(kin)
     q0 = default_body_pose()
     T0 = kin.standing_pelvis_pose(q0)
-    ik_times, plan_times, sols = [], [], []
+    ik_clock, plan_clock, sols = _Clock(), _Clock(), []
+    load_before = os.getloadavg()[0]
     for k in range(repeats):
         t = targets[k % len(targets)]
-        t0 = time.perf_counter()
+        ik_clock.start()
         sol = ik.solve(t.T_heading_palm, t.hand, q0, T0)
-        ik_times.append(time.perf_counter() - t0)
+        ik_clock.stop()
         if sol.success and k < len(targets):
             table = TableConfig(height=t.table_height, edge_x=t.table_edge_x)
             sols.append((sol, t.hand, ReferencePlanner(CollisionWorld(tables=(table,)), PlannerConfig())))
-    results["ik solve"] = _stats(ik_times)
+    results["ik solve"] = ik_clock.stats()
     steps.update()
     plan_failures = 0
     for k in range(min(repeats, 150)):
         sol, hand, planner = sols[k % len(sols)]
-        t0 = time.perf_counter()
+        plan_clock.start()
         try:
             planner.plan(q0, T0, sol.q_body, sol.T_heading_pelvis, hand)
         except PlanningError:  # e.g. a goal posture within the table clearance: refused, not timed
             plan_failures += 1
             continue
-        plan_times.append(time.perf_counter() - t0)
-    results["plan"] = _stats(plan_times)  # successful plans only
+        plan_clock.stop()
+    results["plan"] = plan_clock.stats()  # successful plans only
     results["plan"]["refused"] = plan_failures
     steps.update()
 
     # control steps and real-time factor on a closed-loop reach per tracker
-    rtf = {}
+    rtf, rtf_cpu = {}, {}
     for controller in ("wbc", "pd"):
         cfg = ReachConfig(controller=controller, seconds=8.0)
         episode = ReachEpisode(cfg)
         tracker = episode.tracker
-        step_times: list[float] = []
+        clock = _Clock()
         original = tracker.step
 
-        def timed(inp, _orig=original):
-            t0 = time.perf_counter()
+        def timed(inp, _orig=original, _clock=clock):
+            _clock.start()
             cmd = _orig(inp)
-            step_times.append(time.perf_counter() - t0)
+            _clock.stop()
             return cmd
 
         tracker.step = timed  # type: ignore[method-assign]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         log = episode.run()
-        wall = time.perf_counter() - t0
-        results[f"control step {controller}"] = _stats(step_times)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        results[f"control step {controller}"] = clock.stats()
         rtf[controller] = float(log.time[-1] / wall)
+        rtf_cpu[controller] = float(log.time[-1] / cpu)
         steps.update()
-    results["closed-loop real-time factor"] = {"wbc": rtf["wbc"], "pd": rtf["pd"]}
+    results["closed-loop real-time factor"] = {"wbc": rtf["wbc"], "pd": rtf["pd"],
+                                               "wbc_cpu": rtf_cpu["wbc"], "pd_cpu": rtf_cpu["pd"]}
+    load = {"before": load_before, "after": os.getloadavg()[0], "cpus": os.cpu_count()}
     steps.update()
     steps.close()
 
     lines = ["# Speed benchmark", "", f"Command: `{command}`", "",
-             f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
-             "one process, wall-clock; the closed loop includes physics (500 Hz), estimation, the tracker and replanning.", "",
-             "| measurement | median (ms) | p99 (ms) | n | target | met |", "|---|---|---|---|---|---|"]
+             f"Machine: {platform.processor() or platform.machine()}, {load['cpus']} cores, Python "
+             f"{platform.python_version()}; load average {load['before']:.1f} before, {load['after']:.1f} after "
+             "(other processes sharing the cores inflate the wall clock, not the CPU time). One process; the "
+             "closed loop includes physics (500 Hz), estimation, the tracker and replanning. Targets are judged "
+             "on the wall-clock median.", "",
+             "| measurement | median (ms) | p99 (ms) | CPU median (ms) | n | target | met |",
+             "|---|---|---|---|---|---|---|"]
     for name, st in results.items():
         if "median_ms" in st:
             tgt = TARGETS.get(name)
             met = "–" if tgt is None else ("yes" if st["median_ms"] <= tgt else "**no**")
-            lines.append(f"| {name} | {st['median_ms']:.3f} | {st['p99_ms']:.3f} | {st['n']} | "
-                         f"{'–' if tgt is None else f'≤ {tgt:g} ms'} | {met} |")
+            lines.append(f"| {name} | {st['median_ms']:.3f} | {st['p99_ms']:.3f} | {st['cpu_median_ms']:.3f} | "
+                         f"{st['n']} | {'–' if tgt is None else f'≤ {tgt:g} ms'} | {met} |")
     for c, v in rtf.items():
-        lines.append(f"| real-time factor, closed loop ({c}) | {v:.1f}× | – | – | ≥ {RTF_TARGET:g}× | "
-                     f"{'yes' if v >= RTF_TARGET else '**no**'} |")
+        lines.append(f"| real-time factor, closed loop ({c}) | {v:.1f}× | – | {rtf_cpu[c]:.1f}× | – | "
+                     f"≥ {RTF_TARGET:g}× | {'yes' if v >= RTF_TARGET else '**no**'} |")
     report = "\n".join(lines) + "\n"
     (out / "report.md").write_text(report)
-    write_json(out / "results.json", {"command": command, "results": results})
+    write_json(out / "results.json", {"command": command, "results": results, "load_average": load})
     return report

@@ -108,6 +108,7 @@ class HeroLoop:
         if T_heading_goal.shape != (4, 4) or not np.all(np.isfinite(T_heading_goal)):
             raise InvalidInputError("the goal must be a finite 4×4 pose")
         self.hand = hand
+        self.events = LoopEvents()  # replans, adjustments and the grasp trigger of this goal
         self.T_heading_target = T_heading_goal.copy()  # T_EE: never changes
         self.T_heading_command = T_heading_goal.copy()  # g: the adjusted command
         obs = self.robot.read()

@@ -121,6 +121,18 @@ class Kinematics:
         T[:, :3, :3], T[:, :3, 3] = fk.R, fk.p
         return T
 
+    def T_pelvis_body(self, body: str, q_body: ArrayLike) -> NDArray[np.float64]:
+        """A body's frame in the pelvis frame (e.g. ``torso_link``, which carries the head camera)."""
+        self._update(q_body)
+        try:
+            b = self.model.body(body).id
+        except KeyError:
+            raise InvalidInputError(f"the robot model has no body {body!r}") from None
+        T = np.eye(4)
+        T[:3, :3] = self._data.xmat[b].reshape(3, 3)
+        T[:3, 3] = self._data.xpos[b]
+        return T
+
     def T_pelvis_sole(self, hand: Hand, q_body: ArrayLike) -> NDArray[np.float64]:
         """The sole site's pose (bottom centre of the box foot) in the pelvis frame."""
         self._update(q_body)

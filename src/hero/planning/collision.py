@@ -10,9 +10,10 @@ construction. The floor is not part of the world: feet on the floor are not coll
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Iterable
+from typing import Iterable, Iterator
 
 import mujoco
 import numpy as np
@@ -35,13 +36,18 @@ class CollisionConfig:
     clearance: float = 0.02  # facts §5 (IK generator): collision min distance 0.02 m
     upper_arm_clearance: float = 0.01  # facts §5: 0.01 m for the upper arm
     detection_distance: float = 0.12  # facts §5: collision detection distance 0.12 m
+    # Clearance of the hand (wrist and fingers) from obstacles; None: ``clearance``. A grasp brings the
+    # fingers within a centimetre of the table top, so grasping plans with a smaller one (ours).
+    hand_obstacle_clearance: float | None = None
     # Pairs closer than (their clearance + this) in the default standing pose are treated as permanently
     # touching (e.g. the shoulder housings against the torso) and are not checked.
     standing_slack: float = 0.01
 
     def __post_init__(self) -> None:
-        for name in ("clearance", "upper_arm_clearance", "standing_slack"):
+        for name in ("clearance", "upper_arm_clearance", "standing_slack", "hand_obstacle_clearance"):
             v = getattr(self, name)
+            if v is None and name == "hand_obstacle_clearance":
+                continue
             if not 0.0 <= v <= 0.2:
                 raise InvalidInputError(f"CollisionConfig.{name} must lie in [0, 0.2] m, got {v}")
         top = max(self.clearance, self.upper_arm_clearance)
@@ -59,6 +65,7 @@ class ContactReport:
     geom2: str
     distance: float
     clearance: float
+    pair: int = -1  # index of the checked pair (CollisionWorld.tolerating takes it)
 
 
 def table_box(table: TableConfig) -> Box:
@@ -96,6 +103,13 @@ def _name_collision_geoms(spec: mujoco.MjSpec) -> dict[str, str]:
         geom.contype, geom.conaffinity = 0, 0
         body_of[geom.name] = body
     return body_of
+
+
+def _obstacle_clearance(cfg: CollisionConfig, body: str) -> float:
+    """Required distance between a robot body and an obstacle."""
+    if cfg.hand_obstacle_clearance is not None and ("hand" in body or "wrist" in body):
+        return cfg.hand_obstacle_clearance
+    return _pair_clearance(cfg, body)
 
 
 def _pair_clearance(cfg: CollisionConfig, *bodies: str) -> float:
@@ -170,17 +184,22 @@ class _SphereFilter:
     self_a: np.ndarray  # (S,) the two robot geoms of each self pair
     self_b: np.ndarray
     self_reach2: np.ndarray  # (S,) (radius sum + clearance)²: closer centres may collide
+    self_radii: np.ndarray  # (S,) radius sum
     box_geom: np.ndarray  # (B,) robot geom of each obstacle pair
     box_center: np.ndarray  # (B, 3)
     box_half: np.ndarray  # (B, 3)
     box_reach2: np.ndarray  # (B,) (radius + clearance)²
+    box_radius: np.ndarray  # (B,)
 
     @staticmethod
-    def build(model: mujoco.MjModel, obstacles: tuple[Box, ...], clearance: np.ndarray) -> "_SphereFilter":
+    def build(model: mujoco.MjModel, obstacles: tuple[Box, ...], clearance: dict[frozenset, float]) -> "_SphereFilter":
+        """``clearance`` maps each pair's two geom ids to its clearance (the compiled pairs' order may differ
+        from the order they were added in)."""
         boxes = {int(model.geom(f"obstacle_{k}").id): box for k, box in enumerate(obstacles)}
         rb = model.geom_rbound
         self_rows, box_rows = [], []
-        for a, b, c in zip(model.pair_geom1.astype(int), model.pair_geom2.astype(int), clearance):
+        for a, b in zip(model.pair_geom1.astype(int), model.pair_geom2.astype(int)):
+            c = clearance[frozenset((int(a), int(b)))]
             if a in boxes:
                 a, b = b, a
             (box_rows if b in boxes else self_rows).append((a, b, float(c)))
@@ -191,16 +210,16 @@ class _SphereFilter:
         return _SphereFilter(
             pair_geoms=np.array([(a, b) for a, b, _ in rows], dtype=int).reshape(-1, 2),
             clearance=np.array([c for _, _, c in rows], dtype=float),
-            self_a=sa, self_b=sb, self_reach2=(rb[sa] + rb[sb] + S[:, 2]) ** 2,
-            box_geom=bg,
+            self_a=sa, self_b=sb, self_reach2=(rb[sa] + rb[sb] + S[:, 2]) ** 2, self_radii=rb[sa] + rb[sb],
+            box_geom=bg, box_radius=rb[bg].copy(),
             box_center=np.array([boxes[int(b)][0] for b in B[:, 1]], dtype=float).reshape(-1, 3),
             box_half=np.array([boxes[int(b)][1] for b in B[:, 1]], dtype=float).reshape(-1, 3),
             box_reach2=(rb[bg] + B[:, 2]) ** 2,
         )
 
-    def candidates(self, geom_xpos: np.ndarray) -> np.ndarray:
-        """Indices (into ``pair_geoms``) of the pairs that may be closer than their clearance, nearest
-        bound first."""
+    def candidates(self, geom_xpos: np.ndarray, within: float | None = None) -> np.ndarray:
+        """Indices (into ``pair_geoms``) of the pairs that may be closer than their clearance (or than
+        ``within``), nearest bound first."""
         d = np.take(geom_xpos, self.self_a, axis=0)
         d -= np.take(geom_xpos, self.self_b, axis=0)
         d *= d
@@ -212,7 +231,10 @@ class _SphereFilter:
         np.maximum(g, 0.0, out=g)
         g *= g
         d2_box = g[:, 0] + g[:, 1] + g[:, 2]
-        slack = np.concatenate((d2_self - self.self_reach2, d2_box - self.box_reach2))
+        if within is None:
+            slack = np.concatenate((d2_self - self.self_reach2, d2_box - self.box_reach2))
+        else:
+            slack = np.concatenate((d2_self - (self.self_radii + within) ** 2, d2_box - (self.box_radius + within) ** 2))
         close = np.flatnonzero(slack < 0.0)
         return close[np.argsort(slack[close])]
 
@@ -249,22 +271,20 @@ class CollisionWorld:
             spec.worldbody.add_geom(
                 name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half), pos=list(center), contype=0, conaffinity=0
             )
-            pairs += [(g, name, _pair_clearance(self.config, b)) for g, b in body_of.items()]
+            pairs += [(g, name, _obstacle_clearance(self.config, b)) for g, b in body_of.items()]
         for name1, name2, _ in pairs:
             spec.add_pair(geomname1=name1, geomname2=name2, margin=self.config.detection_distance)
         self.robot = RobotModel(spec.compile())
         self.model = self.robot.model
         self.data = mujoco.MjData(self.model)
-        self._clearance_margin = np.array([c for _, _, c in pairs], dtype=float)
-        self._detection_margin = np.full(len(pairs), self.config.detection_distance)
-        self._pair_clearance = {frozenset((self.model.geom(a).id, self.model.geom(b).id)): c for a, b, c in pairs}
+        self._num_pairs = len(pairs)
         self._fingers_open = {h: g1.hand_pose(h, 0.0) for h in Hand}
         self._quat = np.zeros(4)
-        self._margins_set: np.ndarray | None = None
         self._body_qpos = np.asarray(self.robot.body.qpos, dtype=int)
         for h in Hand:
             self.data.qpos[self.robot.hands[h].qpos] = self._fingers_open[h]
-        self._filter = _SphereFilter.build(self.model, self.obstacles, self._clearance_margin)
+        clearance = {frozenset((self.model.geom(a).id, self.model.geom(b).id)): c for a, b, c in pairs}
+        self._filter = _SphereFilter.build(self.model, self.obstacles, clearance)
 
     @classmethod
     def from_scene(cls, scene: SceneConfig, config: CollisionConfig | None = None) -> "CollisionWorld":
@@ -273,7 +293,7 @@ class CollisionWorld:
 
     @property
     def num_pairs(self) -> int:
-        return len(self._clearance_margin)
+        return self._num_pairs
 
     # ------------------------------------------------------------------ queries
     def _pose(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> None:
@@ -289,14 +309,6 @@ class CollisionWorld:
         qpos[self._body_qpos] = q_body  # the fingers stay open: set once in __init__
         mujoco.mj_kinematics(self.model, self.data)
 
-    def _collide(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray, margins: np.ndarray) -> int:
-        self._pose(q_body, T_heading_pelvis)
-        if self._margins_set is not margins:  # writing 700+ margins costs more than the check of a pose
-            self.model.pair_margin[:] = margins
-            self._margins_set = margins
-        mujoco.mj_collision(self.model, self.data)
-        return int(self.data.ncon)
-
     def in_collision(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> bool:
         """True when any checked pair is closer than its clearance (or penetrates).
 
@@ -310,6 +322,31 @@ class CollisionWorld:
             if mujoco.mj_geomDistance(self.model, self.data, f.pair_geoms[k, 0], f.pair_geoms[k, 1], c, None) < c:
                 return True
         return False
+
+    @contextmanager
+    def tolerating(self, reports: list[ContactReport], slack: float = 0.002) -> Iterator[None]:
+        """Within the block, the reported pairs need only (their distance − ``slack``) instead of their
+        clearance: a start that tracking left a little inside a clearance can still be planned away from.
+        Pairs that touch or penetrate are not tolerated (InvalidInputError)."""
+        f = self._filter
+        ks = np.array([r.pair for r in reports], dtype=int)
+        if np.any(ks < 0):
+            raise InvalidInputError("only reports from CollisionWorld.contacts can be tolerated")
+        if any(r.distance - slack <= 0.0 for r in reports):
+            raise InvalidInputError("pairs that touch or penetrate cannot be tolerated")
+        saved = (f.clearance[ks].copy(), f.self_reach2.copy(), f.box_reach2.copy())
+        try:
+            for r in reports:
+                f.clearance[r.pair] = min(f.clearance[r.pair], r.distance - slack)
+            n_self = len(f.self_a)
+            for k in ks:
+                if k < n_self:
+                    f.self_reach2[k] = (f.self_radii[k] + f.clearance[k]) ** 2
+                else:
+                    f.box_reach2[k - n_self] = (f.box_radius[k - n_self] + f.clearance[k]) ** 2
+            yield
+        finally:
+            f.clearance[ks], f.self_reach2[:], f.box_reach2[:] = saved
 
     def pose(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> None:
         """Place the model in a configuration without checking it (``palm_poses`` then reads it)."""
@@ -327,27 +364,24 @@ class CollisionWorld:
         return out
 
     def contacts(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray, within: float | None = None) -> list[ContactReport]:
-        """Checked pairs closer than their clearance (``within=None``) or than ``within`` metres, nearest first."""
-        margins = self._clearance_margin if within is None else np.full(self.num_pairs, float(within))
-        n = self._collide(q_body, T_heading_pelvis, margins)
-        best: dict[frozenset, ContactReport] = {}
-        con = self.data.contact
-        for g1_, g2_, dist in zip(con.geom1[:n], con.geom2[:n], con.dist[:n]):
-            key = frozenset((int(g1_), int(g2_)))
-            if key not in best or dist < best[key].distance:
-                best[key] = ContactReport(
-                    self.model.geom(int(g1_)).name, self.model.geom(int(g2_)).name,
-                    float(dist), self._pair_clearance[key],
-                )
-        return sorted(best.values(), key=lambda r: r.distance)
+        """Checked pairs closer than their clearance (``within=None``) or than ``within`` metres, nearest first,
+        with MuJoCo's exact distance (the same test as :meth:`in_collision`)."""
+        self._pose(q_body, T_heading_pelvis)
+        f, m, d = self._filter, self.model, self.data
+        out = []
+        for k in f.candidates(d.geom_xpos, within):
+            a, b = int(f.pair_geoms[k, 0]), int(f.pair_geoms[k, 1])
+            limit = f.clearance[k] if within is None else float(within)
+            dist = mujoco.mj_geomDistance(m, d, a, b, limit, None)
+            if dist < limit:
+                out.append(ContactReport(m.geom(a).name, m.geom(b).name, float(dist), float(f.clearance[k]), int(k)))
+        return sorted(out, key=lambda r: r.distance)
 
     def min_distance(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> float:
         """Smallest signed distance (m, negative = penetration) over the checked pairs, capped at the
         detection distance."""
-        n = self._collide(q_body, T_heading_pelvis, self._detection_margin)
-        if n == 0:
-            return self.config.detection_distance
-        return float(min(self.config.detection_distance, self.data.contact.dist[:n].min()))
+        reports = self.contacts(q_body, T_heading_pelvis, within=self.config.detection_distance)
+        return min([r.distance for r in reports], default=self.config.detection_distance)
 
     def min_clearance(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> float:
         """Smallest (distance − required clearance) over the checked pairs; negative means in collision."""

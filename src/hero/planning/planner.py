@@ -50,6 +50,7 @@ _LEGS = g1.LOWER_BODY_SLICE
 _N_UPPER = 17
 _LIMIT_TOL = 1e-9
 _LIMIT_SNAP = 0.01  # rad: overshoot of a limit that is snapped back instead of failing
+_START_SLACK = 0.002  # m: a start inside a clearance may come this much closer on its way out
 # The active arm's 7 joints inside the 17 upper-body coordinates (BODY_JOINTS order, waist first).
 _ARM = {Hand.LEFT: slice(3, 10), Hand.RIGHT: slice(10, 17)}
 _SHOULDER_ROLL = 1  # within an arm's 7 joints
@@ -335,17 +336,22 @@ class ReferencePlanner:
         q0, T0, q1, T1, dq0 = self._check_inputs(
             q_body_start, T_heading_pelvis_start, q_body_goal, T_heading_pelvis_goal, hand, dq_body_start
         )
-        for name, q, T in (("start", q0, T0), ("goal", q1, T1)):
-            hits = self.world.contacts(q, T)
-            if hits:
-                raise PlanningError(f"{name} configuration in collision: {_describe(hits)}")
-        try:
-            return self._plan_checked(q0, T0, q1, T1, hand, dq0)
-        except PlanningError as exc:
-            if not np.any(dq0) or "joint limits exceeded" not in str(exc):
-                raise
-        # a start velocity towards a limit can make the jerk-limited profile overshoot it: start from rest
-        return self._plan_checked(q0, T0, q1, T1, hand, np.zeros_like(dq0))
+        hits = self.world.contacts(q1, T1)
+        if hits:
+            raise PlanningError(f"goal configuration in collision: {_describe(hits)}")
+        # a start inside some clearance (tracking error) is planned away from: those pairs may keep the
+        # distance they have; a start that touches or penetrates is refused
+        hits = self.world.contacts(q0, T0)
+        if any(h.distance - _START_SLACK <= 0.0 for h in hits):
+            raise PlanningError(f"start configuration in collision: {_describe(hits)}")
+        with self.world.tolerating(hits, _START_SLACK):
+            try:
+                return self._plan_checked(q0, T0, q1, T1, hand, dq0)
+            except PlanningError as exc:
+                if not np.any(dq0) or "joint limits exceeded" not in str(exc):
+                    raise
+            # a start velocity towards a limit can make the jerk-limited profile overshoot it: start from rest
+            return self._plan_checked(q0, T0, q1, T1, hand, np.zeros_like(dq0))
 
     def _plan_checked(self, q0: NDArray, T0: NDArray, q1: NDArray, T1: NDArray, hand: Hand, dq0: NDArray
                       ) -> ReferenceTrajectory:

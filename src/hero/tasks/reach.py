@@ -17,7 +17,7 @@ from hero.estimation import AnalyticalEndEffector, GroundTruthOdometry, LegOdome
 from hero.geometry import make_pose, pose_error
 from hero.kinematics.fk import Kinematics
 from hero.kinematics.ik import IkConfig, ReachIK, target_rotation
-from hero.planning.collision import CollisionWorld
+from hero.planning.collision import CollisionConfig, CollisionWorld
 from hero.planning.planner import PlannerConfig, ReferencePlanner
 from hero.robot.g1 import Hand, UPPER_BODY_SLICE
 from hero.sim import Plant, PlantConfig, PushConfig, SceneConfig, TableConfig
@@ -108,26 +108,36 @@ def goal_in_world(cfg: ReachConfig, T_world_pelvis0: np.ndarray) -> np.ndarray:
     return T
 
 
+SENSOR_NOISE = dict(joint_pos_noise=0.002, joint_vel_noise=0.02, gyro_noise=0.01, imu_tilt_noise=0.002)
+
+
+def make_hero_loop(plant: Plant, controller: str, tables: tuple[TableConfig, ...], loop: LoopConfig,
+                   odometry: str = "ground_truth", kinematics: Kinematics | None = None,
+                   collision: CollisionConfig | None = None) -> HeroLoop:
+    """The HERO loop on a plant: analytical EE estimate, the chosen odometry, reach IK, a planner whose
+    collision world holds ``tables``, and the named tracker."""
+    kinematics = kinematics or Kinematics()
+    ik = ReachIK(kinematics, IkConfig())
+    planner = ReferencePlanner(CollisionWorld(tables=tables, config=collision), PlannerConfig())
+    odo = GroundTruthOdometry(plant) if odometry == "ground_truth" else LegOdometry(kinematics, plant.true_pelvis_pose())
+    return HeroLoop(plant, make_tracker(controller), AnalyticalEndEffector(kinematics), odo, ik, planner, loop)
+
+
 class ReachEpisode:
     """Builds plant, estimators, IK, planner, tracker and the HERO loop for one ReachConfig."""
 
     def __init__(self, cfg: ReachConfig, kinematics: Kinematics | None = None):
         self.cfg = cfg
         tables = () if cfg.table_height is None else (TableConfig(height=cfg.table_height, edge_x=cfg.table_edge_x),)
-        noise = dict(joint_pos_noise=0.002, joint_vel_noise=0.02, gyro_noise=0.01, imu_tilt_noise=0.002) if cfg.sensor_noise else {}
+        noise = SENSOR_NOISE if cfg.sensor_noise else {}
         self.plant = Plant(PlantConfig(
             scene=SceneConfig(tables=tables, model_file=cfg.model_file),
             control_delay_steps=cfg.control_delay_steps, push=cfg.push, seed=cfg.seed, **noise,
         ))
-        self.kinematics = kinematics or Kinematics()
-        self.ik = ReachIK(self.kinematics, IkConfig())
-        self.collision = CollisionWorld(tables=tables)
-        self.planner = ReferencePlanner(self.collision, PlannerConfig())
-        self.tracker = make_tracker(cfg.controller)
-        odometry = GroundTruthOdometry(self.plant) if cfg.odometry == "ground_truth" else LegOdometry(self.kinematics, self.plant.true_pelvis_pose())
-        self.loop = HeroLoop(
-            self.plant, self.tracker, AnalyticalEndEffector(self.kinematics), odometry, self.ik, self.planner, cfg.loop,
-        )
+        self.loop = make_hero_loop(self.plant, cfg.controller, tables, cfg.loop, cfg.odometry, kinematics)
+        self.kinematics = self.loop.ik.kin
+        self.ik, self.planner, self.tracker = self.loop.ik, self.loop.planner, self.loop.tracker
+        self.collision = self.planner.world
         self.T_world_goal = goal_in_world(cfg, self.plant.true_pelvis_pose())
 
     def run(self, progress: Callable[[float], None] | None = None, frame_callback: Callable[[Plant], None] | None = None) -> ReachLog:
