@@ -1,0 +1,114 @@
+"""`hero perceive "<query>"`: render the head camera in a grasping scene and run the perception chain
+(detect → segment → propose → select → retarget to the Dex-3); save the annotated image, depth and a JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def add_parser(sub) -> None:
+    from hero.cli.main import finite_float
+
+    p = sub.add_parser("perceive", help="find the queried object in a simulated scene and choose a Dex-3 grasp")
+    p.add_argument("query", nargs="?", help='what to pick up, in words, e.g. "red apple"')
+    p.add_argument("--scene", default="standard",
+                   help="scene name (standard, short, the ten testing scenes, clutter_*, apple_pair_*); "
+                        "`hero perceive --list-scenes` lists them")
+    p.add_argument("--object", default=None, help="object placed on the standard / short table (default: coke_can)")
+    p.add_argument("--table-height", type=finite_float, default=None, help="override the scene's table height (m)")
+    p.add_argument("--seed", type=int, default=0, help="placement seed")
+    p.add_argument("--out", default="runs/perceive", help="output folder (default: runs/perceive)")
+    p.add_argument("--list-scenes", action="store_true", help="list scenes and objects, then exit")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from hero.sim.grasp_scenes import make_setup, scene_names
+    from hero.sim.objects import OBJECTS
+
+    if args.list_scenes:
+        print("scenes:", ", ".join(scene_names()))
+        print("objects:", ", ".join(o.name for o in OBJECTS))
+        return 0
+    t_start = time.perf_counter()
+    setup = make_setup(args.scene, seed=args.seed, target=args.object, table_height=args.table_height)
+
+    import imageio.v2 as imageio
+
+    from hero.kinematics.fk import Kinematics
+    from hero.errors import InvalidInputError
+    from hero.perception.detector import check_query
+    from hero.perception.pipeline import PerceptionPipeline, annotate
+    from hero.robot.g1 import Hand
+    from hero.sim.camera import HeadCamera
+    from hero.sim.plant import Plant, PlantConfig
+
+    if args.query is None:
+        raise InvalidInputError('name the object to find, e.g. hero perceive "red apple"')
+    query = check_query(args.query)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    plant = Plant(PlantConfig(scene=setup.scene_config()))
+    q = plant.read().q
+    kin = Kinematics(plant.robot)
+    palms = {h: kin.T_pelvis_palm(h, q)[:3, 3] for h in Hand}  # FK from the encoders
+    with HeadCamera(plant.model) as cam:
+        t = time.perf_counter()
+        frame = cam.capture(plant.data)
+        t_render = time.perf_counter() - t
+    pipe = PerceptionPipeline.simulator_default(plant.model)
+    t = time.perf_counter()
+    pipe.warm_up()
+    t_load = time.perf_counter() - t
+    imageio.imwrite(out / "rgb.png", frame.rgb)
+    imageio.imwrite(out / "depth.png", np.clip(frame.depth * 1000.0, 0, 65535).astype(np.uint16))  # millimetres
+    record = {
+        "command": _command(args),
+        "setup": setup.describe(),
+        "camera": {"width": frame.intrinsics.width, "height": frame.intrinsics.height, "fx": frame.intrinsics.fx,
+                   "fy": frame.intrinsics.fy, "cx": frame.intrinsics.cx, "cy": frame.intrinsics.cy,
+                   "T_base_camera": np.round(frame.T_base_camera, 6).tolist(), "depth_png_unit": "mm"},
+        "render_s": round(t_render, 4), "model_load_s": round(t_load, 3),
+    }
+    print(f"scene {setup.name} (table {setup.table.height:.2f} m, seed {setup.seed}): "
+          f"{', '.join(p.name for p in setup.placements)}; query {query!r}")
+    print(f"  render        {t_render * 1000:7.1f} ms   (model load {t_load:.2f} s, once)")
+    try:
+        result = pipe.run(frame, query, palms)
+    except Exception as exc:
+        record.update({"success": False, "failure": type(exc).__name__, "message": str(exc)})
+        (out / "perception.json").write_text(json.dumps(record, indent=2))
+        raise
+    for stage, secs in result.timings.items():
+        print(f"  {stage:13s} {secs * 1000:7.1f} ms")
+    s = result.summary()
+    record.update({"success": True, **s, "true_target": setup.target,
+                   "detected_target": result.detection.label == setup.target,
+                   "wall_s": round(time.perf_counter() - t_start, 3)})
+    imageio.imwrite(out / "annotated.png", annotate(frame, result))
+    imageio.imwrite(out / "mask.png", (result.mask * 255).astype(np.uint8))
+    (out / "perception.json").write_text(json.dumps(record, indent=2))
+    d = result.dex3
+    p = d.T_base_palm[:3, 3]
+    print(f"  detected {result.detection.label} (score {result.detection.score:.2f}); "
+          f"{len(result.grasps)} grasps → {s['filter_counts']}")
+    print(f"  {d.hand.value} hand, palm target (base) [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}] m, yaw {d.yaw_deg:.0f}°"
+          f"{' (clipped)' if d.yaw_clipped else ''}, jaw width {result.selection.grasp.width * 100:.1f} cm, "
+          f"pre-grasp {'required' if d.pregrasp_required else 'not needed'}")
+    print(f"  perception {result.perception_time * 1000:.0f} ms; wrote {out}/annotated.png, depth.png, mask.png, perception.json")
+    return 0
+
+
+def _command(args: argparse.Namespace) -> str:
+    parts = ["hero", "perceive", args.query or "", "--scene", args.scene, "--seed", str(args.seed), "--out", args.out]
+    if args.object:
+        parts += ["--object", args.object]
+    if args.table_height is not None:
+        parts += ["--table-height", str(args.table_height)]
+    return shlex.join(parts)

@@ -1,0 +1,234 @@
+"""Open-vocabulary detection: a free-form query and a colour image → boxes with scores (paper §4,
+appendix "Object of Interest from Language").
+
+Detectors:
+- :class:`SimulatorDetector` (the embedded default): the rendered segmentation gives the candidate objects
+  in view, and the MiniLM sentence embedding ranks each candidate's visual description against the query.
+  It refuses (returns nothing) when no candidate is similar enough.
+- :class:`GroundingDinoDetector` (the paper's detector) and :class:`Owlv2Detector`, through Hugging Face
+  ``transformers``, from weights in a local directory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hero.errors import InvalidInputError, ModelNotFoundError
+from hero.perception.sim_labels import SceneLabels
+from hero.perception.text import SentenceEmbedder
+from hero.sim.camera import RGBDFrame
+
+MAX_QUERY_CHARS = 200
+
+
+def check_query(query: str) -> str:
+    """The query stripped; an empty, overlong or non-text query is refused."""
+    if not isinstance(query, str):
+        raise InvalidInputError(f"the query must be text, got {type(query).__name__}")
+    q = " ".join(query.split())
+    if not q or not any(c.isalpha() for c in q):
+        raise InvalidInputError("the query must name an object in words, e.g. \"red apple\"")
+    if len(q) > MAX_QUERY_CHARS:
+        raise InvalidInputError(f"the query must be at most {MAX_QUERY_CHARS} characters, got {len(q)}")
+    return q
+
+
+@dataclass(frozen=True)
+class Detection:
+    """A box (x0, y0, x1, y1) in pixels, half-open on the right/bottom, its score and the label the
+    detector gave it."""
+
+    box: tuple[float, float, float, float]
+    score: float
+    label: str
+
+    def __post_init__(self) -> None:
+        x0, y0, x1, y1 = self.box
+        if not (np.all(np.isfinite(self.box)) and x1 > x0 and y1 > y0):
+            raise InvalidInputError(f"a detection box needs x1 > x0 and y1 > y0, got {self.box}")
+
+    def clipped(self, width: int, height: int) -> "Detection":
+        x0, y0, x1, y1 = self.box
+        box = (max(0.0, x0), max(0.0, y0), min(float(width), x1), min(float(height), y1))
+        return Detection(box, self.score, self.label)
+
+
+@runtime_checkable
+class Detector(Protocol):
+    """``detect`` returns detections for the query, best first, all above the detector's threshold; an
+    empty list means no object in view matches."""
+
+    def detect(self, frame: RGBDFrame, query: str) -> list[Detection]: ...
+
+
+@dataclass(frozen=True)
+class SimulatorDetectorConfig:
+    # Cosine similarity below which a candidate is not the queried object. all-MiniLM-L6-v2 gives
+    # 0.65–0.85 to paraphrases ("the red soda can" / "a red Coca-Cola soda can"), 0.45–0.54 to a
+    # different object of the same kind ("banana", "strawberry" / an apple) and 0.1–0.3 to unrelated
+    # text; the tests pin these cases (ours, not the paper's). One-word generic queries ("button" 0.53)
+    # fall below it too: the refusal errs on the side of not moving.
+    min_score: float = 0.55
+    min_pixels: int = 40  # candidates smaller than this in the image are not detected
+
+    def __post_init__(self) -> None:
+        if not -1.0 <= self.min_score <= 1.0:
+            raise InvalidInputError(f"min_score must lie in [-1, 1], got {self.min_score}")
+        if self.min_pixels < 1:
+            raise InvalidInputError(f"min_pixels must be at least 1, got {self.min_pixels}")
+
+
+@dataclass
+class SimulatorDetector:
+    """Candidates from the rendered segmentation, ranked by the similarity of the query to each object's
+    description and name (the better of the two)."""
+
+    labels: SceneLabels
+    cfg: SimulatorDetectorConfig = field(default_factory=SimulatorDetectorConfig)
+    embedder: SentenceEmbedder = field(default_factory=SentenceEmbedder)
+
+    def candidates(self, frame: RGBDFrame) -> list[tuple[int, tuple[float, float, float, float], int]]:
+        """(object index, box, pixel count) of each catalogue object visible in the frame."""
+        obj = self.labels.object_image(frame.segmentation)
+        out = []
+        for i in np.unique(obj[obj >= 0]):
+            rows, cols = np.nonzero(obj == i)
+            if len(rows) < self.cfg.min_pixels:
+                continue
+            box = (float(cols.min()), float(rows.min()), float(cols.max() + 1), float(rows.max() + 1))
+            out.append((int(i), box, len(rows)))
+        return out
+
+    def scores(self, frame: RGBDFrame, query: str) -> list[tuple[str, float, tuple[float, float, float, float]]]:
+        """Every visible candidate's (name, score, box), best first, with no threshold applied."""
+        q = check_query(query)
+        cands = self.candidates(frame)
+        if not cands:
+            return []
+        specs = [self.labels.objects[i] for i, _, _ in cands]
+        texts = [s.description for s in specs] + [s.query for s in specs]
+        sim = self.embedder.similarity(q, texts)
+        score = np.maximum(sim[: len(specs)], sim[len(specs) :])
+        ranked = sorted(zip([s.name for s in specs], score, [b for _, b, _ in cands]), key=lambda t: -t[1])
+        return [(n, float(s), b) for n, s, b in ranked]
+
+    def detect(self, frame: RGBDFrame, query: str) -> list[Detection]:
+        return [Detection(b, s, n) for n, s, b in self.scores(frame, query) if s >= self.cfg.min_score]
+
+    def warm_up(self) -> None:
+        """Load the embedding model and embed every catalogue description once."""
+        self.embedder.embed([o.description for o in self.labels.objects] + [o.query for o in self.labels.objects])
+
+
+def _local_model_dir(path: str | Path, what: str) -> Path:
+    p = Path(path).expanduser()
+    if not (p.is_dir() and (p / "config.json").is_file()):
+        raise ModelNotFoundError(
+            f"{what} weights not found: {p} must be a local directory with config.json and the weights "
+            "(save_pretrained output); nothing is downloaded"
+        )
+    return p
+
+
+def _to_detections(boxes, scores, labels, width: int, height: int) -> list[Detection]:
+    out = []
+    for box, score, label in zip(boxes, scores, labels):
+        b = [float(v) for v in box]
+        b = [min(max(b[0], 0.0), width), min(max(b[1], 0.0), height), min(max(b[2], 0.0), width),
+             min(max(b[3], 0.0), height)]
+        if b[2] - b[0] < 1.0 or b[3] - b[1] < 1.0:
+            continue  # degenerate after clipping to the image
+        out.append(Detection((b[0], b[1], b[2], b[3]), float(score), str(label)))
+    return sorted(out, key=lambda d: -d.score)
+
+
+@dataclass
+class GroundingDinoDetector:
+    """Grounding DINO through ``transformers`` (paper §4), loaded from ``model_dir`` only.
+
+    Thresholds follow the Grounding DINO release's demo defaults (box 0.35, text 0.25).
+    """
+
+    model_dir: str | Path
+    box_threshold: float = 0.35
+    text_threshold: float = 0.25
+    device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        for name in ("box_threshold", "text_threshold"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise InvalidInputError(f"{name} must lie in [0, 1], got {v}")
+        d = _local_model_dir(self.model_dir, "Grounding DINO")
+        from transformers import AutoModelForZeroShotObjectDetection, AutoProcessor
+
+        self.processor = AutoProcessor.from_pretrained(d, local_files_only=True)
+        self.model = AutoModelForZeroShotObjectDetection.from_pretrained(d, local_files_only=True).to(self.device).eval()
+
+    def detect(self, frame: RGBDFrame, query: str) -> list[Detection]:
+        import torch
+        from PIL import Image
+
+        q = check_query(query).lower().rstrip(".") + "."  # Grounding DINO expects lower case, '.'-terminated
+        h, w = frame.rgb.shape[:2]
+        inputs = self.processor(images=Image.fromarray(frame.rgb), text=q, return_tensors="pt").to(self.device)
+        with torch.inference_mode():
+            outputs = self.model(**inputs)
+        res = self.processor.post_process_grounded_object_detection(
+            outputs, inputs["input_ids"], threshold=self.box_threshold, text_threshold=self.text_threshold,
+            target_sizes=[(h, w)],
+        )[0]
+        labels = res.get("text_labels", res.get("labels"))
+        return _to_detections(res["boxes"].cpu().numpy(), res["scores"].cpu().numpy(), labels, w, h)
+
+
+@dataclass
+class Owlv2Detector:
+    """OWLv2 through ``transformers``, loaded from ``model_dir`` only; one text query per call."""
+
+    model_dir: str | Path
+    threshold: float = 0.2
+    device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.threshold <= 1.0:
+            raise InvalidInputError(f"threshold must lie in [0, 1], got {self.threshold}")
+        d = _local_model_dir(self.model_dir, "OWLv2")
+        from transformers import Owlv2ForObjectDetection, Owlv2Processor
+
+        self.processor = Owlv2Processor.from_pretrained(d, local_files_only=True)
+        self.model = Owlv2ForObjectDetection.from_pretrained(d, local_files_only=True).to(self.device).eval()
+
+    def detect(self, frame: RGBDFrame, query: str) -> list[Detection]:
+        import torch
+        from PIL import Image
+
+        q = check_query(query)
+        h, w = frame.rgb.shape[:2]
+        inputs = self.processor(text=[[q]], images=Image.fromarray(frame.rgb), return_tensors="pt").to(self.device)
+        with torch.inference_mode():
+            outputs = self.model(**inputs)
+        # OWLv2 pads the image to a square before resizing: boxes are relative to the padded square
+        side = max(h, w)
+        res = self.processor.post_process_grounded_object_detection(
+            outputs, threshold=self.threshold, target_sizes=[(side, side)], text_labels=[[q]],
+        )[0]
+        labels = res.get("text_labels") or [q] * len(res["scores"])
+        return _to_detections(res["boxes"].cpu().numpy(), res["scores"].cpu().numpy(), labels, w, h)
+
+
+def best_detection(detections: list[Detection]) -> Detection | None:
+    return max(detections, key=lambda d: d.score) if detections else None
+
+
+def box_mask(box: tuple[float, float, float, float], width: int, height: int) -> NDArray[np.bool_]:
+    """Boolean image that is True inside the box."""
+    x0, y0, x1, y1 = (int(round(v)) for v in box)
+    m = np.zeros((height, width), bool)
+    m[max(0, y0) : max(0, y1), max(0, x0) : max(0, x1)] = True
+    return m

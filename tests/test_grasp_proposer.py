@@ -1,0 +1,155 @@
+"""Antipodal grasp proposals on a rendered object: antipodal within the cone, jaw width = the object's
+diameter, clear of the table; the Dex-3's span; the AnyGrasp adapter's conversion."""
+
+import sys
+import types
+
+import mujoco
+import numpy as np
+import pytest
+from _perception_scene import rendered, to_world
+
+from hero.errors import HeroError, PerceptionError
+from hero.perception.grasp_proposer import (
+    AntipodalConfig, AntipodalGraspProposer, AnyGraspProposer, GraspContext, GraspProposer,
+)
+from hero.perception.pointcloud import cloud_from_frame, support_height
+from hero.perception.sim_labels import SceneLabels
+from hero.robot import g1
+from hero.robot.g1 import Hand
+from hero.robot.model import RobotModel
+
+
+def _context(scene, name):
+    setup, plant, frame = rendered(scene)
+    labels = SceneLabels.from_model(plant.model)
+    mask = labels.object_image(frame.segmentation) == [o.name for o in labels.objects].index(name)
+    obj, rest = cloud_from_frame(frame, mask), cloud_from_frame(frame, ~mask, stride=2)
+    h = support_height(rest.points, obj.points, frame.up_base)
+    return setup, plant, GraspContext(obj.points, rest.points, frame.T_base_camera[:3, 3], frame.up_base, h)
+
+
+@pytest.fixture(scope="module")
+def can_grasps():
+    setup, plant, ctx = _context("standard", "coke_can")
+    proposer = AntipodalGraspProposer()
+    assert isinstance(proposer, GraspProposer)
+    return setup, plant, ctx, proposer, proposer.propose(ctx)
+
+
+def test_grasps_on_a_rendered_can_are_antipodal_and_as_wide_as_the_can(can_grasps):
+    setup, plant, ctx, proposer, grasps = can_grasps
+    assert len(grasps) >= 50
+    can = setup.placement("coke_can")
+    cone = np.degrees(np.arctan(proposer.cfg.friction_coefficient))
+    side = [g for g in grasps if abs(g.closing_axis @ ctx.up) < 0.2]  # closing across the can's side
+    assert len(side) >= 20
+    for g in side:
+        for s in (-1, 1):
+            contact = to_world(plant, g.position + s * g.closing_axis * g.width / 2)
+            radial = contact[:2] - [can.x, can.y]
+            assert np.linalg.norm(radial) == pytest.approx(0.03, abs=0.008)  # on the can's surface (r = 3 cm)
+            if 0.01 < contact[2] - can.z < 0.11:  # on the side wall: the true normal is radial
+                axis_w = plant.true_pelvis_pose()[:3, :3] @ (s * g.closing_axis)
+                ang = np.degrees(np.arccos(np.clip(axis_w[:2] @ radial / np.linalg.norm(axis_w[:2]) / np.linalg.norm(radial), -1, 1)))
+                assert ang <= cone + 10.0
+    widths = np.array([g.width for g in side])
+    assert np.median(widths) == pytest.approx(0.06, abs=0.005) and widths.max() <= 0.065
+    assert all(a.score >= b.score for a, b in zip(grasps, grasps[1:]))
+    assert all(0.0 <= g.score <= 1.0 for g in grasps)
+
+
+def test_no_gripper_reaches_into_the_table(can_grasps):
+    _, _, ctx, proposer, grasps = can_grasps
+    lo, hi = proposer._gripper_boxes(np.array([g.width for g in grasps]))
+    corners = np.stack(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij"), -1).reshape(8, 3)
+    for g, l, h in zip(grasps, lo, hi):
+        pts = (l[:, None] + corners[None] * (h - l)[:, None]).reshape(-1, 3) @ g.T_base_grasp[:3, :3].T + g.position
+        assert (pts @ ctx.up).min() >= ctx.support_height + proposer.cfg.table_clearance - 1e-9
+        R = g.T_base_grasp[:3, :3]
+        assert np.allclose(R.T @ R, np.eye(3), atol=1e-6) and np.linalg.det(R) == pytest.approx(1.0)
+
+
+def test_a_thin_upright_book_gets_grasps_across_its_thickness():
+    setup, plant, ctx = _context("building_den", "purple_book")
+    grasps = AntipodalGraspProposer().propose(ctx)
+    assert grasps and min(g.width for g in grasps) < 0.03  # 2.4 cm thick, seen from one side only
+
+
+def test_points_where_the_fingers_would_go_block_those_grasps(can_grasps):
+    setup, plant, ctx, proposer, grasps = can_grasps
+    can = setup.placement("coke_can")
+    T_base_world = np.linalg.inv(plant.true_pelvis_pose())
+    ang, z = np.meshgrid(np.linspace(0, 2 * np.pi, 90), np.linspace(0.005, 0.10, 20))
+    # a sleeve 4 cm from the can's axis, up to 10 cm: where the fingers of every side grasp would close
+    sleeve = np.c_[can.x + 0.04 * np.cos(ang.ravel()), can.y + 0.04 * np.sin(ang.ravel()), can.z + z.ravel(), np.ones(ang.size)]
+    sleeve_base = (sleeve @ T_base_world.T)[:, :3]
+    blocked = proposer.propose(GraspContext(ctx.object_points, np.r_[ctx.scene_points, sleeve_base], ctx.camera_position,
+                                            ctx.up, ctx.support_height))
+    assert len(blocked) < len(grasps)
+    for g in blocked:  # what is left closes above the sleeve
+        assert to_world(plant, g.position)[2] - can.z > 0.10 - proposer.cfg.finger_half_height
+
+
+def test_jaw_span_fits_the_open_dex3():
+    model = RobotModel.load().model
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    r = RobotModel(model)
+    data.qpos[r.hands[Hand.RIGHT].qpos] = g1.hand_pose(Hand.RIGHT, 0.0)
+    mujoco.mj_kinematics(model, data)
+
+    def verts(body):
+        out = []
+        for gid in range(model.ngeom):
+            if model.geom_bodyid[gid] == model.body(body).id and model.geom_type[gid] == mujoco.mjtGeom.mjGEOM_MESH:
+                m = model.geom_dataid[gid]
+                v = model.mesh_vert[model.mesh_vertadr[m] : model.mesh_vertadr[m] + model.mesh_vertnum[m]]
+                out.append(v @ data.geom_xmat[gid].reshape(3, 3).T + data.geom_xpos[gid])
+        return np.concatenate(out)
+
+    thumb = verts("right_hand_thumb_2_link")
+    fingers = np.concatenate([verts("right_hand_index_1_link"), verts("right_hand_middle_1_link")])
+    from scipy.spatial import cKDTree
+
+    aperture = cKDTree(fingers).query(thumb)[0].min()
+    assert AntipodalConfig().max_width <= aperture <= 0.12
+
+
+def test_too_few_points_is_an_error():
+    with pytest.raises(PerceptionError, match="too few"):
+        AntipodalGraspProposer().propose(GraspContext(np.zeros((3, 3)), np.zeros((0, 3)), np.ones(3), np.array([0, 0, 1.0]), 0.0))
+
+
+def test_anygrasp_adapter_converts_and_masks_the_sdks_grasps(monkeypatch, tmp_path):
+    with pytest.raises(HeroError, match="gsnet"):
+        AnyGraspProposer(tmp_path / "ck.tar", np.eye(4)).propose(
+            GraspContext(np.zeros((10, 3)), np.zeros((0, 3)), np.zeros(3), np.array([0, 0, 1.0]), 0.0))
+
+    class FakeGroup:  # the SDK's GraspGroup fields
+        translations = np.array([[0.0, 0.0, 1.0], [0.5, 0.0, 1.0]])
+        rotation_matrices = np.stack([np.eye(3), np.eye(3)])
+        widths = np.array([0.05, 0.06])
+        scores = np.array([0.7, 0.9])
+
+        def __len__(self):
+            return 2
+
+    class FakeAnyGrasp:
+        def __init__(self, cfg):
+            self.cfg = cfg
+
+        def load_net(self):
+            pass
+
+        def get_grasp(self, points, colors, **kw):
+            assert points.dtype == np.float32 and points.shape[1] == 3
+            return FakeGroup(), None
+
+    monkeypatch.setitem(sys.modules, "gsnet", types.SimpleNamespace(AnyGrasp=FakeAnyGrasp))
+    (tmp_path / "ck.tar").write_bytes(b"x")
+    T = np.eye(4)
+    T[:3, 3] = [0.1, 0.0, 0.5]
+    obj = np.array([[0.1, 0.0, 1.5], [0.11, 0.0, 1.5]])  # near the first grasp only (camera z = 1 → base z 1.5)
+    out = AnyGraspProposer(tmp_path / "ck.tar", T).propose(GraspContext(obj, np.zeros((0, 3)), T[:3, 3], np.array([0, 0, 1.0]), 0.0))
+    assert len(out) == 1 and np.allclose(out[0].position, [0.1, 0.0, 1.5]) and out[0].width == 0.05

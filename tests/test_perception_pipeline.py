@@ -1,0 +1,62 @@
+"""The perception chain end to end on rendered scenes, and `hero perceive`."""
+
+import json
+
+import numpy as np
+import pytest
+from _perception_scene import pipeline_for, rendered, to_world
+
+from hero.cli.main import main
+from hero.errors import NoMatchError
+from hero.robot.g1 import Hand
+
+
+@pytest.mark.parametrize("scene", ["standard", "clutter_cans", "apple_pair_green"])
+def test_the_chain_picks_a_grasp_on_the_queried_object(scene):
+    setup, plant, frame = rendered(scene)
+    pipe = pipeline_for(scene)
+    res = pipe.run(frame, setup.query)
+    assert res.detection.label == setup.target
+    target = setup.placement(setup.target)
+    p = to_world(plant, res.selection.grasp.position)
+    assert np.hypot(p[0] - target.x, p[1] - target.y) < target.spec.footprint_radius  # on the object
+    assert target.z < p[2] < target.z + target.spec.height
+    assert res.geometry.height == pytest.approx(target.spec.height, abs=0.015)  # gravity-aligned, from depth
+    assert res.dex3.hand is (Hand.RIGHT if target.y < 0 else Hand.LEFT)
+    assert abs(res.dex3.yaw_deg) <= 70.0 + 1e-9
+    assert set(res.timings) == {"detect", "segment", "cloud", "propose", "select", "retarget"}
+    json.dumps(res.summary())  # JSON-ready
+
+
+def test_a_query_for_nothing_in_view_is_refused_with_the_best_candidate():
+    setup, plant, frame = rendered("clutter_cans")
+    with pytest.raises(NoMatchError, match="no object in view matches 'a purple elephant'") as exc:
+        pipeline_for("clutter_cans").run(frame, "a purple elephant")
+    assert exc.value.best_label is not None and exc.value.best_score < 0.55
+
+
+def test_hero_perceive_writes_the_annotated_image_depth_and_json(tmp_path, capsys):
+    out = tmp_path / "p"
+    assert main(["perceive", "the red soda can", "--scene", "clutter_cans", "--out", str(out)]) == 0
+    for f in ("annotated.png", "rgb.png", "depth.png", "mask.png", "perception.json"):
+        assert (out / f).is_file(), f
+    rec = json.loads((out / "perception.json").read_text())
+    assert rec["success"] and rec["object"] == "coke_can" and rec["detected_target"]
+    assert rec["command"].startswith("hero perceive 'the red soda can' --scene clutter_cans")
+    assert rec["hand"] in ("left", "right") and len(rec["T_base_palm"]) == 4
+    import imageio.v2 as imageio
+
+    depth = imageio.imread(out / "depth.png")
+    assert depth.dtype == np.uint16 and 400 < np.median(depth[depth > 0]) < 2000  # millimetres
+    assert "perception" in capsys.readouterr().out
+
+
+def test_hero_perceive_bad_input(tmp_path, capsys):
+    assert main(["perceive", "a purple elephant", "--scene", "clutter_cans", "--out", str(tmp_path / "n")]) == 3
+    assert "no object in view matches" in capsys.readouterr().err
+    assert json.loads((tmp_path / "n" / "perception.json").read_text())["failure"] == "NoMatchError"
+    assert main(["perceive", "apple", "--scene", "moon"]) == 2
+    assert "valid scenes" in capsys.readouterr().err
+    assert main(["perceive", "", "--out", str(tmp_path / "e")]) == 2
+    assert main(["perceive", "--list-scenes"]) == 0
+    assert "clutter_cans" in capsys.readouterr().out
