@@ -43,3 +43,16 @@ PAPER_TABLE7_WORKSPACE_M3: Mapping[str, Mapping[str, float]] = MappingProxyType(
     "arms_only": MappingProxyType({"single": 0.166, "both": 0.248}),
     "arms_waist": MappingProxyType({"single": 0.426, "both": 0.523}),
 })
+
+# Paper Table 6 ("FK and odometry accuracy", real G1, MOCAP ground truth): mean errors of the end-effector
+# pose (cm, deg) and of the base odometry (cm, deg) per method. Issue 5's targets are the "Learned FK" row.
+PAPER_TABLE6_FK: Mapping[str, Mapping[str, float]] = MappingProxyType({
+    "analytical": MappingProxyType({"ee_cm": 1.30, "ee_deg": 6.03, "odom_cm": 1.00, "odom_deg": 0.49}),
+    "calibrated": MappingProxyType({"ee_cm": 0.58, "ee_deg": 2.83, "odom_cm": 0.51, "odom_deg": 0.51}),
+    "learned_direct": MappingProxyType({"ee_cm": 4.44, "ee_deg": 7.06, "odom_cm": 0.53, "odom_deg": 0.75}),
+    "learned_residual": MappingProxyType({"ee_cm": 0.50, "ee_deg": 3.18, "odom_cm": 0.52, "odom_deg": 0.46}),
+})
+# Issue 5: the learned models must also beat analytical FK by this fraction on each metric.
+FK_MIN_IMPROVEMENT = 0.40
+# Issue 5 / paper §3.2: inference of η and ξ within 0.2 ms per call.
+FK_INFERENCE_BUDGET_MS = 0.2

@@ -32,6 +32,14 @@ def add_parser(sub) -> None:
     s.add_argument("--out", default="runs/bench_speed")
     s.set_defaults(func=run_speed)
 
+    f = bsub.add_parser("fk", help="FK and odometry accuracy of four estimators on the twin (Table 6)")
+    f.add_argument("--data", default="runs/collect", help="a `hero collect` folder (validation part is used)")
+    f.add_argument("--models", default="runs/train", help="the `hero train` folder with the checkpoints")
+    f.add_argument("--leg", default="left", choices=["left", "right"])
+    f.add_argument("--quick", action="store_true", help="fewer pairs, a short calibration, strided validation (CI)")
+    f.add_argument("--out", default=None, help="output folder (default: runs/bench_fk[_quick])")
+    f.set_defaults(func=run_fk)
+
     w = bsub.add_parser("workspace", help="batched reachability vs a per-point mink reference; table wall time")
     w.add_argument("--points", type=int, default=2000, help="random grid points checked against the reference")
     w.add_argument("--resolution", type=finite_float, default=0.02, help="grid step (m) of the points and the table")
@@ -105,4 +113,18 @@ def run_workspace(args: argparse.Namespace) -> int:
             bar.close()
     print((out / "report.md").read_text())
     print(f"wrote {out}/report.md and results.json")
+    return 0
+
+
+def run_fk(args: argparse.Namespace) -> int:
+    from hero.bench.fk import FkBenchConfig, run_fk_bench
+
+    cfg = FkBenchConfig.quick() if args.quick else FkBenchConfig()
+    from dataclasses import replace
+
+    cfg = replace(cfg, leg=args.leg)
+    out = Path(args.out or ("runs/bench_fk_quick" if args.quick else "runs/bench_fk"))
+    run_fk_bench(Path(args.data), Path(args.models), out, cfg, command=_command())
+    print((out / "report.md").read_text())
+    print(f"wrote {out}/report.md, results.json, errors_cdf.png and the calibration fits")
     return 0

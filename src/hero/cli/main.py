@@ -30,12 +30,14 @@ def finite_float(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hero.cli import bench_cmd, perceive_cmd, reach_cmd, workspace_cmd
+    from hero.cli import bench_cmd, collect_cmd, perceive_cmd, reach_cmd, train_cmd, workspace_cmd
 
     parser = _Parser(prog="hero", description="HERO: whole-body end-effector control for the Unitree G1 (simulation).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     reach_cmd.add_parser(sub)
     bench_cmd.add_parser(sub)
+    collect_cmd.add_parser(sub)
+    train_cmd.add_parser(sub)
     perceive_cmd.add_parser(sub)
     workspace_cmd.add_parser(sub)
     return parser

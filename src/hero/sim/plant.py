@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -20,6 +21,9 @@ from hero.robot.g1 import Hand
 from hero.robot.interface import JointCommand, Proprioception
 from hero.robot.model import RobotModel
 from hero.sim.scene import SceneConfig, build_scene
+
+if TYPE_CHECKING:
+    from hero.sim.twin import DigitalTwin
 
 
 @dataclass(frozen=True)
@@ -46,6 +50,7 @@ class PlantConfig:
     imu_tilt_noise: float = 0.0  # rad, std of roll/pitch noise
     push: PushConfig | None = None
     seed: int = 0
+    twin: "DigitalTwin | None" = None  # hidden deviations of a 'real' robot (sim.twin); None: the nominal model
 
     def __post_init__(self) -> None:
         if not 0 <= self.control_delay_steps <= 2:
@@ -64,6 +69,8 @@ class Plant:
     def __init__(self, cfg: PlantConfig | None = None):
         self.cfg = cfg or PlantConfig()
         self.spec = build_scene(self.cfg.scene)
+        if self.cfg.twin is not None:
+            self.cfg.twin.modify_spec(self.spec)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self.robot = RobotModel(self.model)
@@ -90,6 +97,11 @@ class Plant:
         hold = JointCommand(q_target=q0)
         self._queue: deque[JointCommand] = deque([hold] * self.cfg.control_delay_steps)
         self._apply(hold)
+        if self.cfg.twin is not None:  # its setpoint and encoders depend on the actuator force: settle it
+            for _ in range(3):
+                mujoco.mj_forward(self.model, self.data)
+                self._apply(hold)
+            mujoco.mj_forward(self.model, self.data)
         self.max_velocity_ratio = 0.0
 
     @property
@@ -104,6 +116,8 @@ class Plant:
         dq = d.qvel[r.body.dof].copy()
         quat = d.qpos[r.free_qpos + 3 : r.free_qpos + 7].copy()
         gyro = d.qvel[r.free_dof + 3 : r.free_dof + 6].copy()  # free-joint angular velocity is in the body frame
+        if c.twin is not None:
+            q = c.twin.encoder_reading(q, d.actuator_force[self._act_body])
         if c.joint_pos_noise:
             q += self._rng.normal(0, c.joint_pos_noise, q.shape)
         if c.joint_vel_noise:
@@ -138,6 +152,8 @@ class Plant:
         kp, kd = self._kp, self._kd
         b = self._act_body
         self.data.ctrl[b] = cmd.q_target + (cmd.tau_ff + kd[b] * cmd.dq_target) / kp[b]
+        if self.cfg.twin is not None:
+            self.data.ctrl[b] = self.cfg.twin.motor_setpoint(self.data.ctrl[b], self.data.actuator_force[b])
         for h in Hand:
             self.data.ctrl[self._act_hand[h]] = g1.hand_pose(h, float(np.clip(cmd.hand_closure[h], 0.0, 1.0)))
 

@@ -1,0 +1,68 @@
+"""`hero train fk|odometry`: train η (residual FK) or ξ (residual leg odometry) on a MOCAP collection."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from pathlib import Path
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("train", help="train the learned forward models on a `hero collect` folder (paper §3.2)")
+    tsub = p.add_subparsers(dest="model", required=True, parser_class=type(p))
+    for kind, helptext in (("fk", "η: residual FK of a palm (input: waist + arm encoders and FK)"),
+                           ("odometry", "ξ: residual leg odometry (input: leg encoders at t and 0, and O_FK)")):
+        t = tsub.add_parser(kind, help=helptext)
+        t.add_argument("--data", default="runs/collect", help="a `hero collect` output folder")
+        t.add_argument("--out", default="runs/train", help="folder for checkpoints, curves and histories")
+        t.add_argument("--no-residual", action="store_true", help="regress the pose directly (Table 6 baseline)")
+        if kind == "fk":
+            t.add_argument("--hands", nargs="+", default=["left", "right"], choices=["left", "right"])
+        else:
+            t.add_argument("--leg", default="left", choices=["left", "right"])
+        t.add_argument("--epochs", type=int, default=None, help="training epochs (default: 40)")
+        t.add_argument("--hidden", type=int, default=256, help="hidden width of the 3-layer MLP")
+        t.add_argument("--seed", type=int, default=0)
+        t.add_argument("--quick", action="store_true", help="3 epochs of small batches (for tests)")
+        t.set_defaults(func=run, kind=kind)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from hero.errors import InvalidInputError
+    from hero.estimation.learned import ModelConfig, checkpoint_name, train_model, write_history
+    from hero.tasks.collect import load_dataset
+
+    epochs = 3 if args.quick else (args.epochs or 40)
+    if not 1 <= epochs <= 10_000:
+        raise InvalidInputError(f"--epochs must lie in [1, 10000], got {epochs}")
+    ds = load_dataset(args.data)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    sides = args.hands if args.kind == "fk" else [args.leg]
+    residual = not args.no_residual
+    command = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    for side in sides:
+        cfg = ModelConfig(kind=args.kind, residual=residual, side=side, hidden=args.hidden, epochs=epochs,
+                          seed=args.seed, pairs_per_epoch=20_000 if args.quick else 100_000)
+        stem = checkpoint_name(args.kind, side, residual)
+        with tqdm(total=epochs, desc=stem, unit="epoch", file=sys.stderr) as bar:
+            def progress(epoch: int, last: dict) -> None:
+                bar.set_postfix(val_cm=f"{100 * last['val_translation_m']:.2f}",
+                                val_deg=f"{last['val_rotation_rad'] * 57.2958:.2f}")
+                bar.update()
+
+            model = train_model(ds, cfg, progress=progress)
+        model.history["command"] = command
+        model.history["data"] = str(args.data)
+        model.save(out / f"{stem}.pt")
+        write_history(model, out, stem)
+        h = model.history
+        print(f"{stem}: validation {100 * h['val_translation_m'][-1]:.2f} cm / "
+              f"{h['val_rotation_rad'][-1] * 57.2958:.2f}° after {epochs} epochs; wrote {out}/{stem}.pt, "
+              f"{stem}_curves.png, {stem}_history.json")
+    (out / "command.txt").open("a").write(json.dumps({"command": command}) + "\n")
+    return 0

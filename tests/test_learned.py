@@ -1,0 +1,99 @@
+"""Learned forward models: network shapes, a few training steps lower the loss, checkpoints round-trip,
+and the estimators plug into the HERO loop's interfaces."""
+
+import numpy as np
+import pytest
+
+from hero.errors import InvalidInputError
+from hero.estimation.chain import ChainParameters, arm_chain, arm_state, leg_chain, leg_state
+from hero.estimation.learned import (
+    LearnedEndEffector, LearnedLegOdometry, ModelConfig, build_network, load_model, pose9, pose_from9, train_model,
+)
+from hero.geometry import inverse, make_pose
+from hero.kinematics.fk import Kinematics
+from hero.robot import g1
+from hero.robot.g1 import Hand
+from hero.robot.interface import Proprioception
+from hero.tasks.collect import MocapDataset
+
+
+def _synthetic_dataset(n: int = 1500) -> MocapDataset:
+    """A 'robot' whose right arm and left leg differ from the nominal chain; MOCAP room = pelvis at t = 0."""
+    rng = np.random.default_rng(0)
+    q = g1.default_body_pose() + 0.3 * np.sin(np.linspace(0, 40, n))[:, None] * rng.uniform(0.2, 1.0, 29)
+    arm, leg = arm_chain(Hand.RIGHT), leg_chain(Hand.LEFT)
+    p_arm = ChainParameters(rng.normal(0, 0.03, arm.n), rng.normal(0, 0.004, (arm.n, 3)), np.array([0.01, 0, 0]))
+    p_leg = ChainParameters(rng.normal(0, 0.02, leg.n), rng.normal(0, 0.003, (leg.n, 3)), np.zeros(3))
+    S0 = leg.forward(leg_state(q[:1], Hand.LEFT), p_leg)[0]
+    T_room_pelvis = S0 @ inverse(leg.forward(leg_state(q, Hand.LEFT), p_leg))  # sole fixed in the room
+    T_palm = np.repeat(np.eye(4)[None], n, 0)
+    T_palm_r = T_room_pelvis @ arm.forward(arm_state(q, Hand.RIGHT), p_arm)
+    arrays = {"q": q, "dq": np.zeros_like(q), "quat_imu": np.tile([1.0, 0, 0, 0], (n, 1)), "gyro": np.zeros((n, 3)),
+              "T_room_pelvis": T_room_pelvis, "T_room_palm": np.stack([T_palm, T_palm_r], 1),
+              "segment": np.zeros(n, int), "time": np.arange(n) * 0.02}
+    chunk = (np.arange(n) * 4 // n).astype(int)
+    return MocapDataset(arrays=arrays, chunk=chunk, train=chunk < 3, metadata={"control_rate_hz": 50})
+
+
+@pytest.fixture(scope="module")
+def ds():
+    return _synthetic_dataset()
+
+
+def test_network_shapes():
+    import torch
+
+    for kind, residual, dim in (("fk", True, 19), ("fk", False, 10), ("odometry", True, 21), ("odometry", False, 12)):
+        cfg = ModelConfig(kind=kind, residual=residual, hidden=32)
+        assert cfg.input_dim == dim
+        assert build_network(cfg)(torch.zeros(5, dim)).shape == (5, 9)
+
+
+def test_pose9_round_trip():
+    T = make_pose(np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]]), [0.1, 0.2, 0.3])
+    np.testing.assert_allclose(pose_from9(pose9(T)), T, atol=1e-12)
+    np.testing.assert_allclose(pose_from9(pose9(T[None]))[0], T, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind,side", [("fk", "right"), ("odometry", "left")])
+def test_training_lowers_the_loss_and_round_trips(ds, kind, side, tmp_path):
+    cfg = ModelConfig(kind=kind, side=side, hidden=64, epochs=6, batch_size=128, lr=3e-3, pairs_per_epoch=2000)
+    model = train_model(ds, cfg)
+    h = model.history
+    assert h["train_loss"][-1] < 0.5 * h["train_loss"][0]
+    assert h["val_translation_m"][-1] < h["val_translation_m"][0]
+    model.save(tmp_path / "m.pt")
+    again = load_model(tmp_path / "m.pt")
+    x = np.random.default_rng(0).normal(size=(3, cfg.input_dim))
+    np.testing.assert_allclose(again.net(x), model.net(x))
+    assert again.config == cfg
+
+
+def test_estimators_implement_the_loop_interfaces(ds):
+    kin = Kinematics()
+    eta = train_model(ds, ModelConfig(kind="fk", side="right", hidden=16, epochs=1))
+    xi = train_model(ds, ModelConfig(kind="odometry", side="left", hidden=16, epochs=1, pairs_per_epoch=500))
+    q = ds.arrays["q"][10]
+    obs = Proprioception(0.0, q, np.zeros(29), {}, np.array([1.0, 0, 0, 0]), np.zeros(3))
+    ee = LearnedEndEffector(kin, {Hand.RIGHT: eta})
+    T = ee.T_pelvis_palm(Hand.RIGHT, obs)
+    assert T.shape == (4, 4) and np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-9)
+    with pytest.raises(InvalidInputError):
+        ee.T_pelvis_palm(Hand.LEFT, obs)
+    odo = LearnedLegOdometry(kin, xi, T_heading_pelvis0=make_pose(p=[0, 0, 0.75]))
+    with pytest.raises(RuntimeError):
+        odo.T_heading_pelvis(obs)
+    odo.reset(obs)
+    assert odo.T_heading_pelvis(obs).shape == (4, 4)
+    with pytest.raises(InvalidInputError):
+        LearnedEndEffector(kin, {Hand.LEFT: eta})
+
+
+def test_bad_checkpoint_and_config_are_refused(tmp_path):
+    (tmp_path / "x.pt").write_text("not a checkpoint")
+    with pytest.raises(InvalidInputError):
+        load_model(tmp_path / "x.pt")
+    with pytest.raises(InvalidInputError):
+        load_model(tmp_path / "missing.pt")
+    with pytest.raises(InvalidInputError):
+        ModelConfig(kind="policy")
