@@ -3,7 +3,9 @@
 Reference: mink (differential IK, daqp QP) on a reduced MuJoCo model whose only joints are the solved
 ones (pelvis fixed at the identity, other joints welded), position-only FrameTask on the palm site,
 joint limits as QP constraints (ConfigurationLimit), several seeds (the default pose, then uniform random
-configurations) and a generous iteration budget per seed; a seed succeeds when the palm residual is
+collision-free configurations, the first few of them those of its own random library whose palms (by
+MuJoCo's FK) lie nearest the target; every other seed also keeps the forearm and hand 2 cm from the body
+with mink's CollisionAvoidanceLimit on MuJoCo's own geoms) and a generous iteration budget per seed; a seed succeeds when the palm residual is
 within the same tolerance and the same self-collision check (sphere model) passes on its solution. The
 two solvers share nothing else: the reference uses MuJoCo's FK, its own seeds and no geometric bound.
 
@@ -25,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hero.errors import InvalidInputError
-from hero.kinematics.batched_ik import BatchedIK, BatchedIkConfig, _robot, _spheres
+from hero.kinematics.batched_ik import BatchedIK, BatchedIkConfig, SeedLibrary, _robot, _spheres
 from hero.kinematics.workspace import WorkspaceConfig, WorkspaceGrid, analyse_workspace, outer_bound, solve_points
 from hero.robot import g1
 from hero.robot.g1 import Hand
@@ -41,6 +43,10 @@ class ReferenceConfig:
     stall_iterations: int = 30  # stop a seed after this many iterations without 0.1 mm of progress
     damping: float = 1e-3  # FrameTask Levenberg–Marquardt damping
     dt: float = 1.0  # integration step of the differential IK
+    avoidance_distance: float = 0.02  # m kept between forearm/hand and body on the collision-avoiding seeds
+    near_seeds: int = 4  # seeds from the reference's own library, nearest palms first
+    library_samples: int = 20_000
+    library_seed: int = 12345
 
     def __post_init__(self) -> None:
         for name, lo, hi in (("seeds", 1, 64), ("max_iterations", 1, 100_000), ("stall_iterations", 1, 100_000)):
@@ -65,6 +71,23 @@ class MinkReference:
         for j in list(spec.joints):
             if j.type == mujoco.mjtJoint.mjJNT_FREE or j.name not in keep:
                 spec.delete(j)
+        # name the colliding geoms: the forearm and hand of the solved arm against the rest of the body
+        hand = solver.hand.value
+        moving, others = [], []
+        count: dict[str, int] = {}
+        for geom in spec.geoms:
+            if geom.contype == 0 and geom.conaffinity == 0:
+                continue
+            body = geom.parent.name
+            if not body:
+                continue
+            count[body] = count.get(body, 0) + 1
+            geom.name = f"{body}:{count[body]}"
+            is_arm = body.startswith(f"{hand}_") and not any(k in body for k in ("hip", "knee", "ankle"))
+            if is_arm and not body.startswith(f"{hand}_shoulder"):
+                moving.append(geom.name)
+            elif not is_arm:
+                others.append(geom.name)
         pelvis = spec.body(g1.PELVIS_BODY)
         pelvis.pos, pelvis.quat = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]
         self.model = spec.compile()
@@ -74,7 +97,24 @@ class MinkReference:
         self.task = mink.FrameTask(g1.PALM_SITE[solver.hand], "site", position_cost=1.0, orientation_cost=0.0,
                                    lm_damping=self.config.damping)
         self.limits = [mink.ConfigurationLimit(self.model)]
+        self.avoiding = self.limits + [mink.CollisionAvoidanceLimit(
+            self.model, [(moving, others)], minimum_distance_from_collisions=self.config.avoidance_distance,
+            collision_detection_distance=self.config.avoidance_distance + 0.05)]
         self._site = self.model.site(g1.PALM_SITE[solver.hand]).id
+        # the reference's own seed library (random collision-free configurations; palms by MuJoCo's FK)
+        lib_rng = np.random.default_rng(self.config.library_seed)
+        q_lib = solver.chain.random_q(self.config.library_samples, lib_rng)
+        q_lib = q_lib[~solver.in_collision(q_lib)]
+        d = mujoco.MjData(self.model)
+        p_lib = np.empty((len(q_lib), 3))
+        for i, qc in enumerate(q_lib):
+            d.qpos[self._to_chain] = qc
+            mujoco.mj_kinematics(self.model, d)
+            p_lib[i] = d.site_xpos[self._site]
+        from scipy.spatial import cKDTree
+
+        self._library = SeedLibrary(q_lib, p_lib, solver.q_default.copy())
+        self._tree = cKDTree(p_lib)
 
     def _q_chain(self, qpos: NDArray[np.float64]) -> NDArray[np.float64]:
         return qpos[self._to_chain]
@@ -85,8 +125,20 @@ class MinkReference:
         self.task.set_target(mink.SE3.from_translation(np.asarray(p, dtype=float)))
         lo, hi = self.solver.chain.lower, self.solver.chain.upper
         best_all, iters = np.inf, 0
+        near = self._library.q[self._tree.query(p, k=cfg.near_seeds)[1]] if cfg.near_seeds else []
         for s in range(cfg.seeds):
-            q_chain = self.solver.q_default.copy() if s == 0 else rng.uniform(lo, hi)
+            # seeds 0, 1: the default pose; then the configurations of the reference's own random library
+            # whose palms lie nearest the target; then random collision-free configurations. Odd seeds keep
+            # the forearm and hand clear of the body in the QP (mink's collision avoidance on MuJoCo's geoms).
+            q_chain = self.solver.q_default.copy()
+            if 2 <= s < 2 + cfg.near_seeds:
+                q_chain = near[s - 2].copy()
+            elif s >= 2:
+                for _ in range(20):
+                    q_chain = rng.uniform(lo, hi)
+                    if not self.solver.in_collision(q_chain[None])[0]:
+                        break
+            limits = self.avoiding if s % 2 else self.limits
             qpos = np.zeros(self.model.nq)
             qpos[self._to_chain] = q_chain
             self.configuration.update(qpos)
@@ -101,7 +153,10 @@ class MinkReference:
                     since += 1
                     if since >= cfg.stall_iterations:
                         break
-                v = mink.solve_ik(self.configuration, [self.task], cfg.dt, "daqp", damping=1e-12, limits=self.limits)
+                try:
+                    v = mink.solve_ik(self.configuration, [self.task], cfg.dt, "daqp", damping=1e-12, limits=limits)
+                except mink.exceptions.NoSolutionFound:
+                    break  # an infeasible QP (e.g. a seed already too close): the next seed
                 self.configuration.integrate_inplace(v, cfg.dt)
                 iters += 1
             err = float(np.linalg.norm(self.configuration.data.site_xpos[self._site] - p))
@@ -161,12 +216,14 @@ def run_workspace_bench(cfg: WorkspaceBenchConfig, out: Path, command: str,
 
     # batched solver on the sampled problems (each setting's points in one call, with its bound)
     batched = np.zeros(cfg.points, dtype=bool)
+    batched_residual = np.zeros(cfg.points)
     t0 = time.perf_counter()
     for i, key in enumerate(keys):
         sel = np.flatnonzero(K == i)
         if sel.size:
-            r, _, _, _ = solve_points(solvers[key], P[sel], 20_000, np.random.default_rng([cfg.seed, 7, i]))
-            batched[sel] = r
+            samples = int(np.clip(10 * sel.size, 4000, WorkspaceConfig().seed_samples))  # seed library ∝ batch
+            r, _, _, _, res = solve_points(solvers[key], P[sel], samples, np.random.default_rng([cfg.seed, 7, i]))
+            batched[sel], batched_residual[sel] = r, res
     t_batched = time.perf_counter() - t0
 
     # the per-point reference on the same problems
@@ -203,7 +260,10 @@ def run_workspace_bench(cfg: WorkspaceBenchConfig, out: Path, command: str,
         "missed": int(missed.sum()),
         "missed_fraction_of_reference_reachable": float(missed.sum() / max(1, reference.sum())),
         "extra": int(extra.sum()),
-        "extra_reference_residual_m": [float(x) for x in residual[extra]],
+        "disagreements": [{"point_m": [round(float(v), 4) for v in P[j]], "hand": keys[K[j]][0].value,
+                           "waist": bool(keys[K[j]][1]), "reference_reachable": bool(reference[j]),
+                           "batched_residual_m": float(batched_residual[j]),
+                           "reference_residual_m": float(residual[j])} for j in np.flatnonzero(~agree)],
         "per_setting": per,
         "batched_seconds": t_batched,
         "reference_seconds": t_reference,

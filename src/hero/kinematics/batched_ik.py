@@ -46,11 +46,12 @@ class BatchedIkConfig:
     position_tolerance: float = 0.005  # m
     rotation_tolerance: float = 0.05  # rad (full-pose mode)
     max_iterations: int = 40  # the "fixed iteration budget" of one start
-    starts: int = 4  # starts per target
+    starts: int = 6  # starts per target
     rotation_weight: float = 0.3  # m of error per rad in full-pose mode
     damping: float = 1e-4  # initial Levenberg–Marquardt damping (m²)
     damping_range: tuple[float, float] = (1e-8, 1e2)
     max_step: float = 0.5  # rad (or m), largest joint change per iteration
+    collision_retry_starts: int = 6  # more starts for targets reached only in self-collision
     stall_iterations: int = 6  # a start stops after this many iterations ...
     stall_improvement: float = 0.01  # ... without lowering its error by this fraction
     self_collision: bool = True
@@ -65,7 +66,8 @@ class BatchedIkConfig:
                 raise InvalidInputError(f"BatchedIkConfig.{name} must be a finite number > 0, got {v}")
         if not self.position_tolerance <= 0.1:
             raise InvalidInputError(f"BatchedIkConfig.position_tolerance must lie in (0, 0.1] m, got {self.position_tolerance}")
-        for name, lo, hi in (("max_iterations", 1, 10_000), ("starts", 1, 64), ("stall_iterations", 1, 1000),
+        for name, lo, hi in (("max_iterations", 1, 10_000), ("starts", 1, 64), ("collision_retry_starts", 0, 64),
+                             ("stall_iterations", 1, 1000),
                              ("chunk", 16, 1_000_000)):
             v = getattr(self, name)
             if int(v) != v or not lo <= v <= hi:
@@ -275,33 +277,49 @@ class BatchedIK:
 
     # ------------------------------------------------------------------ several starts per target
     def solve_multistart(self, p_target: ArrayLike, seeds: ArrayLike, R_target: ArrayLike | None = None) -> BatchResult:
-        """Targets (N, 3) from the starts ``seeds`` (K, N, n), tried in order: a target is done at its first
-        start that converges to a collision-free configuration. The best residual is kept otherwise."""
+        """Targets (N, 3) from the starts ``seeds`` (K, N, n): a target is done at its first start that
+        converges to a collision-free configuration; the best residual is kept otherwise. Starts beyond
+        ``config.starts`` are tried only for targets whose converged solutions all collided."""
         p_t, R_t = self._check_targets(p_target, R_target)
         seeds = np.asarray(seeds, dtype=float)
         N = p_t.shape[0]
         if seeds.ndim != 3 or seeds.shape[1:] != (N, self.dof):
             raise InvalidInputError(f"seeds must have shape (K, {N}, {self.dof}), got {seeds.shape}")
+        K = seeds.shape[0]
         q = seeds[0].copy()
         pe, re = np.full(N, np.inf), np.full(N, np.inf)
         ok, its, start = np.zeros(N, bool), np.zeros(N, int), np.full(N, -1)
+        # Round 1: the first start of every target. Round 2: all other starts of the targets left, at once
+        # (two vectorised rounds instead of K; a target takes its lowest-index successful start).
         todo = np.arange(N)
-        for k in range(seeds.shape[0]):
-            if todo.size == 0:
-                break
-            r = self.solve(p_t[todo], seeds[k, todo], None if R_t is None else R_t[todo])
-            its[todo] += r.iterations
+        collided = np.zeros(N, dtype=bool)  # converged somewhere, but only in self-collision
+        S = min(K, self.config.starts)
+        for rnd, ks in enumerate(([0], list(range(1, S)), list(range(S, K)))):
+            if rnd == 2:  # starts beyond config.starts: only for targets that failed by self-collision
+                todo = todo[collided[todo]]
+            if todo.size == 0 or not ks:
+                continue
+            tt = np.tile(todo, len(ks))
+            kk = np.repeat(ks, todo.size)
+            r = self.solve(p_t[tt], seeds[kk, tt], None if R_t is None else R_t[tt])
             good = r.converged.copy()
             if np.any(good):
                 good[good] = ~self.in_collision(r.q[good])
+            collided[tt[r.converged & ~good]] = True
+            np.add.at(its, tt, r.iterations)
             score = r.position_error + (0 if R_t is None else 0.3 * r.rotation_error)
-            prev = pe[todo] + (0 if R_t is None else 0.3 * re[todo])
-            better = good | ((score < prev) & ~ok[todo])
-            t = todo[better]
-            q[t], pe[t], re[t] = r.q[better], r.position_error[better], r.rotation_error[better]
-            ok[todo[good]] = True
-            start[todo[good]] = k
-            todo = todo[~good]
+            # per target: the first good start, else the best residual
+            order = np.lexsort((kk, np.where(good, -1.0, score), tt))  # by target, good first, then start
+            first = order[np.r_[True, tt[order][1:] != tt[order][:-1]]]
+            t = tt[first]
+            prev = pe[t] + (0 if R_t is None else 0.3 * re[t])
+            take = good[first] | (score[first] < prev)
+            t_take, f_take = t[take], first[take]
+            q[t_take], pe[t_take], re[t_take] = r.q[f_take], r.position_error[f_take], r.rotation_error[f_take]
+            g = first[good[first]]
+            ok[tt[g]] = True
+            start[tt[g]] = kk[g]
+            todo = todo[~ok[todo]]
         return BatchResult(q, pe, re, ok, its, start)
 
     # ------------------------------------------------------------------ seeds
@@ -327,18 +345,21 @@ class SeedLibrary:
     p: NDArray[np.float64]
     q_default: NDArray[np.float64]
 
-    def seeds(self, targets: ArrayLike, starts: int) -> NDArray[np.float64]:
-        """(starts, N, n): the starts-1 nearest samples' configurations, then the default pose."""
+    def seeds(self, targets: ArrayLike, starts: int, retry: int = 0) -> NDArray[np.float64]:
+        """(starts + retry, N, n): the starts−1 nearest samples' configurations, the default pose, then the
+        next ``retry`` nearest (the collision retries of :meth:`BatchedIK.solve_multistart`)."""
         t = np.asarray(targets, dtype=float).reshape(-1, 3)
-        k = max(1, min(starts - 1, len(self.q)))
+        if starts < 1 or retry < 0:
+            raise InvalidInputError(f"need starts ≥ 1 and retry ≥ 0, got {starts}, {retry}")
+        k = max(1, min(starts - 1 + retry, len(self.q)))
         _, nn = cKDTree(self.p).query(t, k=k)
         nn = np.asarray(nn).reshape(len(t), k)
-        out = [self.q[nn[:, j]] for j in range(k)]
-        if starts > k:
-            out.append(np.broadcast_to(self.q_default, (len(t), self.q.shape[1])))
-        while len(out) < starts:  # fewer samples than starts: repeat the default
-            out.append(out[-1])
-        return np.stack(out[:starts])
+        near = [self.q[nn[:, j]] for j in range(k)]
+        default = np.broadcast_to(self.q_default, (len(t), self.q.shape[1]))
+        out = near[: starts - 1] + [default] + near[starts - 1:]
+        while len(out) < starts + retry:  # fewer samples than starts: repeat the default
+            out.append(default)
+        return np.stack(out[: starts + retry])
 
 
 def reference_body_pose(hand: Hand) -> NDArray[np.float64]:

@@ -71,7 +71,7 @@ class WorkspaceConfig:
 
     grid: WorkspaceGrid = field(default_factory=WorkspaceGrid)
     ik: BatchedIkConfig = field(default_factory=BatchedIkConfig)
-    seed_samples: int = 40_000  # random configurations per solver for nearest-neighbour starts
+    seed_samples: int = 30_000  # random configurations per solver for nearest-neighbour starts
     bound_step: float = 0.05  # rad, waist-angle sampling of the geometric bound
     block: int = 16_384  # candidates per progress step
     seed: int = 0
@@ -241,25 +241,27 @@ def solve_points(solver: BatchedIK, points: NDArray[np.float64], samples: int, r
                  candidates: NDArray[np.bool_] | None = None, bound_step: float = 0.05):
     """Reachability of ``points`` (N, 3) for one solver: bound (unless ``candidates`` is given),
     nearest-sample starts, multistart IK. Returns (reachable (N,), candidates (N,), iterations, reachable
-    count per start)."""
+    count per start, best palm residual (N,) in m, inf where the bound rejected)."""
     cfg = solver.config
     cand = (outer_bound(solver, bound_step).may_reach(points, cfg.position_tolerance)
             if candidates is None else np.asarray(candidates, dtype=bool))
     reach = np.zeros(len(points), dtype=bool)
+    residual = np.full(len(points), np.inf)
     idx = np.flatnonzero(cand)
-    by_start = np.zeros(cfg.starts, dtype=int)
+    by_start = np.zeros(cfg.starts + cfg.collision_retry_starts, dtype=int)
     iters = 0
     if idx.size:
         lib = solver.seed_library(samples, rng)
         for a in range(0, idx.size, block):
             k = idx[a:a + block]
-            r = solver.solve_multistart(points[k], lib.seeds(points[k], cfg.starts))
+            r = solver.solve_multistart(points[k], lib.seeds(points[k], cfg.starts, cfg.collision_retry_starts))
             reach[k] = r.converged
+            residual[k] = r.position_error
             iters += int(r.iterations.sum())
-            by_start += np.bincount(r.start[r.converged], minlength=cfg.starts)[: cfg.starts]
+            by_start += np.bincount(r.start[r.converged], minlength=len(by_start))[: len(by_start)]
             if progress is not None:
                 progress(len(k))
-    return reach, cand, iters, by_start
+    return reach, cand, iters, by_start, residual
 
 
 def analyse_workspace(config: WorkspaceConfig | None = None, hands: tuple[Hand, ...] = (Hand.LEFT, Hand.RIGHT),
@@ -286,7 +288,7 @@ def analyse_workspace(config: WorkspaceConfig | None = None, hands: tuple[Hand, 
     for i, (key, solver) in enumerate(solvers.items()):
         t = time.perf_counter()
         rng = np.random.default_rng([cfg.seed, i])
-        reach, cand, iters, by_start = solve_points(solver, pts, cfg.seed_samples, rng, cfg.block, tick,
+        reach, cand, iters, by_start, _ = solve_points(solver, pts, cfg.seed_samples, rng, cfg.block, tick,
                                                     candidates=cands[key])
         out[key] = SettingResult(key[0], key[1], reach.reshape(cfg.grid.shape), int(cand.sum()),
                                  time.perf_counter() - t, iters, tuple(int(b) for b in by_start))
