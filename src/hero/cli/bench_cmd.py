@@ -1,4 +1,4 @@
-"""`hero bench reach|speed|workspace`."""
+"""`hero bench reach|speed|fk|perception|workspace`."""
 
 from __future__ import annotations
 
@@ -39,6 +39,13 @@ def add_parser(sub) -> None:
     f.add_argument("--quick", action="store_true", help="fewer pairs, a short calibration, strided validation (CI)")
     f.add_argument("--out", default=None, help="output folder (default: runs/bench_fk[_quick])")
     f.set_defaults(func=run_fk)
+
+    pe = bsub.add_parser("perception", help="embedded perception on every grasping scene: detection, grasp, time")
+    pe.add_argument("--seeds", type=int, default=3, help="placements per scene (default: 3)")
+    pe.add_argument("--scenes", nargs="+", default=None, help="scenes to run (default: all)")
+    pe.add_argument("--seed", type=int, default=0, help="first placement seed")
+    pe.add_argument("--out", default="runs/bench_perception")
+    pe.set_defaults(func=run_perception)
 
     w = bsub.add_parser("workspace", help="batched reachability vs a per-point mink reference; table wall time")
     w.add_argument("--points", type=int, default=2000, help="random grid points checked against the reference")
@@ -127,4 +134,15 @@ def run_fk(args: argparse.Namespace) -> int:
     run_fk_bench(Path(args.data), Path(args.models), out, cfg, command=_command())
     print((out / "report.md").read_text())
     print(f"wrote {out}/report.md, results.json, errors_cdf.png and the calibration fits")
+    return 0
+
+
+def run_perception(args: argparse.Namespace) -> int:
+    from hero.bench.perception import PerceptionBenchConfig, run_perception_bench
+
+    cfg = PerceptionBenchConfig(scenes=tuple(args.scenes or ()), seeds=args.seeds, seed=args.seed)
+    out = Path(args.out)
+    run_perception_bench(cfg, out, command=_command())
+    print((out / "report.md").read_text())
+    print(f"wrote {out}/report.md, results.json, trials.jsonl")
     return 0
