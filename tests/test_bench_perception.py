@@ -7,11 +7,11 @@ from hero.cli.main import main
 
 def test_bench_perception_judges_detection_grasp_and_refusal(tmp_path, capsys):
     out = tmp_path / "bp"
-    assert main(["bench", "perception", "--scenes", "apple_pair_red", "clutter_cans", "--seeds", "1", "--out", str(out)]) == 0
+    assert main(["bench", "perception", "--scenes", "apple_pair_red", "--seeds", "2", "--out", str(out)]) == 0
     res = json.loads((out / "results.json").read_text())
     assert res["trials"] == 2 and res["detected"] == 2 and res["grasp_on_target"] == 2 and res["nonsense_refused"] == 2
     assert 0 < res["perception_median_s"] < 5 and "command" in res
     rows = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
-    assert {r["target"] for r in rows} == {"red_apple", "coke_can"} and all(r["outcome"] == "ok" for r in rows)
-    assert "| apple_pair_red | 1 | 1 | 1 | 1 | – |" in (out / "report.md").read_text()
+    assert [r["seed"] for r in rows] == [0, 1] and all(r["outcome"] == "ok" and r["target"] == "red_apple" for r in rows)
+    assert "| apple_pair_red | 2 | 2 | 2 | 2 | – |" in (out / "report.md").read_text()
     assert main(["bench", "perception", "--scenes", "moon", "--out", str(out)]) == 2

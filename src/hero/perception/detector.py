@@ -11,6 +11,7 @@ Detectors:
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, runtime_checkable
@@ -179,11 +180,13 @@ class GroundingDinoDetector:
         inputs = self.processor(images=Image.fromarray(frame.rgb), text=q, return_tensors="pt").to(self.device)
         with torch.inference_mode():
             outputs = self.model(**inputs)
-        res = self.processor.post_process_grounded_object_detection(
-            outputs, inputs["input_ids"], threshold=self.box_threshold, text_threshold=self.text_threshold,
-            target_sizes=[(h, w)],
-        )[0]
-        labels = res.get("text_labels", res.get("labels"))
+        with warnings.catch_warnings():  # transformers warns that the `labels` key will change meaning
+            warnings.simplefilter("ignore", FutureWarning)
+            res = self.processor.post_process_grounded_object_detection(
+                outputs, inputs["input_ids"], threshold=self.box_threshold, text_threshold=self.text_threshold,
+                target_sizes=[(h, w)],
+            )[0]
+        labels = res["text_labels"] if "text_labels" in res else res["labels"]
         return _to_detections(res["boxes"].cpu().numpy(), res["scores"].cpu().numpy(), labels, w, h)
 
 
