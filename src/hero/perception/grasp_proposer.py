@@ -147,7 +147,8 @@ class AntipodalGraspProposer:
         # ---- approach directions around each pair's axis, from the camera's side of the object
         u, v = _orthonormal_basis(axis)
         k = c.approaches_per_pair
-        ang = (np.arange(k) + rng.uniform(0, 1)) * (2 * np.pi / k)
+        # u is horizontal (perpendicular to the axis and to z), so angle 0 and π are table-parallel approaches
+        ang = np.arange(k) * (2 * np.pi / k)
         approach = (np.cos(ang)[None, :, None] * u[:, None, :] + np.sin(ang)[None, :, None] * v[:, None, :]).reshape(-1, 3)
         centre = np.repeat(centre, k, axis=0)
         axis = np.repeat(axis, k, axis=0)
