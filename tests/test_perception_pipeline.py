@@ -60,3 +60,18 @@ def test_hero_perceive_bad_input(tmp_path, capsys):
     assert main(["perceive", "", "--out", str(tmp_path / "e")]) == 2
     assert main(["perceive", "--list-scenes"]) == 0
     assert "clutter_cans" in capsys.readouterr().out
+
+
+def test_hero_perceive_runs_the_transformers_models_from_local_directories(tmp_path, capsys):
+    from _tiny_models import grounding_dino, sam
+
+    gd, sm = grounding_dino(tmp_path / "gd"), sam(tmp_path / "sam")
+    out = tmp_path / "real"
+    # a random Grounding DINO scores its boxes ~1 or ~0: the chain either runs through or refuses cleanly
+    rc = main(["perceive", "red coke can", "--scene", "standard", "--detector", "grounding-dino", "--detector-model",
+               str(gd), "--segmenter", "sam", "--segmenter-model", str(sm), "--out", str(out)])
+    rec = json.loads((out / "perception.json").read_text())
+    assert "--detector grounding-dino" in rec["command"]
+    assert (rc == 0 and rec["success"]) or (rc == 3 and not rec["success"])
+    assert main(["perceive", "red coke can", "--detector", "owlv2", "--out", str(tmp_path / "x")]) == 2
+    assert "--detector-model" in capsys.readouterr().err

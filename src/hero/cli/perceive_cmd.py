@@ -24,6 +24,13 @@ def add_parser(sub) -> None:
     p.add_argument("--table-height", type=finite_float, default=None, help="override the scene's table height (m)")
     p.add_argument("--seed", type=int, default=0, help="placement seed")
     p.add_argument("--out", default="runs/perceive", help="output folder (default: runs/perceive)")
+    p.add_argument("--detector", choices=["sim", "grounding-dino", "owlv2"], default="sim",
+                   help="sim (default): the embedded simulator-backed detector; grounding-dino / owlv2: a "
+                        "transformers model from --detector-model")
+    p.add_argument("--detector-model", default=None, help="local directory of the detector's weights (save_pretrained)")
+    p.add_argument("--segmenter", choices=["sim", "sam"], default="sim",
+                   help="sim (default): the simulator's segmentation; sam: SAM from --segmenter-model")
+    p.add_argument("--segmenter-model", default=None, help="local directory of SAM's weights (save_pretrained)")
     p.add_argument("--list-scenes", action="store_true", help="list scenes and objects, then exit")
     p.set_defaults(func=run)
 
@@ -62,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         t = time.perf_counter()
         frame = cam.capture(plant.data)
         t_render = time.perf_counter() - t
-    pipe = PerceptionPipeline.simulator_default(plant.model)
+    pipe = _pipeline(args, plant.model)
     t = time.perf_counter()
     pipe.warm_up()
     t_load = time.perf_counter() - t
@@ -107,8 +114,32 @@ def run(args: argparse.Namespace) -> int:
 
 def _command(args: argparse.Namespace) -> str:
     parts = ["hero", "perceive", args.query or "", "--scene", args.scene, "--seed", str(args.seed), "--out", args.out]
+    for opt in ("detector", "detector_model", "segmenter", "segmenter_model"):
+        v = getattr(args, opt, None)
+        if v and v != "sim":
+            parts += ["--" + opt.replace("_", "-"), v]
     if args.object:
         parts += ["--object", args.object]
     if args.table_height is not None:
         parts += ["--table-height", str(args.table_height)]
     return shlex.join(parts)
+
+
+def _pipeline(args: argparse.Namespace, model):
+    """The embedded pipeline with the detector / segmenter the options ask for."""
+    from hero.errors import InvalidInputError
+    from hero.perception.detector import GroundingDinoDetector, Owlv2Detector
+    from hero.perception.pipeline import PerceptionPipeline
+    from hero.perception.segmenter import SamSegmenter
+
+    pipe = PerceptionPipeline.simulator_default(model)
+    if args.detector != "sim":
+        if not args.detector_model:
+            raise InvalidInputError(f"--detector {args.detector} needs --detector-model DIR (a local save_pretrained folder)")
+        pipe.detector = (GroundingDinoDetector(args.detector_model) if args.detector == "grounding-dino"
+                         else Owlv2Detector(args.detector_model))
+    if args.segmenter != "sim":
+        if not args.segmenter_model:
+            raise InvalidInputError("--segmenter sam needs --segmenter-model DIR (a local save_pretrained folder)")
+        pipe.segmenter = SamSegmenter(args.segmenter_model)
+    return pipe
