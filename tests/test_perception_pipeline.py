@@ -75,3 +75,19 @@ def test_hero_perceive_runs_the_transformers_models_from_local_directories(tmp_p
     assert (rc == 0 and rec["success"]) or (rc == 3 and not rec["success"])
     assert main(["perceive", "red coke can", "--detector", "owlv2", "--out", str(tmp_path / "x")]) == 2
     assert "--detector-model" in capsys.readouterr().err
+
+
+def test_depth_holes_and_nans_do_not_break_the_chain():
+    import dataclasses
+
+    setup, plant, frame = rendered("standard")
+    rng = np.random.default_rng(0)
+    depth = frame.depth.copy()
+    holes = rng.random(depth.shape)
+    depth[holes < 0.15] = np.nan  # 15 % NaN, 15 % no return, as a D435i shows on shiny or dark surfaces
+    depth[(holes >= 0.15) & (holes < 0.30)] = 0.0
+    res = pipeline_for("standard").run(dataclasses.replace(frame, depth=depth), setup.query)
+    target = setup.placement(setup.target)
+    p = to_world(plant, res.selection.grasp.position)
+    assert res.detection.label == "coke_can" and np.hypot(p[0] - target.x, p[1] - target.y) < 0.035
+    assert np.all(np.isfinite(res.dex3.T_base_palm))
