@@ -56,3 +56,27 @@ PAPER_TABLE6_FK: Mapping[str, Mapping[str, float]] = MappingProxyType({
 FK_MIN_IMPROVEMENT = 0.40
 # Issue 5 / paper §3.2: inference of η and ξ within 0.2 ms per call.
 FK_INFERENCE_BUDGET_MS = 0.2
+
+# Paper Table 1 ("Open-vocabulary grasping success", real G1): successes out of 3 trials per object on the
+# general (0.74 m) and short (0.56 m) tables, per method; objects in the table's row order.
+PAPER_TABLE1_GRASP: Mapping[str, Mapping[str, tuple[int, int]]] = MappingProxyType({
+    "coke_can": MappingProxyType({"PD Controller": (2, 0), "SONIC": (0, 2), "HERO": (3, 3)}),
+    "estop_button": MappingProxyType({"PD Controller": (0, 0), "SONIC": (2, 0), "HERO": (3, 3)}),
+    "piranha_plant": MappingProxyType({"PD Controller": (0, 0), "SONIC": (0, 0), "HERO": (3, 3)}),
+    "orange_cube": MappingProxyType({"PD Controller": (0, 0), "SONIC": (0, 0), "HERO": (3, 3)}),
+    "olive_oil_bottle": MappingProxyType({"PD Controller": (0, 1), "SONIC": (0, 0), "HERO": (2, 2)}),
+    "game_cartridge": MappingProxyType({"PD Controller": (1, 0), "SONIC": (0, 0), "HERO": (2, 3)}),
+    "chip_can": MappingProxyType({"PD Controller": (1, 1), "SONIC": (0, 0), "HERO": (2, 3)}),
+    "hand_soap": MappingProxyType({"PD Controller": (0, 0), "SONIC": (2, 3), "HERO": (3, 3)}),
+    "robot_hand": MappingProxyType({"PD Controller": (0, 0), "SONIC": (0, 0), "HERO": (3, 2)}),
+    "red_apple": MappingProxyType({"PD Controller": (0, 0), "SONIC": (0, 1), "HERO": (3, 2)}),
+})
+# Paper Fig. 5: HERO in the ten testing scenes (3 trials each) and the five cluttered layouts (3 each);
+# appendix "Language Sensitivity": both apples picked as asked (qualitative, counted here as 2/2).
+PAPER_GRASP_SCENES = (22, 30)
+PAPER_GRASP_CLUTTER = (12, 15)
+PAPER_GRASP_LANGUAGE = (2, 2)
+# Issue 3's targets for `wbc` (success fractions): Table 1, scenes, clutter, language pairs.
+GRASP_TARGETS: Mapping[str, float] = MappingProxyType({"objects": 0.95, "scenes": 0.90, "clutter": 0.90, "language": 1.0})
+# Issue 3: embedded perception (detect + segment + propose + select) within 0.5 s median per query.
+PERCEPTION_BUDGET_S = 0.5

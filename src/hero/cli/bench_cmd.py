@@ -27,6 +27,15 @@ def add_parser(sub) -> None:
     r.add_argument("--out", default=None, help="output folder (default: runs/bench_reach[_quick])")
     r.set_defaults(func=run_reach)
 
+    g = bsub.add_parser("grasp", help="the paper's grasping evaluation (Table 1, scenes, clutter, language pairs)")
+    g.add_argument("--quick", action="store_true", help="two objects, one scene, one layout, one pair, one trial (CI)")
+    g.add_argument("--controllers", nargs="+", default=None, choices=["wbc", "pd"])
+    g.add_argument("--suites", nargs="+", default=None, choices=["objects", "scenes", "clutter", "language"])
+    g.add_argument("--trials", type=int, default=3, help="trials per object / scene / layout (paper: 3)")
+    g.add_argument("--workers", type=int, default=2, help="worker processes (default: 2, one per core)")
+    g.add_argument("--out", default=None, help="output folder (default: runs/bench_grasp[_quick])")
+    g.set_defaults(func=run_grasp)
+
     s = bsub.add_parser("speed", help="latency of control, IK and planning; closed-loop real-time factor")
     s.add_argument("--repeats", type=int, default=300, help="timed calls per measurement")
     s.add_argument("--out", default="runs/bench_speed")
@@ -58,6 +67,19 @@ def add_parser(sub) -> None:
 
 def _command() -> str:
     return "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def run_grasp(args: argparse.Namespace) -> int:
+    from hero.bench.grasp import GraspBenchConfig, run_grasp_bench
+
+    cfg = GraspBenchConfig(controllers=tuple(args.controllers or (("wbc",) if args.quick else ("wbc", "pd"))),
+                           suites=tuple(args.suites or ("objects", "scenes", "clutter", "language")),
+                           trials=args.trials, quick=args.quick, workers=args.workers)
+    out = Path(args.out or ("runs/bench_grasp_quick" if args.quick else "runs/bench_grasp"))
+    run_grasp_bench(cfg, out, command=_command())
+    print((out / "report.md").read_text())
+    print(f"wrote {out}/report.md, results.json, episodes.jsonl, success_rates.png")
+    return 0
 
 
 def run_reach(args: argparse.Namespace) -> int:

@@ -30,10 +30,11 @@ def finite_float(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hero.cli import bench_cmd, collect_cmd, perceive_cmd, reach_cmd, train_cmd, workspace_cmd
+    from hero.cli import bench_cmd, collect_cmd, grasp_cmd, perceive_cmd, reach_cmd, train_cmd, workspace_cmd
 
     parser = _Parser(prog="hero", description="HERO: whole-body end-effector control for the Unitree G1 (simulation).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    grasp_cmd.add_parser(sub)
     reach_cmd.add_parser(sub)
     bench_cmd.add_parser(sub)
     collect_cmd.add_parser(sub)

@@ -125,7 +125,9 @@ class HeroLoop:
     def _plan_from(self, obs: Proprioception, T_heading_goal: np.ndarray, raise_errors: bool) -> IkSolution | None:
         T_heading_pelvis = self.odometry.T_heading_pelvis(obs)
         try:
-            sol = self.ik.solve_or_raise(T_heading_goal, self.hand, obs.q, T_heading_pelvis, waist=self.cfg.waist)
+            world = self.planner.world
+            sol = self.ik.solve_or_raise(T_heading_goal, self.hand, obs.q, T_heading_pelvis, waist=self.cfg.waist,
+                                         accept=lambda s: not world.in_collision(s.q_body, s.T_heading_pelvis))
             traj = self.planner.plan(obs.q, T_heading_pelvis, sol.q_body, sol.T_heading_pelvis, self.hand, obs.dq)
         except HeroError as exc:
             if raise_errors:

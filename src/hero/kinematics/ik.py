@@ -17,6 +17,7 @@ met to tolerance instead of being traded against posture.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import daqp
 import mujoco
@@ -227,8 +228,12 @@ class ReachIK:
         q_body_start: ArrayLike | None = None,
         T_heading_pelvis_start: ArrayLike | None = None,
         waist: bool = True,
+        accept: Callable[[IkSolution], bool] | None = None,
     ) -> IkSolution:
-        """Solve for the whole body; the start is the default standing pose when omitted."""
+        """Solve for the whole body; the start is the default standing pose when omitted.
+
+        ``accept`` (e.g. "collision-free", which this solver does not model) can reject a solution that meets
+        the tolerance; the second start is then tried as well."""
         hand = Hand(hand)
         T_t = _check_pose(T_heading_palm_target, "T_heading_palm_target")
         R_t = T_t[:3, :3]
@@ -238,7 +243,7 @@ class ReachIK:
         T_p0 = (self.kin.standing_pelvis_pose(q0) if T_heading_pelvis_start is None
                 else _check_pose(T_heading_pelvis_start, "T_heading_pelvis_start"))
         sol = _Solve(self, T_t, hand, q0, T_p0, waist).run()
-        if sol.success:
+        if sol.success and (accept is None or accept(sol)):
             return sol
         # A second start from the default upper-body posture (feet and pelvis where they are): a bent or
         # twisted start is often a poor local minimum for the next goal.
@@ -248,6 +253,8 @@ class ReachIK:
         if np.abs(q_alt - q0).max() < 1e-6:
             return sol
         alt = _Solve(self, T_t, hand, q_alt, T_p0, waist).run()
+        if sol.success:
+            return alt if alt.success and (accept is None or accept(alt)) else sol
         return alt if alt.success or alt.translation_residual < sol.translation_residual else sol
 
     def solve_or_raise(
@@ -257,9 +264,10 @@ class ReachIK:
         q_body_start: ArrayLike | None = None,
         T_heading_pelvis_start: ArrayLike | None = None,
         waist: bool = True,
+        accept: Callable[[IkSolution], bool] | None = None,
     ) -> IkSolution:
         """As :meth:`solve`, raising :class:`UnreachableTargetError` when the tolerance is not met."""
-        sol = self.solve(T_heading_palm_target, hand, q_body_start, T_heading_pelvis_start, waist)
+        sol = self.solve(T_heading_palm_target, hand, q_body_start, T_heading_pelvis_start, waist, accept)
         if not sol.success:
             raise UnreachableTargetError(
                 f"no IK solution for the {Hand(hand).value} palm within {self.cfg.translation_tolerance * 1e3:.1f} mm"

@@ -336,15 +336,15 @@ class ReferencePlanner:
         q0, T0, q1, T1, dq0 = self._check_inputs(
             q_body_start, T_heading_pelvis_start, q_body_goal, T_heading_pelvis_goal, hand, dq_body_start
         )
-        hits = self.world.contacts(q1, T1)
-        if hits:
-            raise PlanningError(f"goal configuration in collision: {_describe(hits)}")
-        # a start inside some clearance (tracking error) is planned away from: those pairs may keep the
-        # distance they have; a start that touches or penetrates is refused
+        # a start inside some clearance (tracking error) is planned from: those pairs may keep the distance
+        # they have, along the path and at the goal; a start that touches or penetrates is refused
         hits = self.world.contacts(q0, T0)
         if any(h.distance - _START_SLACK <= 0.0 for h in hits):
             raise PlanningError(f"start configuration in collision: {_describe(hits)}")
         with self.world.tolerating(hits, _START_SLACK):
+            goal_hits = self.world.contacts(q1, T1)
+            if goal_hits:
+                raise PlanningError(f"goal configuration in collision: {_describe(goal_hits)}")
             try:
                 return self._plan_checked(q0, T0, q1, T1, hand, dq0)
             except PlanningError as exc:

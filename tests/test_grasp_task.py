@@ -1,0 +1,78 @@
+"""One grasp episode end to end in simulation, the failure classification before motion, and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hero.cli.main import main
+from hero.errors import InvalidInputError
+from hero.tasks.grasp import FAILURES, GraspConfig, GraspEpisode
+
+
+@pytest.fixture(scope="module")
+def coke_trial():
+    episode = GraspEpisode(GraspConfig(scene="standard", object="coke_can", seed=0))
+    z0 = episode.object_pose()[2, 3]
+    result, log, perception, frame = episode.run()
+    return episode, z0, result, log, perception
+
+
+def test_the_coke_can_is_picked_up_and_held(coke_trial):
+    episode, z0, result, log, perception = coke_trial
+    assert result.success, result.failure_detail
+    assert result.failure_reason is None
+    assert result.detected == "coke_can" and result.hand in ("left", "right")
+    # the simulator's object really is up, and the hold lasted over 2 s with the object above 5 cm
+    assert episode.object_pose()[2, 3] - z0 >= 0.05
+    hold = np.array(log.phase) == 5
+    assert hold.sum() * episode.plant.control_dt > 2.0
+    lift = np.array(log.object_world)[hold, 2] - z0
+    assert lift.min() >= 0.05
+    # the hand closed only once the palm was within δ of the grasp (the trigger), as the true pose confirms
+    assert result.translation_error_cm is not None and result.translation_error_cm <= 100 * 0.015 + 0.5
+    assert perception.perception_time < 5.0
+    assert not result.fell
+
+
+def test_a_query_that_matches_nothing_is_refused_before_any_motion():
+    episode = GraspEpisode(GraspConfig(scene="standard", query="purple giraffe", seed=0))
+    q0 = episode.plant.read().q.copy()
+    result, log, perception, _ = episode.run()
+    assert not result.success and result.failure_reason == "no_match"
+    assert perception is None and log.time == []
+    assert episode.plant.time == 0.0
+    np.testing.assert_array_equal(episode.plant.read().q, q0)
+
+
+def test_config_and_scene_errors_are_clear():
+    with pytest.raises(InvalidInputError, match="valid scenes"):
+        GraspEpisode(GraspConfig(scene="moon_base"))
+    with pytest.raises(InvalidInputError, match="lift height"):
+        GraspConfig(lift_height=1.0)
+    with pytest.raises(InvalidInputError):
+        GraspConfig(query="   ")
+    assert set(FAILURES) >= {"no_match", "no_grasp", "unreachable", "slipped", "knocked_over", "robot_fell"}
+
+
+def test_cli_grasp_refuses_bad_input_with_exit_2(capsys, tmp_path):
+    assert main(["grasp", "--scene", "nowhere", "--out", str(tmp_path)]) == 2
+    assert "valid scenes" in capsys.readouterr().err
+    assert main(["grasp", "red apple", "--table-height", "5", "--out", str(tmp_path)]) == 2
+
+
+def test_cli_grasp_reports_no_match_with_a_non_zero_exit(capsys, tmp_path):
+    assert main(["grasp", "purple giraffe", "--out", str(tmp_path)]) == 3
+    err = capsys.readouterr().err
+    assert "no_match" in err and "purple giraffe" in err
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["success"] is False and summary["failure_reason"] == "no_match"
+    assert (tmp_path / "camera.png").exists()
+
+
+def test_cli_scenes_lists_scenes_and_objects(capsys):
+    assert main(["scenes"]) == 0
+    out = capsys.readouterr().out
+    assert "clutter_cans" in out and "coke_can" in out and "office_kitchen" in out
