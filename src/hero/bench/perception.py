@@ -70,6 +70,11 @@ def run_perception_bench(cfg: PerceptionBenchConfig, out: Path, command: str = "
         load_s = load_s if load_s is not None else time.perf_counter() - t
         row = {"scene": scene, "seed": seed, "query": setup.query, "target": setup.target,
                "table_height_m": setup.table.height}
+        try:  # detection on its own first, so a later stage's failure still records what was detected
+            _, det, _ = pipe.perceive(frame, setup.query)
+            row.update(detected=det.label, correct=det.label == setup.target)
+        except (NoMatchError, PerceptionError):
+            row.update(detected=None, correct=False)
         try:
             res = pipe.run(frame, setup.query, palms)
         except (NoMatchError, PerceptionError) as exc:
@@ -81,8 +86,7 @@ def run_perception_bench(cfg: PerceptionBenchConfig, out: Path, command: str = "
             on = (np.hypot(p[0] - target.x, p[1] - target.y) <= target.spec.footprint_radius
                   and target.z <= p[2] <= target.z + target.spec.height)
             row.update(
-                outcome="ok", detected=res.detection.label, correct=res.detection.label == setup.target,
-                grasp_on_target=bool(on and res.detection.label == setup.target), hand=res.dex3.hand.value,
+                outcome="ok", grasp_on_target=bool(on and res.detection.label == setup.target), hand=res.dex3.hand.value,
                 width_m=round(res.selection.grasp.width, 4),
                 approach_elevation_deg=round(float(np.degrees(np.arcsin(min(1.0, abs(res.selection.grasp.approach @ frame.up_base))))), 1),
                 yaw_clipped=res.dex3.yaw_clipped, grasps=len(res.grasps), perception_s=res.perception_time,
