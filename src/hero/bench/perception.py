@@ -148,7 +148,7 @@ def _report(s: dict) -> str:
         f"- perception per query (detect + segment + cloud + propose + select): median {s['perception_median_s']} s, "
         f"p90 {s['perception_p90_s']} s (target ≤ {s['target_median_s']} s median; "
         f"{'met' if s['perception_median_s'] is not None and s['perception_median_s'] <= s['target_median_s'] else '**missed**'})",
-        f"- stage medians (ms): " + ", ".join(f"{k} {v}" for k, v in s["stage_median_ms"].items()),
+        "- stage medians (ms): " + ", ".join(f"{k} {v}" for k, v in s["stage_median_ms"].items()),
         f"- chosen approach, angle to the table plane: median {s['approach_elevation_median_deg']}°; "
         f"palm yaw clipped at 70° in {s['yaw_clipped']} trials",
         f"- model load, once per process: {s['model_load_s']} s",

@@ -48,10 +48,10 @@ def run(args: argparse.Namespace) -> int:
 
     import imageio.v2 as imageio
 
-    from hero.kinematics.fk import Kinematics
     from hero.errors import InvalidInputError
+    from hero.kinematics.fk import Kinematics
     from hero.perception.detector import check_query
-    from hero.perception.pipeline import PerceptionPipeline, annotate
+    from hero.perception.pipeline import annotate
     from hero.robot.g1 import Hand
     from hero.sim.camera import HeadCamera
     from hero.sim.plant import Plant, PlantConfig
