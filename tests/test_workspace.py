@@ -77,3 +77,17 @@ def test_reachable_points_are_really_reached(coarse):
     pick = pts[rng.choice(len(pts), size=min(100, len(pts)), replace=False)]
     r = s.solve_multistart(pick, s.seed_library(4000, rng).seeds(pick, 6))
     assert r.converged.mean() >= 0.97
+
+
+def test_narrower_waist_yaw_limits_the_chain_and_the_volume(robot):
+    s = BatchedIK(Hand.LEFT, waist=True, robot=robot, config=BatchedIkConfig(self_collision=False),
+                  narrower_limits={"waist_yaw_joint": (-0.5, 0.5)})
+    i = s.chain.names.index("waist_yaw_joint")
+    assert (s.chain.lower[i], s.chain.upper[i]) == (-0.5, 0.5)
+    wide = BatchedIK(Hand.LEFT, waist=True, robot=robot, config=BatchedIkConfig(self_collision=False))
+    pts = WorkspaceGrid(resolution=0.1).points()
+    assert outer_bound(s).may_reach(pts, 0.005).sum() < outer_bound(wide).may_reach(pts, 0.005).sum()
+    with pytest.raises(InvalidInputError, match="not a variable"):
+        BatchedIK(Hand.LEFT, waist=False, robot=robot, narrower_limits={"waist_yaw_joint": (-0.5, 0.5)})
+    with pytest.raises(InvalidInputError, match="waist_yaw_limit"):
+        WorkspaceConfig(waist_yaw_limit=-1.0)

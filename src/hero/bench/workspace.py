@@ -5,7 +5,8 @@ ones (pelvis fixed at the identity, other joints welded), position-only FrameTas
 joint limits as QP constraints (ConfigurationLimit), several seeds (the default pose, then uniform random
 collision-free configurations, the first few of them those of its own random library whose palms (by
 MuJoCo's FK) lie nearest the target; every other seed also keeps the forearm and hand 2 cm from the body
-with mink's CollisionAvoidanceLimit on MuJoCo's own geoms) and a generous iteration budget per seed; a seed succeeds when the palm residual is
+with mink's CollisionAvoidanceLimit on MuJoCo's own geoms, then restarts around solutions that reached the
+target only in self-collision) and a generous iteration budget per seed; a seed succeeds when the palm residual is
 within the same tolerance and the same self-collision check (sphere model) passes on its solution. The
 two solvers share nothing else: the reference uses MuJoCo's FK, its own seeds and no geometric bound.
 
@@ -45,6 +46,8 @@ class ReferenceConfig:
     dt: float = 1.0  # integration step of the differential IK
     avoidance_distance: float = 0.02  # m kept between forearm/hand and body on the collision-avoiding seeds
     near_seeds: int = 4  # seeds from the reference's own library, nearest palms first
+    collision_retries: int = 8  # restarts near solutions that reached the target only in self-collision
+    collision_perturbation: float = 0.6  # rad per joint, the size of those restarts' offsets
     library_samples: int = 20_000
     library_seed: int = 12345
 
@@ -126,12 +129,20 @@ class MinkReference:
         lo, hi = self.solver.chain.lower, self.solver.chain.upper
         best_all, iters = np.inf, 0
         near = self._library.q[self._tree.query(p, k=cfg.near_seeds)[1]] if cfg.near_seeds else []
-        for s in range(cfg.seeds):
+        collided: list[NDArray[np.float64]] = []
+        for s in range(cfg.seeds + cfg.collision_retries):
             # seeds 0, 1: the default pose; then the configurations of the reference's own random library
             # whose palms lie nearest the target; then random collision-free configurations. Odd seeds keep
             # the forearm and hand clear of the body in the QP (mink's collision avoidance on MuJoCo's geoms).
+            # If all of them reached the target only in self-collision: restarts from those solutions moved
+            # by up to ±collision_perturbation rad per joint.
             q_chain = self.solver.q_default.copy()
-            if 2 <= s < 2 + cfg.near_seeds:
+            if s >= cfg.seeds:
+                if not collided:
+                    break
+                base = collided[(s - cfg.seeds) % len(collided)]
+                q_chain = np.clip(base + rng.uniform(-1, 1, size=base.shape) * cfg.collision_perturbation, lo, hi)
+            elif 2 <= s < 2 + cfg.near_seeds:
                 q_chain = near[s - 2].copy()
             elif s >= 2:
                 for _ in range(20):
@@ -165,6 +176,7 @@ class MinkReference:
                 q = self._q_chain(self.configuration.q)
                 if not self.solver.in_collision(q[None])[0]:
                     return True, err, iters
+                collided.append(q.copy())
         return False, best_all, iters
 
 
@@ -347,13 +359,14 @@ def workspace_results(ws, command: str) -> dict:
     g = ws.config.grid
     return {
         "command": command,
-        "frame": "pelvis (robot base link), fixed upright; x forward, y left, z up",
+        "frame": "pelvis (robot base link) frame, pelvis fixed upright; x forward, y left, z up",
         "grid": {"x_range_m": list(g.x_range), "y_range_m": list(g.y_range), "z_range_m": list(g.z_range),
                  "resolution_m": g.resolution, "shape": list(g.shape), "points": int(np.prod(g.shape))},
         "reachable_if": {"position_tolerance_m": ws.config.ik.position_tolerance,
                          "iteration_budget_per_start": ws.config.ik.max_iterations,
                          "starts": ws.config.ik.starts, "self_collision": ws.config.ik.self_collision,
-                         "collision_clearance_m": ws.config.ik.collision_clearance},
+                         "collision_clearance_m": ws.config.ik.collision_clearance,
+                         "waist_yaw_limit_rad": ws.config.waist_yaw_limit},
         "volumes_m3": ws.table(),
         "paper_table7_m3": {k: dict(v) for k, v in PAPER_TABLE7_WORKSPACE_M3.items()},
         "settings": [{"hand": s.hand.value, "waist": s.waist, "reachable_points": int(s.reachable.sum()),
@@ -373,11 +386,13 @@ def workspace_markdown(res: dict) -> str:
         "",
         f"Command: `{res['command']}`",
         "",
-        f"Grid x ∈ {g['x_range_m']}, y ∈ {g['y_range_m']}, z ∈ {g['z_range_m']} m in the {res['frame']} frame, "
+        f"Grid x ∈ {g['x_range_m']}, y ∈ {g['y_range_m']}, z ∈ {g['z_range_m']} m in the {res['frame']}, "
         f"{g['resolution_m']} m ({g['points']} points). Reachable: the batched IK brings the palm site within "
         f"{1e3 * r['position_tolerance_m']:.1f} mm in ≤ {r['iteration_budget_per_start']} iterations from one of "
         f"{r['starts']} starts, joint limits as constraints, self-collision "
-        f"{'checked (sphere model)' if r['self_collision'] else 'not checked'}. Volume = count × resolution³.",
+        f"{'checked (sphere model)' if r['self_collision'] else 'not checked'}"
+        + ("" if r.get("waist_yaw_limit_rad") is None else f", waist yaw narrowed to ±{r['waist_yaw_limit_rad']} rad")
+        + ". Volume = count × resolution³.",
         "",
         "| configuration | single arm (m³) | both arms (m³) | paper single arm | paper both arms |",
         "|---|---|---|---|---|",
@@ -397,7 +412,7 @@ def workspace_markdown(res: dict) -> str:
     return "\n".join(lines)
 
 
-def plot_workspace(ws, out: Path, heights: tuple[float, ...] = (-0.3, 0.0, 0.3, 0.6)) -> list[Path]:
+def plot_workspace(ws, out: Path, heights: tuple[float, ...] = (-0.1, 0.1, 0.3, 0.5, 0.7)) -> list[Path]:
     """PNG slices at several heights (arms-only against arms + waist, both arms) and a 3-D view."""
     import matplotlib
 
@@ -409,7 +424,7 @@ def plot_workspace(ws, out: Path, heights: tuple[float, ...] = (-0.3, 0.0, 0.3, 
     both = (Hand.LEFT, Hand.RIGHT)
     arms, waist = ws.mask(False, both), ws.mask(True, both)
     paths = []
-    fig, axes = plt.subplots(1, len(heights), figsize=(4 * len(heights), 4.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(heights), figsize=(2.6 * len(heights), 4.6), squeeze=False)
     for ax, h in zip(axes[0], heights):
         k = int(np.argmin(np.abs(zs - h)))
         img = np.zeros((len(xs), len(ys)))
@@ -417,13 +432,13 @@ def plot_workspace(ws, out: Path, heights: tuple[float, ...] = (-0.3, 0.0, 0.3, 
         img[arms[:, :, k]] = 2
         ax.imshow(img.T, origin="lower", extent=(xs[0], xs[-1], ys[0], ys[-1]), cmap=matplotlib.colors.ListedColormap(
             ["white", "tab:orange", "tab:blue"]), vmin=0, vmax=2, interpolation="nearest", aspect="equal")
-        ax.set_title(f"z = {zs[k]:+.2f} m (pelvis frame)")
+        ax.set_title(f"z = {zs[k]:+.2f} m")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
     handles = [matplotlib.patches.Patch(color="tab:blue", label="arms-only (14 DoF)"),
                matplotlib.patches.Patch(color="tab:orange", label="added by the waist (17 DoF)")]
     fig.legend(handles=handles, loc="lower center", ncol=2)
-    fig.suptitle("Reachable palm positions, both arms")
+    fig.suptitle("Reachable palm positions, both arms (pelvis frame; slices at heights z)")
     fig.tight_layout(rect=(0, 0.07, 1, 0.95))
     paths.append(out / "slices.png")
     fig.savefig(paths[-1], dpi=110)
@@ -441,7 +456,7 @@ def plot_workspace(ws, out: Path, heights: tuple[float, ...] = (-0.3, 0.0, 0.3, 
         shell = mask & ~inner
         ix, iy, iz = np.nonzero(shell)
         step = max(1, len(ix) // 15000)
-        ax.scatter(xs[ix[::step]], ys[iy[::step]], zs[iz[::step]], s=1, c=color, alpha=0.4)
+        ax.scatter(xs[ix[::step]], ys[iy[::step]], zs[iz[::step]], s=3, c=color, alpha=0.6)
         ax.set_title(f"{title}: {mask.sum() * g.voxel_volume:.3f} m³")
         ax.set_xlim(xs[0], xs[-1])
         ax.set_ylim(ys[0], ys[-1])

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -52,6 +52,8 @@ class BatchedIkConfig:
     damping_range: tuple[float, float] = (1e-8, 1e2)
     max_step: float = 0.5  # rad (or m), largest joint change per iteration
     collision_retry_starts: int = 6  # more starts for targets reached only in self-collision
+    nullspace_starts: int = 6  # then starts from their colliding solutions moved along the null space
+    nullspace_step: float = 0.8  # rad, size of that move
     stall_iterations: int = 6  # a start stops after this many iterations ...
     stall_improvement: float = 0.01  # ... without lowering its error by this fraction
     self_collision: bool = True
@@ -60,13 +62,14 @@ class BatchedIkConfig:
 
     def __post_init__(self) -> None:
         for name in ("position_tolerance", "rotation_tolerance", "rotation_weight", "damping", "max_step",
-                     "stall_improvement"):
+                     "stall_improvement", "nullspace_step"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise InvalidInputError(f"BatchedIkConfig.{name} must be a finite number > 0, got {v}")
         if not self.position_tolerance <= 0.1:
             raise InvalidInputError(f"BatchedIkConfig.position_tolerance must lie in (0, 0.1] m, got {self.position_tolerance}")
         for name, lo, hi in (("max_iterations", 1, 10_000), ("starts", 1, 64), ("collision_retry_starts", 0, 64),
+                             ("nullspace_starts", 0, 64),
                              ("stall_iterations", 1, 1000),
                              ("chunk", 16, 1_000_000)):
             v = getattr(self, name)
@@ -130,7 +133,9 @@ class BatchedIK:
 
     def __init__(self, hand: Hand, waist: bool = True, config: BatchedIkConfig | None = None,
                  robot: RobotModel | None = None, virtual: Sequence[VirtualJoint] = (),
-                 spheres: SphereSet | None = None, model_file: str | None = None):
+                 spheres: SphereSet | None = None, model_file: str | None = None,
+                 narrower_limits: Mapping[str, tuple[float, float]] | None = None):
+        """``narrower_limits`` intersects the model's range of named chain joints with the given one."""
         self.hand = Hand(hand)
         self.waist = bool(waist)
         self.config = config or BatchedIkConfig()
@@ -138,6 +143,14 @@ class BatchedIK:
         variables = (list(g1.WAIST_JOINTS) if self.waist else []) + list(g1.ARM_JOINTS[self.hand])
         self.q_body_ref = reference_body_pose(self.hand)
         self.chain = SerialChain(self.robot, g1.PALM_SITE[self.hand], variables, self.q_body_ref, virtual)
+        for name, (lo, hi) in (narrower_limits or {}).items():
+            if name not in self.chain.names:
+                raise InvalidInputError(f"narrower_limits: {name!r} is not a variable of this chain")
+            i = self.chain.names.index(name)
+            lo, hi = max(lo, self.chain.lower[i]), min(hi, self.chain.upper[i])
+            if not lo <= hi:
+                raise InvalidInputError(f"narrower_limits: empty range for {name!r}")
+            self.chain.lower[i], self.chain.upper[i] = lo, hi
         idx = {n: i for i, n in enumerate(g1.BODY_JOINTS)}
         self.body_index = np.array([idx[n] for n in variables])  # chain variable (after virtual) -> BODY_JOINTS
         self.num_virtual = len(tuple(virtual))
@@ -146,7 +159,8 @@ class BatchedIK:
             s = spheres if spheres is not None else _spheres(model_file)
             self.collision = SelfCollision(self.robot, self.chain, self.hand, self.q_body_ref,
                                            clearance=self.config.collision_clearance, spheres=s)
-        q0 = self.q_body_ref[self.body_index]
+        q0 = np.clip(self.q_body_ref[self.body_index], self.chain.lower[self.num_virtual:],
+                     self.chain.upper[self.num_virtual:])
         self.q_default = np.concatenate([np.clip(0.0, [v.lower for v in virtual], [v.upper for v in virtual]),
                                          q0]) if self.num_virtual else q0.copy()
 
@@ -174,8 +188,10 @@ class BatchedIK:
             return out
 
     # ------------------------------------------------------------------ one start per target
-    def solve(self, p_target: ArrayLike, q0: ArrayLike, R_target: ArrayLike | None = None) -> BatchResult:
-        """One start per target: targets (N, 3) [and rotations (N, 3, 3)] in the pelvis frame from q0 (N, n)."""
+    def solve(self, p_target: ArrayLike, q0: ArrayLike, R_target: ArrayLike | None = None,
+              position_tolerance: float | None = None) -> BatchResult:
+        """One start per target: targets (N, 3) [and rotations (N, 3, 3)] in the pelvis frame from q0 (N, n);
+        ``position_tolerance`` overrides the configured one for this call."""
         p_t, R_t = self._check_targets(p_target, R_target)
         q0 = self.chain.check_q(q0)
         if q0.shape[0] != p_t.shape[0]:
@@ -190,7 +206,7 @@ class BatchedIK:
             for a in range(0, N, self.config.chunk):
                 sl = slice(a, a + self.config.chunk)
                 q[sl], pe[sl], re[sl], conv[sl], its[sl] = self._solve_block(
-                    p_t[sl], None if R_t is None else R_t[sl], q0[sl])
+                    p_t[sl], None if R_t is None else R_t[sl], q0[sl], position_tolerance)
         return BatchResult(q, pe, re, conv, its, np.where(conv, 0, -1))
 
     def _check_targets(self, p_target, R_target):
@@ -216,8 +232,9 @@ class BatchedIK:
         e = np.concatenate([e_p, self.config.rotation_weight * e_r], axis=1)
         return e, np.linalg.norm(e_p, axis=1), np.linalg.norm(e_r, axis=1)
 
-    def _solve_block(self, p_t, R_t, q0):
+    def _solve_block(self, p_t, R_t, q0, position_tolerance=None):
         cfg, ch = self.config, self.chain
+        tol_p = cfg.position_tolerance if position_tolerance is None else position_tolerance
         full = R_t is not None
         rows = slice(0, 6) if full else slice(0, 3)
         N = len(p_t)
@@ -239,7 +256,7 @@ class BatchedIK:
         lam_lo, lam_hi = cfg.damping_range
         eye = np.eye(6 if full else 3)
         for it in range(cfg.max_iterations + 1):
-            done = (pe <= cfg.position_tolerance) & (re <= cfg.rotation_tolerance)
+            done = (pe <= tol_p) & (re <= cfg.rotation_tolerance)
             stop = done | (since >= cfg.stall_iterations) | (it == cfg.max_iterations)
             if np.any(stop):
                 k = act[stop]
@@ -276,10 +293,13 @@ class BatchedIK:
         return q_out, pe_out, re_out, conv_out, it_out
 
     # ------------------------------------------------------------------ several starts per target
-    def solve_multistart(self, p_target: ArrayLike, seeds: ArrayLike, R_target: ArrayLike | None = None) -> BatchResult:
+    def solve_multistart(self, p_target: ArrayLike, seeds: ArrayLike, R_target: ArrayLike | None = None,
+                         rng: np.random.Generator | None = None) -> BatchResult:
         """Targets (N, 3) from the starts ``seeds`` (K, N, n): a target is done at its first start that
         converges to a collision-free configuration; the best residual is kept otherwise. Starts beyond
-        ``config.starts`` are tried only for targets whose converged solutions all collided."""
+        ``config.starts`` are tried only for targets whose converged solutions all collided; those still
+        only reached in collision then get ``config.nullspace_starts`` starts from their colliding solution
+        moved along the task's null space (the self-motion that swings an elbow out of the torso)."""
         p_t, R_t = self._check_targets(p_target, R_target)
         seeds = np.asarray(seeds, dtype=float)
         N = p_t.shape[0]
@@ -293,19 +313,43 @@ class BatchedIK:
         # (two vectorised rounds instead of K; a target takes its lowest-index successful start).
         todo = np.arange(N)
         collided = np.zeros(N, dtype=bool)  # converged somewhere, but only in self-collision
+        q_coll = np.zeros((N, self.dof))
         S = min(K, self.config.starts)
-        for rnd, ks in enumerate(([0], list(range(1, S)), list(range(S, K)))):
-            if rnd == 2:  # starts beyond config.starts: only for targets that failed by self-collision
+        M = self.config.nullspace_starts if self.collision is not None else 0
+        rng = rng if rng is not None else np.random.default_rng(0)
+        for rnd, ks in enumerate(([0], list(range(1, S)), list(range(S, K)), list(range(K, K + M)))):
+            if rnd >= 2:  # starts beyond config.starts: only for targets that failed by self-collision
                 todo = todo[collided[todo]]
             if todo.size == 0 or not ks:
                 continue
             tt = np.tile(todo, len(ks))
             kk = np.repeat(ks, todo.size)
-            r = self.solve(p_t[tt], seeds[kk, tt], None if R_t is None else R_t[tt])
+            if rnd < 3:
+                r = self.solve(p_t[tt], seeds[kk, tt], None if R_t is None else R_t[tt])
+            else:  # self-motion away from the colliding solution, aiming 0.7 tol off the target (any side)
+                q0 = self._self_motion(q_coll[tt], p_t[tt], R_t is not None, rng)
+                tol = self.config.position_tolerance
+                u = rng.normal(size=(len(tt), 3))
+                # the first tries move the aim away from the body: radially out, forward, to the arm's side
+                side = 1.0 if self.hand is Hand.LEFT else -1.0
+                radial = p_t[tt] * [1.0, 1.0, 0.0]
+                radial /= np.maximum(np.linalg.norm(radial, axis=1, keepdims=True), 1e-9)
+                j = kk - K
+                for d, vec in enumerate((radial, np.array([1.0, 0.0, 0.0]), np.array([0.0, side, 0.0]))):
+                    u[j == d] = np.broadcast_to(vec, u.shape)[j == d]
+                nu = np.linalg.norm(u, axis=1, keepdims=True)
+                u = np.where(nu > 1e-6, u / np.maximum(nu, 1e-12), [0.0, 0.0, 1.0])  # on the z axis: up
+                shifted = p_t[tt] + 0.7 * tol * u
+                r = self.solve(shifted, q0, None if R_t is None else R_t[tt], position_tolerance=0.25 * tol)
+                pe_true = np.linalg.norm(self.chain.fk(r.q).p - p_t[tt], axis=1)
+                r = BatchResult(r.q, pe_true, r.rotation_error,
+                                (pe_true <= tol) & (r.rotation_error <= self.config.rotation_tolerance), r.iterations)
             good = r.converged.copy()
             if np.any(good):
                 good[good] = ~self.in_collision(r.q[good])
-            collided[tt[r.converged & ~good]] = True
+            hit = r.converged & ~good
+            q_coll[tt[hit]] = r.q[hit]
+            collided[tt[hit]] = True
             np.add.at(its, tt, r.iterations)
             score = r.position_error + (0 if R_t is None else 0.3 * r.rotation_error)
             # per target: the first good start, else the best residual
@@ -321,6 +365,18 @@ class BatchedIK:
             start[tt[g]] = kk[g]
             todo = todo[~ok[todo]]
         return BatchResult(q, pe, re, ok, its, start)
+
+    def _self_motion(self, q: NDArray[np.float64], p_t: NDArray[np.float64], full: bool,
+                     rng: np.random.Generator) -> NDArray[np.float64]:
+        """Random steps of ``config.nullspace_step`` rad along the null space of the palm task at q."""
+        J = self.chain.fk(q, jacobian=True).jacobian[:, : (6 if full else 3)]
+        xi = rng.normal(size=q.shape)
+        xi *= self.config.nullspace_step / np.maximum(np.linalg.norm(xi, axis=1, keepdims=True), 1e-12)
+        A = np.matmul(J, J.transpose(0, 2, 1)) + 1e-9 * np.eye(J.shape[1])
+        Jxi = np.matmul(J, xi[..., None])[..., 0]
+        y = _solve3(A, Jxi) if not full else np.linalg.solve(A, Jxi[..., None])[..., 0]
+        step = xi - np.matmul(y[:, None, :], J)[:, 0]
+        return self.chain.clip(q + step)
 
     # ------------------------------------------------------------------ seeds
     def seed_library(self, samples: int, rng: np.random.Generator) -> "SeedLibrary":

@@ -74,6 +74,7 @@ class WorkspaceConfig:
     seed_samples: int = 30_000  # random configurations per solver for nearest-neighbour starts
     bound_step: float = 0.05  # rad, waist-angle sampling of the geometric bound
     block: int = 16_384  # candidates per progress step
+    waist_yaw_limit: float | None = None  # rad: narrow the waist yaw to ±this (the model allows ±2.618)
     seed: int = 0
     model_file: str | None = None
 
@@ -82,6 +83,8 @@ class WorkspaceConfig:
             raise InvalidInputError(f"seed_samples must be an integer in [1, 2000000], got {self.seed_samples}")
         if not (np.isfinite(self.bound_step) and 0.005 <= self.bound_step <= 0.5):
             raise InvalidInputError(f"bound_step must lie in [0.005, 0.5] rad, got {self.bound_step}")
+        if self.waist_yaw_limit is not None and not (np.isfinite(self.waist_yaw_limit) and 0 < self.waist_yaw_limit <= np.pi):
+            raise InvalidInputError(f"waist_yaw_limit must lie in (0, π] rad, got {self.waist_yaw_limit}")
         if int(self.block) != self.block or self.block < 256:
             raise InvalidInputError(f"block must be an integer ≥ 256, got {self.block}")
 
@@ -248,13 +251,13 @@ def solve_points(solver: BatchedIK, points: NDArray[np.float64], samples: int, r
     reach = np.zeros(len(points), dtype=bool)
     residual = np.full(len(points), np.inf)
     idx = np.flatnonzero(cand)
-    by_start = np.zeros(cfg.starts + cfg.collision_retry_starts, dtype=int)
+    by_start = np.zeros(cfg.starts + cfg.collision_retry_starts + cfg.nullspace_starts, dtype=int)
     iters = 0
     if idx.size:
         lib = solver.seed_library(samples, rng)
         for a in range(0, idx.size, block):
             k = idx[a:a + block]
-            r = solver.solve_multistart(points[k], lib.seeds(points[k], cfg.starts, cfg.collision_retry_starts))
+            r = solver.solve_multistart(points[k], lib.seeds(points[k], cfg.starts, cfg.collision_retry_starts), rng=rng)
             reach[k] = r.converged
             residual[k] = r.position_error
             iters += int(r.iterations.sum())
@@ -273,7 +276,9 @@ def analyse_workspace(config: WorkspaceConfig | None = None, hands: tuple[Hand, 
     t0 = time.perf_counter()
     pts = cfg.grid.points()
     robot, spheres = _robot(cfg.model_file), _spheres(cfg.model_file) if cfg.ik.self_collision else None
-    solvers = {(h, w): BatchedIK(h, waist=w, config=cfg.ik, robot=robot, spheres=spheres)
+    yaw = None if cfg.waist_yaw_limit is None else {"waist_yaw_joint": (-cfg.waist_yaw_limit, cfg.waist_yaw_limit)}
+    solvers = {(h, w): BatchedIK(h, waist=w, config=cfg.ik, robot=robot, spheres=spheres,
+                                 narrower_limits=yaw if w else None)
                for w in waist_modes for h in hands}
     cands = {k: outer_bound(s, cfg.bound_step).may_reach(pts, cfg.ik.position_tolerance) for k, s in solvers.items()}
     total = int(sum(c.sum() for c in cands.values()))
