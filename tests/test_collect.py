@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from hero.bench.fk import FkBenchConfig, run_fk_bench
+from hero.bench.fk import METHODS, FkBenchConfig, run_fk_bench
 from hero.cli.main import main
 from hero.errors import InvalidInputError
 from hero.estimation.learned import ModelConfig, checkpoint_name, train_model
@@ -56,10 +56,11 @@ def test_bench_fk_quick(collection, tmp_path):
             for residual in (True, False):
                 cfg = ModelConfig(kind=kind, side=side, residual=residual, hidden=16, epochs=1, pairs_per_epoch=500)
                 train_model(ds, cfg).save(models / f"{checkpoint_name(kind, side, residual)}.pt")
-    r = run_fk_bench(collection, models, tmp_path / "bench", FkBenchConfig.quick(), command="test")
+    cfg = FkBenchConfig(val_pairs=300, calib_samples=100, calib_iterations=3, timing_calls=50, val_stride=8)
+    r = run_fk_bench(collection, models, tmp_path / "bench", cfg, command="test")
     assert r["missing_checkpoints"] == []
     assert r["rows"]["analytical"]["ee_cm"] > 0.3  # the twin's gap is visible
-    assert all(r["rows"][m]["ee_cm"] is not None for m in r["rows"])
+    assert all(r["rows"][m]["ee_cm"] is not None and r["rows"][m]["odom_cm"] is not None for m in METHODS)
     assert "eta_ms" in r["timing_ms"] and "xi_ms" in r["timing_ms"]
     report = (tmp_path / "bench" / "report.md").read_text()
     assert "Kinematic calibration" in report and "1.30 / 6.03" in report

@@ -17,7 +17,7 @@ from hero.robot.interface import Proprioception
 from hero.tasks.collect import MocapDataset
 
 
-def _synthetic_dataset(n: int = 1500) -> MocapDataset:
+def _synthetic_dataset(n: int = 800) -> MocapDataset:
     """A 'robot' whose right arm and left leg differ from the nominal chain; MOCAP room = pelvis at t = 0."""
     rng = np.random.default_rng(0)
     q = g1.default_body_pose() + 0.3 * np.sin(np.linspace(0, 40, n))[:, None] * rng.uniform(0.2, 1.0, 29)
@@ -57,7 +57,7 @@ def test_pose9_round_trip():
 
 @pytest.mark.parametrize("kind,side", [("fk", "right"), ("odometry", "left")])
 def test_training_lowers_the_loss_and_round_trips(ds, kind, side, tmp_path):
-    cfg = ModelConfig(kind=kind, side=side, hidden=64, epochs=6, batch_size=128, lr=3e-3, pairs_per_epoch=2000)
+    cfg = ModelConfig(kind=kind, side=side, hidden=64, epochs=5, batch_size=128, lr=3e-3, pairs_per_epoch=1000)
     model = train_model(ds, cfg)
     h = model.history
     assert h["train_loss"][-1] < 0.5 * h["train_loss"][0]

@@ -25,6 +25,7 @@ def _fk_gap(plant: Plant, kin: Kinematics, hand: Hand) -> tuple[float, float]:
 
 
 def test_nominal_profile_is_the_nominal_robot(kin):
+    assert DigitalTwin("nominal").profile == TwinProfile.nominal()
     plant = Plant(PlantConfig(twin=DigitalTwin("twin-a", TwinProfile.nominal())))
     np.testing.assert_allclose(plant.read().q, plant.data.qpos[plant.robot.body.qpos], atol=1e-12)
     te, re = _fk_gap(plant, kin, Hand.RIGHT)

@@ -22,8 +22,10 @@ from hero.errors import InvalidInputError
 from hero.geometry import rotation_angle
 
 METHODS = ("analytical", "calibrated", "learned_direct", "learned_residual")
+EXTRA = ("learned_residual_imu",)  # ours, not in the paper: ξ that also sees the IMU's gravity direction
 LABELS = {"analytical": "Analytical FK", "calibrated": "Kinematic calibration",
-          "learned_direct": "Learned FK, no residual", "learned_residual": "Learned FK (residual η / ξ)"}
+          "learned_direct": "Learned FK, no residual", "learned_residual": "Learned FK (residual η / ξ)",
+          "learned_residual_imu": "ξ + IMU gravity (ours, not in the paper)"}
 
 
 @dataclass(frozen=True)
@@ -85,7 +87,7 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
     ds = load_dataset(data)
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(cfg.seed)
-    errs = {"ee": {m: [] for m in METHODS}, "odom": {m: [] for m in METHODS}}
+    errs = {"ee": {m: [] for m in METHODS + EXTRA}, "odom": {m: [] for m in METHODS + EXTRA}}
     missing: list[str] = []
     loaded: dict[str, object] = {}
 
@@ -127,18 +129,21 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
     O_cal = chain.forward(od.state[m], p) @ inverse(chain.forward(od.state[k], p))
     errs["odom"]["calibrated"].append(pose_errors(O_cal, O_true))
     y = np.concatenate([od.state[k], od.state[m]], -1)
-    for method, residual in (("learned_direct", False), ("learned_residual", True)):
-        stem = checkpoint_name("odometry", leg.value, residual)
+    y_imu = np.concatenate([y, od.gravity[k], od.gravity[m]], -1)
+    for method, residual, imu in (("learned_direct", False, False), ("learned_residual", True, False),
+                                  ("learned_residual_imu", True, True)):
+        stem = checkpoint_name("odometry", leg.value, residual, imu)
         model = _load(models, stem)
         if model is None:
-            missing.append(stem)
+            if not imu:
+                missing.append(stem)
             continue
         loaded[stem] = model
-        errs["odom"][method].append(pose_errors(model.predict(y, O_fk if residual else None), O_true))
+        errs["odom"][method].append(pose_errors(model.predict(y_imu if imu else y, O_fk if residual else None), O_true))
 
     # ---------------------------------------------------------------- summary
     rows: dict[str, dict] = {}
-    for method in METHODS:
+    for method in METHODS + EXTRA:
         row = {}
         for part in ("ee", "odom"):
             e = errs[part][method]
@@ -193,6 +198,13 @@ def _targets(rows: dict, timing: dict) -> list[dict]:
         gain = None if ours is None or not ana else 1 - ours / ana
         out.append({"target": f"learned {key} ≥ {FK_MIN_IMPROVEMENT:.0%} below analytical", "value": gain,
                     "met": gain is not None and gain >= FK_MIN_IMPROVEMENT})
+    imu = rows.get("learned_residual_imu", {})
+    for key in ("odom_cm", "odom_deg"):
+        if imu.get(key) is not None:
+            v, ana = imu[key], rows["analytical"][key]
+            out.append({"target": f"ξ + IMU {key} ≤ {paper[key]} (our variant)", "value": v, "met": v <= paper[key]})
+            out.append({"target": f"ξ + IMU {key} ≥ {FK_MIN_IMPROVEMENT:.0%} below analytical (our variant)",
+                        "value": 1 - v / ana, "met": 1 - v / ana >= FK_MIN_IMPROVEMENT})
     for key in ("eta_ms", "xi_ms"):
         v = timing.get(key)
         out.append({"target": f"{key[:-3]} inference ≤ {FK_INFERENCE_BUDGET_MS} ms per call (median)", "value": v,
@@ -217,10 +229,13 @@ def render_report(r: dict) -> str:
         "| method | EE trans. (cm) | EE rot. (deg) | odom. trans. (cm) | odom. rot. (deg) | paper EE (cm / deg) | paper odom. (cm / deg) |",
         "|---|---|---|---|---|---|---|",
     ]
-    for m in METHODS:
-        row, p = r["rows"][m], r["paper"][m]
+    for m in METHODS + EXTRA:
+        row, p = r["rows"][m], r["paper"].get(m)
+        if m in EXTRA and row.get("odom_cm") is None:
+            continue
+        paper = (f"{p['ee_cm']:.2f} / {p['ee_deg']:.2f} | {p['odom_cm']:.2f} / {p['odom_deg']:.2f}" if p else "– | –")
         lines.append(f"| {LABELS[m]} | {_fmt(row.get('ee_cm'))} | {_fmt(row.get('ee_deg'))} | {_fmt(row.get('odom_cm'))} | "
-                     f"{_fmt(row.get('odom_deg'))} | {p['ee_cm']:.2f} / {p['ee_deg']:.2f} | {p['odom_cm']:.2f} / {p['odom_deg']:.2f} |")
+                     f"{_fmt(row.get('odom_deg'))} | {paper} |")
     t = r["timing_ms"]
     lines += ["", "Inference, median per call on this machine (one process, wall clock, FK included): "
               f"analytical FK {_fmt(t.get('analytical_fk_ms'), 3)} ms, η {_fmt(t.get('eta_ms'), 3)} ms, "
@@ -246,7 +261,7 @@ def _plot(errs: dict, out: Path) -> None:
     titles = [("ee", 0, "EE translation (cm)", 100), ("ee", 1, "EE rotation (deg)", 57.2958),
               ("odom", 0, "odometry translation (cm)", 100), ("odom", 1, "odometry rotation (deg)", 57.2958)]
     for ax, (part, j, title, scale) in zip(axes, titles):
-        for m in METHODS:
+        for m in METHODS + EXTRA:
             if not errs[part][m]:
                 continue
             v = np.sort(np.concatenate([e[j] for e in errs[part][m]])) * scale

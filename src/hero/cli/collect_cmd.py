@@ -19,7 +19,7 @@ def add_parser(sub) -> None:
     p.add_argument("--train-fraction", type=finite_float, default=PAPER_TRAIN_FRACTION,
                    help="leading share of the run used for training (paper: 2 h of 3)")
     p.add_argument("--chunk-seconds", type=finite_float, default=60.0, help="simulated seconds per chunk file")
-    p.add_argument("--robot", default="twin-a", help="twin-a | twin-b | twin-c | twin:<seed>")
+    p.add_argument("--robot", default="twin-a", help="twin-a | twin-b | twin-c | twin:<seed> | nominal (no deviations)")
     p.add_argument("--seed", type=int, default=0, help="seed of the target sweep")
     p.add_argument("--noise", action="store_true", help="encoder and IMU noise on top of the twin's deviations")
     p.add_argument("--workers", type=int, default=1, help="worker processes (chunks are independent)")

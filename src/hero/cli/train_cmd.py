@@ -22,6 +22,8 @@ def add_parser(sub) -> None:
             t.add_argument("--hands", nargs="+", default=["left", "right"], choices=["left", "right"])
         else:
             t.add_argument("--leg", default="left", choices=["left", "right"])
+            t.add_argument("--imu", action="store_true",
+                           help="also feed the IMU gravity direction at t and 0 (not in the paper; see docs/decisions.md)")
         t.add_argument("--epochs", type=int, default=None, help="training epochs (default: 40)")
         t.add_argument("--hidden", type=int, default=256, help="hidden width of the 3-layer MLP")
         t.add_argument("--seed", type=int, default=0)
@@ -47,8 +49,9 @@ def run(args: argparse.Namespace) -> int:
     command = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     for side in sides:
         cfg = ModelConfig(kind=args.kind, residual=residual, side=side, hidden=args.hidden, epochs=epochs,
-                          seed=args.seed, pairs_per_epoch=20_000 if args.quick else 100_000)
-        stem = checkpoint_name(args.kind, side, residual)
+                          seed=args.seed, pairs_per_epoch=20_000 if args.quick else 100_000,
+                          imu=getattr(args, "imu", False))
+        stem = checkpoint_name(args.kind, side, residual, cfg.imu)
         with tqdm(total=epochs, desc=stem, unit="epoch", file=sys.stderr) as bar:
             def progress(epoch: int, last: dict) -> None:
                 bar.set_postfix(val_cm=f"{100 * last['val_translation_m']:.2f}",

@@ -53,6 +53,9 @@ class ModelConfig:
     weight_decay: float = 1e-5
     rotation_weight: float = 1.0
     max_pair_gap_s: float = MAX_PAIR_GAP_S
+    # ξ only: also feed the IMU's gravity direction at t and at 0 (6 inputs). Not in the paper, whose ξ sees
+    # the legs alone; here the box feet rock on the floor, which leg encoders cannot see (issue 5 note).
+    imu: bool = False
     pairs_per_epoch: int = 100_000
     seed: int = 0
 
@@ -78,12 +81,13 @@ class ModelConfig:
     def input_dim(self) -> int:
         if self.kind == "fk":
             return 10 + (9 if self.residual else 0)
-        return 12 + (9 if self.residual else 0)
+        return 12 + (6 if self.imu else 0) + (9 if self.residual else 0)
 
 
-def checkpoint_name(kind: str, side: str, residual: bool) -> str:
-    """File stem `hero bench fk` looks for: fk_right, fk_direct_right, odometry_left, odometry_direct_left."""
-    return f"{kind}{'' if residual else '_direct'}_{side}"
+def checkpoint_name(kind: str, side: str, residual: bool, imu: bool = False) -> str:
+    """File stem `hero bench fk` looks for: fk_right, fk_direct_right, odometry_left, odometry_direct_left,
+    odometry_imu_left (ξ with the IMU's gravity direction)."""
+    return f"{kind}{'' if residual else '_direct'}{'_imu' if imu else ''}_{side}"
 
 
 # ---------------------------------------------------------------------- features
@@ -111,6 +115,14 @@ def pose_from9(v: NDArray) -> NDArray:
     T[..., :3, 3] = v[..., :3]
     T[..., 3, 3] = 1.0
     return T
+
+
+def gravity_in_pelvis(quat_wxyz: NDArray) -> NDArray:
+    """(…, 3) unit gravity direction in the pelvis frame from IMU quaternions (w, x, y, z)."""
+    q = np.asarray(quat_wxyz, float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return -np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)
 
 
 def odometry_fk(T_pelvis_sole0: NDArray, T_pelvis_sole_t: NDArray) -> NDArray:
@@ -235,6 +247,7 @@ class OdometryData:
         a = ds.arrays
         leg = cfg.hand
         self.state = leg_state(a["q"], leg)
+        self.gravity = gravity_in_pelvis(a["quat_imu"])
         self.T_pelvis_sole = leg_chain(leg).forward(self.state)
         self.T_room_pelvis = a["T_room_pelvis"]
         self.traj = ds.trajectory_id()
@@ -258,6 +271,8 @@ class OdometryData:
         O_fk = odometry_fk(self.T_pelvis_sole[m], self.T_pelvis_sole[k])
         O_true = inverse(self.T_room_pelvis[m]) @ self.T_room_pelvis[k]
         y = np.concatenate([self.state[k], self.state[m]], -1)  # (y_t, y_0)
+        if self.cfg.imu:
+            y = np.concatenate([y, self.gravity[k], self.gravity[m]], -1)
         if self.cfg.residual:
             return Samples(np.concatenate([y, pose9(O_fk)], -1), pose9(inverse(O_fk) @ O_true))
         return Samples(y, pose9(O_true))
@@ -416,6 +431,8 @@ class LearnedLegOdometry:
         if T_heading_pelvis0 is not None:
             self._T_heading_pelvis0 = np.asarray(T_heading_pelvis0, float)
         self._y0 = leg_state(obs.q, self.leg).copy()
+        if self.model.config.imu:
+            self._y0 = np.concatenate([self._y0, gravity_in_pelvis(obs.quat_imu)])
         self._S0 = self.kinematics.T_pelvis_sole(self.leg, obs.q)
 
     def T_pelvis0_pelvis(self, obs: Proprioception) -> NDArray:
@@ -423,6 +440,9 @@ class LearnedLegOdometry:
             raise RuntimeError("LearnedLegOdometry.reset() must be called before use")
         y = leg_state(obs.q, self.leg)
         O_fk = odometry_fk(self._S0, self.kinematics.T_pelvis_sole(self.leg, obs.q)) if self.model.config.residual else None
+        if self.model.config.imu:
+            y0, g0 = self._y0[:6], self._y0[6:]
+            return self.model.predict(np.concatenate([y, y0, gravity_in_pelvis(obs.quat_imu), g0]), O_fk)
         return self.model.predict(np.concatenate([y, self._y0]), O_fk)
 
     def T_heading_pelvis(self, obs: Proprioception) -> NDArray:
@@ -453,3 +473,13 @@ def write_history(model: LearnedModel, out: Path, stem: str) -> None:
     fig.tight_layout()
     fig.savefig(out / f"{stem}_curves.png", dpi=110)
     plt.close(fig)
+
+
+def load_estimators(
+    models: str | os.PathLike, kinematics: Kinematics, leg: Hand = Hand.LEFT, T_heading_pelvis0: NDArray | None = None,
+) -> tuple[LearnedEndEffector, LearnedLegOdometry]:
+    """The HERO loop's learned estimators from a `hero train` folder: η for both palms, ξ for one leg."""
+    d = Path(models)
+    ee = LearnedEndEffector.load(kinematics, {h: d / f"{checkpoint_name('fk', h.value, True)}.pt" for h in Hand})
+    odo = LearnedLegOdometry.load(kinematics, d / f"{checkpoint_name('odometry', leg.value, True)}.pt", T_heading_pelvis0)
+    return ee, odo

@@ -24,6 +24,7 @@ from hero.robot import g1
 
 # Named "robots": each is the default deviation profile drawn with its own seed (issue 5 item 1).
 TWIN_ROBOTS: dict[str, int] = {"twin-a": 11, "twin-b": 22, "twin-c": 33}
+NOMINAL = "nominal"  # the twin with no deviations at all (a reference: what the simulation alone gets wrong)
 DEFAULT_TWIN = "twin-a"
 
 _WRIST = ("wrist_roll", "wrist_pitch", "wrist_yaw")
@@ -121,9 +122,12 @@ def resolve_seed(robot: str | int) -> int:
         return int(robot)
     if robot in TWIN_ROBOTS:
         return TWIN_ROBOTS[robot]
+    if robot == NOMINAL:
+        return 0
     if robot.startswith("twin:") and robot[5:].isdigit():
         return int(robot[5:])
-    raise InvalidInputError(f"unknown twin robot {robot!r}; choose one of {sorted(TWIN_ROBOTS)} or 'twin:<seed>'")
+    raise InvalidInputError(
+        f"unknown twin robot {robot!r}; choose one of {sorted(TWIN_ROBOTS)}, {NOMINAL!r} or 'twin:<seed>'")
 
 
 class DigitalTwin:
@@ -132,7 +136,7 @@ class DigitalTwin:
     def __init__(self, robot: str | int = DEFAULT_TWIN, profile: TwinProfile | None = None):
         self.robot = robot if isinstance(robot, str) else f"twin:{robot}"
         self.seed = resolve_seed(robot)
-        self.profile = profile or TwinProfile()
+        self.profile = profile or (TwinProfile.nominal() if robot == NOMINAL else TwinProfile())
         self._params = self._sample(np.random.default_rng(self.seed))
 
     # ------------------------------------------------------------------ sampling
