@@ -35,4 +35,10 @@ def test_calibration_on_the_twin_finds_the_hidden_mount(tmp_path):
     assert s["views_used"] >= 5
     assert s["nominal_extrinsic_error_deg"] > 1.0  # the twin's neck pitch is really hidden
     assert s["error_mm"] < 3.0 and s["error_deg"] < 0.5
-    assert (tmp_path / "extrinsic.json").is_file()
+    from hero.estimation.handeye import load_camera_extrinsic
+
+    T_base, T_torso = load_camera_extrinsic(tmp_path / "extrinsic.json")
+    assert T_base.shape == T_torso.shape == (4, 4)
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(InvalidInputError):
+        load_camera_extrinsic(tmp_path / "bad.json")

@@ -60,3 +60,23 @@ def solve_camera_extrinsic(T_base_board: list[NDArray], T_camera_grid: list[NDAr
         method=cv2.CALIB_HAND_EYE_TSAI,
     )
     return make_pose(R, np.asarray(t).ravel())
+
+
+def load_camera_extrinsic(path) -> tuple[NDArray, NDArray]:
+    """(T_base_camera, T_torso_camera) from a `hero calibrate camera` ``extrinsic.json``; the second is what
+    ``hero.sim.camera.HeadCamera.set_mount`` takes."""
+    import json
+    from pathlib import Path
+
+    p = Path(path)
+    if not p.is_file():
+        raise InvalidInputError(f"camera extrinsic not found: {p}; run `hero calibrate camera` first")
+    try:
+        d = json.loads(p.read_text())
+        Ts = [np.asarray(d[k], float) for k in ("T_base_camera", "T_torso_camera")]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InvalidInputError(f"{p} is not a camera extrinsic file ({exc})") from None
+    for T in Ts:
+        if T.shape != (4, 4) or not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6):
+            raise InvalidInputError(f"{p} holds a pose that is not a rigid 4×4 transform")
+    return Ts[0], Ts[1]
