@@ -64,6 +64,7 @@ class LiftDetour:
 
     height: float = 0.15  # m, palm height above the table top under the goal while moving over it
     lateral: float = 0.0  # m, extra outward palm offset while rising (keeps the upper arm off the torso)
+    retreat: float = 0.0  # m, the palm moves back this much while rising (keeps the fingers off a near edge)
     s_up: float = 0.3  # progress of legs / pelvis / waist when the palm is up
     s_over: float = 0.7  # progress when the palm is above the goal
 
@@ -72,6 +73,8 @@ class LiftDetour:
             raise InvalidInputError(f"LiftDetour.height must lie in [0, 0.5] m, got {self.height}")
         if not (np.isfinite(self.lateral) and 0.0 <= self.lateral <= 0.3):
             raise InvalidInputError(f"LiftDetour.lateral must lie in [0, 0.3] m, got {self.lateral}")
+        if not (np.isfinite(self.retreat) and 0.0 <= self.retreat <= 0.3):
+            raise InvalidInputError(f"LiftDetour.retreat must lie in [0, 0.3] m, got {self.retreat}")
         if not 0.0 <= self.s_up <= self.s_over <= 1.0:
             raise InvalidInputError(f"LiftDetour needs 0 ≤ s_up ≤ s_over ≤ 1, got {self.s_up}, {self.s_over}")
 
@@ -101,7 +104,8 @@ class PlannerConfig:
     start_limit_tolerance: float = 0.05  # rad a start joint may lie outside its limits (it is clipped in)
     seed: int = 0  # OMPL is reseeded from this at every plan, so plans are deterministic
     # Lift detours, tried in order after the straight segment (our choice, measured on the benchmark goals).
-    lift_detours: tuple[LiftDetour, ...] = (LiftDetour(), LiftDetour(height=0.2, lateral=0.06))
+    lift_detours: tuple[LiftDetour, ...] = (LiftDetour(), LiftDetour(height=0.2, lateral=0.06),
+                                            LiftDetour(height=0.15, lateral=0.06, retreat=0.10))
     lift_steps: int = 4  # waypoints along each traced palm line (rising, lowering)
     lift_orientation_weight: float = 0.3  # m/rad: palm rotation against position in the traced lines
     idle_arm_abduction: float = 0.2  # rad, the idle arm swings out this much while the palm rises
@@ -466,7 +470,7 @@ class ReferencePlanner:
         up[idle.start + _SHOULDER_ROLL] += self.config.idle_arm_abduction * (1.0 if hand is Hand.RIGHT else -1.0)  # outwards
         over = a + d.s_over * (b - a)
         over[idle] = b[idle]
-        rising = self._trace(path, a, up, hand, np.array([p_start[0], outward, z]), R_goal)
+        rising = self._trace(path, a, up, hand, np.array([p_start[0] - d.retreat, outward, z]), R_goal)
         lowering = self._trace(path, b, over, hand, np.array([p_goal[0], p_goal[1], z]), R_goal)
         return np.vstack([a[None], rising, lowering[::-1], b[None]])
 
