@@ -17,8 +17,8 @@ $(BIN)/hero: pyproject.toml
 
 setup: $(BIN)/hero
 
-demo: setup  ## the main job with its embedded defaults
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/hero reach --out runs/demo
+demo: setup  ## the main job with its embedded defaults: pick up the coke can on the standard table
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/hero grasp --out runs/demo
 
 test: setup
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q -n 2 tests
@@ -28,6 +28,7 @@ bench-quick: setup
 
 bench: setup
 	$(BIN)/hero bench reach --out runs/bench_reach
+	$(BIN)/hero bench grasp --out runs/bench_grasp
 	$(BIN)/hero bench speed --out runs/bench_speed
 
 clean:
