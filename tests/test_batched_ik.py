@@ -164,3 +164,17 @@ def test_quick_reachability_refuses_far_targets_only():
         assert quick_reachability(Hand.RIGHT, target_pose(Hand.RIGHT, p, pitch=-0.2)).reachable
     with pytest.raises(InvalidInputError):
         QuickReachConfig(starts=0)
+
+
+@pytest.mark.parametrize("fixture", ["left_waist", "right_locked"])
+def test_deep_inside_body_precheck_is_exact(fixture, request):
+    """Targets flagged as surely colliding are never the palm of a collision-free configuration, and
+    every flagged target does collide when reached."""
+    s = request.getfixturevalue(fixture)
+    rng = np.random.default_rng(7)
+    q = s.chain.random_q(20_000, rng)
+    free = ~s.in_collision(q)
+    p = s.chain.fk(q).p
+    assert not s.collision.surely_colliding(p[free], 0.0).any()
+    flagged = s.collision.surely_colliding(p, 0.0)
+    assert flagged.any() and not free[flagged].any()

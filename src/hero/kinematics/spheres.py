@@ -291,6 +291,37 @@ class SelfCollision:
         self._anchor, self._local, self._radius = anchors, local, s.radius
         self._torso = torso
         self.num_spheres = len(s)
+        # for the "deep inside the body" pre-check: the palm site's body, the site's local position, the
+        # torso frame of the reference pose (static when the waist is locked)
+        self._waist_moves = waist_moves
+        self._palm_body = int(chain.path_bodies[-1])
+        site = m.site(g1.PALM_SITE[self.hand]).id
+        self._palm_local = m.site_pos[site].copy() if int(m.site_bodyid[site]) == self._palm_body else None
+        self._torso_R, self._torso_p = data.xmat[torso].reshape(3, 3).copy(), data.xpos[torso].copy()
+
+    def surely_colliding(self, points: NDArray[np.float64], tolerance: float) -> NDArray[np.bool_]:
+        """(N,) True for palm targets (pelvis frame) that every configuration putting the palm within
+        ``tolerance`` of them brings into self-collision: a hand sphere rigid with the palm (its centre d
+        from the palm site) would overlap a static partner sphere, since |c − c_j| ≤ d + tolerance + |p − c_j|.
+        Partners are static in the pelvis frame (legs, pelvis) and, with the waist locked, in the torso."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        out = np.zeros(len(pts), dtype=bool)
+        if self._palm_local is None:
+            return out
+        for frame, cols, grid in self._tests:
+            if frame >= 0 and self._waist_moves:
+                continue  # the torso moves with the waist: not static
+            x = pts if frame < 0 else (pts - self._torso_p) @ self._torso_R
+            for col in cols:
+                i = self._moving[col]
+                if int(self._anchor[i]) != self._palm_body:
+                    continue
+                d = float(np.linalg.norm(self._local[i] - self._palm_local))
+                reach = self._radius[i] + self.clearance - d - tolerance  # need |p − c_j| < reach + r_j
+                if reach <= 0:
+                    continue
+                out |= grid.closer_than(x, np.full(len(x), reach))
+        return out
 
     def in_collision(self, fk: ChainFK) -> NDArray[np.bool_]:
         """(N,) True where a moving sphere comes closer than ``clearance`` to a checked partner sphere.

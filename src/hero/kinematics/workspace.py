@@ -247,7 +247,10 @@ def solve_points(solver: BatchedIK, points: NDArray[np.float64], samples: int, r
     count per start, best palm residual (N,) in m, inf where the bound rejected)."""
     cfg = solver.config
     cand = (outer_bound(solver, bound_step).may_reach(points, cfg.position_tolerance)
-            if candidates is None else np.asarray(candidates, dtype=bool))
+            if candidates is None else np.asarray(candidates, dtype=bool)).copy()
+    if solver.collision is not None and cand.any():  # targets deep inside the static body: no IK needed
+        k = np.flatnonzero(cand)
+        cand[k[solver.collision.surely_colliding(points[k], cfg.position_tolerance)]] = False
     reach = np.zeros(len(points), dtype=bool)
     residual = np.full(len(points), np.inf)
     idx = np.flatnonzero(cand)
