@@ -50,7 +50,7 @@ _LEGS = g1.LOWER_BODY_SLICE
 _N_UPPER = 17
 _LIMIT_TOL = 1e-9
 _LIMIT_SNAP = 0.01  # rad: overshoot of a limit that is snapped back instead of failing
-_START_SLACK = 0.002  # m: a start inside a clearance may come this much closer on its way out
+_START_SLACK = 0.0005  # m: a start inside a clearance may come this much closer on its way out
 # The active arm's 7 joints inside the 17 upper-body coordinates (BODY_JOINTS order, waist first).
 _ARM = {Hand.LEFT: slice(3, 10), Hand.RIGHT: slice(10, 17)}
 _SHOULDER_ROLL = 1  # within an arm's 7 joints

@@ -39,6 +39,7 @@ LIFT_FRACTIONS = (1.0, 0.75, 0.6)  # of the lift height, tried in turn (each sti
 LIFT_OUTWARD = (0.0, 0.04)  # m, sideways away from the body, tried in turn
 MAX_GRASP_CANDIDATES = 6  # ranked grasps tried before "unreachable" (ours)
 GRASP_HAND_CLEARANCE = 0.005  # m between the hand and the table while grasping (ours; reaching keeps 2 cm)
+GRASP_RAISE_MARGIN = 0.005  # m above that clearance when a grasp is raised off the table (tracking error)
 PHASES = ("perceive", "pregrasp", "approach", "close", "lift", "hold", "done")
 
 
@@ -396,7 +397,7 @@ class GraspEpisode:
                     if h.geom1.startswith("obstacle") or h.geom2.startswith("obstacle")]
             if not hits:
                 return sol, raised
-            need = max(h.clearance - h.distance for h in hits) + 0.002
+            need = max(h.clearance - h.distance for h in hits) + GRASP_RAISE_MARGIN
             if raised + need > max_raise:
                 return sol, raised
             raised += need
