@@ -91,3 +91,12 @@ def test_narrower_waist_yaw_limits_the_chain_and_the_volume(robot):
         BatchedIK(Hand.LEFT, waist=False, robot=robot, narrower_limits={"waist_yaw_joint": (-0.5, 0.5)})
     with pytest.raises(InvalidInputError, match="waist_yaw_limit"):
         WorkspaceConfig(waist_yaw_limit=-1.0)
+
+
+def test_workers_give_the_same_masks(coarse):
+    import dataclasses
+
+    serial = analyse_workspace(dataclasses.replace(coarse.config, workers=1))
+    assert coarse.config.workers == 2
+    for key, s in coarse.settings.items():
+        np.testing.assert_array_equal(serial.settings[key].reachable, s.reachable)

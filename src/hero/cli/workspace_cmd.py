@@ -18,6 +18,7 @@ def add_parser(sub) -> None:
     p.add_argument("--no-self-collision", action="store_true", help="do not reject self-colliding solutions")
     p.add_argument("--waist-yaw-limit", type=finite_float, default=None, metavar="RAD",
                    help="narrow the waist yaw to ±RAD (the model allows ±2.618) for the arms + waist setting")
+    p.add_argument("--workers", type=int, default=2, help="worker processes (default: 2, one per core)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/workspace", help="output folder (default: runs/workspace)")
     p.set_defaults(func=run)
@@ -33,7 +34,7 @@ def config_from_args(args: argparse.Namespace):
     if args.tolerance is not None:
         ik = dataclasses.replace(ik, position_tolerance=args.tolerance)
     return WorkspaceConfig(grid=WorkspaceGrid(resolution=args.resolution), ik=ik, seed=args.seed,
-                           waist_yaw_limit=args.waist_yaw_limit)
+                           waist_yaw_limit=args.waist_yaw_limit, workers=args.workers)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -16,7 +16,9 @@ step δ; ε = δ/2 · Σ lever arms). A point farther than R + ε + tolerance fr
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -75,6 +77,7 @@ class WorkspaceConfig:
     bound_step: float = 0.05  # rad, waist-angle sampling of the geometric bound
     block: int = 16_384  # candidates per progress step
     waist_yaw_limit: float | None = None  # rad: narrow the waist yaw to ±this (the model allows ±2.618)
+    workers: int = 2  # processes (one per core here); the settings are independent
     seed: int = 0
     model_file: str | None = None
 
@@ -85,6 +88,8 @@ class WorkspaceConfig:
             raise InvalidInputError(f"bound_step must lie in [0.005, 0.5] rad, got {self.bound_step}")
         if self.waist_yaw_limit is not None and not (np.isfinite(self.waist_yaw_limit) and 0 < self.waist_yaw_limit <= np.pi):
             raise InvalidInputError(f"waist_yaw_limit must lie in (0, π] rad, got {self.waist_yaw_limit}")
+        if int(self.workers) != self.workers or not 1 <= self.workers <= 64:
+            raise InvalidInputError(f"workers must be an integer in [1, 64], got {self.workers}")
         if int(self.block) != self.block or self.block < 256:
             raise InvalidInputError(f"block must be an integer ≥ 256, got {self.block}")
 
@@ -292,12 +297,35 @@ def analyse_workspace(config: WorkspaceConfig | None = None, hands: tuple[Hand, 
         if progress is not None:
             progress(done[0], total)
 
-    out = {}
-    for i, (key, solver) in enumerate(solvers.items()):
-        t = time.perf_counter()
-        rng = np.random.default_rng([cfg.seed, i])
-        reach, cand, iters, by_start, _ = solve_points(solver, pts, cfg.seed_samples, rng, cfg.block, tick,
-                                                    candidates=cands[key])
-        out[key] = SettingResult(key[0], key[1], reach.reshape(cfg.grid.shape), int(cand.sum()),
-                                 time.perf_counter() - t, iters, tuple(int(b) for b in by_start))
+    keys = list(solvers)
+    global _FORK_STATE
+    _FORK_STATE = (solvers, pts, cands, cfg)
+    try:
+        if cfg.workers > 1 and len(keys) > 1 and "fork" in mp.get_all_start_methods():
+            # the costliest settings (waist) first, so that two workers finish together
+            order = sorted(range(len(keys)), key=lambda i: not keys[i][1])
+            with ProcessPoolExecutor(max_workers=min(cfg.workers, len(keys)), mp_context=mp.get_context("fork")) as ex:
+                futures = {ex.submit(_solve_setting, i, keys[i], None): i for i in order}
+                results = {}
+                for f in as_completed(futures):
+                    results[futures[f]] = f.result()
+                    tick(int(cands[keys[futures[f]]].sum()))
+        else:
+            results = {i: _solve_setting(i, key, tick) for i, key in enumerate(keys)}
+    finally:
+        _FORK_STATE = None
+    out = {keys[i]: results[i] for i in range(len(keys))}
     return WorkspaceResult(cfg, out, time.perf_counter() - t0)
+
+
+_FORK_STATE = None  # (solvers, points, candidates, config) for forked workers of analyse_workspace
+
+
+def _solve_setting(i: int, key, tick) -> SettingResult:
+    solvers, pts, cands, cfg = _FORK_STATE
+    t = time.perf_counter()
+    rng = np.random.default_rng([cfg.seed, i])
+    reach, cand, iters, by_start, _ = solve_points(solvers[key], pts, cfg.seed_samples, rng, cfg.block, tick,
+                                                candidates=cands[key])
+    return SettingResult(key[0], key[1], reach.reshape(cfg.grid.shape), int(cand.sum()),
+                         time.perf_counter() - t, iters, tuple(int(b) for b in by_start))
