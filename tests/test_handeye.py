@@ -31,8 +31,8 @@ def test_tsai_recovers_a_known_extrinsic():
 def test_calibration_on_the_twin_finds_the_hidden_mount(tmp_path):
     from hero.tasks.camera_calibration import CameraCalibrationConfig, run_camera_calibration
 
-    s = run_camera_calibration(CameraCalibrationConfig(poses=6), tmp_path)
-    assert s["views_used"] >= 5
+    s = run_camera_calibration(CameraCalibrationConfig(poses=12), tmp_path)
+    assert s["views_used"] >= 10
     assert s["nominal_extrinsic_error_deg"] > 1.0  # the twin's neck pitch is really hidden
     assert s["error_mm"] < 3.0 and s["error_deg"] < 0.5
     from hero.estimation.handeye import load_camera_extrinsic
