@@ -44,7 +44,7 @@ def test_rendered_depth_backprojects_to_the_table_height():
 
 
 def test_segmentation_and_projection_agree_with_the_objects_place():
-    setup, plant, frame = rendered("clutter_fruit")
+    setup, plant, frame = rendered("clutter_cans")
     labels = SceneLabels.from_model(plant.model)
     obj = labels.object_image(frame.segmentation)
     K = frame.intrinsics.K

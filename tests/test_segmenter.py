@@ -12,7 +12,7 @@ from hero.perception.sim_labels import SceneLabels
 
 
 def test_simulator_segmenter_returns_the_boxed_objects_pixels():
-    setup, plant, frame = rendered("clutter_fruit")
+    setup, plant, frame = rendered("clutter_cans")
     labels = SceneLabels.from_model(plant.model)
     seg = SimulatorSegmenter(labels)
     assert isinstance(seg, Segmenter)
