@@ -8,7 +8,7 @@ import pytest
 from hero.errors import InvalidInputError
 from hero.geometry import inverse, pose_error
 from hero.kinematics.fk import Kinematics
-from hero.robot.g1 import Hand
+from hero.robot.g1 import BODY_MOTORS, Hand
 from hero.sim import Plant, PlantConfig
 from hero.sim.twin import TWIN_ROBOTS, DigitalTwin, TwinProfile, resolve_seed
 
@@ -48,7 +48,7 @@ def test_elastic_deflection_follows_the_load():
     q = np.zeros(29)
     tau = np.full(29, 2.0)
     deflection = twin.encoder_reading(q, tau) - q
-    kp = np.array([m.kp for m in __import__("hero.robot.g1", fromlist=["BODY_MOTORS"]).BODY_MOTORS])
+    kp = np.array([m.kp for m in BODY_MOTORS])
     np.testing.assert_allclose(deflection, 2.0 / (10.0 * kp))
     # the motor's PD acts on the encoder: its link-side setpoint moves by −offset − τ/k
     np.testing.assert_allclose(twin.motor_setpoint(q, tau), -deflection)

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hero.errors import InvalidInputError
-from hero.estimation.chain import ChainParameters, SerialChain, arm_chain, arm_state, leg_chain, leg_state
+from hero.estimation.chain import CalibratedChain, ChainParameters, arm_chain, arm_state, leg_chain, leg_state
 from hero.geometry import compose, inverse
 from hero.robot.g1 import Hand
 from hero.robot.interface import Proprioception
@@ -44,7 +44,7 @@ def pose_residuals(T_est: NDArray, T_true: NDArray, rotation_weight: float = ROT
 
 @dataclass
 class CalibrationResult:
-    chain: SerialChain
+    chain: CalibratedChain
     params: ChainParameters
     cost_before: float
     cost_after: float
@@ -57,7 +57,7 @@ class CalibrationResult:
                 "cost_before": self.cost_before, "cost_after": self.cost_after, "iterations": self.iterations}
 
 
-def _solve(chain: SerialChain, residual, max_iterations: int) -> CalibrationResult:
+def _solve(chain: CalibratedChain, residual, max_iterations: int) -> CalibrationResult:
     from scipy.optimize import least_squares
 
     x0 = np.zeros(chain.n_params)
@@ -99,7 +99,7 @@ def save_calibration(result: CalibrationResult, path: str | os.PathLike) -> None
     Path(path).write_text(json.dumps(result.to_json(), indent=2))
 
 
-def load_calibration(path: str | os.PathLike, chain: SerialChain) -> ChainParameters:
+def load_calibration(path: str | os.PathLike, chain: CalibratedChain) -> ChainParameters:
     d = json.loads(Path(path).read_text())
     if tuple(d["joints"]) != chain.joints:
         raise InvalidInputError(f"{path} calibrates joints {d['joints']}, not {list(chain.joints)}")

@@ -4,7 +4,8 @@ parameters that a kinematic calibration can change: joint offsets, body (link) o
 With all parameters zero it equals :class:`hero.kinematics.fk.Kinematics` (MuJoCo's FK of the nominal
 model) to numerical precision; a test checks that. It exists because a least-squares calibration evaluates
 FK over thousands of samples for every parameter perturbation, which MuJoCo's one-pose-at-a-time
-``mj_kinematics`` makes slow.
+``mj_kinematics`` makes slow. :class:`hero.kinematics.serial_chain.SerialChain` is the general batched FK
+(with Jacobians, fixed joints and virtual base joints) of the IK; this one adds the calibration parameters.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ class ChainParameters:
         return np.concatenate([self.joint_offset, self.body_offset.ravel(), self.site_offset])
 
 
-class SerialChain:
+class CalibratedChain:
     """The chain from the pelvis through ``joints`` (in order, each moving the next body) to ``site``."""
 
     def __init__(self, joints: tuple[str, ...], site: str, robot: RobotModel | None = None):
@@ -122,11 +123,11 @@ def leg_state(q_body: NDArray, leg: g1.Hand) -> NDArray:
     return q[..., 0:6] if leg is g1.Hand.LEFT else q[..., 6:12]
 
 
-def arm_chain(hand: g1.Hand, robot: RobotModel | None = None) -> SerialChain:
+def arm_chain(hand: g1.Hand, robot: RobotModel | None = None) -> CalibratedChain:
     """Pelvis → waist (3) → arm (7) → palm site: the paper's η input x ∈ R¹⁰ (§3.2)."""
-    return SerialChain(g1.WAIST_JOINTS + g1.ARM_JOINTS[hand], g1.PALM_SITE[hand], robot)
+    return CalibratedChain(g1.WAIST_JOINTS + g1.ARM_JOINTS[hand], g1.PALM_SITE[hand], robot)
 
 
-def leg_chain(leg: g1.Hand, robot: RobotModel | None = None) -> SerialChain:
+def leg_chain(leg: g1.Hand, robot: RobotModel | None = None) -> CalibratedChain:
     """Pelvis → leg (6) → sole site: the paper's leg state y ∈ R⁶ (§3.2)."""
-    return SerialChain(g1.LEG_JOINTS[leg], g1.FOOT_SITE[leg], robot)
+    return CalibratedChain(g1.LEG_JOINTS[leg], g1.FOOT_SITE[leg], robot)

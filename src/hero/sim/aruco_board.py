@@ -55,8 +55,6 @@ class ArucoBoardConfig:
 
     def image(self) -> np.ndarray:
         """The printed face as an RGB image (white margin included), pixel (0, 0) at the top-left."""
-        import cv2
-
         w, h = self.size
         px = (int(round(w * self.pixels_per_m)), int(round(h * self.pixels_per_m)))
         m = int(round(self.margin * self.pixels_per_m))
