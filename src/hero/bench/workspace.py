@@ -289,6 +289,8 @@ def run_workspace_bench(cfg: WorkspaceBenchConfig, out: Path, command: str,
         t0 = time.perf_counter()
         ws = analyse_workspace(wcfg, progress=None if progress is None else (lambda d, n: progress("table", d, n)))
         results["table_wall_seconds"] = time.perf_counter() - t0
+        results["table_cpu_seconds"] = ws.cpu_seconds
+        results["table_workers"] = wcfg.workers
         results["table_m3"] = ws.table()
         results["paper_table_m3"] = {k: dict(v) for k, v in PAPER_TABLE7_WORKSPACE_M3.items()}
         results["load_average_after"] = list(_loadavg())
@@ -336,6 +338,9 @@ def format_bench_report(r: dict) -> str:
     if "table_wall_seconds" in r:
         lines.append(f"| full four-setting table at {r['resolution_m']} m, wall | {r['table_wall_seconds']:.1f} s | "
                      f"≤ 60 s | {mark(r['table_wall_seconds'] <= 60)} |")
+        if "table_cpu_seconds" in r:
+            lines.append(f"| the same, CPU time ({r['table_workers']} worker processes) | "
+                         f"{r['table_cpu_seconds']:.1f} s | – | – |")
     lines += ["", f"Load average (1, 5, 15 min) at the start: {', '.join(f'{x:.2f}' for x in r['load_average'])}"
               + (f"; after the table: {', '.join(f'{x:.2f}' for x in r['load_average_after'])}"
                  if "load_average_after" in r else "") + " (2 cores, shared).", "",
@@ -373,6 +378,9 @@ def workspace_results(ws, command: str) -> dict:
                       "bound_kept_points": s.candidates, "seconds": s.seconds, "iterations": s.iterations,
                       "reachable_by_start": list(s.by_start)} for s in ws.settings.values()],
         "wall_seconds": ws.seconds,
+        "cpu_seconds": ws.cpu_seconds,
+        "workers": ws.config.workers,
+        "load_average": list(_loadavg()),
     }
 
 
@@ -408,7 +416,10 @@ def workspace_markdown(res: dict) -> str:
     for s in res["settings"]:
         lines.append(f"| {s['hand']} | {'on' if s['waist'] else 'off'} | {s['bound_kept_points']} | "
                      f"{s['reachable_points']} | {s['seconds']:.1f} | {s['iterations']} |")
-    lines += ["", f"Wall time of the analysis: {res['wall_seconds']:.1f} s.", ""]
+    load = res.get("load_average")
+    lines += ["", f"Wall time of the analysis: {res['wall_seconds']:.1f} s"
+              + (f"; CPU time {res['cpu_seconds']:.1f} s over {res['workers']} worker processes" if "cpu_seconds" in res else "")
+              + ("" if not load else f"; load average {load[0]:.2f} on 2 cores") + ".", ""]
     return "\n".join(lines)
 
 

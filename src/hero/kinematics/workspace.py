@@ -222,7 +222,8 @@ class WorkspaceResult:
 
     config: WorkspaceConfig
     settings: dict[tuple[Hand, bool], SettingResult]
-    seconds: float
+    seconds: float  # wall
+    cpu_seconds: float = float("nan")  # user + system, this process and its workers
 
     def mask(self, waist: bool, hands: tuple[Hand, ...]) -> NDArray[np.bool_]:
         """Union of the palms' reachable masks in a setting."""
@@ -281,7 +282,7 @@ def analyse_workspace(config: WorkspaceConfig | None = None, hands: tuple[Hand, 
     """Reachable masks of every (hand, waist) setting on the grid. ``progress(done, total)`` counts
     candidate points solved."""
     cfg = config or WorkspaceConfig()
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _cpu_seconds()
     pts = cfg.grid.points()
     robot, spheres = _robot(cfg.model_file), _spheres(cfg.model_file) if cfg.ik.self_collision else None
     yaw = None if cfg.waist_yaw_limit is None else {"waist_yaw_joint": (-cfg.waist_yaw_limit, cfg.waist_yaw_limit)}
@@ -315,7 +316,15 @@ def analyse_workspace(config: WorkspaceConfig | None = None, hands: tuple[Hand, 
     finally:
         _FORK_STATE = None
     out = {keys[i]: results[i] for i in range(len(keys))}
-    return WorkspaceResult(cfg, out, time.perf_counter() - t0)
+    return WorkspaceResult(cfg, out, time.perf_counter() - t0, _cpu_seconds() - cpu0)
+
+
+def _cpu_seconds() -> float:
+    """User + system CPU time of this process and its finished children."""
+    import resource
+
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 _FORK_STATE = None  # (solvers, points, candidates, config) for forked workers of analyse_workspace
