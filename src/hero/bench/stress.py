@@ -67,6 +67,32 @@ def run_stress(n: int, out: Path, seed: int = 0, command: str = "", controller: 
                "translation_error_cm": {"mean": 100 * float(np.mean(errors)) if errors else None,
                                         "p90": 100 * float(np.percentile(errors, 90)) if errors else None}}
     write_json(out / "summary.json", summary)
+    plot_stress(out / "stress.jsonl", out / "stress.png")
     print(f"{len(errors)}/{n} targets reached in a row ({refused} refused), fell: {fell}, NaN: {nan}, "
           f"mean error {summary['translation_error_cm']['mean']} cm; wrote {out}/summary.json")
     return 0 if not (fell or nan) else 1
+
+
+def plot_stress(jsonl: Path, png: Path) -> None:
+    """Final palm error of each target in the sequence (log scale), refused targets marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    recs = [json.loads(line) for line in jsonl.read_text().splitlines() if line.strip()]
+    done = [(r["k"], r["translation_error_cm"]) for r in recs if "translation_error_cm" in r]
+    refused = [r["k"] for r in recs if "refused" in r]
+    fig, ax = plt.subplots(figsize=(8, 3))
+    if done:
+        k, e = zip(*done)
+        ax.semilogy(k, np.maximum(e, 1e-3), ".", ms=3, label="reached: palm error after 6 s")
+    if refused:
+        ax.plot(refused, np.full(len(refused), 1e-3 * 2), "x", color="C3", ms=4, label="refused (IK / planner)")
+    ax.set_xlabel("target in the sequence")
+    ax.set_ylabel("translation error (cm)")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{len(done)} reached, {len(refused)} refused, one robot, no reset")
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
