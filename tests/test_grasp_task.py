@@ -9,6 +9,9 @@ import pytest
 
 from hero.cli.main import main
 from hero.errors import InvalidInputError
+from hero.sim.grasp_scenes import GraspSetup
+from hero.sim.objects import ObjectPlacement
+from hero.sim.scene import TableConfig
 from hero.tasks.grasp import FAILURES, GraspConfig, GraspEpisode
 
 
@@ -45,6 +48,16 @@ def test_a_query_that_matches_nothing_is_refused_before_any_motion():
     assert perception is None and log.time == []
     assert episode.plant.time == 0.0
     np.testing.assert_array_equal(episode.plant.read().q, q0)
+
+
+def test_an_object_out_of_reach_is_reported_before_any_motion():
+    table = TableConfig(height=0.74, edge_x=0.30, depth=1.0)
+    far = GraspSetup("far", "coke can", "coke_can", table, (ObjectPlacement("coke_can", 0.80, -0.30, 0.74),))
+    episode = GraspEpisode(GraspConfig(seed=0), setup=far)
+    result, log, perception, _ = episode.run()
+    assert result.failure_reason == "unreachable" and "did not move" in result.failure_detail, result.failure_detail
+    assert perception is not None and perception.detection.label == "coke_can"  # it was seen
+    assert log.time == [] and episode.plant.time == 0.0
 
 
 def test_config_and_scene_errors_are_clear():

@@ -18,6 +18,7 @@ import numpy as np
 from hero.control.loop import HeroLoop, LoopConfig, LoopStep
 from hero.errors import HeroError, InvalidInputError, NoGraspError, NoMatchError, PerceptionError
 from hero.geometry import make_pose, rotation_angle
+from hero.kinematics.batched_ik import quick_reachability
 from hero.kinematics.fk import Kinematics
 from hero.perception.detector import check_query
 from hero.perception.pipeline import PerceptionPipeline, PerceptionResult
@@ -363,6 +364,10 @@ class GraspEpisode:
                 dex3 = retarget_to_dex3(sel.grasp, dex3.hand, palms[dex3.hand], pipe.retarget)
             T_grasp = T_heading_pelvis @ dex3.T_base_palm
             T_pre = T_heading_pelvis @ dex3.T_base_pregrasp
+            quick = quick_reachability(dex3.hand, T_grasp)  # batched relaxed solve: a fast, sure "no"
+            if not quick.reachable:
+                why.append(f"grasp {k + 1}: {quick.reason}")
+                continue
             sol, raised = self._clear_of_table(T_grasp, dex3.hand, obs, T_heading_pelvis, 0.5 * geometry.height)
             if not sol.success or self._in_collision(sol):
                 why.append(f"grasp {k + 1}: " + ("no IK solution within tolerance (residual "
