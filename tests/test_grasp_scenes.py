@@ -66,3 +66,18 @@ def test_bad_scene_requests_name_the_valid_choices():
         make_setup("office", target="coke_can")
     with pytest.raises(InvalidInputError, match="table height"):
         make_setup("standard", table_height=2.0)
+
+
+@pytest.mark.parametrize("scene", ["standard", "short", "office_kitchen", "corridor"])
+def test_trials_start_with_the_hands_clear_of_the_table(scene):
+    """The default pose holds the fingers ahead of the toes; no table may start around them."""
+    from hero.kinematics.fk import Kinematics
+    from hero.planning.collision import CollisionWorld
+    from hero.robot import g1
+
+    q = g1.default_body_pose()
+    T = Kinematics().standing_pelvis_pose(q)
+    for seed in range(3):
+        s = make_setup(scene, seed=seed)
+        hits = CollisionWorld(tables=(s.table,)).contacts(q, T, within=0.01)
+        assert not [h for h in hits if "obstacle" in h.geom1 + h.geom2], (scene, seed, hits)

@@ -24,6 +24,10 @@ TABLE_STANDARD = 0.74  # m, paper §5 Fig. 4 (a): standard table
 TABLE_SHORT = 0.56  # m, paper §5 Fig. 4 (b): short table
 TOE_LINE = 0.12  # m ahead of the stance centre (facts §7: table edge = toe line 0.12 m + gap)
 ROBOT_TABLE_GAP = (0.10, 0.20)  # m from the toes to the table edge (paper §5.1)
+# The default pose holds the fingertips 0.255 m ahead of the stance centre, 0.58–0.70 m high: a table edge
+# nearer than that would start the trial with the fingers inside the table, so the edge keeps this gap (ours).
+HANDS_FRONT = 0.255
+HANDS_TABLE_GAP = 0.03
 # Object centres: this far behind the table edge (m) and this far to the side (|y|, m) — inside the
 # reach benchmark's workspace (facts §7: x 0.30–0.50, |y| 0.10–0.35 in the heading frame).
 DEPTH_RANGE = (0.08, 0.16)
@@ -207,7 +211,7 @@ def make_setup(scene: str, seed: int = 0, target: str | None = None, table_heigh
         query, target, distractors, height, spread = s.query, s.target, s.distractors, s.table_height, 0.40
     height = table_height if table_height is not None else height
     gap = float(rng.uniform(*ROBOT_TABLE_GAP))
-    table = TableConfig(height=height, edge_x=TOE_LINE + gap)
+    table = TableConfig(height=height, edge_x=max(TOE_LINE + gap, HANDS_FRONT + HANDS_TABLE_GAP))
     placer = _Placer(rng, table.edge_x, table)
     placements = [placer.target(target)]
     anchor = (placements[0].x, placements[0].y)
