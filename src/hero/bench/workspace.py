@@ -39,14 +39,14 @@ from hero.robot.model import build_robot_spec
 class ReferenceConfig:
     """The per-point reference solver's budget."""
 
-    seeds: int = 12  # the default pose, then uniform random configurations (tried until one succeeds)
+    seeds: int = 16  # the default pose, then library and random configurations (tried until one succeeds)
     max_iterations: int = 300  # per seed
     stall_iterations: int = 30  # stop a seed after this many iterations without 0.1 mm of progress
     damping: float = 1e-3  # FrameTask Levenberg–Marquardt damping
     dt: float = 1.0  # integration step of the differential IK
     avoidance_distance: float = 0.02  # m kept between forearm/hand and body on the collision-avoiding seeds
-    near_seeds: int = 4  # seeds from the reference's own library, nearest palms first
-    collision_retries: int = 8  # restarts near solutions that reached the target only in self-collision
+    near_seeds: int = 8  # seeds from the reference's own library, nearest palms first
+    collision_retries: int = 16  # restarts near solutions that reached the target only in self-collision
     collision_perturbation: float = 0.6  # rad per joint, the size of those restarts' offsets
     library_samples: int = 20_000
     library_seed: int = 12345

@@ -51,8 +51,8 @@ class BatchedIkConfig:
     damping: float = 1e-4  # initial Levenberg–Marquardt damping (m²)
     damping_range: tuple[float, float] = (1e-8, 1e2)
     max_step: float = 0.5  # rad (or m), largest joint change per iteration
-    collision_retry_starts: int = 6  # more starts for targets reached only in self-collision
-    nullspace_starts: int = 6  # then starts from their colliding solutions moved along the null space
+    collision_retry_starts: int = 10  # more starts for targets reached only in self-collision
+    nullspace_starts: int = 10  # then starts from their colliding solutions moved along the null space
     nullspace_step: float = 0.8  # rad, size of that move
     stall_iterations: int = 6  # a start stops after this many iterations ...
     stall_improvement: float = 0.01  # ... without lowering its error by this fraction
