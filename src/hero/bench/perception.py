@@ -4,7 +4,8 @@ object, does it choose a grasp on it, how long does it take — before any motio
 Per trial: build the scene from its seed, render the head camera at the start pose, run detect → segment →
 propose → select → retarget, and judge against the simulator's placement (judging only): the detected
 object is the target, the chosen grasp centre lies on the target (within its footprint radius and height).
-Also per scene: a query naming nothing in view must be refused. Timing is the per-query perception time
+Also per scene: a query naming nothing in view must be refused. With ``probe``, a floating Dex-3
+(``sim.hand_probe``) tries each chosen palm target: approach, close, lift 10 cm, hold 2 s. Timing is the per-query perception time
 (detect + segment + cloud + propose + select; the model load is excluded and reported once), medians.
 """
 
@@ -27,6 +28,7 @@ class PerceptionBenchConfig:
     scenes: tuple[str, ...] = ()  # empty: every scene
     seeds: int = 3
     seed: int = 0
+    probe: bool = False  # also try each chosen palm target with a floating Dex-3 (sim.hand_probe)
 
     def __post_init__(self) -> None:
         if not 1 <= self.seeds <= 100:
@@ -92,6 +94,12 @@ def run_perception_bench(cfg: PerceptionBenchConfig, out: Path, command: str = "
                 yaw_clipped=res.dex3.yaw_clipped, grasps=len(res.grasps), perception_s=res.perception_time,
                 timings={k: round(v, 4) for k, v in res.timings.items()},
             )
+            if cfg.probe:
+                from hero.sim.hand_probe import probe_grasp
+
+                pr = probe_grasp(res.dex3.hand, target, setup.table.height, T @ res.dex3.T_base_palm,
+                                 T @ res.dex3.T_base_pregrasp, res.dex3.closure)
+                row.update(probe_lifted=pr.lifted, probe_rise_m=round(pr.rise, 4))
         try:
             pipe.run(frame, NONSENSE_QUERY, palms)
             row["nonsense_refused"] = False
@@ -117,6 +125,7 @@ def _summarise(rows: list[dict], load_s: float, cfg: PerceptionBenchConfig, comm
         s["detected"] += int(r.get("correct", False))
         s["grasp_on_target"] += int(r.get("grasp_on_target", False))
         s["refused_nonsense"] += int(r["nonsense_refused"])
+        s["probe_lifted"] = s.get("probe_lifted", 0) + int(r.get("probe_lifted", False))
         if r["outcome"] != "ok":
             s["failures"][r["outcome"]] = s["failures"].get(r["outcome"], 0) + 1
     stages = {}
@@ -128,6 +137,7 @@ def _summarise(rows: list[dict], load_s: float, cfg: PerceptionBenchConfig, comm
         "detected": sum(int(r.get("correct", False)) for r in rows),
         "grasp_on_target": sum(int(r.get("grasp_on_target", False)) for r in rows),
         "nonsense_refused": sum(int(r["nonsense_refused"]) for r in rows),
+        "probe_lifted": sum(int(r.get("probe_lifted", False)) for r in rows) if cfg.probe else None,
         "perception_median_s": round(float(np.median(times)), 4) if len(times) else None,
         "perception_p90_s": round(float(np.percentile(times, 90)), 4) if len(times) else None,
         "target_median_s": 0.5, "stage_median_ms": stages,
@@ -145,6 +155,8 @@ def _report(s: dict) -> str:
         f"- queried object detected: {s['detected']}/{s['trials']}",
         f"- grasp chosen on the queried object: {s['grasp_on_target']}/{s['trials']}",
         f"- \"{NONSENSE_QUERY}\" refused: {s['nonsense_refused']}/{s['trials']}",
+        *([f"- floating Dex-3 at the chosen palm target (sim.hand_probe) lifted the object ≥ 5 cm and held it 2 s: "
+           f"{s['probe_lifted']}/{s['trials']}"] if s["probe_lifted"] is not None else []),
         f"- perception per query (detect + segment + cloud + propose + select): median {s['perception_median_s']} s, "
         f"p90 {s['perception_p90_s']} s (target ≤ {s['target_median_s']} s median; "
         f"{'met' if s['perception_median_s'] is not None and s['perception_median_s'] <= s['target_median_s'] else '**missed**'})",
@@ -153,10 +165,12 @@ def _report(s: dict) -> str:
         f"palm yaw clipped at 70° in {s['yaw_clipped']} trials",
         f"- model load, once per process: {s['model_load_s']} s",
         "",
-        "| scene | trials | detected | grasp on target | nonsense refused | failures |",
-        "|---|---|---|---|---|---|",
+        "| scene | trials | detected | grasp on target | nonsense refused | failures |"
+        + (" hand probe lifted |" if s["probe_lifted"] is not None else ""),
+        "|---|---|---|---|---|---|" + ("---|" if s["probe_lifted"] is not None else ""),
     ]
     for name, r in s["per_scene"].items():
         fails = ", ".join(f"{k} {v}" for k, v in r["failures"].items()) or "–"
-        lines.append(f"| {name} | {r['trials']} | {r['detected']} | {r['grasp_on_target']} | {r['refused_nonsense']} | {fails} |")
+        probe = f" {r['probe_lifted']} |" if s["probe_lifted"] is not None else ""
+        lines.append(f"| {name} | {r['trials']} | {r['detected']} | {r['grasp_on_target']} | {r['refused_nonsense']} | {fails} |{probe}")
     return "\n".join(lines) + "\n"

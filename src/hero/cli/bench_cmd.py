@@ -53,6 +53,7 @@ def add_parser(sub) -> None:
     pe.add_argument("--seeds", type=int, default=3, help="placements per scene (default: 3)")
     pe.add_argument("--scenes", nargs="+", default=None, help="scenes to run (default: all)")
     pe.add_argument("--seed", type=int, default=0, help="first placement seed")
+    pe.add_argument("--probe", action="store_true", help="also try each palm target with a floating Dex-3 hand")
     pe.add_argument("--out", default="runs/bench_perception")
     pe.set_defaults(func=run_perception)
 
@@ -162,7 +163,7 @@ def run_fk(args: argparse.Namespace) -> int:
 def run_perception(args: argparse.Namespace) -> int:
     from hero.bench.perception import PerceptionBenchConfig, run_perception_bench
 
-    cfg = PerceptionBenchConfig(scenes=tuple(args.scenes or ()), seeds=args.seeds, seed=args.seed)
+    cfg = PerceptionBenchConfig(scenes=tuple(args.scenes or ()), seeds=args.seeds, seed=args.seed, probe=args.probe)
     out = Path(args.out)
     run_perception_bench(cfg, out, command=_command())
     print((out / "report.md").read_text())
