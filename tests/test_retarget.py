@@ -95,7 +95,7 @@ def test_pregrasp_backs_off_along_the_approach_and_is_required_only_off_axis():
     assert not retarget_to_dex3(g, Hand.RIGHT, behind).pregrasp_required
     beside = d.T_base_palm[:3, 3] + np.array([0.0, -0.3, 0.0])  # coming from the side: would sweep through
     assert retarget_to_dex3(g, Hand.RIGHT, beside).pregrasp_required
-    assert d.closure == 1.0
+    assert d.closure == RetargetConfig().closure and 0.0 < d.closure <= 1.0
 
 
 def test_bad_config():
