@@ -33,7 +33,8 @@ def test_the_coke_can_is_picked_up_and_held(coke_trial):
     hold = np.array(log.phase) == 5
     assert hold.sum() * episode.plant.control_dt > 2.0
     lift = np.array(log.object_world)[hold, 2] - z0
-    assert lift.min() >= 0.05
+    assert lift[-1] >= 0.05 and lift.min() > 0.03  # up, and never dropped back towards the table
+    assert result.hold_in_hand_fraction == 1.0  # touching the hand at every step of the hold
     # the hand closed only once the palm was within δ of the grasp (the trigger), as the true pose confirms
     assert result.translation_error_cm is not None and result.translation_error_cm <= 100 * 0.015 + 0.5
     assert perception.perception_time < 5.0

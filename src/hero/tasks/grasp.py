@@ -62,7 +62,7 @@ class GraspConfig:
     lift_height: float = 0.12  # m, straight up in the heading frame
     lift_settle_seconds: float = 0.5  # s after the lift reference ends, before the hold starts
     hold_seconds: float = 2.5  # issue 3: hold for more than 2 s
-    success_lift: float = 0.05  # m: issue 3 success, the object ends ≥ 5 cm above its start ...
+    success_lift: float = 0.05  # m: issue 3 success, the object ends ≥ 5 cm above its start, in the hand
     knock_over_shift: float = 0.04  # m: object moved this far (or tilted as far) before the hand closed
     knock_over_tilt: float = float(np.deg2rad(30.0))
     sensor_noise: bool = False
@@ -107,6 +107,7 @@ class GraspResult:
     lift_planned_m: float | None = None  # the palm lift that was planned
     object_lift_m: float | None = None  # object height gain at the end of the hold
     min_hold_lift_m: float | None = None  # lowest height gain during the hold
+    hold_in_hand_fraction: float | None = None  # share of the hold's steps with the object touching the hand
     fell: bool = False
     timings_s: dict[str, float] = field(default_factory=dict)  # perception stages, planning, phases, wall
     setup: dict = field(default_factory=dict)
@@ -159,6 +160,9 @@ class GraspEpisode:
         self.pipeline.warm_up()  # model loading is not part of the per-query perception time
         self.model_load_seconds = time.perf_counter() - t
         self._object_body = self.plant.model.body(BODY_PREFIX + self.setup.target).id
+        m = self.plant.model
+        self._hand_bodies = {h: np.array([b for b in range(m.nbody) if m.body(b).name.startswith(f"{h.value}_hand")
+                                          or m.body(b).name == f"{h.value}_wrist_yaw_link"]) for h in Hand}
         self._round = all(p.kind in ("sphere", "ellipsoid") for p in get_object(self.setup.target).parts)
         self._robot = RobotModel(self.plant.model)
 
@@ -321,28 +325,32 @@ class GraspEpisode:
                             break
                     # 5. hold
                     z0 = object0[2, 3]
-                    lifts = []
+                    lifts, touching = [], []
                     for _ in range(int(cfg.hold_seconds / dt)):
                         step("hold")
                         lifts.append(self.object_pose()[2, 3] - z0)
+                        touching.append(self._in_hand(hand))
                         if plant.fell():
                             break
                     loop.planner = self.reach_planner
                     if lifts:
                         res.object_lift_m = float(lifts[-1])
                         res.min_hold_lift_m = float(min(lifts))
+                        res.hold_in_hand_fraction = float(np.mean(touching))
                     note("hold", {"seconds": plant.time, "object_lift_m": res.object_lift_m})
                     if not plant.fell():
-                        held = res.min_hold_lift_m is not None and res.min_hold_lift_m >= cfg.success_lift
+                        # success (issue 3): ends ≥ 5 cm up, and in the hand (touching it) through the hold
+                        held = bool(touching) and all(touching)
                         if held and res.object_lift_m >= cfg.success_lift:
                             res.success = True
                         elif knocked:
                             self._fail(res, "knocked_over", knocked, wall0)
                         else:
                             self._fail(res, "slipped", f"the object ended {100 * (res.object_lift_m or 0):.1f} cm above "
-                                                       f"its start (lowest during the hold "
-                                                       f"{100 * (res.min_hold_lift_m or 0):.1f} cm; success needs "
-                                                       f"≥ {100 * cfg.success_lift:.0f} cm throughout)", wall0)
+                                                       f"its start and touched the hand in "
+                                                       f"{100 * (res.hold_in_hand_fraction or 0):.0f} % of the hold "
+                                                       f"(success: ≥ {100 * cfg.success_lift:.0f} cm at the end, in "
+                                                       f"the hand throughout)", wall0)
         if plant.fell():
             res.success = False
             self._fail(res, "robot_fell", f"the robot fell at t = {plant.time:.2f} s", wall0, override=True)
@@ -410,6 +418,16 @@ class GraspEpisode:
         return sol, raised
 
     # ------------------------------------------------------------------ judging
+    def _in_hand(self, hand: Hand) -> bool:
+        """Whether the target touches the hand (palm, fingers) now (judging only: simulator contacts)."""
+        d = self.plant.data
+        bodies = d.contact.geom[: d.ncon]
+        if not len(bodies):
+            return False
+        b = self.plant.model.geom_bodyid[bodies]
+        other = np.where(b[:, 0] == self._object_body, b[:, 1], np.where(b[:, 1] == self._object_body, b[:, 0], -1))
+        return bool(np.isin(other, self._hand_bodies[hand]).any())
+
     def _knocked(self, object0: np.ndarray) -> str:
         """Why the object counts as knocked over before the hand closed, or ''."""
         T = self.object_pose()
