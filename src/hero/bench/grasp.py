@@ -189,7 +189,8 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
     lines = ["# Grasp benchmark", "", f"Command: `{command}`", "",
              "Simulated G1 + Dex-3, head-camera RGB-D, embedded perception (simulator segmentation + MiniLM "
              "query matching, antipodal grasps on the depth cloud), HERO loop; success = the object ends ≥ 5 cm "
-             "above its start and stays there through a 2.5 s hold. The paper's numbers are real-robot trials.", ""]
+             "above its start and touches the hand at every step of a 2.5 s hold. The paper's numbers are "
+             "real-robot trials.", ""]
     if any(r["suite"] == "objects" for r in records):
         lines += ["## Table 1 — objects on the general (0.74 m) and short (0.56 m) tables", "",
                   "| language query | paper PD 0.74 / 0.56 | paper HERO 0.74 / 0.56 | "
