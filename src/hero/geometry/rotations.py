@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -132,21 +134,23 @@ def rotation_angle(R: ArrayLike) -> NDArray[np.float64] | float:
 
 def rotvec_from_matrix(R: ArrayLike) -> NDArray[np.float64]:
     """Rotation vector (axis · angle, angle in [0, π]) of one rotation matrix, robust near 0 and π.
-    A few microseconds, against ~50 µs for scipy's Rotation (it runs in IK and planner inner loops)."""
+    Scalar math (a couple of microseconds): it runs in the IK, the planner and the leg IK's inner loops."""
     R = np.asarray(R, dtype=float)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    s = 0.5 * np.linalg.norm(w)
+    wx, wy, wz = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
+    s = 0.5 * math.sqrt(wx * wx + wy * wy + wz * wz)
     c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
-    angle = np.arctan2(s, c)
+    angle = math.atan2(s, c)
     if s > 1e-6:
-        return w * (angle / (2.0 * s))
+        k = angle / (2.0 * s)
+        return np.array([wx * k, wy * k, wz * k])
     if c > 0:  # near identity
-        return 0.5 * w
+        return np.array([0.5 * wx, 0.5 * wy, 0.5 * wz])
     # near π: the axis from the symmetric part
+    w = np.array([wx, wy, wz])
     B = 0.5 * (R + np.eye(3))
     axis = np.sqrt(np.clip(np.diag(B), 0.0, None))
-    k = int(np.argmax(axis))
-    axis = B[k] / max(axis[k], 1e-12)
+    i = int(np.argmax(axis))
+    axis = B[i] / max(axis[i], 1e-12)
     axis /= np.linalg.norm(axis)
     if axis @ w < 0:
         axis = -axis
