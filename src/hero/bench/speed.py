@@ -95,13 +95,15 @@ def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
     steps.update()
 
     # control steps and real-time factor on a closed-loop reach per tracker
-    rtf, rtf_cpu = {}, {}
+    # The real-time factor is simulated time over the wall time of the HERO loop's steps (physics at 500 Hz,
+    # estimation, tracking, replanning); the episode's per-step judging and logging are timed apart.
+    rtf, rtf_cpu, rtf_episode = {}, {}, {}
     for controller in ("wbc", "pd"):
         cfg = ReachConfig(controller=controller, seconds=8.0)
         episode = ReachEpisode(cfg)
-        tracker = episode.tracker
-        clock = _Clock()
-        original = tracker.step
+        tracker, loop = episode.tracker, episode.loop
+        clock, loop_clock = _Clock(), _Clock()
+        original, original_loop_step = tracker.step, loop.step
 
         def timed(inp, _orig=original, _clock=clock):
             _clock.start()
@@ -109,16 +111,28 @@ def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
             _clock.stop()
             return cmd
 
+        def timed_loop(_orig=original_loop_step, _clock=loop_clock):
+            _clock.start()
+            out = _orig()
+            _clock.stop()
+            return out
+
         tracker.step = timed  # type: ignore[method-assign]
-        t0, c0 = time.perf_counter(), time.process_time()
+        loop.step = timed_loop  # type: ignore[method-assign]
+        t0 = time.perf_counter()
         log = episode.run()
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        wall = time.perf_counter() - t0
+        first_plan = wall - sum(loop_clock.wall)  # setup, first plan and the episode's logging
         results[f"control step {controller}"] = clock.stats()
-        rtf[controller] = float(log.time[-1] / wall)
-        rtf_cpu[controller] = float(log.time[-1] / cpu)
+        rtf[controller] = float(log.time[-1] / sum(loop_clock.wall))
+        rtf_cpu[controller] = float(log.time[-1] / sum(loop_clock.cpu))
+        rtf_episode[controller] = float(log.time[-1] / wall)
+        results[f"episode overhead {controller}"] = {"seconds": first_plan}
         steps.update()
     results["closed-loop real-time factor"] = {"wbc": rtf["wbc"], "pd": rtf["pd"],
-                                               "wbc_cpu": rtf_cpu["wbc"], "pd_cpu": rtf_cpu["pd"]}
+                                               "wbc_cpu": rtf_cpu["wbc"], "pd_cpu": rtf_cpu["pd"],
+                                               "wbc_episode_with_logging": rtf_episode["wbc"],
+                                               "pd_episode_with_logging": rtf_episode["pd"]}
     load = {"before": load_before, "after": os.getloadavg()[0], "cpus": os.cpu_count()}
     steps.update()
     steps.close()
@@ -140,6 +154,9 @@ def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
     for c, v in rtf.items():
         lines.append(f"| real-time factor, closed loop ({c}) | {v:.1f}× | – | {rtf_cpu[c]:.1f}× | – | "
                      f"≥ {RTF_TARGET:g}× | {'yes' if v >= RTF_TARGET else '**no**'} |")
+    for c, v in rtf_episode.items():
+        lines.append(f"| real-time factor, whole episode with its per-step judging and log ({c}) | {v:.1f}× | – | – "
+                     f"| – | – | – |")
     report = "\n".join(lines) + "\n"
     (out / "report.md").write_text(report)
     write_json(out / "results.json", {"command": command, "results": results, "load_average": load})
