@@ -9,6 +9,7 @@ BIN := $(VENV)/bin
 .PHONY: setup demo test bench-quick bench bench-speed clean
 
 $(BIN)/hero: pyproject.toml
+	bash scripts/system-deps.sh
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q '$(TORCH)'
