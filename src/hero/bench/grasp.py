@@ -23,7 +23,7 @@ from hero.bench.paper_numbers import (
     GRASP_TARGETS, PAPER_GRASP_CLUTTER, PAPER_GRASP_LANGUAGE, PAPER_GRASP_SCENES, PAPER_TABLE1_GRASP,
     PERCEPTION_BUDGET_S,
 )
-from hero.bench.report import write_json
+from hero.bench.report import read_episode_records, write_json
 from hero.errors import InvalidInputError
 from hero.sim.grasp_scenes import CLUTTER_LAYOUTS, LANGUAGE_PAIRS, TABLE_SETUPS, TESTING_SCENES
 from hero.sim.objects import TABLE1_OBJECTS, get_object
@@ -111,12 +111,7 @@ def run_grasp_bench(cfg: GraspBenchConfig, out: Path, command: str = "", progres
     out.mkdir(parents=True, exist_ok=True)
     trials = grasp_trials(cfg)
     jsonl = out / "episodes.jsonl"
-    done: dict[str, dict[str, Any]] = {}
-    if jsonl.exists():
-        for line in jsonl.read_text().splitlines():
-            if line.strip():
-                rec = json.loads(line)
-                done[rec["key"]] = rec
+    done = read_episode_records(jsonl)
     todo = [t for t in trials if t.key not in done]
     bar = tqdm(total=len(trials), initial=len(trials) - len(todo), desc="bench grasp", unit="trial",
                file=sys.stderr, disable=not progress)

@@ -19,7 +19,7 @@ import numpy as np
 from hero.bench.metrics import EpisodeLog, EpisodeMetrics, Window, aggregate, episode_metrics
 from hero.bench.paper_numbers import PAPER_TABLE2_SIM
 from hero.bench.plots import plot_cdf, plot_error_vs_time
-from hero.bench.report import reach_table_markdown, write_json
+from hero.bench.report import reach_table_markdown, read_episode_records, write_json
 from hero.bench.targets import PAPER_TABLE_HEIGHTS, ReachTarget, select_reach_benchmark
 from hero.control.loop import LoopConfig
 from hero.errors import HeroError, InvalidInputError
@@ -168,12 +168,7 @@ def run_reach_bench(cfg: ReachBenchConfig, out: Path, command: str = "", progres
     targets, selection = reach_targets(cfg)
     jobs = [(c, a, t) for c in cfg.controllers for a in cfg.ablations for t in targets]
     jsonl = out / "episodes.jsonl"
-    done: dict[str, dict[str, Any]] = {}
-    if jsonl.exists():
-        for line in jsonl.read_text().splitlines():
-            if line.strip():
-                rec = json.loads(line)
-                done[rec["key"]] = rec
+    done = read_episode_records(jsonl)
     todo = [j for j in jobs if _key(j[0], j[1], j[2]) not in done]
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="bench reach", unit="episode",
                file=sys.stderr, disable=not progress)

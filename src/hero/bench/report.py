@@ -149,3 +149,15 @@ def write_json(path: str | os.PathLike, obj: Any) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return p
+
+
+def read_episode_records(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
+    """The records of a resumable benchmark's JSONL file by their ``key`` (later lines win); {} if absent."""
+    path = Path(path)
+    done: dict[str, dict[str, Any]] = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            if line.strip():
+                rec = json.loads(line)
+                done[rec["key"]] = rec
+    return done
