@@ -9,6 +9,7 @@ simulator's true object and robot poses. Every failure gets one reason from :dat
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import asdict, dataclass, field
 from typing import Callable
@@ -27,7 +28,6 @@ from hero.perception.selection import select_grasp
 from hero.planning.collision import CollisionConfig, CollisionWorld
 from hero.planning.planner import PlannerConfig, ReferencePlanner
 from hero.robot.g1 import Hand
-from hero.robot.model import RobotModel
 from hero.sim import Plant, PlantConfig
 from hero.sim.camera import HeadCamera, HeadCameraConfig, RGBDFrame
 from hero.sim.grasp_scenes import GraspSetup, make_setup
@@ -164,7 +164,6 @@ class GraspEpisode:
         self._hand_bodies = {h: np.array([b for b in range(m.nbody) if m.body(b).name.startswith(f"{h.value}_hand")
                                           or m.body(b).name == f"{h.value}_wrist_yaw_link"]) for h in Hand}
         self._round = all(p.kind in ("sphere", "ellipsoid") for p in get_object(self.setup.target).parts)
-        self._robot = RobotModel(self.plant.model)
 
     # ------------------------------------------------------------------ sensing
     def capture(self, camera: HeadCamera) -> RGBDFrame:
@@ -296,27 +295,21 @@ class GraspEpisode:
                 step("close")
                 if plant.fell():
                     break
-            # 4. lift straight up, against self-collision only
+            # 4. lift straight up, against self-collision only (the reach planner is back after the hold)
             if not plant.fell():
                 loop.planner = self.lift_planner
                 ok = False
                 # the full lift first; a lower one when the arm cannot rise that far without collision
                 # (or one moved outwards, which takes the upper arm off the torso)
-                for outward in LIFT_OUTWARD:
-                    for fraction in LIFT_FRACTIONS:
-                        T_lift = T_grasp.copy()
-                        T_lift[2, 3] += fraction * cfg.lift_height
-                        T_lift[1, 3] += outward * hand.sign
-                        ok = start(T_lift, "lift")
-                        if ok:
-                            break
+                for outward, fraction in itertools.product(LIFT_OUTWARD, LIFT_FRACTIONS):
+                    T_lift = T_grasp.copy()
+                    T_lift[2, 3] += fraction * cfg.lift_height
+                    T_lift[1, 3] += outward * hand.sign
+                    ok = start(T_lift, "lift")
                     if ok:
+                        res.failure_reason, res.failure_detail = None, ""  # a lower lift succeeded
+                        res.lift_planned_m = fraction * cfg.lift_height
                         break
-                if ok:
-                    res.failure_reason, res.failure_detail = None, ""  # a lower lift succeeded
-                    res.lift_planned_m = fraction * cfg.lift_height
-                else:
-                    loop.planner = self.reach_planner
                 if ok:
                     n_lift = len(loop.trajectory) + int(cfg.lift_settle_seconds / dt)
                     for _ in range(n_lift):
@@ -332,7 +325,6 @@ class GraspEpisode:
                         touching.append(self._in_hand(hand))
                         if plant.fell():
                             break
-                    loop.planner = self.reach_planner
                     if lifts:
                         res.object_lift_m = float(lifts[-1])
                         res.min_hold_lift_m = float(min(lifts))
@@ -351,6 +343,7 @@ class GraspEpisode:
                                                        f"{100 * (res.hold_in_hand_fraction or 0):.0f} % of the hold "
                                                        f"(success: ≥ {100 * cfg.success_lift:.0f} cm at the end, in "
                                                        f"the hand throughout)", wall0)
+        loop.planner = self.reach_planner
         if plant.fell():
             res.success = False
             self._fail(res, "robot_fell", f"the robot fell at t = {plant.time:.2f} s", wall0, override=True)
@@ -403,7 +396,7 @@ class GraspEpisode:
         T = T_grasp.copy()
         for _ in range(5):
             sol = ik.solve(T, hand, obs.q, T_heading_pelvis, waist=self.cfg.loop.waist,
-                           accept=lambda s: not world.in_collision(s.q_body, s.T_heading_pelvis))
+                           accept=lambda s: not self._in_collision(s))
             if not sol.success:
                 return sol, raised
             hits = [h for h in world.contacts(sol.q_body, sol.T_heading_pelvis)
