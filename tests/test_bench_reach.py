@@ -48,3 +48,52 @@ def test_benchmark_targets_follow_the_protocol():
 def test_bench_config_validation(kwargs):
     with pytest.raises(InvalidInputError):
         ReachBenchConfig(**kwargs)
+
+
+@pytest.fixture(scope="module")
+def twin_models(tmp_path_factory):
+    """Tiny η (both palms) and ξ (left leg) trained for one epoch on 10 s of MOCAP data from twin-a."""
+    from hero.estimation.learned import ModelConfig, checkpoint_name, train_model
+    from hero.tasks.collect import CollectConfig, load_dataset, run_collect
+
+    data = tmp_path_factory.mktemp("twin_data")
+    run_collect(CollectConfig(hours=10.0 / 3600, chunk_seconds=5.0, train_fraction=0.5), data, command="test")
+    ds = load_dataset(data)
+    models = tmp_path_factory.mktemp("twin_models")
+    for kind, side in (("fk", "left"), ("fk", "right"), ("odometry", "left")):
+        cfg = ModelConfig(kind=kind, side=side, hidden=16, epochs=1, pairs_per_epoch=500)
+        train_model(ds, cfg).save(models / f"{checkpoint_name(kind, side, True)}.pt")
+    return models
+
+
+@pytest.mark.slow
+def test_twin_bench_reports_tables_4_and_5_and_its_targets(twin_models, tmp_path):
+    from hero.bench.reach import run_reach_bench
+
+    cfg = ReachBenchConfig(controllers=("wbc",), ablations=("full", "no_replan"), per_height=2, table_heights=(0.74,),
+                           robot="twin-a", estimators=("fk/fk", "learned/learned", "mocap/mocap"),
+                           models=str(twin_models), workers=2, seconds=8.0)
+    assert len(cfg.groups()) == 4  # the ablation runs with the learned estimators only
+    results = run_reach_bench(cfg, tmp_path / "twin", command="test", progress=False)
+    assert set(results) == {"wbc fk/fk (full)", "wbc learned/learned (full)", "wbc mocap/mocap (full)",
+                            "wbc learned/learned (no replan)"}
+    for r in results.values():
+        assert r["n"] == 2 and r["n_fell"] == 0
+    # the twin's hidden deviations are visible to analytical FK; the MOCAP oracle measures the true palm
+    assert results["wbc mocap/mocap (full)"]["translation_cm"]["mean"] < results["wbc fk/fk (full)"]["translation_cm"]["mean"]
+    report = (tmp_path / "twin" / "report.md").read_text()
+    assert "paper Table 4" in report and "4.67 ± 1.30" in report and "5.17 ± 2.21" in report
+    targets = json.loads((tmp_path / "twin" / "results.json").read_text())["targets"]
+    assert [t["target"].split(" ")[0] for t in targets] == ["learned/learned", "learned/learned"]
+    assert (tmp_path / "twin" / "cdf_translation_estimators.png").stat().st_size > 10_000
+
+
+def test_twin_bench_refuses_missing_models_and_sets_without_the_twin(tmp_path):
+    with pytest.raises(InvalidInputError, match="fk_left.pt"):
+        ReachBenchConfig(robot="twin-a", estimators=("learned/fk",), models=str(tmp_path))
+    with pytest.raises(InvalidInputError, match="--models"):
+        ReachBenchConfig(robot="twin-a", estimators=("fk/learned",))
+    with pytest.raises(InvalidInputError, match="digital twin"):
+        ReachBenchConfig(estimators=("fk/fk",))
+    with pytest.raises(InvalidInputError, match="unknown twin"):
+        ReachBenchConfig(robot="twin-z", estimators=("fk/fk",))

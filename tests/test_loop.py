@@ -226,3 +226,36 @@ def test_failed_replan_keeps_the_plan_retries_after_k_steps_and_drops_the_goal_a
     assert len(loop.events.failed_replans) == 3
     assert loop.events.goal_adjustments == []
     np.testing.assert_allclose(loop.T_heading_command, GOAL)
+
+
+class ShiftedOdometry(FakeOdometry):
+    """The pelvis settled 1 cm to the side of where every plan puts it (the plans assume the identity)."""
+
+    def T_heading_pelvis(self, obs):
+        return make_pose(p=[0.0, 0.01, 0.0])
+
+
+@pytest.mark.parametrize("hold", [True, False])
+def test_after_the_reach_the_active_palm_holds_the_goal_seen_from_the_odometry(hold):
+    robot, planner = FakeRobot(), FakePlanner(10)
+    loop = HeroLoop(robot, FakeTracker(), FakeEE((0, 0, 0)), ShiftedOdometry(), FakeIK(), planner,
+                    LoopConfig(replan=False, hold_goal_after_reach=hold))
+    loop.start(GOAL, Hand.RIGHT)
+    steps = [loop.step() for _ in range(15)]
+    during, after = steps[5].ref.T_pelvis_palm, steps[12].ref.T_pelvis_palm
+    np.testing.assert_allclose(during[Hand.RIGHT], GOAL)  # the plan's ee_t while the reference runs
+    np.testing.assert_allclose(after[Hand.LEFT], GOAL)  # the idle hand keeps its reference
+    expected = np.linalg.inv(make_pose(p=[0.0, 0.01, 0.0])) @ GOAL if hold else GOAL
+    np.testing.assert_allclose(after[Hand.RIGHT], expected, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_holding_the_goal_removes_the_offset_the_paper_loop_leaves_in_simulation():
+    from hero.bench.reach import summarise_episode
+    from hero.tasks.reach import ReachConfig, ReachEpisode
+
+    err = {}
+    for hold in (True, False):
+        cfg = ReachConfig(seconds=14.0, loop=LoopConfig(hold_goal_after_reach=hold))
+        err[hold] = summarise_episode(ReachEpisode(cfg).run())["translation_error_cm"]
+    assert err[True] < 0.03 < err[False] < 1.0, err  # cm

@@ -30,6 +30,20 @@ PAPER_TABLE3_REAL: Mapping[str, PaperRow] = MappingProxyType({
     "HERO (full)": _row((2.44, 0.86), (8.22, 3.52), (0.21, 0.05)),
 })
 
+# Paper Table 4 ("Forward-model ablation", real-world MoCap): EE pose estimate / base pose estimate, where
+# "FK" is analytical FK (leg odometry for the base) and "Ours" the learned η / ξ; the last row is the oracle.
+PAPER_TABLE4_FORWARD_MODEL: Mapping[str, PaperRow] = MappingProxyType({
+    "FK / FK": _row((4.67, 1.30), (14.59, 3.99), (0.20, 0.03)),
+    "Ours / FK": _row((3.35, 0.70), (14.07, 3.93), (0.19, 0.03)),
+    "FK / Ours": _row((3.89, 1.06), (14.28, 4.75), (0.20, 0.04)),
+    "Ours / Ours": _row((2.56, 1.23), (12.06, 4.38), (0.18, 0.03)),
+    "MoCap / MoCap": _row((2.44, 0.86), (8.22, 3.52), (0.21, 0.05)),
+})
+# Issue 5's targets for the reach benchmark on the twin (learned estimators, full loop): mean translation error
+# within the paper's real-robot result (Table 3/4: 2.44 cm) and within 10 % of the MOCAP oracle.
+TWIN_REACH_MAX_CM = 2.44
+TWIN_REACH_ORACLE_MARGIN = 0.10
+
 # Paper Table 5 ("Closed-loop feedback ablation", real-world MoCap).
 PAPER_TABLE5_ABLATION: Mapping[str, PaperRow] = MappingProxyType({
     "HERO (full)": _row((2.44, 0.86), (8.22, 3.52), (0.21, 0.05)),

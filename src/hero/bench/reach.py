@@ -17,7 +17,9 @@ from typing import Any
 import numpy as np
 
 from hero.bench.metrics import EpisodeLog, EpisodeMetrics, Window, aggregate, episode_metrics
-from hero.bench.paper_numbers import PAPER_TABLE2_SIM
+from hero.bench.paper_numbers import (
+    PAPER_TABLE2_SIM, PAPER_TABLE4_FORWARD_MODEL, PAPER_TABLE5_ABLATION, TWIN_REACH_MAX_CM, TWIN_REACH_ORACLE_MARGIN,
+)
 from hero.bench.plots import plot_cdf, plot_error_vs_time
 from hero.bench.report import reach_table_markdown, read_episode_records, write_json
 from hero.bench.targets import PAPER_TABLE_HEIGHTS, ReachTarget, select_reach_benchmark
@@ -28,10 +30,30 @@ from hero.tasks.reach import HOLD_SECONDS, ReachConfig, ReachEpisode, ReachLog
 
 ABLATIONS: dict[str, LoopConfig] = {
     "full": LoopConfig(),
-    "no_replan": LoopConfig(replan=False),
+    # no replanning at all: the first plan's reference is tracked to the end (holding the goal from the current
+    # odometry after the reach is a replan of the EE reference at every step, so it goes too)
+    "no_replan": LoopConfig(replan=False, hold_goal_after_reach=False),
     "no_goal_adjust": LoopConfig(goal_adjust=False),
+    # the paper's loop exactly: ΔE against the plan until the next replan (ours holds the goal after the reach)
+    "paper_loop": LoopConfig(hold_goal_after_reach=False),
 }
 CONTROLLERS = ("wbc", "pd")
+# The loop's (EE estimate, base odometry) per estimator set (tasks.reach EE_ESTIMATORS / ODOMETRIES). "sim" is
+# the nominal simulation's: analytical FK, which is exact there, and the simulator's pelvis pose (paper §5.2:
+# "in simulation, analytical FK and odometry are exact"). The others are paper Table 4's rows, on the twin.
+ESTIMATOR_SETS: dict[str, tuple[str, str]] = {
+    "sim": ("analytical", "ground_truth"),
+    "fk/fk": ("analytical", "leg_fk"),
+    "learned/fk": ("learned", "leg_fk"),
+    "fk/learned": ("analytical", "learned"),
+    "learned/learned": ("learned", "learned"),
+    "mocap/mocap": ("mocap", "mocap"),
+    "learned/learned_imu": ("learned", "learned_imu"),  # ours: ξ with the IMU's gravity direction
+}
+TWIN_ESTIMATORS = ("fk/fk", "learned/fk", "fk/learned", "learned/learned", "mocap/mocap")
+_PAPER_TABLE4_NAMES = {"fk/fk": "FK / FK", "learned/fk": "Ours / FK", "fk/learned": "FK / Ours",
+                       "learned/learned": "Ours / Ours", "mocap/mocap": "MoCap / MoCap"}
+_PAPER_TABLE5_NAMES = {"full": "HERO (full)", "no_replan": "w/o Replan", "no_goal_adjust": "w/o Goal Adj."}
 CURVE_DT = 0.1  # s, resolution of the stored error-vs-time curves
 
 
@@ -44,8 +66,25 @@ class ReachBenchConfig:
     seconds: float = 14.0  # facts §7: horizon max(14 s, clip + 6 s)
     workers: int = 2
     seed: int = 0
+    robot: str | None = None  # None: the nominal simulation; a twin name: the digital twin (issue 5, Tables 4–5)
+    estimators: tuple[str, ...] = ("sim",)  # ESTIMATOR_SETS keys; on the twin, ablations run for learned/learned only
+    models: str | None = None  # `hero train` folder for the learned estimators
 
     def __post_init__(self) -> None:
+        bad = [e for e in self.estimators if e not in ESTIMATOR_SETS]
+        if bad or not self.estimators:
+            raise InvalidInputError(f"estimators must be among {tuple(ESTIMATOR_SETS)}, got {self.estimators}")
+        if self.robot is None and self.estimators != ("sim",):
+            raise InvalidInputError("estimator sets other than 'sim' need the digital twin (--robot twin-a, …)")
+        if self.robot is not None:
+            from hero.sim.twin import resolve_seed
+
+            resolve_seed(self.robot)
+            if "sim" in self.estimators:
+                raise InvalidInputError("on the twin the simulator's pose is no estimator; use mocap/mocap as the oracle")
+            needs = [e for e in self.estimators if "learned" in e]
+            if needs:
+                self._check_models(needs)
         bad = [c for c in self.controllers if c not in CONTROLLERS]
         if bad or not self.controllers:
             raise InvalidInputError(f"controllers must be among {CONTROLLERS}, got {self.controllers}")
@@ -58,6 +97,36 @@ class ReachBenchConfig:
             raise InvalidInputError(f"workers must lie in [1, 64], got {self.workers}")
         if not 3.0 <= self.seconds <= 120.0:
             raise InvalidInputError(f"seconds must lie in [3, 120], got {self.seconds}")
+
+    def _check_models(self, sets: list[str]) -> None:
+        """Every checkpoint the learned estimator sets load exists, before any episode runs."""
+        from hero.estimation.learned import checkpoint_name
+
+        if self.models is None:
+            raise InvalidInputError(f"estimator sets {sets} need --models (a `hero train` folder)")
+        need = set()
+        for e in sets:
+            ee, odo = ESTIMATOR_SETS[e]
+            if ee == "learned":
+                need |= {checkpoint_name("fk", "left", True), checkpoint_name("fk", "right", True)}
+            if odo.startswith("learned"):
+                need.add(checkpoint_name("odometry", "left", True, odo == "learned_imu"))
+        missing = sorted(n for n in need if not (Path(self.models) / f"{n}.pt").is_file())
+        if missing:
+            raise InvalidInputError(f"{self.models} lacks {', '.join(m + '.pt' for m in missing)}; train them with "
+                                    "`hero train fk` and `hero train odometry` (--imu for the _imu model)")
+
+    def groups(self) -> list[tuple[str, str, str]]:
+        """(controller, ablation, estimators) of every reported row. The ablations run for the first controller
+        only (the others run the full loop); on the twin the full loop runs with every estimator set and the
+        ablations with the learned estimators only (paper Tables 4 and 5)."""
+        main = self.controllers[0]
+        return [(c, a, e) for c in self.controllers for e in self.estimators for a in self.ablations
+                if a == "full" or (c == main and (self.robot is None or e == "learned/learned"))]
+
+    def jobs(self, targets: list[ReachTarget]) -> list[tuple[str, str, str, ReachTarget]]:
+        """(controller, ablation, estimators, target) of every episode."""
+        return [(c, a, e, t) for c, a, e in self.groups() for t in targets]
 
 
 def summarise_episode(log: ReachLog, metrics: EpisodeMetrics | None = None) -> dict[str, Any]:
@@ -98,15 +167,18 @@ def judge(log: ReachLog) -> EpisodeMetrics:
     return episode_metrics(ep, hold, Window.final(end))
 
 
-def _job(controller: str, ablation: str, target: ReachTarget, seconds: float) -> dict[str, Any]:
+def _job(controller: str, ablation: str, estimators: str, target: ReachTarget, seconds: float,
+         robot: str | None = None, models: str | None = None) -> dict[str, Any]:
+    ee, odometry = ESTIMATOR_SETS[estimators]
     cfg = ReachConfig(
         hand=target.hand, position=tuple(target.position), rpy=(target.roll, target.pitch, target.yaw),
         table_height=target.table_height, table_edge_x=target.table_edge_x, controller=controller,
         seconds=seconds, pad_horizon=True, loop=ABLATIONS[ablation], seed=target.index,
+        ee=ee, odometry=odometry, models=models, robot=robot,
     )
-    record: dict[str, Any] = {"key": _key(controller, ablation, target), "controller": controller,
-                              "ablation": ablation, "target": target.name, "hand": target.hand.value,
-                              "table_height": target.table_height}
+    record: dict[str, Any] = {"key": _key(controller, ablation, estimators, target), "controller": controller,
+                              "ablation": ablation, "estimators": estimators, "target": target.name,
+                              "hand": target.hand.value, "table_height": target.table_height}
     try:
         log = ReachEpisode(cfg).run()
     except HeroError as exc:
@@ -123,8 +195,11 @@ def _job(controller: str, ablation: str, target: ReachTarget, seconds: float) ->
     return record
 
 
-def _key(controller: str, ablation: str, target: ReachTarget) -> str:
-    return f"{controller}/{ablation}/{target.name}"
+def _key(controller: str, ablation: str, estimators: str, target: ReachTarget) -> str:
+    # the nominal simulation's keys predate estimator sets: files of earlier runs still resume
+    if estimators == "sim":
+        return f"{controller}/{ablation}/{target.name}"
+    return f"{controller}/{ablation}/{estimators}/{target.name}"
 
 
 def reach_targets(cfg: ReachBenchConfig) -> tuple[list[ReachTarget], dict[str, Any]]:
@@ -166,23 +241,23 @@ def run_reach_bench(cfg: ReachBenchConfig, out: Path, command: str = "", progres
 
     out.mkdir(parents=True, exist_ok=True)
     targets, selection = reach_targets(cfg)
-    jobs = [(c, a, t) for c in cfg.controllers for a in cfg.ablations for t in targets]
+    jobs = cfg.jobs(targets)
     jsonl = out / "episodes.jsonl"
     done = read_episode_records(jsonl)
-    todo = [j for j in jobs if _key(j[0], j[1], j[2]) not in done]
+    todo = [j for j in jobs if _key(*j) not in done]
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="bench reach", unit="episode",
                file=sys.stderr, disable=not progress)
     with jsonl.open("a") as f:
         if cfg.workers == 1:
-            for c, a, t in todo:
-                rec = _job(c, a, t, cfg.seconds)
+            for c, a, e, t in todo:
+                rec = _job(c, a, e, t, cfg.seconds, cfg.robot, cfg.models)
                 done[rec["key"]] = rec
                 f.write(json.dumps(rec) + "\n")
                 f.flush()
                 bar.update()
         else:
             with ProcessPoolExecutor(max_workers=cfg.workers) as pool:
-                futures = [pool.submit(_job, c, a, t, cfg.seconds) for c, a, t in todo]
+                futures = [pool.submit(_job, c, a, e, t, cfg.seconds, cfg.robot, cfg.models) for c, a, e, t in todo]
                 for fut in as_completed(futures):
                     rec = fut.result()
                     done[rec["key"]] = rec
@@ -190,7 +265,7 @@ def run_reach_bench(cfg: ReachBenchConfig, out: Path, command: str = "", progres
                     f.flush()
                     bar.update()
     bar.close()
-    return write_outputs(cfg, out, [done[_key(c, a, t)] for c, a, t in jobs], len(targets), selection, command)
+    return write_outputs(cfg, out, [done[_key(*j)] for j in jobs], len(targets), selection, command)
 
 
 def _metrics(rec: dict[str, Any]) -> EpisodeMetrics | None:
@@ -200,28 +275,39 @@ def _metrics(rec: dict[str, Any]) -> EpisodeMetrics | None:
     return EpisodeMetrics(*m["hold"], *m["final"], fell=m["fell"], meta={"key": rec["key"]})
 
 
+def _group_name(cfg: ReachBenchConfig, controller: str, ablation: str, estimators: str) -> str:
+    a = ablation.replace("_", " ")
+    return f"{controller} ({a})" if cfg.robot is None else f"{controller} {estimators} ({a})"
+
+
 def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]], n_targets: int,
                   selection: dict[str, Any], command: str) -> dict[str, Any]:
     results: dict[str, dict[str, Any]] = {}
     errors: dict[str, list[str]] = {}
-    for c in cfg.controllers:
-        for a in cfg.ablations:
-            name = f"{c} ({a.replace('_', ' ')})"
-            recs = [r for r in records if r["controller"] == c and r["ablation"] == a]
-            eps = [m for m in (_metrics(r) for r in recs) if m is not None]
-            results[name] = aggregate(eps, n_expected=n_targets)
-            results[name]["not_finite"] = sum(1 for r in recs if r.get("finite") is False)
-            results[name]["replans"] = sum(len(r.get("replans_s", [])) for r in recs)
-            results[name]["failed_replans"] = sum(len(r.get("failed_replans", [])) for r in recs)
-            errors[name] = [f"{r['target']}: {r['error']}" for r in recs if "error" in r]
-            for h in cfg.table_heights:
-                eh = [m for m, r in ((_metrics(r), r) for r in recs) if m is not None and r["table_height"] == h]
-                results[name].setdefault("by_height", {})[f"{h:.2f}"] = aggregate(eh)
-    table = reach_table_markdown(results, PAPER_TABLE2_SIM)
+    for c, a, e in cfg.groups():
+        name = _group_name(cfg, c, a, e)
+        recs = [r for r in records if r["controller"] == c and r["ablation"] == a and r.get("estimators", "sim") == e]
+        eps = [m for m in (_metrics(r) for r in recs) if m is not None]
+        results[name] = aggregate(eps, n_expected=n_targets)
+        results[name]["not_finite"] = sum(1 for r in recs if r.get("finite") is False)
+        results[name]["replans"] = sum(len(r.get("replans_s", [])) for r in recs)
+        results[name]["failed_replans"] = sum(len(r.get("failed_replans", [])) for r in recs)
+        errors[name] = [f"{r['target']}: {r['error']}" for r in recs if "error" in r]
+        for h in cfg.table_heights:
+            eh = [m for m, r in ((_metrics(r), r) for r in recs) if m is not None and r["table_height"] == h]
+            results[name].setdefault("by_height", {})[f"{h:.2f}"] = aggregate(eh)
+    where = ("the nominal simulation" if cfg.robot is None else
+             f"the digital twin `{cfg.robot}` (hidden deviations; estimators from `{cfg.models}`)")
     lines = ["# Reach benchmark", "", f"Command: `{command}`", "",
-             f"{n_targets} targets ({', '.join(f'{h:.2f}' for h in cfg.table_heights)} m tables); "
+             f"{n_targets} targets ({', '.join(f'{h:.2f}' for h in cfg.table_heights)} m tables) on {where}; "
              "errors are final-second means of the true palm pose against the goal, fallen episodes "
-             "excluded from the error statistics and counted in the fall rate.", "", table, ""]
+             "excluded from the error statistics and counted in the fall rate.", ""]
+    checks: list[dict[str, Any]] = []
+    if cfg.robot is None:
+        lines += [reach_table_markdown(results, PAPER_TABLE2_SIM), ""]
+    else:
+        twin_lines, checks = _twin_tables(cfg, results)
+        lines += twin_lines
     lines += ["| method | replans | refused replans (plan kept) | episodes with NaN |", "|---|---|---|---|"]
     lines += [f"| {name} | {r['replans']} | {r['failed_replans']} | {r['not_finite']} |" for name, r in results.items()]
     lines.append("")
@@ -230,17 +316,63 @@ def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]
             lines += [f"**{name}: {len(errs)} episodes refused before motion**", ""] + [f"- {e}" for e in errs[:20]] + [""]
     (out / "report.md").write_text("\n".join(lines))
     write_json(out / "results.json", {"command": command, "config": cfg, "selection": selection, "results": results,
-                                      "errors": errors})
+                                      "errors": errors, "targets": checks})
     _plots(cfg, out, records)
     return results
 
 
+def _twin_tables(cfg: ReachBenchConfig, results: dict[str, dict[str, Any]]) -> tuple[list[str], list[dict[str, Any]]]:
+    """Paper Table 4 (estimator sets, full loop) and Table 5 (ablations with the learned estimators) beside
+    ours, and issue 5's targets: learned/learned ≤ 2.44 cm and within 10 % of the MOCAP oracle."""
+    lines: list[str] = []
+    checks: list[dict[str, Any]] = []
+    for c in cfg.controllers:
+        t4 = {_group_name(cfg, c, "full", e): results[_group_name(cfg, c, "full", e)] for e in cfg.estimators}
+        paper4 = {n: PAPER_TABLE4_FORWARD_MODEL[n] for e, n in _PAPER_TABLE4_NAMES.items() if e in cfg.estimators}
+        lines += [f"## Forward-model ablation ({c}, full loop): EE estimate / base estimate (paper Table 4)", "",
+                  reach_table_markdown(t4, paper4, "paper Tab. 4 (real G1)"), ""]
+        if "learned/learned" in cfg.estimators and len(cfg.ablations) > 1 and c == cfg.controllers[0]:
+            t5 = {_group_name(cfg, c, a, "learned/learned"): results[_group_name(cfg, c, a, "learned/learned")]
+                  for a in cfg.ablations}
+            paper5 = {_PAPER_TABLE5_NAMES[a]: PAPER_TABLE5_ABLATION[_PAPER_TABLE5_NAMES[a]]
+                      for a in cfg.ablations if a in _PAPER_TABLE5_NAMES}
+            lines += [f"## Closed-loop feedback ablation ({c}, learned estimators) (paper Table 5)", "",
+                      reach_table_markdown(t5, paper5, "paper Tab. 5 (real G1)"), ""]
+        learned = results.get(_group_name(cfg, c, "full", "learned/learned"))
+        oracle = results.get(_group_name(cfg, c, "full", "mocap/mocap"))
+        mean = lambda r: (r or {}).get("translation_cm", {}).get("mean")  # noqa: E731
+        if mean(learned) is not None:
+            checks.append({"controller": c, "target": f"learned/learned ≤ {TWIN_REACH_MAX_CM} cm",
+                           "ours": mean(learned), "met": mean(learned) <= TWIN_REACH_MAX_CM})
+            if mean(oracle) is not None:
+                limit = (1 + TWIN_REACH_ORACLE_MARGIN) * mean(oracle)
+                checks.append({"controller": c, "target": f"learned/learned within {TWIN_REACH_ORACLE_MARGIN:.0%} of the "
+                               f"MOCAP oracle ({mean(oracle):.2f} cm → ≤ {limit:.2f} cm)",
+                               "ours": mean(learned), "met": mean(learned) <= limit})
+    if checks:
+        lines += ["| controller | target | ours (cm) | met |", "|---|---|---|---|"]
+        lines += [f"| {k['controller']} | {k['target']} | {k['ours']:.2f} | {'yes' if k['met'] else '**no**'} |"
+                  for k in checks]
+        lines.append("")
+    return lines, checks
+
+
 def _plots(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]]) -> None:
     ok = [r for r in records if "metrics" in r and not r["metrics"]["fell"]]
-    by = lambda c, a: [r for r in ok if r["controller"] == c and r["ablation"] == a]  # noqa: E731
-    full = {c: by(c, "full") for c in cfg.controllers if "full" in cfg.ablations}
-    abl = {a: by("wbc" if "wbc" in cfg.controllers else cfg.controllers[0], a) for a in cfg.ablations}
-    for name, groups in (("controllers", full), ("ablations", abl)):
+
+    def by(c: str, a: str, e: str) -> list[dict[str, Any]]:
+        return [r for r in ok if r["controller"] == c and r["ablation"] == a and r.get("estimators", "sim") == e]
+
+    main = "wbc" if "wbc" in cfg.controllers else cfg.controllers[0]
+    if cfg.robot is None:
+        first = {c: by(c, "full", "sim") for c in cfg.controllers if "full" in cfg.ablations}
+        abl = {a: by(main, a, "sim") for a in cfg.ablations}
+        sets = (("controllers", first), ("ablations", abl))
+    else:
+        est = {e: by(main, "full", e) for e in cfg.estimators} if "full" in cfg.ablations else {}
+        abl = {a: by(main, a, "learned/learned") for a in cfg.ablations}
+        sets = (("estimators", est), ("ablations", abl))
+    for name, groups in sets:
         groups = {k: v for k, v in groups.items() if v}
         if not groups:
             continue

@@ -17,11 +17,19 @@ def add_parser(sub) -> None:
     r = bsub.add_parser("reach", help="the paper's 180-target reach benchmark (Tables 2, 3, 5; CDF figure)")
     r.add_argument("--quick", action="store_true", help="2 targets per table height, full loop only (for CI)")
     r.add_argument("--controllers", nargs="+", default=None, choices=["wbc", "pd"])
-    r.add_argument("--ablations", nargs="+", default=None, choices=["full", "no_replan", "no_goal_adjust"])
+    r.add_argument("--ablations", nargs="+", default=None, choices=["full", "no_replan", "no_goal_adjust", "paper_loop"],
+                   help="loop ablations, run for the first controller (and on the twin the learned estimators); "
+                        "paper_loop: the paper's ΔE against the plan until the next replan")
     r.add_argument("--per-height", type=int, default=None, help="targets per table height (even; paper: 60)")
     r.add_argument("--seconds", type=finite_float, default=14.0, help="minimum horizon per episode (s)")
     r.add_argument("--workers", type=int, default=2, help="worker processes (default: 2, one per core)")
     r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--robot", default=None,
+                   help="run on the digital twin (twin-a | twin-b | twin-c | twin:<seed>): paper Tables 4 and 5")
+    r.add_argument("--estimators", nargs="+", default=None,
+                   choices=["fk/fk", "learned/fk", "fk/learned", "learned/learned", "mocap/mocap", "learned/learned_imu"],
+                   help="EE estimate / base odometry sets on the twin (default: the five rows of paper Table 4)")
+    r.add_argument("--models", default=None, help="`hero train` folder with the learned η / ξ checkpoints (twin)")
     r.add_argument("--stress", type=int, default=None, metavar="N",
                    help="instead: N random reachable targets in a row on one robot, checking for falls and NaNs")
     r.add_argument("--out", default=None, help="output folder (default: runs/bench_reach[_quick])")
@@ -94,14 +102,21 @@ def run_reach(args: argparse.Namespace) -> int:
             raise InvalidInputError(f"--stress takes 1–100000 targets, got {args.stress}")
         out = Path(args.out or "runs/bench_stress")
         return run_stress(args.stress, out, seed=args.seed, command=_command())
-    quick = args.quick
+    from hero.bench.reach import TWIN_ESTIMATORS
+
+    quick, twin = args.quick, args.robot is not None
+    if not twin and (args.estimators or args.models):
+        raise InvalidInputError("--estimators and --models apply to the digital twin only; add --robot twin-a")
     cfg = ReachBenchConfig(
-        controllers=tuple(args.controllers or ("wbc", "pd")),
-        ablations=tuple(args.ablations or (("full",) if quick else ("full", "no_replan", "no_goal_adjust"))),
+        controllers=tuple(args.controllers or (("wbc",) if twin else ("wbc", "pd"))),
+        ablations=tuple(args.ablations or (("full",) if quick else ("full", "no_replan", "no_goal_adjust", "paper_loop"))),
         per_height=args.per_height or (2 if quick else 60),
         seconds=args.seconds, workers=args.workers, seed=args.seed,
+        robot=args.robot, estimators=tuple(args.estimators or (TWIN_ESTIMATORS if twin else ("sim",))),
+        models=args.models,
     )
-    out = Path(args.out or ("runs/bench_reach_quick" if quick else "runs/bench_reach"))
+    default_out = "runs/bench_reach" + ("_twin" if twin else "") + ("_quick" if quick else "")
+    out = Path(args.out or default_out)
     run_reach_bench(cfg, out, command=_command())
     print((out / "report.md").read_text())
     print(f"wrote {out}/report.md, results.json, episodes.jsonl and the CDF / error-vs-time plots")

@@ -34,7 +34,17 @@ def add_parser(sub) -> None:
     p.add_argument("--no-replan", action="store_true", help="ablation: never replan")
     p.add_argument("--no-goal-adjust", action="store_true", help="ablation: no goal adjustment")
     p.add_argument("--replan-every", type=int, default=300, help="replan every k control steps (paper: 300)")
-    p.add_argument("--odometry", choices=["ground_truth", "leg_fk"], default="ground_truth")
+    p.add_argument("--paper-loop", action="store_true",
+                   help="the paper's loop exactly: ΔE against the plan until the next replan (default: after the "
+                        "reach, hold the goal as seen from the current odometry)")
+    p.add_argument("--odometry", choices=["ground_truth", "leg_fk", "learned", "learned_imu", "mocap"],
+                   default="ground_truth", help="base odometry: the simulator's pose (default), analytical leg "
+                   "odometry, learned ξ (paper, or with the IMU), or the MOCAP oracle (with --robot)")
+    p.add_argument("--ee", choices=["analytical", "learned", "mocap"], default="analytical",
+                   help="palm estimate f_EE: analytical FK (default), learned η, or the MOCAP oracle")
+    p.add_argument("--models", default=None, help="`hero train` folder with the learned checkpoints")
+    p.add_argument("--robot", default=None,
+                   help="the digital twin to drive (twin-a | twin-b | twin-c | twin:<seed>); default: the nominal model")
     p.add_argument("--delay", type=int, default=0, help="control delay in control steps (0–2)")
     p.add_argument("--noise", action="store_true", help="add encoder and IMU noise")
     p.add_argument("--push", nargs=3, type=finite_float, metavar=("FX", "FY", "FZ"), default=None,
@@ -58,8 +68,9 @@ def config_from_args(args: argparse.Namespace):
         table_edge_x=args.table_distance,
         controller=args.controller,
         seconds=args.seconds,
-        loop=LoopConfig(replan=not args.no_replan, goal_adjust=not args.no_goal_adjust, replan_every_steps=args.replan_every),
-        odometry=args.odometry,
+        loop=LoopConfig(replan=not args.no_replan, goal_adjust=not args.no_goal_adjust, replan_every_steps=args.replan_every,
+                        hold_goal_after_reach=not (args.paper_loop or args.no_replan)),
+        odometry=args.odometry, ee=args.ee, models=args.models, robot=args.robot,
         control_delay_steps=args.delay,
         sensor_noise=args.noise,
         push=None if args.push is None else PushConfig(force=tuple(args.push), start=2.0, duration=0.2),
@@ -116,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
     summary["config"] = {"hand": cfg.hand.value, "target": list(cfg.position), "rpy_deg": list(np.rad2deg(cfg.rpy)),
                          "frame": cfg.frame, "table_height": cfg.table_height, "controller": cfg.controller,
                          "seconds": cfg.seconds, "replan": cfg.loop.replan, "goal_adjust": cfg.loop.goal_adjust,
-                         "odometry": cfg.odometry, "seed": cfg.seed}
+                         "odometry": cfg.odometry, "ee": cfg.ee, "robot": cfg.robot,
+                         "hold_goal_after_reach": cfg.loop.hold_goal_after_reach, "seed": cfg.seed}
     write_json(out / "summary.json", summary)
     plot_episode(log.time, log.translation_error, log.rotation_error, out / "error_vs_time.png",
                  events=[(t, "replan") for t in log.replan_times]

@@ -3,7 +3,7 @@ goal → goal adjustment on translation → grasp trigger when the palm is withi
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -34,6 +34,10 @@ class LoopConfig:
     # palm has had this many control steps to settle (the transient right after a reach is not an offset).
     goal_adjust_settle_steps: int = 25
     waist: bool = True
+    # Ours, beyond the paper: once the reference has ended, ee_t for the active hand is the commanded goal seen
+    # from the current odometry estimate (T_heading_pelvis⁻¹ · g), so a pelvis that settled away from where the
+    # plan put it is corrected at once instead of at the next replan. Off: the paper's ΔE against the plan.
+    hold_goal_after_reach: bool = True
 
     def __post_init__(self) -> None:
         if self.goal_adjust_settle_steps < 0:
@@ -166,8 +170,11 @@ class HeroLoop:
                     adjusted = True
 
         ref = self.trajectory.at(self._steps_since_plan)
-        delta_ee = {h: inverse_compose(T_pelvis_palm[h], ref.T_pelvis_palm[h]) for h in Hand}
         at_end = self._steps_since_plan >= len(self.trajectory) - 1
+        if at_end and self.cfg.hold_goal_after_reach:
+            T_pelvis_goal = inverse_compose(self.T_heading_command, T_heading_pelvis)
+            ref = replace(ref, T_pelvis_palm={**ref.T_pelvis_palm, self.hand: T_pelvis_goal})
+        delta_ee = {h: inverse_compose(T_pelvis_palm[h], ref.T_pelvis_palm[h]) for h in Hand}
         if self.events.grasp_trigger is None and at_end and goal_error <= self.cfg.grasp_threshold:
             self.events.grasp_trigger = obs.time
             triggered = True

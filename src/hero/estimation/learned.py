@@ -428,8 +428,11 @@ class LearnedLegOdometry:
         return cls(kinematics, load_model(path), T_heading_pelvis0)
 
     def reset(self, obs: Proprioception, T_heading_pelvis0: NDArray | None = None) -> None:
+        """Anchor at ``T_heading_pelvis0``; without one, a later reset keeps the current estimate."""
         if T_heading_pelvis0 is not None:
             self._T_heading_pelvis0 = np.asarray(T_heading_pelvis0, float)
+        elif self._y0 is not None:
+            self._T_heading_pelvis0 = self.T_heading_pelvis(obs)
         self._y0 = leg_state(obs.q, self.leg).copy()
         if self.model.config.imu:
             self._y0 = np.concatenate([self._y0, gravity_in_pelvis(obs.quat_imu)])
@@ -475,11 +478,14 @@ def write_history(model: LearnedModel, out: Path, stem: str) -> None:
     plt.close(fig)
 
 
-def load_estimators(
-    models: str | os.PathLike, kinematics: Kinematics, leg: Hand = Hand.LEFT, T_heading_pelvis0: NDArray | None = None,
-) -> tuple[LearnedEndEffector, LearnedLegOdometry]:
-    """The HERO loop's learned estimators from a `hero train` folder: η for both palms, ξ for one leg."""
+def load_learned_end_effector(models: str | os.PathLike, kinematics: Kinematics) -> LearnedEndEffector:
+    """η for both palms from a `hero train` folder (fk_left.pt, fk_right.pt)."""
     d = Path(models)
-    ee = LearnedEndEffector.load(kinematics, {h: d / f"{checkpoint_name('fk', h.value, True)}.pt" for h in Hand})
-    odo = LearnedLegOdometry.load(kinematics, d / f"{checkpoint_name('odometry', leg.value, True)}.pt", T_heading_pelvis0)
-    return ee, odo
+    return LearnedEndEffector.load(kinematics, {h: d / f"{checkpoint_name('fk', h.value, True)}.pt" for h in Hand})
+
+
+def load_learned_odometry(models: str | os.PathLike, kinematics: Kinematics, leg: Hand = Hand.LEFT,
+                          T_heading_pelvis0: NDArray | None = None, imu: bool = False) -> LearnedLegOdometry:
+    """ξ for one leg from a `hero train` folder (odometry_left.pt; odometry_imu_left.pt with ``imu``)."""
+    path = Path(models) / f"{checkpoint_name('odometry', leg.value, True, imu)}.pt"
+    return LearnedLegOdometry.load(kinematics, path, T_heading_pelvis0)

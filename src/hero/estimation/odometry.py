@@ -53,8 +53,12 @@ class LegOdometry:
         self._T_heading_sole: dict[Hand, np.ndarray] = {}
 
     def reset(self, obs: Proprioception, T_heading_pelvis0: np.ndarray | None = None) -> None:
+        """Anchor the soles at ``T_heading_pelvis0``; without one, a later reset keeps the current estimate
+        (the HERO loop resets at every new goal, the robot has not moved)."""
         if T_heading_pelvis0 is not None:
             self._T_heading_pelvis0 = np.asarray(T_heading_pelvis0)
+        elif self._T_heading_sole:
+            self._T_heading_pelvis0 = self.T_heading_pelvis(obs)
         for h in Hand:
             self._T_heading_sole[h] = compose(self._T_heading_pelvis0, self.kinematics.T_pelvis_sole(h, obs.q))
 

@@ -13,7 +13,9 @@ import numpy as np
 from hero.control.loop import HeroLoop, LoopConfig
 from hero.control.registry import make_tracker
 from hero.errors import InvalidInputError
-from hero.estimation import AnalyticalEndEffector, GroundTruthOdometry, LegOdometry
+from hero.estimation import AnalyticalEndEffector, BaseOdometry, EndEffectorEstimator, GroundTruthOdometry, LegOdometry
+from hero.estimation.learned import load_learned_end_effector, load_learned_odometry
+from hero.estimation.oracle import MocapEndEffector, MocapOdometry
 from hero.geometry import make_pose, pose_error
 from hero.kinematics.fk import Kinematics
 from hero.kinematics.ik import IkConfig, ReachIK, target_rotation
@@ -21,8 +23,16 @@ from hero.planning.collision import CollisionConfig, CollisionWorld
 from hero.planning.planner import PlannerConfig, ReferencePlanner
 from hero.robot.g1 import Hand, UPPER_BODY_SLICE
 from hero.sim import Plant, PlantConfig, PushConfig, SceneConfig, TableConfig
+from hero.sim.mocap import Mocap, MocapConfig
+from hero.sim.twin import DigitalTwin
 
 FRAMES = ("heading", "pelvis", "world")
+# Where the loop's palm estimate f_EE comes from: analytical FK, learned η (a `hero train` folder), or the
+# MOCAP oracle (paper Table 4).
+EE_ESTIMATORS = ("analytical", "learned", "mocap")
+# Where its base odometry comes from: the simulator's state, analytical leg odometry, learned ξ (paper or with
+# the IMU's gravity direction, ours), or the MOCAP oracle.
+ODOMETRIES = ("ground_truth", "leg_fk", "learned", "learned_imu", "mocap")
 HOLD_SECONDS = 3.0  # facts §5/§7: hold window of 3 s after the reach
 HORIZON_PADDING_SECONDS = 6.0  # facts §7: horizon max(14 s, clip + 6 s)
 
@@ -41,7 +51,10 @@ class ReachConfig:
     seconds: float = 14.0
     pad_horizon: bool = False  # benchmark horizon: max(seconds, reach + hold + 6 s) (facts §7 "Closed loop")
     loop: LoopConfig = field(default_factory=LoopConfig)
-    odometry: str = "ground_truth"  # "ground_truth" (simulator) or "leg_fk" (analytical leg odometry)
+    odometry: str = "ground_truth"  # one of ODOMETRIES
+    ee: str = "analytical"  # one of EE_ESTIMATORS
+    models: str | None = None  # the `hero train` folder the learned estimators load
+    robot: str | None = None  # None: the nominal simulation; a twin name ('twin-a', …, sim.twin): the digital twin
     control_delay_steps: int = 0
     sensor_noise: bool = False
     push: PushConfig | None = None
@@ -63,8 +76,16 @@ class ReachConfig:
             raise InvalidInputError(f"frame must be one of {FRAMES}, got {self.frame!r}")
         if not (np.isfinite(self.seconds) and 1.0 <= self.seconds <= 600.0):
             raise InvalidInputError(f"seconds must lie in [1, 600], got {self.seconds}")
-        if self.odometry not in ("ground_truth", "leg_fk"):
-            raise InvalidInputError(f"odometry must be 'ground_truth' or 'leg_fk', got {self.odometry!r}")
+        if self.odometry not in ODOMETRIES:
+            raise InvalidInputError(f"odometry must be one of {ODOMETRIES}, got {self.odometry!r}")
+        if self.ee not in EE_ESTIMATORS:
+            raise InvalidInputError(f"the EE estimator must be one of {EE_ESTIMATORS}, got {self.ee!r}")
+        if self.models is None and (self.ee == "learned" or self.odometry.startswith("learned")):
+            raise InvalidInputError("learned estimators need a models folder (`hero train` output)")
+        if self.robot is not None:
+            from hero.sim.twin import resolve_seed
+
+            resolve_seed(self.robot)  # an unknown name is refused here
         if self.table_height is not None:
             TableConfig(height=self.table_height, edge_x=self.table_edge_x)  # validates ranges
 
@@ -111,16 +132,50 @@ def goal_in_world(cfg: ReachConfig, T_world_pelvis0: np.ndarray) -> np.ndarray:
 SENSOR_NOISE = dict(joint_pos_noise=0.002, joint_vel_noise=0.02, gyro_noise=0.01, imu_tilt_noise=0.002)
 
 
+def make_estimators(plant: Plant, ee: str, odometry: str, kinematics: Kinematics, models: str | None = None,
+                    mocap_seed: int = 0) -> tuple[EndEffectorEstimator, BaseOdometry]:
+    """The loop's palm estimate and base odometry by name (EE_ESTIMATORS, ODOMETRIES). Odometries start from
+    the plant's pelvis pose at this moment (world == heading frame at the start of a run)."""
+    T0 = plant.true_pelvis_pose()
+    mocap = Mocap(plant, MocapConfig(seed=mocap_seed)) if "mocap" in (ee, odometry) else None
+    if ee == "analytical":
+        ee_est: EndEffectorEstimator = AnalyticalEndEffector(kinematics)
+    elif ee == "learned":
+        ee_est = load_learned_end_effector(_models(models), kinematics)
+    elif ee == "mocap":
+        ee_est = MocapEndEffector(mocap)
+    else:
+        raise InvalidInputError(f"the EE estimator must be one of {EE_ESTIMATORS}, got {ee!r}")
+    if odometry == "ground_truth":
+        odo: BaseOdometry = GroundTruthOdometry(plant)
+    elif odometry == "leg_fk":
+        odo = LegOdometry(kinematics, T0)
+    elif odometry in ("learned", "learned_imu"):
+        odo = load_learned_odometry(_models(models), kinematics, T_heading_pelvis0=T0, imu=odometry == "learned_imu")
+    elif odometry == "mocap":
+        odo = MocapOdometry(mocap, T0)
+    else:
+        raise InvalidInputError(f"odometry must be one of {ODOMETRIES}, got {odometry!r}")
+    return ee_est, odo
+
+
+def _models(models: str | None) -> str:
+    if models is None:
+        raise InvalidInputError("learned estimators need a models folder (`hero train` output)")
+    return models
+
+
 def make_hero_loop(plant: Plant, controller: str, tables: tuple[TableConfig, ...], loop: LoopConfig,
                    odometry: str = "ground_truth", kinematics: Kinematics | None = None,
-                   collision: CollisionConfig | None = None) -> HeroLoop:
-    """The HERO loop on a plant: analytical EE estimate, the chosen odometry, reach IK, a planner whose
-    collision world holds ``tables``, and the named tracker."""
+                   collision: CollisionConfig | None = None, ee: str = "analytical", models: str | None = None,
+                   mocap_seed: int = 0) -> HeroLoop:
+    """The HERO loop on a plant: the named EE estimator and odometry, reach IK, a planner whose collision world
+    holds ``tables``, and the named tracker."""
     kinematics = kinematics or Kinematics()
     ik = ReachIK(kinematics, IkConfig())
     planner = ReferencePlanner(CollisionWorld(tables=tables, config=collision), PlannerConfig())
-    odo = GroundTruthOdometry(plant) if odometry == "ground_truth" else LegOdometry(kinematics, plant.true_pelvis_pose())
-    return HeroLoop(plant, make_tracker(controller), AnalyticalEndEffector(kinematics), odo, ik, planner, loop)
+    ee_est, odo = make_estimators(plant, ee, odometry, kinematics, models, mocap_seed)
+    return HeroLoop(plant, make_tracker(controller), ee_est, odo, ik, planner, loop)
 
 
 class ReachEpisode:
@@ -130,11 +185,13 @@ class ReachEpisode:
         self.cfg = cfg
         tables = () if cfg.table_height is None else (TableConfig(height=cfg.table_height, edge_x=cfg.table_edge_x),)
         noise = SENSOR_NOISE if cfg.sensor_noise else {}
+        twin = None if cfg.robot is None else DigitalTwin(cfg.robot)
         self.plant = Plant(PlantConfig(
             scene=SceneConfig(tables=tables, model_file=cfg.model_file),
-            control_delay_steps=cfg.control_delay_steps, push=cfg.push, seed=cfg.seed, **noise,
+            control_delay_steps=cfg.control_delay_steps, push=cfg.push, seed=cfg.seed, twin=twin, **noise,
         ))
-        self.loop = make_hero_loop(self.plant, cfg.controller, tables, cfg.loop, cfg.odometry, kinematics)
+        self.loop = make_hero_loop(self.plant, cfg.controller, tables, cfg.loop, cfg.odometry, kinematics,
+                                   ee=cfg.ee, models=cfg.models, mocap_seed=cfg.seed)
         self.kinematics = self.loop.ik.kin
         self.ik, self.planner, self.tracker = self.loop.ik, self.loop.planner, self.loop.tracker
         self.collision = self.planner.world

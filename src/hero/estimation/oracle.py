@@ -1,0 +1,66 @@
+"""MOCAP-oracle estimators (paper Table 4, last row): palm and pelvis poses measured by the MOCAP system.
+
+They stand in for what no robot has on board — an external measurement of its own links — so the reach
+benchmark on the twin can show how close the learned estimators come to the best estimate there is. Both read
+a :class:`hero.sim.mocap.Mocap` (noisy markers on the twin's true links, Kabsch–Umeyama fits).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hero.geometry import compose, inverse
+from hero.robot.g1 import Hand
+from hero.robot.interface import Proprioception
+from hero.sim.mocap import Mocap
+
+
+class MocapEndEffector:
+    """T_pelvis_palm from the MOCAP fits of the pelvis and the palm (``EndEffectorEstimator``)."""
+
+    name = "mocap"
+
+    def __init__(self, mocap: Mocap):
+        self.mocap = mocap
+        self._cache: tuple[float, dict[Hand, np.ndarray]] | None = None
+
+    def T_pelvis_palm(self, hand: Hand, obs: Proprioception) -> np.ndarray:
+        # one MOCAP frame per control step: both palms come from the same pelvis fit
+        if self._cache is None or self._cache[0] != obs.time:
+            T_pelvis_room = inverse(self.mocap.link_pose("pelvis").T_room_link)
+            self._cache = (obs.time, {h: T_pelvis_room @ self.mocap.link_pose(f"palm_{h.value}").T_room_link
+                                      for h in Hand})
+        return self._cache[1][hand]
+
+
+class MocapOdometry:
+    """The pelvis motion since reset as MOCAP measures it, in the heading frame of the start (``BaseOdometry``).
+
+    T_heading_pelvis = T_heading_pelvis0 ⊕ (T_room_pelvis ⊖ T_room_pelvis0): like the leg odometries, it is
+    anchored at the start pose it is given and reports only the motion since then."""
+
+    name = "mocap"
+
+    def __init__(self, mocap: Mocap, T_heading_pelvis0: np.ndarray | None = None):
+        self.mocap = mocap
+        self._T_heading_pelvis0 = np.eye(4) if T_heading_pelvis0 is None else np.asarray(T_heading_pelvis0, float)
+        self._T_pelvis0_room: np.ndarray | None = None
+        self._cache: tuple[float, np.ndarray] | None = None
+
+    def reset(self, obs: Proprioception, T_heading_pelvis0: np.ndarray | None = None) -> None:
+        """Anchor at ``T_heading_pelvis0``; without one, a later reset keeps the current estimate (a new goal
+        does not move the robot)."""
+        if T_heading_pelvis0 is not None:
+            self._T_heading_pelvis0 = np.asarray(T_heading_pelvis0, float)
+        elif self._T_pelvis0_room is not None:
+            self._T_heading_pelvis0 = self.T_heading_pelvis(obs)
+        self._T_pelvis0_room = inverse(self.mocap.link_pose("pelvis").T_room_link)
+        self._cache = None
+
+    def T_heading_pelvis(self, obs: Proprioception) -> np.ndarray:
+        if self._T_pelvis0_room is None:
+            raise RuntimeError("MocapOdometry.reset() must be called before use")
+        if self._cache is None or self._cache[0] != obs.time:
+            T_pelvis0_pelvis = self._T_pelvis0_room @ self.mocap.link_pose("pelvis").T_room_link
+            self._cache = (obs.time, compose(self._T_heading_pelvis0, T_pelvis0_pelvis))
+        return self._cache[1]
