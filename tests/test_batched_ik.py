@@ -115,7 +115,6 @@ def test_sphere_check_matches_brute_force_pairs(left_waist):
     f = s.chain.fk(q, bodies=True)
     fast = c.in_collision(f)
     # brute force: every moving sphere against every partner sphere of every grid, in the pelvis frame
-    world = {}
     slow = np.zeros(len(q), dtype=bool)
     for frame, cols, grid in c._tests:
         for col in cols:

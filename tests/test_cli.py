@@ -41,6 +41,11 @@ def test_reach_writes_summary_log_and_plot(tmp_path, capsys):
         (["reach", "--target", "9", "0", "0.9"], "valid range is ≤ 3 m"),
         (["reach", "--model", "/nonexistent/g1.xml"], "robot model file not found"),
         (["bench", "reach", "--per-height", "3"], "even number"),
+        (["bench", "reach", "--estimators", "fk/fk"], "digital twin only"),
+        (["bench", "reach", "--robot", "twin-q"], "unknown twin robot"),
+        (["bench", "reach", "--robot", "twin", "--models", "/nonexistent"], "lacks fk_left.pt"),
+        (["reach", "--ee", "learned"], "need a models folder"),
+        (["reach", "--robot", "robot-x"], "unknown twin robot"),
     ],
 )
 def test_bad_input_is_refused_clearly(argv, needle, capsys, tmp_path):

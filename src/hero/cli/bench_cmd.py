@@ -25,11 +25,12 @@ def add_parser(sub) -> None:
     r.add_argument("--workers", type=int, default=2, help="worker processes (default: 2, one per core)")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--robot", default=None,
-                   help="run on the digital twin (twin-a | twin-b | twin-c | twin:<seed>): paper Tables 4 and 5")
+                   help="run on the digital twin (twin = twin-a | twin-b | twin-c | twin:<seed>): paper Tables 4 and 5")
     r.add_argument("--estimators", nargs="+", default=None,
                    choices=["fk/fk", "learned/fk", "fk/learned", "learned/learned", "mocap/mocap", "learned/learned_imu"],
                    help="EE estimate / base odometry sets on the twin (default: the five rows of paper Table 4)")
-    r.add_argument("--models", default=None, help="`hero train` folder with the learned η / ξ checkpoints (twin)")
+    r.add_argument("--models", default=None,
+                   help="`hero train` folder with the learned η / ξ checkpoints (twin; default: runs/train)")
     r.add_argument("--stress", type=int, default=None, metavar="N",
                    help="instead: N random reachable targets in a row on one robot, checking for falls and NaNs")
     r.add_argument("--out", default=None, help="output folder (default: runs/bench_reach[_quick])")
@@ -113,7 +114,7 @@ def run_reach(args: argparse.Namespace) -> int:
         per_height=args.per_height or (2 if quick else 60),
         seconds=args.seconds, workers=args.workers, seed=args.seed,
         robot=args.robot, estimators=tuple(args.estimators or (TWIN_ESTIMATORS if twin else ("sim",))),
-        models=args.models,
+        models=args.models or ("runs/train" if twin else None),
     )
     default_out = "runs/bench_reach" + ("_twin" if twin else "") + ("_quick" if quick else "")
     out = Path(args.out or default_out)

@@ -117,9 +117,11 @@ def _small_rotation(rng: np.random.Generator, sigma: float) -> np.ndarray:
 
 
 def resolve_seed(robot: str | int) -> int:
-    """A named robot ('twin-a', …), an integer seed, or 'twin:<int>'."""
+    """A named robot ('twin-a', …; 'twin' is the default one), an integer seed, or 'twin:<int>'."""
     if isinstance(robot, (int, np.integer)):
         return int(robot)
+    if robot == "twin":  # the default robot
+        robot = DEFAULT_TWIN
     if robot in TWIN_ROBOTS:
         return TWIN_ROBOTS[robot]
     if robot == NOMINAL:
