@@ -6,7 +6,7 @@ TORCH ?= torch==2.13.0
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup demo test bench-quick bench bench-speed clean
+.PHONY: setup demo test bench-quick bench bench-speed twin clean
 
 $(BIN)/hero: pyproject.toml
 	bash scripts/system-deps.sh
@@ -31,6 +31,16 @@ bench: setup
 	$(BIN)/hero bench reach --out runs/bench_reach
 	$(BIN)/hero bench grasp --out runs/bench_grasp
 	$(BIN)/hero bench speed --out runs/bench_speed
+
+twin: setup  ## the sim-to-real study on the digital twin: 3 h of MOCAP data, η / ξ, Table 6, Tables 4–5 (hours on 2 cores)
+	$(BIN)/hero collect --hours 3 --out runs/collect
+	$(BIN)/hero train fk --data runs/collect --out runs/train
+	$(BIN)/hero train fk --no-residual --data runs/collect --out runs/train
+	$(BIN)/hero train odometry --data runs/collect --out runs/train
+	$(BIN)/hero train odometry --no-residual --data runs/collect --out runs/train
+	$(BIN)/hero train odometry --imu --data runs/collect --out runs/train
+	$(BIN)/hero bench fk --data runs/collect --models runs/train --out runs/bench_fk
+	$(BIN)/hero bench reach --robot twin --models runs/train --out runs/bench_reach_twin
 
 clean:
 	rm -rf runs .pytest_cache
