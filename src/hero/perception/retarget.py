@@ -41,9 +41,9 @@ class RetargetConfig:
     grasp_centre_right: tuple[float, float, float] = (0.09, 0.05, 0.0)
     pregrasp_distance: float = 0.10  # m backed off along the approach
     pregrasp_angle_deg: float = 30.0  # path-vs-approach angle above which the pre-grasp is required
-    # finger close preset for robot.g1.hand_pose (the object stops the fingers); full closure squeezed round
-    # objects out of the three-finger hand on the lift (apple, e-stop button: 0.6–0.8 held, 1.0 did not)
-    closure: float = 0.7
+    # the finger closure (robot.g1.hand_pose) the hand closes towards; the closing stops at contact and
+    # squeezes a fixed amount past it (control.fingers), so the full preset is only reached on a miss
+    closure: float = 1.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.yaw_limit_deg <= 180.0:

@@ -16,6 +16,7 @@ from typing import Callable
 
 import numpy as np
 
+from hero.control.fingers import FingerCloseConfig, FingerCloser
 from hero.control.loop import HeroLoop, LoopConfig, LoopStep
 from hero.errors import HeroError, InvalidInputError, NoGraspError, NoMatchError, PerceptionError
 from hero.geometry import make_pose, rotation_angle
@@ -59,6 +60,7 @@ class GraspConfig:
     pregrasp_tolerance: float = 0.02  # m, estimated palm error that counts as "at the pre-grasp"
     approach_timeout: float = 10.0  # s for the palm to come within δ of the grasp (the grasp trigger)
     close_seconds: float = 0.8  # s of finger closing while the palm holds the grasp
+    fingers: FingerCloseConfig = field(default_factory=FingerCloseConfig)  # closing stops at contact
     lift_height: float = 0.12  # m, straight up in the heading frame
     lift_settle_seconds: float = 0.5  # s after the lift reference ends, before the hold starts
     hold_seconds: float = 2.5  # issue 3: hold for more than 2 s
@@ -290,9 +292,11 @@ class GraspEpisode:
             knocked = self._knocked(object0)
             # 3. close the fingers while holding the grasp
             n_close = max(1, int(cfg.close_seconds / dt))
-            for i in range(n_close):
-                loop.hand_closure[hand] = dex3.closure * min(1.0, (i + 1) / (0.75 * n_close))
-                step("close")
+            closer = FingerCloser(hand, dex3.closure, max(1, int(0.75 * n_close)), cfg.fingers)
+            q_fingers = st.obs.q_hands[hand]
+            for _ in range(n_close):
+                loop.hand_closure[hand] = closer.next(q_fingers)
+                q_fingers = step("close").obs.q_hands[hand]
                 if plant.fell():
                     break
             # 4. lift straight up, against self-collision only (the reach planner is back after the hold)
