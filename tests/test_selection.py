@@ -45,6 +45,15 @@ def test_grasps_from_the_side_opposite_the_hand_are_dropped():
         select_grasp([from_left], g, Hand.RIGHT, hand_pos)
 
 
+def test_grasps_from_behind_the_object_are_dropped():
+    g = geometry()
+    hand_pos = np.array([0.1, -0.2, 0.0])  # right palm, in front of and a little right of the object
+    behind = grasp([-0.7, 0.07, -0.71], [0.45, -0.15, 0.06], 0.99)  # the gripper beyond the object
+    front = grasp([0.95, 0.3, 0.0], [0.45, -0.15, 0.06], 0.5)  # from the front, the hand's side
+    sel = select_grasp([behind, front], g, Hand.RIGHT, hand_pos)
+    assert sel.grasp is front and sel.counts["side"] == 1
+
+
 def test_grasps_too_high_or_too_low_for_the_objects_height_are_dropped():
     g = geometry(support=0.0, top=0.12)  # 12 cm tall: keep centres in [2, 10.2] cm
     low = grasp([1, 0, 0], [0.45, -0.15, 0.01], 0.99)

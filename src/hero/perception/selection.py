@@ -24,7 +24,8 @@ from hero.robot.g1 import Hand
 class SelectionConfig:
     # Paper: "filter out the grasp poses that lie on the opposite side of the object relative to the
     # robot's hand". A grasp is dropped when its approach points back towards the hand's side by more
-    # than this lateral component (0 = any approach with a component towards the hand is dropped).
+    # than this lateral component, or back towards the hand by more than this component along the
+    # horizontal hand-to-object direction (0 = any approach with a component towards the hand is dropped).
     side_tolerance: float = 0.1
     # Paper: "filter out grasps that are too high or too low based on a gravity-aligned height estimation".
     # Thresholds are not given; ours: keep grasp centres between 15 % and 85 % of the object's height and
@@ -101,11 +102,18 @@ def select_grasp(grasps: list[Grasp], geometry: ObjectGeometry, hand: Hand, hand
     P = np.array([g.position for g in grasps])
     S = np.array([g.score for g in grasps])
 
-    # 1. side: the lateral direction from the hand to the object, in the horizontal plane
+    # 1. side: the gripper must come from the hand's side of the object — neither from beside it away
+    # from the hand (the lateral component) nor from behind it (the component along the horizontal
+    # hand-to-object direction); either would take the hand round the object
     lateral = np.cross(up, np.array([1.0, 0.0, 0.0]))  # base +y made horizontal
     lateral /= np.linalg.norm(lateral)
-    side = float(np.sign((geometry.centroid - np.asarray(hand_position_base, float)) @ lateral)) or 1.0
+    towards = geometry.centroid - np.asarray(hand_position_base, float)
+    towards = towards - (towards @ up) * up
+    side = float(np.sign(towards @ lateral)) or 1.0
     keep = (A @ lateral) * side >= -cfg.side_tolerance
+    n = float(np.linalg.norm(towards))
+    if n > 1e-6:  # a hand right above the object has no "behind"
+        keep &= A @ (towards / n) >= -cfg.side_tolerance
     counts["side"] = int(keep.sum())
     if not keep.any():
         raise NoGraspError(f"every proposed grasp approaches from the side opposite the {hand.value} hand")
