@@ -36,9 +36,12 @@ class RetargetConfig:
     thumb_rotation_deg: float = 45.0  # paper §4: "rotate the AnyGrasp pose by 45° around the z-axis"
     yaw_limit_deg: float = 70.0  # paper §4 / appendix: yaw clipped within 70° (facts §5: "clipped at 70°")
     # Where the grasped object's centre sits in the right palm frame when the Dex-3 closes on it: between
-    # the thumb pad and the two finger pads, in front of the palm face (+y). Measured on the Menagerie model
-    # (tests/test_retarget.py checks it against the fingertips at half closure); mirrored for the left hand.
-    grasp_centre_right: tuple[float, float, float] = (0.09, 0.05, 0.0)
+    # the thumb pad and the two finger pads, in front of the palm face (+y); mirrored for the left hand.
+    # (0.09, 0.05) — the pads' midpoint at half closure (tests/test_retarget.py) — left the object at the
+    # fingertips, where closing pushed round and thin objects out; 1 cm deeper towards the palm and the
+    # thumb base the fingers wrap it (a 21-trial sweep of failing grasps: 9 → 15 held;
+    # 0.5 cm deeper still in y and the palm hit the object before the grasp trigger)
+    grasp_centre_right: tuple[float, float, float] = (0.08, 0.04, 0.0)
     pregrasp_distance: float = 0.10  # m backed off along the approach
     pregrasp_angle_deg: float = 30.0  # path-vs-approach angle above which the pre-grasp is required
     # the finger closure (robot.g1.hand_pose) the hand closes towards; the closing stops at contact and
