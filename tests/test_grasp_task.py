@@ -39,6 +39,9 @@ def test_the_coke_can_is_picked_up_and_held(coke_trial):
     assert result.translation_error_cm is not None and result.translation_error_cm <= 100 * 0.015 + 0.5
     assert perception.perception_time < 5.0
     assert not result.fell
+    # the can stopped the fingers: the closing held a squeeze past contact instead of the full preset
+    closing = np.array(log.closure)[np.array(log.phase) == 3]
+    assert 0.2 < closing[-1] < perception.dex3.closure
 
 
 def test_a_query_that_matches_nothing_is_refused_before_any_motion():

@@ -40,6 +40,7 @@ FAILURES = ("no_match", "no_grasp", "unreachable", "not_reached", "knocked_over"
 LIFT_FRACTIONS = (1.0, 0.75, 0.6)  # of the lift height, tried in turn (each still above the success lift)
 LIFT_OUTWARD = (0.0, 0.04)  # m, sideways away from the body, tried in turn
 MAX_GRASP_CANDIDATES = 6  # ranked grasps tried before "unreachable" (ours)
+PREGRASP_FRACTIONS = (1.0, 0.5)  # of the retargeted pre-grasp back-off, tried in turn (ours)
 GRASP_HAND_CLEARANCE = 0.005  # m between the hand and the table while grasping (ours; reaching keeps 2 cm)
 GRASP_RAISE_MARGIN = 0.005  # m above that clearance when a grasp is raised off the table (tracking error)
 PHASES = ("perceive", "pregrasp", "approach", "close", "lift", "hold", "done")
@@ -381,9 +382,16 @@ class GraspEpisode:
             T_grasp[2, 3] += raised
             T_pre[2, 3] += raised
             if dex3.pregrasp_required:
-                pre = self.loop.ik.solve(T_pre, dex3.hand, obs.q, T_heading_pelvis, waist=self.cfg.loop.waist,
-                                         accept=lambda s: not self._in_collision(s))
-                if not pre.success or self._in_collision(pre):
+                # the full back-off first, then nearer the grasp (a table edge or the body can be in the way)
+                for fraction in PREGRASP_FRACTIONS:
+                    T_try = T_pre.copy()
+                    T_try[:3, 3] = T_grasp[:3, 3] + fraction * (T_pre[:3, 3] - T_grasp[:3, 3])
+                    pre = self.loop.ik.solve(T_try, dex3.hand, obs.q, T_heading_pelvis, waist=self.cfg.loop.waist,
+                                             accept=lambda s: not self._in_collision(s))
+                    if pre.success and not self._in_collision(pre):
+                        T_pre = T_try
+                        break
+                else:
                     why.append(f"grasp {k + 1}: the pre-grasp has no collision-free IK solution")
                     continue
             return dex3, T_grasp, T_pre, raised, k + 1
