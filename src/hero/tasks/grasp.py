@@ -16,6 +16,7 @@ from typing import Callable
 
 import numpy as np
 
+from hero.control.fingers import FingerCloseConfig, FingerCloser
 from hero.control.loop import HeroLoop, LoopConfig, LoopStep
 from hero.errors import HeroError, InvalidInputError, NoGraspError, NoMatchError, PerceptionError
 from hero.geometry import make_pose, rotation_angle
@@ -39,6 +40,7 @@ FAILURES = ("no_match", "no_grasp", "unreachable", "not_reached", "knocked_over"
 LIFT_FRACTIONS = (1.0, 0.75, 0.6)  # of the lift height, tried in turn (each still above the success lift)
 LIFT_OUTWARD = (0.0, 0.04)  # m, sideways away from the body, tried in turn
 MAX_GRASP_CANDIDATES = 6  # ranked grasps tried before "unreachable" (ours)
+PREGRASP_FRACTIONS = (1.0, 0.5)  # of the retargeted pre-grasp back-off, tried in turn (ours)
 GRASP_HAND_CLEARANCE = 0.005  # m between the hand and the table while grasping (ours; reaching keeps 2 cm)
 GRASP_RAISE_MARGIN = 0.005  # m above that clearance when a grasp is raised off the table (tracking error)
 PHASES = ("perceive", "pregrasp", "approach", "close", "lift", "hold", "done")
@@ -59,6 +61,7 @@ class GraspConfig:
     pregrasp_tolerance: float = 0.02  # m, estimated palm error that counts as "at the pre-grasp"
     approach_timeout: float = 10.0  # s for the palm to come within δ of the grasp (the grasp trigger)
     close_seconds: float = 0.8  # s of finger closing while the palm holds the grasp
+    fingers: FingerCloseConfig = field(default_factory=FingerCloseConfig)  # closing stops at contact
     lift_height: float = 0.12  # m, straight up in the heading frame
     lift_settle_seconds: float = 0.5  # s after the lift reference ends, before the hold starts
     hold_seconds: float = 2.5  # issue 3: hold for more than 2 s
@@ -290,9 +293,11 @@ class GraspEpisode:
             knocked = self._knocked(object0)
             # 3. close the fingers while holding the grasp
             n_close = max(1, int(cfg.close_seconds / dt))
-            for i in range(n_close):
-                loop.hand_closure[hand] = dex3.closure * min(1.0, (i + 1) / (0.75 * n_close))
-                step("close")
+            closer = FingerCloser(hand, dex3.closure, max(1, int(0.75 * n_close)), cfg.fingers)
+            q_fingers = st.obs.q_hands[hand]
+            for _ in range(n_close):
+                loop.hand_closure[hand] = closer.next(q_fingers)
+                q_fingers = step("close").obs.q_hands[hand]
                 if plant.fell():
                     break
             # 4. lift straight up, against self-collision only (the reach planner is back after the hold)
@@ -377,9 +382,16 @@ class GraspEpisode:
             T_grasp[2, 3] += raised
             T_pre[2, 3] += raised
             if dex3.pregrasp_required:
-                pre = self.loop.ik.solve(T_pre, dex3.hand, obs.q, T_heading_pelvis, waist=self.cfg.loop.waist,
-                                         accept=lambda s: not self._in_collision(s))
-                if not pre.success or self._in_collision(pre):
+                # the full back-off first, then nearer the grasp (a table edge or the body can be in the way)
+                for fraction in PREGRASP_FRACTIONS:
+                    T_try = T_pre.copy()
+                    T_try[:3, 3] = T_grasp[:3, 3] + fraction * (T_pre[:3, 3] - T_grasp[:3, 3])
+                    pre = self.loop.ik.solve(T_try, dex3.hand, obs.q, T_heading_pelvis, waist=self.cfg.loop.waist,
+                                             accept=lambda s: not self._in_collision(s))
+                    if pre.success and not self._in_collision(pre):
+                        T_pre = T_try
+                        break
+                else:
                     why.append(f"grasp {k + 1}: the pre-grasp has no collision-free IK solution")
                     continue
             return dex3, T_grasp, T_pre, raised, k + 1
