@@ -24,7 +24,7 @@ class FingerCloseConfig:
     # closure units (fraction of the preset) the measured fingers may trail the command before they count
     # as blocked; free fingers trail by < 0.02 on the ramp (HAND_KP 3, HAND_KD 0.08)
     contact_lag: float = 0.08
-    # closure held past the stopping point: ≈ HAND_KP · 0.35 ≈ 1 N·m per finger joint, below the
+    # closure held past the stopping point: ≈ HAND_KP · 0.2 · |preset| ≈ 0.6 N·m per finger joint, below the
     # 1.4 N·m limit; 0.2 let a 0.39 kg bottle slide, ≥ 0.6 pressed an apple out of the hand (ours)
     squeeze: float = 0.2
 
