@@ -1,6 +1,5 @@
 """Finger closing that stops at contact (control.fingers)."""
 
-import numpy as np
 import pytest
 
 from hero.control.fingers import FingerCloseConfig, FingerCloser, measured_closure

@@ -26,6 +26,7 @@ from hero.bench.targets import PAPER_TABLE_HEIGHTS, ReachTarget, select_reach_be
 from hero.control.loop import LoopConfig
 from hero.errors import HeroError, InvalidInputError
 from hero.kinematics.ik import neutral_palm_rotation
+from hero.sim.twin import resolve_seed
 from hero.tasks.reach import HOLD_SECONDS, ReachConfig, ReachEpisode, ReachLog
 
 ABLATIONS: dict[str, LoopConfig] = {
@@ -50,9 +51,9 @@ ESTIMATOR_SETS: dict[str, tuple[str, str]] = {
     "mocap/mocap": ("mocap", "mocap"),
     "learned/learned_imu": ("learned", "learned_imu"),  # ours: ξ with the IMU's gravity direction
 }
-TWIN_ESTIMATORS = ("fk/fk", "learned/fk", "fk/learned", "learned/learned", "mocap/mocap")
 _PAPER_TABLE4_NAMES = {"fk/fk": "FK / FK", "learned/fk": "Ours / FK", "fk/learned": "FK / Ours",
                        "learned/learned": "Ours / Ours", "mocap/mocap": "MoCap / MoCap"}
+TWIN_ESTIMATORS = tuple(_PAPER_TABLE4_NAMES)  # the default sets on the twin: paper Table 4's rows
 _PAPER_TABLE5_NAMES = {"full": "HERO (full)", "no_replan": "w/o Replan", "no_goal_adjust": "w/o Goal Adj."}
 CURVE_DT = 0.1  # s, resolution of the stored error-vs-time curves
 
@@ -77,8 +78,6 @@ class ReachBenchConfig:
         if self.robot is None and self.estimators != ("sim",):
             raise InvalidInputError("estimator sets other than 'sim' need the digital twin (--robot twin-a, …)")
         if self.robot is not None:
-            from hero.sim.twin import resolve_seed
-
             resolve_seed(self.robot)
             if "sim" in self.estimators:
                 raise InvalidInputError("on the twin the simulator's pose is no estimator; use mocap/mocap as the oracle")
@@ -100,20 +99,20 @@ class ReachBenchConfig:
 
     def _check_models(self, sets: list[str]) -> None:
         """Every checkpoint the learned estimator sets load exists, before any episode runs."""
-        from hero.estimation.learned import checkpoint_name
+        from hero.estimation.learned import end_effector_checkpoints, odometry_checkpoint
 
         if self.models is None:
             raise InvalidInputError(f"estimator sets {sets} need --models (a `hero train` folder)")
-        need = set()
+        need: set[Path] = set()
         for e in sets:
             ee, odo = ESTIMATOR_SETS[e]
             if ee == "learned":
-                need |= {checkpoint_name("fk", "left", True), checkpoint_name("fk", "right", True)}
+                need |= set(end_effector_checkpoints(self.models).values())
             if odo.startswith("learned"):
-                need.add(checkpoint_name("odometry", "left", True, odo == "learned_imu"))
-        missing = sorted(n for n in need if not (Path(self.models) / f"{n}.pt").is_file())
+                need.add(odometry_checkpoint(self.models, imu=odo == "learned_imu"))
+        missing = sorted(p.name for p in need if not p.is_file())
         if missing:
-            raise InvalidInputError(f"{self.models} lacks {', '.join(m + '.pt' for m in missing)}; train them with "
+            raise InvalidInputError(f"{self.models} lacks {', '.join(missing)}; train them with "
                                     "`hero train fk` and `hero train odometry` (--imu for the _imu model)")
 
     def groups(self) -> list[tuple[str, str, str]]:

@@ -478,14 +478,22 @@ def write_history(model: LearnedModel, out: Path, stem: str) -> None:
     plt.close(fig)
 
 
+def end_effector_checkpoints(models: str | os.PathLike) -> dict[Hand, Path]:
+    """Where η for each palm lies in a `hero train` folder (fk_left.pt, fk_right.pt)."""
+    return {h: Path(models) / f"{checkpoint_name('fk', h.value, True)}.pt" for h in Hand}
+
+
+def odometry_checkpoint(models: str | os.PathLike, leg: Hand = Hand.LEFT, imu: bool = False) -> Path:
+    """Where ξ for one leg lies in a `hero train` folder (odometry_left.pt; odometry_imu_left.pt with ``imu``)."""
+    return Path(models) / f"{checkpoint_name('odometry', leg.value, True, imu)}.pt"
+
+
 def load_learned_end_effector(models: str | os.PathLike, kinematics: Kinematics) -> LearnedEndEffector:
-    """η for both palms from a `hero train` folder (fk_left.pt, fk_right.pt)."""
-    d = Path(models)
-    return LearnedEndEffector.load(kinematics, {h: d / f"{checkpoint_name('fk', h.value, True)}.pt" for h in Hand})
+    """η for both palms from a `hero train` folder."""
+    return LearnedEndEffector.load(kinematics, end_effector_checkpoints(models))
 
 
 def load_learned_odometry(models: str | os.PathLike, kinematics: Kinematics, leg: Hand = Hand.LEFT,
                           T_heading_pelvis0: NDArray | None = None, imu: bool = False) -> LearnedLegOdometry:
-    """ξ for one leg from a `hero train` folder (odometry_left.pt; odometry_imu_left.pt with ``imu``)."""
-    path = Path(models) / f"{checkpoint_name('odometry', leg.value, True, imu)}.pt"
-    return LearnedLegOdometry.load(kinematics, path, T_heading_pelvis0)
+    """ξ for one leg from a `hero train` folder."""
+    return LearnedLegOdometry.load(kinematics, odometry_checkpoint(models, leg, imu), T_heading_pelvis0)

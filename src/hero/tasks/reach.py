@@ -24,7 +24,7 @@ from hero.planning.planner import PlannerConfig, ReferencePlanner
 from hero.robot.g1 import Hand, UPPER_BODY_SLICE
 from hero.sim import Plant, PlantConfig, PushConfig, SceneConfig, TableConfig
 from hero.sim.mocap import Mocap, MocapConfig
-from hero.sim.twin import DigitalTwin
+from hero.sim.twin import DigitalTwin, resolve_seed
 
 FRAMES = ("heading", "pelvis", "world")
 # Where the loop's palm estimate f_EE comes from: analytical FK, learned η (a `hero train` folder), or the
@@ -83,8 +83,6 @@ class ReachConfig:
         if self.models is None and (self.ee == "learned" or self.odometry.startswith("learned")):
             raise InvalidInputError("learned estimators need a models folder (`hero train` output)")
         if self.robot is not None:
-            from hero.sim.twin import resolve_seed
-
             resolve_seed(self.robot)  # an unknown name is refused here
         if self.table_height is not None:
             TableConfig(height=self.table_height, edge_x=self.table_edge_x)  # validates ranges
