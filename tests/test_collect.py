@@ -61,6 +61,7 @@ def test_bench_fk_quick(collection, tmp_path):
     assert r["missing_checkpoints"] == []
     assert r["rows"]["analytical"]["ee_cm"] > 0.3  # the twin's gap is visible
     assert all(r["rows"][m]["ee_cm"] is not None and r["rows"][m]["odom_cm"] is not None for m in METHODS)
+    assert all(r["rows"][m]["odom_start_cm"] is not None for m in METHODS)  # pairs from a standing start
     assert "eta_ms" in r["timing_ms"] and "xi_ms" in r["timing_ms"]
     report = (tmp_path / "bench" / "report.md").read_text()
     assert "Kinematic calibration" in report and "1.30 / 6.03" in report

@@ -97,3 +97,26 @@ def test_bad_checkpoint_and_config_are_refused(tmp_path):
         load_model(tmp_path / "missing.pt")
     with pytest.raises(InvalidInputError):
         ModelConfig(kind="policy")
+
+
+def test_start_anchored_pairs_begin_where_a_trajectory_starts(ds):
+    from hero.estimation.learned import OdometryData
+
+    d = OdometryData(ds, ModelConfig(kind="odometry", side="left"))
+    starts = d.starts(d.train)
+    np.testing.assert_array_equal(starts, [0, 200, 400])  # chunks of 200 steps, one segment each
+    rng = np.random.default_rng(0)
+    m, k = d.pairs(d.train, 4000, rng, start_fraction=1.0)
+    assert set(m.tolist()) <= set(starts.tolist()) and np.all(k >= m) and np.all(d.traj[k] == d.traj[m])
+    m, _ = d.pairs(d.train, 4000, rng, start_fraction=0.3)
+    share = np.isin(m, starts).mean()
+    assert 0.25 < share < 0.36  # 30 % anchored, plus the few uniform draws that land on a start
+    m, _ = d.pairs(d.train, 4000, rng)
+    assert np.isin(m, starts).mean() < 0.02
+
+
+def test_odometry_training_also_reports_the_standing_start_error(ds):
+    xi = train_model(ds, ModelConfig(kind="odometry", side="left", hidden=16, epochs=2, pairs_per_epoch=500))
+    assert len(xi.history["val_start_translation_m"]) == 2
+    with pytest.raises(InvalidInputError, match="start-anchor"):
+        ModelConfig(kind="odometry", start_anchor_fraction=1.5)

@@ -111,25 +111,19 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
             errs["ee"][method].append(pose_errors(model.predict(d.state[val], d.T_fk[val] if residual else None), T_true))
 
     # ---------------------------------------------------------------- base odometry, temporal pairs, one leg
-    leg = Hand(cfg.leg)
-    od = OdometryData(ds, ModelConfig(kind="odometry", side=leg.value))
-    m, k = od.pairs(od.val, cfg.val_pairs, np.random.default_rng(cfg.seed + 1))
-    res = od.pair_samples(m, k)  # residual-form inputs: (y_t, y_0, O_FK)
-    from hero.estimation.learned import odometry_fk, pose_from9
+    # Table 6's pairs are uniform over the validation hour; "start" pairs begin where a trajectory starts,
+    # the robot standing, which is how the HERO loop anchors its odometry at a goal (ours, not in the paper).
+    from hero.estimation.learned import odometry_fk
     from hero.geometry import inverse
 
-    O_fk = odometry_fk(od.T_pelvis_sole[m], od.T_pelvis_sole[k])
-    O_true = O_fk @ pose_from9(res.targets)
-    errs["odom"]["analytical"].append(pose_errors(O_fk, O_true))
+    leg = Hand(cfg.leg)
+    od = OdometryData(ds, ModelConfig(kind="odometry", side=leg.value))
     mf, kf = od.pairs(od.train, cfg.calib_samples, np.random.default_rng(cfg.seed + 2))
     O_fit = inverse(od.T_room_pelvis[mf]) @ od.T_room_pelvis[kf]
     cal_leg = calibrate_leg(od.state[kf], od.state[mf], O_fit, leg, cfg.calib_iterations)
     save_calibration(cal_leg, out / f"calibration_leg_{leg.value}.json")
     chain, p = cal_leg.chain, cal_leg.params
-    O_cal = chain.forward(od.state[m], p) @ inverse(chain.forward(od.state[k], p))
-    errs["odom"]["calibrated"].append(pose_errors(O_cal, O_true))
-    y = np.concatenate([od.state[k], od.state[m]], -1)
-    y_imu = np.concatenate([y, od.gravity[k], od.gravity[m]], -1)
+    xi_models = {}
     for method, residual, imu in (("learned_direct", False, False), ("learned_residual", True, False),
                                   ("learned_residual_imu", True, True)):
         stem = checkpoint_name("odometry", leg.value, residual, imu)
@@ -138,14 +132,26 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
             if not imu:
                 missing.append(stem)
             continue
-        loaded[stem] = model
-        errs["odom"][method].append(pose_errors(model.predict(y_imu if imu else y, O_fk if residual else None), O_true))
+        loaded[stem] = xi_models[method] = model
+    for part, start_fraction in (("odom", 0.0), ("odom_start", 1.0)):
+        errs[part] = {mm: [] for mm in METHODS + EXTRA}
+        m, k = od.pairs(od.val, cfg.val_pairs, np.random.default_rng(cfg.seed + 1), start_fraction)
+        O_fk = odometry_fk(od.T_pelvis_sole[m], od.T_pelvis_sole[k])
+        O_true = inverse(od.T_room_pelvis[m]) @ od.T_room_pelvis[k]
+        errs[part]["analytical"].append(pose_errors(O_fk, O_true))
+        O_cal = chain.forward(od.state[m], p) @ inverse(chain.forward(od.state[k], p))
+        errs[part]["calibrated"].append(pose_errors(O_cal, O_true))
+        y = np.concatenate([od.state[k], od.state[m]], -1)
+        y_imu = np.concatenate([y, od.gravity[k], od.gravity[m]], -1)
+        for method, model in xi_models.items():
+            x = y_imu if model.config.imu else y
+            errs[part][method].append(pose_errors(model.predict(x, O_fk if model.config.residual else None), O_true))
 
     # ---------------------------------------------------------------- summary
     rows: dict[str, dict] = {}
     for method in METHODS + EXTRA:
         row = {}
-        for part in ("ee", "odom"):
+        for part in ("ee", "odom", "odom_start"):
             e = errs[part][method]
             if not e:
                 row[f"{part}_cm"] = row[f"{part}_deg"] = None
@@ -226,8 +232,11 @@ def render_report(r: dict) -> str:
         "Errors are means against MOCAP on the validation part: EE = both palms in the pelvis frame at every "
         f"validation step (stride {r['config']['val_stride']}); odometry = pelvis motion over "
         f"{r['config']['val_pairs']} temporal pairs (≤ 20 s apart) from the {r['config']['leg']} leg.", "",
-        "| method | EE trans. (cm) | EE rot. (deg) | odom. trans. (cm) | odom. rot. (deg) | paper EE (cm / deg) | paper odom. (cm / deg) |",
-        "|---|---|---|---|---|---|---|",
+        "The last column is ours, not in the paper: the odometry error over pairs that begin where a trajectory "
+        "starts, the robot standing, which is how the HERO loop anchors its odometry when a goal starts.", "",
+        "| method | EE trans. (cm) | EE rot. (deg) | odom. trans. (cm) | odom. rot. (deg) | paper EE (cm / deg) | "
+        "paper odom. (cm / deg) | odom. from standing (cm / deg) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for m in METHODS + EXTRA:
         row, p = r["rows"][m], r["paper"].get(m)
@@ -235,7 +244,8 @@ def render_report(r: dict) -> str:
             continue
         paper = (f"{p['ee_cm']:.2f} / {p['ee_deg']:.2f} | {p['odom_cm']:.2f} / {p['odom_deg']:.2f}" if p else "– | –")
         lines.append(f"| {LABELS[m]} | {_fmt(row.get('ee_cm'))} | {_fmt(row.get('ee_deg'))} | {_fmt(row.get('odom_cm'))} | "
-                     f"{_fmt(row.get('odom_deg'))} | {paper} |")
+                     f"{_fmt(row.get('odom_deg'))} | {paper} | {_fmt(row.get('odom_start_cm'))} / "
+                     f"{_fmt(row.get('odom_start_deg'))} |")
     t = r["timing_ms"]
     lines += ["", "Inference, median per call on this machine (one process, wall clock, FK included): "
               f"analytical FK {_fmt(t.get('analytical_fk_ms'), 3)} ms, η {_fmt(t.get('eta_ms'), 3)} ms, "

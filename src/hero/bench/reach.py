@@ -322,7 +322,8 @@ def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]
 
 def _twin_tables(cfg: ReachBenchConfig, results: dict[str, dict[str, Any]]) -> tuple[list[str], list[dict[str, Any]]]:
     """Paper Table 4 (estimator sets, full loop) and Table 5 (ablations with the learned estimators) beside
-    ours, and issue 5's targets: learned/learned ≤ 2.44 cm and within 10 % of the MOCAP oracle."""
+    ours, and issue 5's targets: learned/learned ≤ 2.44 cm and within 10 % of the MOCAP oracle (also checked for
+    our ξ + IMU variant)."""
     lines: list[str] = []
     checks: list[dict[str, Any]] = []
     for c in cfg.controllers:
@@ -337,15 +338,18 @@ def _twin_tables(cfg: ReachBenchConfig, results: dict[str, dict[str, Any]]) -> t
                       for a in cfg.ablations if a in _PAPER_TABLE5_NAMES}
             lines += [f"## Closed-loop feedback ablation ({c}, learned estimators) (paper Table 5)", "",
                       reach_table_markdown(t5, paper5, "paper Tab. 5 (real G1)"), ""]
-        learned = results.get(_group_name(cfg, c, "full", "learned/learned"))
         oracle = results.get(_group_name(cfg, c, "full", "mocap/mocap"))
         mean = lambda r: (r or {}).get("translation_cm", {}).get("mean")  # noqa: E731
-        if mean(learned) is not None:
-            checks.append({"controller": c, "target": f"learned/learned ≤ {TWIN_REACH_MAX_CM} cm",
+        # the paper's η / ξ, then ours with ξ + IMU gravity (not in the paper's Table 4)
+        for e, label in (("learned/learned", "learned/learned"), ("learned/learned_imu", "learned/ξ+IMU (ours)")):
+            learned = results.get(_group_name(cfg, c, "full", e))
+            if mean(learned) is None:
+                continue
+            checks.append({"controller": c, "target": f"{label} ≤ {TWIN_REACH_MAX_CM} cm",
                            "ours": mean(learned), "met": mean(learned) <= TWIN_REACH_MAX_CM})
             if mean(oracle) is not None:
                 limit = (1 + TWIN_REACH_ORACLE_MARGIN) * mean(oracle)
-                checks.append({"controller": c, "target": f"learned/learned within {TWIN_REACH_ORACLE_MARGIN:.0%} of the "
+                checks.append({"controller": c, "target": f"{label} within {TWIN_REACH_ORACLE_MARGIN:.0%} of the "
                                f"MOCAP oracle ({mean(oracle):.2f} cm → ≤ {limit:.2f} cm)",
                                "ours": mean(learned), "met": mean(learned) <= limit})
     if checks:

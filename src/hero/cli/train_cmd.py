@@ -24,6 +24,9 @@ def add_parser(sub) -> None:
             t.add_argument("--leg", default="left", choices=["left", "right"])
             t.add_argument("--imu", action="store_true",
                            help="also feed the IMU gravity direction at t and 0 (not in the paper; see docs/decisions.md)")
+            t.add_argument("--start-anchor-fraction", type=float, default=None,
+                           help="share of training pairs that begin where a trajectory starts, the robot standing "
+                                "(default: 0.3; 0 = uniform pairs only)")
         t.add_argument("--epochs", type=int, default=None, help="training epochs (default: 40)")
         t.add_argument("--hidden", type=int, default=256, help="hidden width of the 3-layer MLP")
         t.add_argument("--seed", type=int, default=0)
@@ -47,10 +50,12 @@ def run(args: argparse.Namespace) -> int:
     sides = args.hands if args.kind == "fk" else [args.leg]
     residual = not args.no_residual
     command = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    anchor = getattr(args, "start_anchor_fraction", None)
+    extra = {} if anchor is None else {"start_anchor_fraction": anchor}
     for side in sides:
         cfg = ModelConfig(kind=args.kind, residual=residual, side=side, hidden=args.hidden, epochs=epochs,
                           seed=args.seed, pairs_per_epoch=20_000 if args.quick else 100_000,
-                          imu=getattr(args, "imu", False))
+                          imu=getattr(args, "imu", False), **extra)
         stem = checkpoint_name(args.kind, side, residual, cfg.imu)
         with tqdm(total=epochs, desc=stem, unit="epoch", file=sys.stderr) as bar:
             def progress(epoch: int, last: dict) -> None:
@@ -67,5 +72,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"{stem}: validation {100 * h['val_translation_m'][-1]:.2f} cm / "
               f"{h['val_rotation_rad'][-1] * 57.2958:.2f}° after {epochs} epochs; wrote {out}/{stem}.pt, "
               f"{stem}_curves.png, {stem}_history.json")
+        if h.get("val_start_translation_m"):
+            print(f"{stem}: from a standing start {100 * h['val_start_translation_m'][-1]:.2f} cm / "
+                  f"{h['val_start_rotation_rad'][-1] * 57.2958:.2f}°")
     (out / "command.txt").open("a").write(json.dumps({"command": command}) + "\n")
     return 0

@@ -37,6 +37,11 @@ from hero.robot.interface import Proprioception
 
 KINDS = ("fk", "odometry")
 MAX_PAIR_GAP_S = 20.0  # our choice: odometry pairs span ≤ 20 s, about one reach + hold of the HERO loop
+# Our choice: the share of ξ's training pairs whose first end is a trajectory's start (the robot standing).
+# The HERO loop anchors its odometry when a goal starts, usually from standing, and pairs drawn uniformly
+# almost never begin there (1 in 3,000 with 60 s chunks): on the twin, uniform pairs left ξ 1.19 cm off from
+# a standing anchor against 0.40 cm on uniform validation pairs (docs/decisions.md).
+START_ANCHOR_FRACTION = 0.3
 
 
 @dataclass(frozen=True)
@@ -57,6 +62,7 @@ class ModelConfig:
     # the legs alone; here the box feet rock on the floor, which leg encoders cannot see (issue 5 note).
     imu: bool = False
     pairs_per_epoch: int = 100_000
+    start_anchor_fraction: float = START_ANCHOR_FRACTION  # ξ only: training pairs anchored at a standing start
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -72,6 +78,8 @@ class ModelConfig:
             raise InvalidInputError("lr must lie in (0, 1), weight decay ≥ 0, rotation weight > 0")
         if not 0.02 <= self.max_pair_gap_s <= 3600:
             raise InvalidInputError(f"max pair gap must lie in [0.02, 3600] s, got {self.max_pair_gap_s}")
+        if not 0.0 <= self.start_anchor_fraction <= 1.0:
+            raise InvalidInputError(f"start-anchor fraction must lie in [0, 1], got {self.start_anchor_fraction}")
 
     @property
     def hand(self) -> Hand:
@@ -255,16 +263,27 @@ class OdometryData:
         self.train, self.val = ds.split("train"), ds.split("val")
         self.cfg = cfg
 
-    def pairs(self, idx: NDArray, n: int, rng: np.random.Generator) -> tuple[NDArray, NDArray]:
-        """``n`` pairs with both ends in ``idx`` (a contiguous split) and in the same trajectory."""
+    def starts(self, idx: NDArray) -> NDArray:
+        """Indices in ``idx`` (a contiguous split) where a trajectory begins: the robot standing."""
+        first = np.r_[True, self.traj[idx][1:] != self.traj[idx][:-1]]
+        return idx[first]
+
+    def pairs(self, idx: NDArray, n: int, rng: np.random.Generator, start_fraction: float = 0.0
+              ) -> tuple[NDArray, NDArray]:
+        """``n`` pairs with both ends in ``idx`` and in the same trajectory; ``start_fraction`` of them begin
+        at a trajectory's start."""
         m = rng.choice(idx, size=n)
+        if start_fraction > 0:
+            anchored = rng.random(n) < start_fraction
+            m[anchored] = rng.choice(self.starts(idx), size=int(anchored.sum()))
         k = m + rng.integers(0, self.max_gap + 1, size=n)
         k = np.minimum(k, idx[-1])
         ok = self.traj[k] == self.traj[m]
         return m[ok], k[ok]
 
-    def samples(self, idx: NDArray, rng: np.random.Generator, n: int | None = None) -> Samples:
-        m, k = self.pairs(idx, n or self.cfg.pairs_per_epoch, rng)
+    def samples(self, idx: NDArray, rng: np.random.Generator, n: int | None = None, start_fraction: float = 0.0
+                ) -> Samples:
+        m, k = self.pairs(idx, n or self.cfg.pairs_per_epoch, rng, start_fraction)
         return self.pair_samples(m, k)
 
     def pair_samples(self, m: NDArray, k: NDArray) -> Samples:
@@ -318,7 +337,12 @@ def train_model(
     rng = np.random.default_rng(cfg.seed)
     data = data or make_data(ds, cfg)
     val = data.samples(data.val, np.random.default_rng(cfg.seed + 1)) if cfg.kind == "odometry" else data.samples(data.val)
-    first = data.samples(data.train, rng)
+    def train_samples() -> Samples:
+        if cfg.kind == "fk":
+            return data.samples(data.train)
+        return data.samples(data.train, rng, start_fraction=cfg.start_anchor_fraction)
+
+    first = train_samples()
     in_mean, in_std = first.inputs.mean(0), first.inputs.std(0) + 1e-6
     out_mean, out_std = first.targets.mean(0), first.targets.std(0) + 1e-6
     net = _build_torch(cfg)
@@ -336,8 +360,13 @@ def train_model(
 
     xv, yv = tensors(val)
     history: dict[str, list[float]] = {"train_loss": [], "val_loss": [], "val_translation_m": [], "val_rotation_rad": []}
+    val_start = None
+    if cfg.kind == "odometry":  # also judged as the HERO loop uses ξ: anchored where the robot stands
+        val_start = data.samples(data.val, np.random.default_rng(cfg.seed + 2), start_fraction=1.0)
+        xs, _ = tensors(val_start)
+        history.update(val_start_translation_m=[], val_start_rotation_rad=[])
     for epoch in range(cfg.epochs):
-        s = first if epoch == 0 or cfg.kind == "fk" else data.samples(data.train, rng)
+        s = first if epoch == 0 or cfg.kind == "fk" else train_samples()
         x, y = tensors(s)
         perm = torch.randperm(len(x))
         net.train()
@@ -361,6 +390,12 @@ def train_model(
         history["val_loss"].append(vloss)
         history["val_translation_m"].append(te)
         history["val_rotation_rad"].append(re)
+        if val_start is not None:
+            with torch.no_grad():
+                ps = net(xs).numpy().astype(np.float64) * out_std + out_mean
+            ts, rs = _pose9_errors(ps, val_start.targets)
+            history["val_start_translation_m"].append(ts)
+            history["val_start_rotation_rad"].append(rs)
         if progress is not None:
             progress(epoch, {k: v[-1] for k, v in history.items()})
     sd = {k: v.detach().numpy().astype(np.float64) for k, v in net.state_dict().items()}
@@ -467,10 +502,15 @@ def write_history(model: LearnedModel, out: Path, stem: str) -> None:
     ax[0].semilogy(ep, h["val_loss"], label="validation")
     ax[0].set(xlabel="epoch", ylabel="MSE (standardised)", title=f"{stem}: loss")
     ax[0].legend()
-    ax[1].plot(ep, 100 * np.asarray(h["val_translation_m"]))
+    ax[1].plot(ep, 100 * np.asarray(h["val_translation_m"]), label="uniform pairs")
     ax[1].set(xlabel="epoch", ylabel="cm", title="validation translation error")
-    ax[2].plot(ep, np.rad2deg(h["val_rotation_rad"]))
+    ax[2].plot(ep, np.rad2deg(h["val_rotation_rad"]), label="uniform pairs")
     ax[2].set(xlabel="epoch", ylabel="deg", title="validation rotation error")
+    if h.get("val_start_translation_m"):
+        ax[1].plot(ep, 100 * np.asarray(h["val_start_translation_m"]), label="from a standing start")
+        ax[2].plot(ep, np.rad2deg(h["val_start_rotation_rad"]), label="from a standing start")
+        ax[1].legend()
+        ax[2].legend()
     for a in ax:
         a.grid(alpha=0.3)
     fig.tight_layout()
