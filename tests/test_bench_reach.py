@@ -97,3 +97,14 @@ def test_twin_bench_refuses_missing_models_and_sets_without_the_twin(tmp_path):
         ReachBenchConfig(estimators=("fk/fk",))
     with pytest.raises(InvalidInputError, match="unknown twin"):
         ReachBenchConfig(robot="twin-z", estimators=("fk/fk",))
+
+
+def test_twin_ablations_run_with_the_chosen_estimator_sets():
+    cfg = ReachBenchConfig(controllers=("wbc",), robot="twin-a", estimators=("fk/fk", "mocap/mocap"),
+                           ablations=("full", "quiet_replan"), ablate_with=("mocap/mocap",))
+    assert cfg.groups() == [("wbc", "full", "fk/fk"), ("wbc", "full", "mocap/mocap"), ("wbc", "quiet_replan", "mocap/mocap")]
+    # by default the ablations run with η / ξ, so a twin run without them has the full loop only
+    plain = ReachBenchConfig(controllers=("wbc",), robot="twin-a", estimators=("fk/fk",), ablations=("full", "no_replan"))
+    assert plain.groups() == [("wbc", "full", "fk/fk")]
+    with pytest.raises(InvalidInputError, match="ablate-with"):
+        ReachBenchConfig(robot="twin-a", estimators=("fk/fk",), ablate_with=("mocap/mocap",))

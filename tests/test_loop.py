@@ -196,7 +196,8 @@ def test_bad_goal_refused_before_motion():
     assert robot.sent == 0
 
 
-@pytest.mark.parametrize("kwargs", [dict(replan_every_steps=0), dict(goal_adjust_gain=0.0), dict(grasp_threshold=-1.0)])
+@pytest.mark.parametrize("kwargs", [dict(replan_every_steps=0), dict(goal_adjust_gain=0.0), dict(grasp_threshold=-1.0),
+                                    dict(replan_only_beyond=0.0), dict(replan_only_beyond=float("nan"))])
 def test_loop_config_validation(kwargs):
     with pytest.raises(InvalidInputError):
         LoopConfig(**kwargs)
@@ -259,3 +260,11 @@ def test_holding_the_goal_removes_the_offset_the_paper_loop_leaves_in_simulation
         cfg = ReachConfig(seconds=14.0, loop=LoopConfig(hold_goal_after_reach=hold))
         err[hold] = summarise_episode(ReachEpisode(cfg).run())["translation_error_cm"]
     assert err[True] < 0.03 < err[False] < 1.0, err  # cm
+
+
+@pytest.mark.parametrize("error,expected", [((0.01, 0.0, 0.0), []), ((0.03, 0.0, 0.0), [50, 80, 110])])
+def test_quiet_replan_skips_replans_only_while_the_settled_palm_is_within_the_limit(error, expected):
+    # 1 cm off (within δ = 1.5 cm): no replan ever; 3 cm off: the paper's schedule
+    loop, robot, ik, planner, _ = make_loop(error=error, length=50, replan_every_steps=30, goal_adjust=False,
+                                            replan_only_beyond=0.015)
+    assert [i for i in range(140) if loop.step().replanned] == expected

@@ -37,7 +37,10 @@ ABLATIONS: dict[str, LoopConfig] = {
     "no_goal_adjust": LoopConfig(goal_adjust=False),
     # the paper's loop exactly: ΔE against the plan until the next replan (ours holds the goal after the reach)
     "paper_loop": LoopConfig(hold_goal_after_reach=False),
+    # ours: the full loop, but a due replan is skipped while the settled palm is within δ of the goal
+    "quiet_replan": LoopConfig(replan_only_beyond=LoopConfig.grasp_threshold),
 }
+DEFAULT_ABLATIONS = ("full", "no_replan", "no_goal_adjust", "paper_loop")
 CONTROLLERS = ("wbc", "pd")
 # The loop's (EE estimate, base odometry) per estimator set (tasks.reach EE_ESTIMATORS / ODOMETRIES). "sim" is
 # the nominal simulation's: analytical FK, which is exact there, and the simulator's pelvis pose (paper §5.2:
@@ -61,15 +64,16 @@ CURVE_DT = 0.1  # s, resolution of the stored error-vs-time curves
 @dataclass(frozen=True)
 class ReachBenchConfig:
     controllers: tuple[str, ...] = CONTROLLERS
-    ablations: tuple[str, ...] = tuple(ABLATIONS)
+    ablations: tuple[str, ...] = DEFAULT_ABLATIONS
     table_heights: tuple[float, ...] = PAPER_TABLE_HEIGHTS
     per_height: int = 60  # facts §7: 60 clips per height, 30 per hand
     seconds: float = 14.0  # facts §7: horizon max(14 s, clip + 6 s)
     workers: int = 2
     seed: int = 0
     robot: str | None = None  # None: the nominal simulation; a twin name: the digital twin (issue 5, Tables 4–5)
-    estimators: tuple[str, ...] = ("sim",)  # ESTIMATOR_SETS keys; on the twin, ablations run for learned/learned only
+    estimators: tuple[str, ...] = ("sim",)  # ESTIMATOR_SETS keys
     models: str | None = None  # `hero train` folder for the learned estimators
+    ablate_with: tuple[str, ...] = ()  # on the twin, the sets the ablations run with; () = learned/learned
 
     def __post_init__(self) -> None:
         bad = [e for e in self.estimators if e not in ESTIMATOR_SETS]
@@ -81,6 +85,9 @@ class ReachBenchConfig:
             resolve_seed(self.robot)
             if "sim" in self.estimators:
                 raise InvalidInputError("on the twin the simulator's pose is no estimator; use mocap/mocap as the oracle")
+            bad = [e for e in self.ablate_with if e not in self.estimators]
+            if bad:
+                raise InvalidInputError(f"--ablate-with sets must be among the estimators {self.estimators}, got {bad}")
             needs = [e for e in self.estimators if "learned" in e]
             if needs:
                 self._check_models(needs)
@@ -118,10 +125,14 @@ class ReachBenchConfig:
     def groups(self) -> list[tuple[str, str, str]]:
         """(controller, ablation, estimators) of every reported row. The ablations run for the first controller
         only (the others run the full loop); on the twin the full loop runs with every estimator set and the
-        ablations with the learned estimators only (paper Tables 4 and 5)."""
+        ablations with the :attr:`ablated_sets` (default: the learned estimators, paper Tables 4 and 5)."""
         main = self.controllers[0]
         return [(c, a, e) for c in self.controllers for e in self.estimators for a in self.ablations
-                if a == "full" or (c == main and (self.robot is None or e == "learned/learned"))]
+                if a == "full" or (c == main and (self.robot is None or e in self.ablated_sets))]
+
+    @property
+    def ablated_sets(self) -> tuple[str, ...]:
+        return tuple(e for e in (self.ablate_with or ("learned/learned",)) if e in self.estimators)
 
     def jobs(self, targets: list[ReachTarget]) -> list[tuple[str, str, str, ReachTarget]]:
         """(controller, ablation, estimators, target) of every episode."""
@@ -331,12 +342,13 @@ def _twin_tables(cfg: ReachBenchConfig, results: dict[str, dict[str, Any]]) -> t
         paper4 = {n: PAPER_TABLE4_FORWARD_MODEL[n] for e, n in _PAPER_TABLE4_NAMES.items() if e in cfg.estimators}
         lines += [f"## Forward-model ablation ({c}, full loop): EE estimate / base estimate (paper Table 4)", "",
                   reach_table_markdown(t4, paper4, "paper Tab. 4 (real G1)"), ""]
-        if "learned/learned" in cfg.estimators and len(cfg.ablations) > 1 and c == cfg.controllers[0]:
-            t5 = {_group_name(cfg, c, a, "learned/learned"): results[_group_name(cfg, c, a, "learned/learned")]
-                  for a in cfg.ablations}
+        for e in cfg.ablated_sets:
+            if len(cfg.ablations) < 2 or c != cfg.controllers[0]:
+                break
+            t5 = {_group_name(cfg, c, a, e): results[_group_name(cfg, c, a, e)] for a in cfg.ablations}
             paper5 = {_PAPER_TABLE5_NAMES[a]: PAPER_TABLE5_ABLATION[_PAPER_TABLE5_NAMES[a]]
                       for a in cfg.ablations if a in _PAPER_TABLE5_NAMES}
-            lines += [f"## Closed-loop feedback ablation ({c}, learned estimators) (paper Table 5)", "",
+            lines += [f"## Closed-loop feedback ablation ({c}, {e}) (paper Table 5)", "",
                       reach_table_markdown(t5, paper5, "paper Tab. 5 (real G1)"), ""]
         oracle = results.get(_group_name(cfg, c, "full", "mocap/mocap"))
         mean = lambda r: (r or {}).get("translation_cm", {}).get("mean")  # noqa: E731

@@ -17,9 +17,10 @@ def add_parser(sub) -> None:
     r = bsub.add_parser("reach", help="the paper's 180-target reach benchmark (Tables 2, 3, 5; CDF figure)")
     r.add_argument("--quick", action="store_true", help="2 targets per table height, full loop only (for CI)")
     r.add_argument("--controllers", nargs="+", default=None, choices=["wbc", "pd"])
-    r.add_argument("--ablations", nargs="+", default=None, choices=["full", "no_replan", "no_goal_adjust", "paper_loop"],
+    r.add_argument("--ablations", nargs="+", default=None, choices=["full", "no_replan", "no_goal_adjust", "paper_loop", "quiet_replan"],
                    help="loop ablations, run for the first controller (and on the twin the learned estimators); "
-                        "paper_loop: the paper's ΔE against the plan until the next replan")
+                        "paper_loop: the paper's ΔE against the plan until the next replan; quiet_replan (ours): "
+                        "no replan while the settled palm is within δ = 1.5 cm of the goal")
     r.add_argument("--per-height", type=int, default=None, help="targets per table height (even; paper: 60)")
     r.add_argument("--seconds", type=finite_float, default=14.0, help="minimum horizon per episode (s)")
     r.add_argument("--workers", type=int, default=2, help="worker processes (default: 2, one per core)")
@@ -29,6 +30,9 @@ def add_parser(sub) -> None:
     r.add_argument("--estimators", nargs="+", default=None,
                    choices=["fk/fk", "learned/fk", "fk/learned", "learned/learned", "mocap/mocap", "learned/learned_imu"],
                    help="EE estimate / base odometry sets on the twin (default: the five rows of paper Table 4)")
+    r.add_argument("--ablate-with", nargs="+", default=None,
+                   choices=["fk/fk", "learned/fk", "fk/learned", "learned/learned", "mocap/mocap", "learned/learned_imu"],
+                   help="on the twin, the estimator sets the ablations run with (default: learned/learned)")
     r.add_argument("--models", default=None,
                    help="`hero train` folder with the learned η / ξ checkpoints (twin; default: runs/train)")
     r.add_argument("--stress", type=int, default=None, metavar="N",
@@ -106,8 +110,8 @@ def run_reach(args: argparse.Namespace) -> int:
     from hero.bench.reach import TWIN_ESTIMATORS
 
     quick, twin = args.quick, args.robot is not None
-    if not twin and (args.estimators or args.models):
-        raise InvalidInputError("--estimators and --models apply to the digital twin only; add --robot twin-a")
+    if not twin and (args.estimators or args.models or args.ablate_with):
+        raise InvalidInputError("--estimators, --ablate-with and --models apply to the digital twin only; add --robot twin-a")
     cfg = ReachBenchConfig(
         controllers=tuple(args.controllers or (("wbc",) if twin else ("wbc", "pd"))),
         ablations=tuple(args.ablations or (("full",) if quick else ("full", "no_replan", "no_goal_adjust", "paper_loop"))),
@@ -115,6 +119,7 @@ def run_reach(args: argparse.Namespace) -> int:
         seconds=args.seconds, workers=args.workers, seed=args.seed,
         robot=args.robot, estimators=tuple(args.estimators or (TWIN_ESTIMATORS if twin else ("sim",))),
         models=args.models or ("runs/train" if twin else None),
+        ablate_with=tuple(args.ablate_with or ()),
     )
     default_out = "runs/bench_reach" + ("_twin" if twin else "") + ("_quick" if quick else "")
     out = Path(args.out or default_out)

@@ -38,6 +38,10 @@ class LoopConfig:
     # from the current odometry estimate (T_heading_pelvis⁻¹ · g), so a pelvis that settled away from where the
     # plan put it is corrected at once instead of at the next replan. Off: the paper's ΔE against the plan.
     hold_goal_after_reach: bool = True
+    # Ours, beyond the paper, off by default: a due replan is skipped while the reference has ended and the
+    # estimated palm is within this distance (m) of the goal. A replan from a settled palm restarts a reference
+    # that moves it by a centimetre or more before the hold brings it back. None: replan every k steps (§3.3).
+    replan_only_beyond: float | None = None
 
     def __post_init__(self) -> None:
         if self.goal_adjust_settle_steps < 0:
@@ -46,6 +50,9 @@ class LoopConfig:
             raise InvalidInputError(f"replan interval must be ≥ 1 control step, got {self.replan_every_steps}")
         if not 0.0 < self.goal_adjust_gain <= 1.0:
             raise InvalidInputError(f"goal-adjust gain β must lie in (0, 1], got {self.goal_adjust_gain}")
+        if self.replan_only_beyond is not None and not (np.isfinite(self.replan_only_beyond) and self.replan_only_beyond > 0):
+            raise InvalidInputError(f"replan_only_beyond must be a positive distance in metres or None, got "
+                                    f"{self.replan_only_beyond}")
         for name in ("goal_adjust_radius", "goal_adjust_max_step", "goal_adjust_stop", "grasp_threshold"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
@@ -154,7 +161,7 @@ class HeroLoop:
 
         replanned = adjusted = triggered = False
         settled = self._steps_since_plan >= len(self.trajectory) - 1 + self.cfg.goal_adjust_settle_steps
-        if self.cfg.replan and self._replan_due():
+        if self.cfg.replan and self._replan_due() and not self._settled_on_goal(goal_error):
             self._plans += 1
             self._steps_since_replan_attempt = 0
             command = self.T_heading_command
@@ -202,6 +209,11 @@ class HeroLoop:
         if self._plans == 1:
             return self._steps_since_plan >= len(self.trajectory)
         return self._steps_since_replan_attempt >= self.cfg.replan_every_steps
+
+    def _settled_on_goal(self, goal_error: float) -> bool:
+        """The reference has ended and the estimated palm is within ``replan_only_beyond`` of the goal."""
+        limit = self.cfg.replan_only_beyond
+        return limit is not None and self._steps_since_plan >= len(self.trajectory) and goal_error <= limit
 
     def _adjusted_goal(self, T_heading_palm: np.ndarray) -> np.ndarray:
         """g^p − β·e^p on translation only (paper §3.3), e measured against the original target; returns the
