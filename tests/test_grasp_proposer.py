@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from _perception_scene import rendered, to_world
 
-from hero.errors import HeroError, PerceptionError
+from hero.errors import HeroError, InvalidInputError, PerceptionError
 from hero.perception.grasp_proposer import (
-    AntipodalConfig, AntipodalGraspProposer, AnyGraspProposer, GraspContext, GraspProposer,
+    AntipodalConfig, AntipodalGraspProposer, AnyGraspProposer, GraspContext, GraspProposer, fit_circle,
 )
 from hero.perception.pointcloud import cloud_from_frame, support_height
 from hero.perception.sim_labels import SceneLabels
@@ -20,8 +20,8 @@ from hero.robot.g1 import Hand
 from hero.robot.model import RobotModel
 
 
-def _context(scene, name):
-    setup, plant, frame = rendered(scene)
+def _context(scene, name, target=None):
+    setup, plant, frame = rendered(scene, 0, target)
     labels = SceneLabels.from_model(plant.model)
     mask = labels.object_image(frame.segmentation) == [o.name for o in labels.objects].index(name)
     obj, rest = cloud_from_frame(frame, mask), cloud_from_frame(frame, ~mask, stride=2)
@@ -89,6 +89,57 @@ def test_points_where_the_fingers_would_go_block_those_grasps(can_grasps):
     assert len(blocked) < len(grasps)
     for g in blocked:  # what is left closes above the sleeve
         assert to_world(plant, g.position)[2] - can.z > 0.10 - proposer.cfg.finger_half_height
+
+
+def test_fit_circle_recovers_an_arc_and_rejects_a_filled_disc():
+    rng = np.random.default_rng(0)
+    t = rng.uniform(-1.2, 1.2, 60)  # a 140° arc, as one camera sees a can's front
+    arc = np.c_[0.3 + 0.0475 * np.cos(t), -0.1 + 0.0475 * np.sin(t)] + rng.normal(0, 3e-4, (60, 2))
+    centre, r, rms = fit_circle(arc)
+    assert np.allclose(centre, [0.3, -0.1], atol=2e-3) and r == pytest.approx(0.0475, abs=1.5e-3) and rms < 5e-4
+    disc = rng.uniform(-0.04, 0.04, (200, 2))
+    disc = disc[np.linalg.norm(disc, axis=1) < 0.04]
+    assert fit_circle(disc)[2] > AntipodalConfig().round_max_rms  # a top face is no round cross-section
+
+
+def test_round_completion_gives_a_wide_bottle_body_grasps_from_either_side():
+    setup, plant, ctx = _context("standard", "olive_oil_bottle", target="olive_oil_bottle")
+
+    def body_grasps(cfg):  # horizontal, across the 9.5 cm body (4–18 cm up), approaching from +y / −y
+        out = {1: 0, -1: 0}
+        for g in AntipodalGraspProposer(cfg).propose(ctx):
+            h = g.position @ ctx.up - ctx.support_height
+            if abs(g.approach @ ctx.up) < 0.1 and g.width >= 0.08 and 0.04 <= h <= 0.18 and abs(g.approach[1]) > 0.3:
+                out[int(np.sign(g.approach[1]))] += 1
+        return out
+
+    with_round = body_grasps(AntipodalConfig())
+    assert min(with_round.values()) >= 3
+    without = body_grasps(AntipodalConfig(round_max_rms=1e-9))  # no slice fits: the prism completion alone
+    assert min(without.values()) == 0  # its jaw axes follow the view, so one side has no grasp at all
+
+
+def test_round_grasps_prefer_the_middle_of_a_tall_can():
+    setup, plant, ctx = _context("standard", "chip_can", target="chip_can")  # 23 cm tall, 7.9 cm across
+
+    def best_height(cfg):  # of the best-scoring round (diameter-wide) grasp
+        p = AntipodalGraspProposer(cfg)
+        g = max((g for g in p.propose(ctx) if g.width >= 0.075), key=lambda g: g.score)
+        return g.position @ ctx.up - ctx.support_height
+
+    assert best_height(AntipodalConfig()) == pytest.approx(0.115, abs=0.03)
+    assert best_height(AntipodalConfig(round_height_penalty=0.0)) < 0.06  # unpenalised ties: the lowest slice
+
+
+def test_a_box_has_no_round_cross_section():
+    _, _, ctx = _context("standard", "orange_cube", target="orange_cube")
+    p = AntipodalGraspProposer()
+    assert len(p._round_pairs(ctx.object_points, ctx.up, ctx.camera_position, ctx.support_height)[0]) == 0
+
+
+def test_round_chords_stay_inside_the_friction_cone():
+    with pytest.raises(InvalidInputError, match="friction cone"):
+        AntipodalConfig(round_offsets=(0.0, 0.7))
 
 
 def test_jaw_span_fits_the_open_dex3():

@@ -2,7 +2,9 @@
 AnyGrasp, filtered to the object's mask).
 
 - :class:`AntipodalGraspProposer` (default, CPU, no learned weights): contact pairs on the visible surface
-  whose normals lie inside each other's friction cones, jaw width within the Dex-3's span, approach
+  whose normals lie inside each other's friction cones, pairs completed across the hidden side (as a
+  vertical prism, or through the centre of a round cross-section fitted to the visible arc), jaw width
+  within the Dex-3's span, approach
   directions around the pair's axis from the camera's side, each gripper checked against the support
   plane and every other point of the cloud.
 - :class:`AnyGraspProposer`: an adapter for the AnyGrasp SDK (``gsnet``; licensed, not on PyPI), for users
@@ -81,6 +83,23 @@ class AntipodalConfig:
     max_width: float = 0.10
     completion_tube: float = 0.006  # m; points this close to a completed pair's line count as its far side
     completion_weight: float = 0.8  # score factor of completed (one side hidden) pairs
+    # round completion (ours): a horizontal slice of the visible points that lies on a circle arc is taken
+    # as a round cross-section, and pairs across it (diameters and chords) are added in several horizontal
+    # directions — the hidden far side of a can, bottle or apple, which the prism completion underestimates
+    round_slice: float = 0.01  # m, thickness of a horizontal slice
+    round_step: float = 0.01  # m between slice centres
+    round_min_points: int = 10  # visible points a slice needs for a circle fit
+    round_max_rms: float = 0.002  # m, RMS distance of the slice's points from the fitted circle
+    round_min_arc_deg: float = 90.0  # the visible arc must span this much of the circle (constrains the fit)
+    round_axes: int = 6  # closing axes through the centre, evenly spread over 180°
+    # chords parallel to each axis, offset towards the camera by these fractions f of the radius: the jaw's
+    # fingers are shorter than a wide object's radius, so the palm would hit it on a diameter. A chord's
+    # contact normals lie asin(f) off its axis, so f ≤ sin(atan μ) = 0.51 keeps them inside the cone
+    round_offsets: tuple[float, ...] = (0.0, 0.3, 0.5)
+    round_weight: float = 0.9  # score factor of round-completed pairs (times the fit's quality)
+    # score lost by a round slice at the object's top or bottom against one at its middle height (about
+    # where its mass is: the grip's torque is least there); without it the lowest slice won the ties
+    round_height_penalty: float = 0.3
     max_pairs: int = 250  # antipodal pairs kept (the best ones, spread over the object) before approaches
     approaches_per_pair: int = 8  # approach directions sampled around each pair's axis
     # gripper proxy in the grasp frame (m): fingers from x = −finger_back to +finger_tip, thickness along
@@ -107,12 +126,43 @@ class AntipodalConfig:
                      "palm_depth", "palm_half_height", "context_radius"):
             if not getattr(self, name) > 0:
                 raise InvalidInputError(f"{name} must be positive, got {getattr(self, name)}")
-        if min(self.max_points, self.max_pairs, self.approaches_per_pair, self.max_grasps) < 1:
+        cone_sin = math.sin(math.atan(self.friction_coefficient))
+        if not 0.0 <= self.round_height_penalty <= 1.0:
+            raise InvalidInputError(f"round_height_penalty must lie in [0, 1], got {self.round_height_penalty}")
+        if not all(0.0 <= f <= cone_sin + 1e-9 for f in self.round_offsets):
+            raise InvalidInputError(f"round_offsets must lie in [0, sin(atan μ) = {cone_sin:.3f}] (chord contacts "
+                                    f"inside the friction cone), got {self.round_offsets}")
+        if not (self.round_slice > 0 and self.round_step > 0 and self.round_max_rms > 0 and 0 < self.round_min_arc_deg <= 360):
+            raise InvalidInputError("round completion: slice, step and RMS must be positive, the arc in (0, 360]°")
+        if min(self.max_points, self.max_pairs, self.approaches_per_pair, self.max_grasps, self.round_axes,
+               self.round_min_points) < 1:
             raise InvalidInputError("point, pair, approach and grasp counts must be at least 1")
 
     @property
     def cone_cos(self) -> float:
         return math.cos(math.atan(self.friction_coefficient))
+
+
+def fit_circle(xy: NDArray) -> tuple[NDArray[np.float64], float, float]:
+    """Least-squares circle (Kåsa) through 2-D points: (centre, radius, RMS distance of the points)."""
+    xy = np.asarray(xy, float)
+    A = np.column_stack([2 * xy, np.ones(len(xy))])
+    b = (xy**2).sum(axis=1)
+    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
+    centre = sol[:2]
+    r2 = sol[2] + centre @ centre
+    if r2 <= 0:
+        return centre, 0.0, float("inf")
+    radius = math.sqrt(r2)
+    rms = float(np.sqrt(np.mean((np.linalg.norm(xy - centre, axis=1) - radius) ** 2)))
+    return centre, radius, rms
+
+
+def _arc_span_deg(xy: NDArray, centre: NDArray) -> float:
+    """Angle (deg) the points cover around ``centre``: 360° minus the largest empty gap."""
+    ang = np.sort(np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0]))
+    gaps = np.diff(np.concatenate([ang, ang[:1] + 2 * np.pi]))
+    return float(np.degrees(2 * np.pi - gaps.max()))
 
 
 def _orthonormal_basis(a: NDArray) -> tuple[NDArray, NDArray]:
@@ -136,11 +186,13 @@ class AntipodalGraspProposer:
         if len(obj) < 10:
             raise PerceptionError(f"the object has only {len(obj)} valid depth points; too few to grasp")
         obj = obj[voxel_downsample(obj, c.voxel)]
+        rounds = self._round_pairs(obj, up, np.asarray(ctx.camera_position, float), ctx.support_height)
         if len(obj) > c.max_points:
             obj = obj[np.sort(rng.choice(len(obj), c.max_points, replace=False))]
         normals, _ = estimate_normals(obj, np.asarray(ctx.camera_position, float), k=c.normal_neighbours)
 
-        centre, axis, width, quality = self._pairs(obj, normals, up, rng)
+        centre, axis, width, quality = (np.concatenate([v, w]) for v, w in
+                                        zip(self._pairs(obj, normals, up, rng), rounds))
         if len(centre) == 0:
             return []
 
@@ -221,6 +273,55 @@ class AntipodalGraspProposer:
             keep = rng.choice(len(centre), c.max_pairs, replace=False, p=p / p.sum())
             centre, axis, width, quality = centre[keep], axis[keep], width[keep], quality[keep]
         return centre, axis, width, quality
+
+    def _round_pairs(self, obj: NDArray, up: NDArray, camera: NDArray, support_height: float
+                     ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """Pairs through the centres of round horizontal cross-sections (centre, unit axis, width, quality).
+
+        Each slice of the visible points is fitted with a circle; a slice whose points lie on it (RMS ≤
+        ``round_max_rms``) over an arc of at least ``round_min_arc_deg``, whose diameter the jaw spans and
+        whose centre lies beyond the arc as seen from the camera (a convex surface facing it) gives
+        ``round_axes`` axis directions; along each, chords offset from the centre towards the camera by
+        ``round_offsets`` × r, scored by the fit, by the chord's share of the diameter and by the slice's
+        distance from the middle height between the support and the object's top.
+        """
+        c = self.cfg
+        empty = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+        e1, e2 = _orthonormal_basis(up[None])
+        e1, e2 = e1[0], e2[0]
+        h = obj @ up
+        xy = np.column_stack([obj @ e1, obj @ e2])
+        cam_xy = np.array([camera @ e1, camera @ e2])
+        mid, half_height = (support_height + h.max()) / 2, max((h.max() - support_height) / 2, 1e-3)
+        out: list[tuple[NDArray, NDArray, float, float]] = []
+        for z in np.arange(h.min() + c.round_slice / 2, h.max() - c.round_slice / 2 + 1e-9, c.round_step):
+            sl = np.abs(h - z) <= c.round_slice / 2
+            if sl.sum() < c.round_min_points:
+                continue
+            centre, r, rms = fit_circle(xy[sl])
+            if not (c.min_width <= 2 * r <= c.max_width and rms <= c.round_max_rms):
+                continue
+            if _arc_span_deg(xy[sl], centre) < c.round_min_arc_deg:
+                continue
+            if np.linalg.norm(centre - cam_xy) <= np.linalg.norm(xy[sl] - cam_xy, axis=1).mean():
+                continue  # a concave arc (the inside of a bowl) or a fit behind the camera's view
+            q = c.round_weight * (1.0 - rms / c.round_max_rms)
+            q *= 1.0 - c.round_height_penalty * min(1.0, abs(z - mid) / half_height)
+            p = centre[0] * e1 + centre[1] * e2 + z * up
+            to_cam = camera - p
+            for k in range(c.round_axes):
+                t = np.pi * k / c.round_axes
+                a = math.cos(t) * e1 + math.sin(t) * e2
+                n = np.cross(up, a)
+                n = n if n @ to_cam >= 0 else -n
+                for f in c.round_offsets:
+                    half = r * math.sqrt(1.0 - f * f)
+                    if 2 * half >= c.min_width:
+                        out.append((p + f * r * n, a, 2 * half, q * half / r))
+        if not out:
+            return empty
+        return (np.array([o[0] for o in out]), np.array([o[1] for o in out]), np.array([o[2] for o in out]),
+                np.array([o[3] for o in out]))
 
     def _gripper_boxes(self, width: NDArray) -> tuple[NDArray, NDArray]:
         """Lower and upper corners (n×3×3: left finger, right finger, palm) of the gripper proxy."""
