@@ -94,8 +94,10 @@ class AntipodalConfig:
     round_axes: int = 6  # closing axes through the centre, evenly spread over 180°
     # chords parallel to each axis, offset towards the camera by these fractions f of the radius: the jaw's
     # fingers are shorter than a wide object's radius, so the palm would hit it on a diameter. A chord's
-    # contact normals lie asin(f) off its axis, so f ≤ sin(atan μ) = 0.51 keeps them inside the cone
-    round_offsets: tuple[float, ...] = (0.0, 0.3, 0.5)
+    # contact normals lie asin(f) off its axis, so f ≤ sin(atan μ) = 0.51 keeps them inside the cone.
+    # (0, 0.3, 0.5) put the Dex-3's palm against 8.5 cm hand-soap bottles at f = 0.3 (3/3 not reached; the
+    # jaw proxy's palm is square to the approach, the Dex-3's is turned 45°); bench: same totals, soap 3/3
+    round_offsets: tuple[float, ...] = (0.0, 0.5)
     round_weight: float = 0.9  # score factor of round-completed pairs (times the fit's quality)
     # score lost by a round slice at the object's top or bottom against one at its middle height (about
     # where its mass is: the grip's torque is least there); without it the lowest slice won the ties
