@@ -11,7 +11,7 @@ from _perception_scene import rendered, to_world
 
 from hero.errors import HeroError, InvalidInputError, PerceptionError
 from hero.perception.grasp_proposer import (
-    AntipodalConfig, AntipodalGraspProposer, AnyGraspProposer, GraspContext, GraspProposer, fit_circle,
+    AntipodalConfig, AntipodalGraspProposer, AnyGraspProposer, Grasp, GraspContext, GraspProposer, fit_circle,
 )
 from hero.perception.pointcloud import cloud_from_frame, support_height
 from hero.perception.sim_labels import SceneLabels
@@ -140,6 +140,21 @@ def test_a_box_has_no_round_cross_section():
 def test_round_chords_stay_inside_the_friction_cone():
     with pytest.raises(InvalidInputError, match="friction cone"):
         AntipodalConfig(round_offsets=(0.0, 0.7))
+
+
+@pytest.mark.parametrize("z_up", [True, False])
+def test_a_pitched_grasp_keeps_its_contacts_and_approaches_more_steeply(z_up):
+    T = np.eye(4)
+    if not z_up:  # the same level jaw with its closing axis reversed: z points down
+        T[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    T[:3, 3] = [0.4, -0.1, 0.05]
+    g = Grasp(T, 0.07, 0.6)
+    p = g.pitched_down(np.deg2rad(30.0), np.array([0.0, 0.0, 1.0]))
+    assert np.allclose(p.position, g.position) and np.allclose(p.closing_axis, g.closing_axis)
+    assert p.width == g.width and p.score == g.score
+    assert p.approach[2] == pytest.approx(-0.5)  # 30° below the horizontal
+    R = p.T_base_grasp[:3, :3]
+    assert np.allclose(R.T @ R, np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
 
 
 def test_jaw_span_fits_the_open_dex3():

@@ -93,3 +93,25 @@ def test_cli_scenes_lists_scenes_and_objects(capsys):
     assert main(["scenes"]) == 0
     out = capsys.readouterr().out
     assert "clutter_cans" in out and "coke_can" in out and "office_kitchen" in out
+
+
+def test_a_grasp_near_the_table_is_approached_more_steeply_instead_of_raised():
+    # seed 0's red apple on the short table: the selected level grasp would put the hand inside the table's
+    # clearance; 15° steeper, the same contacts clear it, where raising moved them above the equator
+    from hero.robot.g1 import Hand
+    from hero.sim.camera import HeadCamera
+
+    episode = GraspEpisode(GraspConfig(scene="short", object="red_apple", seed=0))
+    with HeadCamera(episode.plant.model, episode.camera_cfg) as camera:
+        frame = episode.capture(camera)
+    obs = episode.plant.read()
+    palms = {h: episode.kinematics.T_pelvis_palm(h, obs.q)[:3, 3] for h in Hand}
+    perception = episode.pipeline.run(frame, episode.query, palm_positions_base=palms)
+    episode.loop.odometry.reset(obs)
+    T_heading_pelvis = episode.loop.odometry.T_heading_pelvis(obs)
+    dex3, T_grasp, T_pre, raised, pitch, tried = episode._feasible_grasp(perception, palms, obs, T_heading_pelvis)
+    assert pitch > 0 and raised == 0.0
+    level = perception.dex3.grasp
+    assert np.allclose(dex3.grasp.position, level.position) and np.allclose(dex3.grasp.closing_axis, level.closing_axis)
+    up = perception.geometry.up
+    assert dex3.grasp.approach @ up < level.approach @ up - 0.2  # steeper, about 15°

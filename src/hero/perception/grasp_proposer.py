@@ -49,6 +49,19 @@ class Grasp:
     def closing_axis(self) -> NDArray[np.float64]:
         return self.T_base_grasp[:3, 1]
 
+    def pitched_down(self, angle: float, up: NDArray) -> "Grasp":
+        """The same jaw contacts approached ``angle`` (rad) further downwards: the grasp frame turned about
+        its closing axis through the grasp point, the gripper rising behind it."""
+        y = self.closing_axis
+        u = np.asarray(up, float) / np.linalg.norm(up)
+        # turning about +y by θ moves x towards −z (z = x × y); choose the sign that lowers the approach
+        sign = 1.0 if self.T_base_grasp[:3, 2] @ u >= 0 else -1.0
+        c, s = math.cos(sign * angle), math.sin(sign * angle)
+        R_y = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        T = self.T_base_grasp.copy()
+        T[:3, :3] = self.T_base_grasp[:3, :3] @ R_y
+        return Grasp(T, self.width, self.score)
+
 
 @dataclass(frozen=True, eq=False)
 class GraspContext:

@@ -43,6 +43,10 @@ MAX_GRASP_CANDIDATES = 6  # ranked grasps tried before "unreachable" (ours)
 PREGRASP_FRACTIONS = (1.0, 0.5)  # of the retargeted pre-grasp back-off, tried in turn (ours)
 GRASP_HAND_CLEARANCE = 0.005  # m between the hand and the table while grasping (ours; reaching keeps 2 cm)
 GRASP_RAISE_MARGIN = 0.005  # m above that clearance when a grasp is raised off the table (tracking error)
+# a grasp whose hand would come nearer the table than its clearance is first approached more steeply — the
+# same jaw contacts, the palm higher behind them — at these extra downward pitches, and raised only when none
+# clears (ours: raising a level grasp on an apple put the fingers above its equator, which pressed it out)
+GRASP_PITCHES = tuple(np.deg2rad(a) for a in (15.0, 30.0, 45.0))
 PHASES = ("perceive", "pregrasp", "approach", "close", "lift", "hold", "done")
 
 
@@ -104,6 +108,7 @@ class GraspResult:
     grasp_pose_base: list | None = None  # T_base_palm the loop reached for (retargeted, raised clear of the table)
     pregrasp_required: bool = False
     grasp_raised_m: float = 0.0  # the palm target raised this much to clear the table top
+    grasp_pitch_deg: float = 0.0  # the grasp approached this much more steeply to clear the table top
     grasp_candidates_tried: int = 0  # ranked grasps checked until one was reachable without collision
     translation_error_cm: float | None = None  # true palm vs grasp goal when the hand started closing
     rotation_error_deg: float | None = None
@@ -226,11 +231,12 @@ class GraspEpisode:
         res.timings_s["ik_check"] = time.perf_counter() - t
         if isinstance(choice, str):
             return self._fail(res, "unreachable", choice + "; the robot did not move", wall0), log, perception, frame
-        dex3, T_grasp, T_pre, raised, res.grasp_candidates_tried = choice
+        dex3, T_grasp, T_pre, raised, pitch, res.grasp_candidates_tried = choice
         hand = dex3.hand
         res.hand = hand.value
         res.pregrasp_required = bool(dex3.pregrasp_required)
         res.grasp_raised_m = raised
+        res.grasp_pitch_deg = float(np.rad2deg(pitch))
         res.grasp_pose_base = np.round(np.linalg.inv(T_heading_pelvis) @ T_grasp, 6).tolist()
         object0 = self.object_pose()
 
@@ -355,30 +361,33 @@ class GraspEpisode:
         return self._finish(res, wall0), log, perception, frame
 
     def _feasible_grasp(self, perception: PerceptionResult, palms: dict, obs, T_heading_pelvis: np.ndarray):
-        """(Dex-3 grasp, T_heading_grasp, T_heading_pregrasp, raise, candidates tried) of the best-ranked grasp
-        whose grasp and pre-grasp have collision-free IK solutions, or why none has."""
+        """(Dex-3 grasp, T_heading_grasp, T_heading_pregrasp, raise, extra pitch, candidates tried) of the
+        best-ranked grasp whose grasp and pre-grasp have collision-free IK solutions, or why none has."""
         pipe, grasps, geometry = self.pipeline, list(perception.grasps), perception.geometry
         dex3 = perception.dex3
         why = []
         for k in range(MAX_GRASP_CANDIDATES):
             if k > 0:
-                grasps = [g for g in grasps if g is not dex3.grasp]
+                grasps = [g for g in grasps if g is not selected]
                 try:
                     sel = select_grasp(grasps, geometry, dex3.hand, palms[dex3.hand], pipe.selection)
                 except NoGraspError:
                     break
                 dex3 = retarget_to_dex3(sel.grasp, dex3.hand, palms[dex3.hand], pipe.retarget)
+            selected = dex3.grasp  # as proposed (a steeper approach to it is a new Grasp)
             T_grasp = T_heading_pelvis @ dex3.T_base_palm
             T_pre = T_heading_pelvis @ dex3.T_base_pregrasp
             quick = quick_reachability(dex3.hand, T_grasp)  # batched relaxed solve: a fast, sure "no"
             if not quick.reachable:
                 why.append(f"grasp {k + 1}: {quick.reason}")
                 continue
+            dex3, T_grasp, pitch = self._steeper_if_near_table(dex3, T_grasp, palms, obs, T_heading_pelvis, geometry.up)
             sol, raised = self._clear_of_table(T_grasp, dex3.hand, obs, T_heading_pelvis, 0.5 * geometry.height)
             if not sol.success or self._in_collision(sol):
                 why.append(f"grasp {k + 1}: " + ("no IK solution within tolerance (residual "
                            f"{100 * sol.translation_residual:.1f} cm)" if not sol.success else "every IK solution collides"))
                 continue
+            T_pre = T_heading_pelvis @ dex3.T_base_pregrasp
             T_grasp[2, 3] += raised
             T_pre[2, 3] += raised
             if dex3.pregrasp_required:
@@ -394,28 +403,51 @@ class GraspEpisode:
                 else:
                     why.append(f"grasp {k + 1}: the pre-grasp has no collision-free IK solution")
                     continue
-            return dex3, T_grasp, T_pre, raised, k + 1
+            return dex3, T_grasp, T_pre, raised, pitch, k + 1
         return "no selected grasp is reachable without collision (" + "; ".join(why) + ")"
 
     def _in_collision(self, sol) -> bool:
         return self.reach_planner.world.in_collision(sol.q_body, sol.T_heading_pelvis)
 
+    def _solve(self, T_grasp: np.ndarray, hand: Hand, obs, T_heading_pelvis: np.ndarray):
+        """Collision-free whole-body IK for a palm goal."""
+        return self.loop.ik.solve(T_grasp, hand, obs.q, T_heading_pelvis, waist=self.cfg.loop.waist,
+                                  accept=lambda s: not self._in_collision(s))
+
+    def _table_rise(self, sol) -> float:
+        """How far (m) the hand of an IK solution must rise to keep its clearance from the obstacles (0: clear)."""
+        hits = [h for h in self.reach_planner.world.contacts(sol.q_body, sol.T_heading_pelvis)
+                if h.geom1.startswith("obstacle") or h.geom2.startswith("obstacle")]
+        return max(h.clearance - h.distance for h in hits) + GRASP_RAISE_MARGIN if hits else 0.0
+
+    def _steeper_if_near_table(self, dex3, T_grasp: np.ndarray, palms: dict, obs, T_heading_pelvis: np.ndarray,
+                               up_base: np.ndarray):
+        """(Dex-3 grasp, T_heading_grasp, extra pitch in rad): the grasp as selected when its hand clears the
+        table, else the first of ``GRASP_PITCHES`` steeper approaches to the same contacts whose does."""
+        sol = self._solve(T_grasp, dex3.hand, obs, T_heading_pelvis)
+        if not sol.success or self._table_rise(sol) == 0.0:
+            return dex3, T_grasp, 0.0
+        for pitch in GRASP_PITCHES:
+            d = retarget_to_dex3(dex3.grasp.pitched_down(pitch, up_base), dex3.hand, palms[dex3.hand],
+                                 self.pipeline.retarget)
+            T = T_heading_pelvis @ d.T_base_palm
+            s = self._solve(T, d.hand, obs, T_heading_pelvis)
+            if s.success and not self._in_collision(s) and self._table_rise(s) == 0.0:
+                return d, T, pitch
+        return dex3, T_grasp, 0.0
+
     def _clear_of_table(self, T_grasp: np.ndarray, hand: Hand, obs, T_heading_pelvis: np.ndarray, max_raise: float):
         """(IK solution, height in m to raise the palm by) so that the hand keeps its clearance from the
         obstacles at the grasp; the raise is capped at ``max_raise``."""
-        ik, world = self.loop.ik, self.reach_planner.world
         raised = 0.0
         T = T_grasp.copy()
         for _ in range(5):
-            sol = ik.solve(T, hand, obs.q, T_heading_pelvis, waist=self.cfg.loop.waist,
-                           accept=lambda s: not self._in_collision(s))
+            sol = self._solve(T, hand, obs, T_heading_pelvis)
             if not sol.success:
                 return sol, raised
-            hits = [h for h in world.contacts(sol.q_body, sol.T_heading_pelvis)
-                    if h.geom1.startswith("obstacle") or h.geom2.startswith("obstacle")]
-            if not hits:
+            need = self._table_rise(sol)
+            if need == 0.0:
                 return sol, raised
-            need = max(h.clearance - h.distance for h in hits) + GRASP_RAISE_MARGIN
             if raised + need > max_raise:
                 return sol, raised
             raised += need
