@@ -120,3 +120,27 @@ def test_odometry_training_also_reports_the_standing_start_error(ds):
     assert len(xi.history["val_start_translation_m"]) == 2
     with pytest.raises(InvalidInputError, match="start-anchor"):
         ModelConfig(kind="odometry", start_anchor_fraction=1.5)
+
+
+@pytest.mark.parametrize("both_legs,imu", [(True, False), (True, True), (False, True)])
+def test_loop_estimator_feeds_xi_the_inputs_it_was_trained_on(ds, both_legs, imu):
+    from hero.estimation.learned import OdometryData, checkpoint_name, odometry_fk
+
+    cfg = ModelConfig(kind="odometry", side="left", hidden=16, epochs=1, pairs_per_epoch=300, both_legs=both_legs, imu=imu)
+    assert cfg.input_dim == 12 + 12 * both_legs + 6 * imu + 9
+    assert checkpoint_name("odometry", "left", True, imu, both_legs) == (
+        "odometry" + "_legs" * both_legs + "_imu" * imu + "_left")
+    xi = train_model(ds, cfg)
+    d = OdometryData(ds, cfg)
+    a = ds.arrays
+    quat = np.array([0.99, 0.05, -0.08, 0.0]) / np.linalg.norm([0.99, 0.05, -0.08, 0.0])
+    obs = [Proprioception(0.0, a["q"][i], np.zeros(29), {}, quat if i else np.array([1.0, 0, 0, 0]), np.zeros(3))
+           for i in (0, 37)]
+    odo = LearnedLegOdometry(Kinematics(), xi)
+    odo.reset(obs[0])
+    kin = Kinematics()
+    O_fk = odometry_fk(kin.T_pelvis_sole(Hand.LEFT, obs[0].q), kin.T_pelvis_sole(Hand.LEFT, obs[1].q))
+    d.quat_imu = np.tile([1.0, 0, 0, 0], (len(ds), 1))
+    d.quat_imu[37] = quat
+    expected = xi.predict(d.features(np.array([0]), np.array([37]))[0], O_fk)
+    np.testing.assert_allclose(odo.T_pelvis0_pelvis(obs[1]), expected, atol=1e-9)

@@ -22,9 +22,11 @@ from hero.errors import InvalidInputError
 from hero.geometry import rotation_angle
 
 METHODS = ("analytical", "calibrated", "learned_direct", "learned_residual")
-EXTRA = ("learned_residual_imu",)  # ours, not in the paper: ξ that also sees the IMU's gravity direction
+# ours, not in the paper: ξ that also sees the other leg's encoders, or the IMU's gravity direction
+EXTRA = ("learned_residual_legs", "learned_residual_imu")
 LABELS = {"analytical": "Analytical FK", "calibrated": "Kinematic calibration",
           "learned_direct": "Learned FK, no residual", "learned_residual": "Learned FK (residual η / ξ)",
+          "learned_residual_legs": "ξ with both legs (ours, not in the paper)",
           "learned_residual_imu": "ξ + IMU gravity (ours, not in the paper)"}
 
 
@@ -124,12 +126,13 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
     save_calibration(cal_leg, out / f"calibration_leg_{leg.value}.json")
     chain, p = cal_leg.chain, cal_leg.params
     xi_models = {}
-    for method, residual, imu in (("learned_direct", False, False), ("learned_residual", True, False),
-                                  ("learned_residual_imu", True, True)):
-        stem = checkpoint_name("odometry", leg.value, residual, imu)
+    for method, residual, imu, legs in (("learned_direct", False, False, False), ("learned_residual", True, False, False),
+                                        ("learned_residual_legs", True, False, True),
+                                        ("learned_residual_imu", True, True, False)):
+        stem = checkpoint_name("odometry", leg.value, residual, imu, legs)
         model = _load(models, stem)
         if model is None:
-            if not imu:
+            if method in METHODS:
                 missing.append(stem)
             continue
         loaded[stem] = xi_models[method] = model
@@ -141,10 +144,8 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
         errs[part]["analytical"].append(pose_errors(O_fk, O_true))
         O_cal = chain.forward(od.state[m], p) @ inverse(chain.forward(od.state[k], p))
         errs[part]["calibrated"].append(pose_errors(O_cal, O_true))
-        y = np.concatenate([od.state[k], od.state[m]], -1)
-        y_imu = np.concatenate([y, od.gravity[k], od.gravity[m]], -1)
         for method, model in xi_models.items():
-            x = y_imu if model.config.imu else y
+            x = od.features(m, k, model.config)
             errs[part][method].append(pose_errors(model.predict(x, O_fk if model.config.residual else None), O_true))
 
     # ---------------------------------------------------------------- summary
@@ -204,13 +205,14 @@ def _targets(rows: dict, timing: dict) -> list[dict]:
         gain = None if ours is None or not ana else 1 - ours / ana
         out.append({"target": f"learned {key} ≥ {FK_MIN_IMPROVEMENT:.0%} below analytical", "value": gain,
                     "met": gain is not None and gain >= FK_MIN_IMPROVEMENT})
-    imu = rows.get("learned_residual_imu", {})
-    for key in ("odom_cm", "odom_deg"):
-        if imu.get(key) is not None:
-            v, ana = imu[key], rows["analytical"][key]
-            out.append({"target": f"ξ + IMU {key} ≤ {paper[key]} (our variant)", "value": v, "met": v <= paper[key]})
-            out.append({"target": f"ξ + IMU {key} ≥ {FK_MIN_IMPROVEMENT:.0%} below analytical (our variant)",
-                        "value": 1 - v / ana, "met": 1 - v / ana >= FK_MIN_IMPROVEMENT})
+    for method, label in (("learned_residual_legs", "ξ both legs"), ("learned_residual_imu", "ξ + IMU")):
+        variant = rows.get(method, {})
+        for key in ("odom_cm", "odom_deg"):
+            if variant.get(key) is not None:
+                v, ana = variant[key], rows["analytical"][key]
+                out.append({"target": f"{label} {key} ≤ {paper[key]} (our variant)", "value": v, "met": v <= paper[key]})
+                out.append({"target": f"{label} {key} ≥ {FK_MIN_IMPROVEMENT:.0%} below analytical (our variant)",
+                            "value": 1 - v / ana, "met": 1 - v / ana >= FK_MIN_IMPROVEMENT})
     for key in ("eta_ms", "xi_ms"):
         v = timing.get(key)
         out.append({"target": f"{key[:-3]} inference ≤ {FK_INFERENCE_BUDGET_MS} ms per call (median)", "value": v,

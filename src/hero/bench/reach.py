@@ -53,6 +53,7 @@ ESTIMATOR_SETS: dict[str, tuple[str, str]] = {
     "learned/learned": ("learned", "learned"),
     "mocap/mocap": ("mocap", "mocap"),
     "learned/learned_imu": ("learned", "learned_imu"),  # ours: ξ with the IMU's gravity direction
+    "learned/learned_legs": ("learned", "learned_legs"),  # ours: ξ with both legs' encoders
 }
 _PAPER_TABLE4_NAMES = {"fk/fk": "FK / FK", "learned/fk": "Ours / FK", "fk/learned": "FK / Ours",
                        "learned/learned": "Ours / Ours", "mocap/mocap": "MoCap / MoCap"}
@@ -116,11 +117,11 @@ class ReachBenchConfig:
             if ee == "learned":
                 need |= set(end_effector_checkpoints(self.models).values())
             if odo.startswith("learned"):
-                need.add(odometry_checkpoint(self.models, imu=odo == "learned_imu"))
+                need.add(odometry_checkpoint(self.models, imu=odo == "learned_imu", both_legs=odo == "learned_legs"))
         missing = sorted(p.name for p in need if not p.is_file())
         if missing:
             raise InvalidInputError(f"{self.models} lacks {', '.join(missing)}; train them with "
-                                    "`hero train fk` and `hero train odometry` (--imu for the _imu model)")
+                                    "`hero train fk` and `hero train odometry` (--imu for the _imu model, --both-legs for _legs)")
 
     def groups(self) -> list[tuple[str, str, str]]:
         """(controller, ablation, estimators) of every reported row. The ablations run for the first controller
@@ -353,7 +354,8 @@ def _twin_tables(cfg: ReachBenchConfig, results: dict[str, dict[str, Any]]) -> t
         oracle = results.get(_group_name(cfg, c, "full", "mocap/mocap"))
         mean = lambda r: (r or {}).get("translation_cm", {}).get("mean")  # noqa: E731
         # the paper's η / ξ, then ours with ξ + IMU gravity (not in the paper's Table 4)
-        for e, label in (("learned/learned", "learned/learned"), ("learned/learned_imu", "learned/ξ+IMU (ours)")):
+        for e, label in (("learned/learned", "learned/learned"), ("learned/learned_legs", "learned/ξ both legs (ours)"),
+                         ("learned/learned_imu", "learned/ξ+IMU (ours)")):
             learned = results.get(_group_name(cfg, c, "full", e))
             if mean(learned) is None:
                 continue

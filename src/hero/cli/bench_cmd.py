@@ -28,10 +28,12 @@ def add_parser(sub) -> None:
     r.add_argument("--robot", default=None,
                    help="run on the digital twin (twin = twin-a | twin-b | twin-c | twin:<seed>): paper Tables 4 and 5")
     r.add_argument("--estimators", nargs="+", default=None,
-                   choices=["fk/fk", "learned/fk", "fk/learned", "learned/learned", "mocap/mocap", "learned/learned_imu"],
+                   choices=["fk/fk", "learned/fk", "fk/learned", "learned/learned", "mocap/mocap", "learned/learned_imu",
+                            "learned/learned_legs"],
                    help="EE estimate / base odometry sets on the twin (default: the five rows of paper Table 4)")
     r.add_argument("--ablate-with", nargs="+", default=None,
-                   choices=["fk/fk", "learned/fk", "fk/learned", "learned/learned", "mocap/mocap", "learned/learned_imu"],
+                   choices=["fk/fk", "learned/fk", "fk/learned", "learned/learned", "mocap/mocap", "learned/learned_imu",
+                            "learned/learned_legs"],
                    help="on the twin, the estimator sets the ablations run with (default: learned/learned)")
     r.add_argument("--models", default=None,
                    help="`hero train` folder with the learned η / ξ checkpoints (twin; default: runs/train)")

@@ -24,6 +24,8 @@ def add_parser(sub) -> None:
             t.add_argument("--leg", default="left", choices=["left", "right"])
             t.add_argument("--imu", action="store_true",
                            help="also feed the IMU gravity direction at t and 0 (not in the paper; see docs/decisions.md)")
+            t.add_argument("--both-legs", action="store_true",
+                           help="also feed the other leg's encoders at t and 0 (not in the paper; see docs/decisions.md)")
             t.add_argument("--start-anchor-fraction", type=float, default=None,
                            help="share of training pairs that begin where a trajectory starts, the robot standing "
                                 "(default: 0.3; 0 = uniform pairs only)")
@@ -55,8 +57,8 @@ def run(args: argparse.Namespace) -> int:
     for side in sides:
         cfg = ModelConfig(kind=args.kind, residual=residual, side=side, hidden=args.hidden, epochs=epochs,
                           seed=args.seed, pairs_per_epoch=20_000 if args.quick else 100_000,
-                          imu=getattr(args, "imu", False), **extra)
-        stem = checkpoint_name(args.kind, side, residual, cfg.imu)
+                          imu=getattr(args, "imu", False), both_legs=getattr(args, "both_legs", False), **extra)
+        stem = checkpoint_name(args.kind, side, residual, cfg.imu, cfg.both_legs)
         with tqdm(total=epochs, desc=stem, unit="epoch", file=sys.stderr) as bar:
             def progress(epoch: int, last: dict) -> None:
                 bar.set_postfix(val_cm=f"{100 * last['val_translation_m']:.2f}",

@@ -61,6 +61,9 @@ class ModelConfig:
     # ξ only: also feed the IMU's gravity direction at t and at 0 (6 inputs). Not in the paper, whose ξ sees
     # the legs alone; here the box feet rock on the floor, which leg encoders cannot see (issue 5 note).
     imu: bool = False
+    # ξ only: also feed the other leg's encoders at t and 0 (12 inputs). Not in the paper, whose ξ sees one leg;
+    # with both soles planted, the two legs together constrain the stance foot's tilt that one leg cannot see.
+    both_legs: bool = False
     pairs_per_epoch: int = 100_000
     start_anchor_fraction: float = START_ANCHOR_FRACTION  # ξ only: training pairs anchored at a standing start
     seed: int = 0
@@ -89,13 +92,29 @@ class ModelConfig:
     def input_dim(self) -> int:
         if self.kind == "fk":
             return 10 + (9 if self.residual else 0)
-        return 12 + (6 if self.imu else 0) + (9 if self.residual else 0)
+        return 12 + (12 if self.both_legs else 0) + (6 if self.imu else 0) + (9 if self.residual else 0)
 
 
-def checkpoint_name(kind: str, side: str, residual: bool, imu: bool = False) -> str:
+def checkpoint_name(kind: str, side: str, residual: bool, imu: bool = False, both_legs: bool = False) -> str:
     """File stem `hero bench fk` looks for: fk_right, fk_direct_right, odometry_left, odometry_direct_left,
-    odometry_imu_left (ξ with the IMU's gravity direction)."""
-    return f"{kind}{'' if residual else '_direct'}{'_imu' if imu else ''}_{side}"
+    odometry_imu_left (ξ with the IMU's gravity direction), odometry_legs_left (ξ with both legs)."""
+    return f"{kind}{'' if residual else '_direct'}{'_legs' if both_legs else ''}{'_imu' if imu else ''}_{side}"
+
+
+def odometry_parts(q_body: NDArray, quat_imu: NDArray, cfg: ModelConfig) -> list[NDArray]:
+    """ξ's per-instant inputs: the leg's encoders, then the other leg's (``both_legs``), then the IMU's gravity
+    direction (``imu``); ξ sees each at t and at 0 (:func:`odometry_inputs`)."""
+    parts = [leg_state(q_body, cfg.hand)]
+    if cfg.both_legs:
+        parts.append(leg_state(q_body, Hand.RIGHT if cfg.hand is Hand.LEFT else Hand.LEFT))
+    if cfg.imu:
+        parts.append(gravity_in_pelvis(quat_imu))
+    return parts
+
+
+def odometry_inputs(parts_t: list[NDArray], parts_0: list[NDArray]) -> NDArray:
+    """(y_t, y_0, [other_t, other_0], [g_t, g_0]): each part at t, then at 0."""
+    return np.concatenate([v for pair in zip(parts_t, parts_0) for v in pair], axis=-1)
 
 
 # ---------------------------------------------------------------------- features
@@ -258,6 +277,7 @@ class OdometryData:
         self.gravity = gravity_in_pelvis(a["quat_imu"])
         self.T_pelvis_sole = leg_chain(leg).forward(self.state)
         self.T_room_pelvis = a["T_room_pelvis"]
+        self.q, self.quat_imu = a["q"], a["quat_imu"]
         self.traj = ds.trajectory_id()
         self.max_gap = int(round(cfg.max_pair_gap_s * float(ds.metadata.get("control_rate_hz", 50))))
         self.train, self.val = ds.split("train"), ds.split("val")
@@ -286,12 +306,16 @@ class OdometryData:
         m, k = self.pairs(idx, n or self.cfg.pairs_per_epoch, rng, start_fraction)
         return self.pair_samples(m, k)
 
+    def features(self, m: NDArray, k: NDArray, cfg: ModelConfig | None = None) -> NDArray:
+        """ξ's state inputs of pairs (m, k) for ``cfg`` (default: this data's): y_t = step k, y_0 = step m."""
+        cfg = cfg or self.cfg
+        return odometry_inputs(odometry_parts(self.q[k], self.quat_imu[k], cfg),
+                               odometry_parts(self.q[m], self.quat_imu[m], cfg))
+
     def pair_samples(self, m: NDArray, k: NDArray) -> Samples:
         O_fk = odometry_fk(self.T_pelvis_sole[m], self.T_pelvis_sole[k])
         O_true = inverse(self.T_room_pelvis[m]) @ self.T_room_pelvis[k]
-        y = np.concatenate([self.state[k], self.state[m]], -1)  # (y_t, y_0)
-        if self.cfg.imu:
-            y = np.concatenate([y, self.gravity[k], self.gravity[m]], -1)
+        y = self.features(m, k)
         if self.cfg.residual:
             return Samples(np.concatenate([y, pose9(O_fk)], -1), pose9(inverse(O_fk) @ O_true))
         return Samples(y, pose9(O_true))
@@ -468,20 +492,14 @@ class LearnedLegOdometry:
             self._T_heading_pelvis0 = np.asarray(T_heading_pelvis0, float)
         elif self._y0 is not None:
             self._T_heading_pelvis0 = self.T_heading_pelvis(obs)
-        self._y0 = leg_state(obs.q, self.leg).copy()
-        if self.model.config.imu:
-            self._y0 = np.concatenate([self._y0, gravity_in_pelvis(obs.quat_imu)])
+        self._y0 = [v.copy() for v in odometry_parts(obs.q, obs.quat_imu, self.model.config)]
         self._S0 = self.kinematics.T_pelvis_sole(self.leg, obs.q)
 
     def T_pelvis0_pelvis(self, obs: Proprioception) -> NDArray:
         if self._y0 is None:
             raise RuntimeError("LearnedLegOdometry.reset() must be called before use")
-        y = leg_state(obs.q, self.leg)
         O_fk = odometry_fk(self._S0, self.kinematics.T_pelvis_sole(self.leg, obs.q)) if self.model.config.residual else None
-        if self.model.config.imu:
-            y0, g0 = self._y0[:6], self._y0[6:]
-            return self.model.predict(np.concatenate([y, y0, gravity_in_pelvis(obs.quat_imu), g0]), O_fk)
-        return self.model.predict(np.concatenate([y, self._y0]), O_fk)
+        return self.model.predict(odometry_inputs(odometry_parts(obs.q, obs.quat_imu, self.model.config), self._y0), O_fk)
 
     def T_heading_pelvis(self, obs: Proprioception) -> NDArray:
         return compose(self._T_heading_pelvis0, self.T_pelvis0_pelvis(obs))
@@ -523,9 +541,11 @@ def end_effector_checkpoints(models: str | os.PathLike) -> dict[Hand, Path]:
     return {h: Path(models) / f"{checkpoint_name('fk', h.value, True)}.pt" for h in Hand}
 
 
-def odometry_checkpoint(models: str | os.PathLike, leg: Hand = Hand.LEFT, imu: bool = False) -> Path:
-    """Where ξ for one leg lies in a `hero train` folder (odometry_left.pt; odometry_imu_left.pt with ``imu``)."""
-    return Path(models) / f"{checkpoint_name('odometry', leg.value, True, imu)}.pt"
+def odometry_checkpoint(models: str | os.PathLike, leg: Hand = Hand.LEFT, imu: bool = False,
+                        both_legs: bool = False) -> Path:
+    """Where ξ for one leg lies in a `hero train` folder (odometry_left.pt; odometry_imu_left.pt with ``imu``,
+    odometry_legs_left.pt with ``both_legs``)."""
+    return Path(models) / f"{checkpoint_name('odometry', leg.value, True, imu, both_legs)}.pt"
 
 
 def load_learned_end_effector(models: str | os.PathLike, kinematics: Kinematics) -> LearnedEndEffector:
@@ -534,6 +554,7 @@ def load_learned_end_effector(models: str | os.PathLike, kinematics: Kinematics)
 
 
 def load_learned_odometry(models: str | os.PathLike, kinematics: Kinematics, leg: Hand = Hand.LEFT,
-                          T_heading_pelvis0: NDArray | None = None, imu: bool = False) -> LearnedLegOdometry:
+                          T_heading_pelvis0: NDArray | None = None, imu: bool = False, both_legs: bool = False
+                          ) -> LearnedLegOdometry:
     """ξ for one leg from a `hero train` folder."""
-    return LearnedLegOdometry.load(kinematics, odometry_checkpoint(models, leg, imu), T_heading_pelvis0)
+    return LearnedLegOdometry.load(kinematics, odometry_checkpoint(models, leg, imu, both_legs), T_heading_pelvis0)

@@ -32,7 +32,7 @@ FRAMES = ("heading", "pelvis", "world")
 EE_ESTIMATORS = ("analytical", "learned", "mocap")
 # Where its base odometry comes from: the simulator's state, analytical leg odometry, learned ξ (paper or with
 # the IMU's gravity direction, ours), or the MOCAP oracle.
-ODOMETRIES = ("ground_truth", "leg_fk", "learned", "learned_imu", "mocap")
+ODOMETRIES = ("ground_truth", "leg_fk", "learned", "learned_imu", "learned_legs", "mocap")
 HOLD_SECONDS = 3.0  # facts §5/§7: hold window of 3 s after the reach
 HORIZON_PADDING_SECONDS = 6.0  # facts §7: horizon max(14 s, clip + 6 s)
 
@@ -148,8 +148,9 @@ def make_estimators(plant: Plant, ee: str, odometry: str, kinematics: Kinematics
         odo: BaseOdometry = GroundTruthOdometry(plant)
     elif odometry == "leg_fk":
         odo = LegOdometry(kinematics, T0)
-    elif odometry in ("learned", "learned_imu"):
-        odo = load_learned_odometry(_models(models), kinematics, T_heading_pelvis0=T0, imu=odometry == "learned_imu")
+    elif odometry in ("learned", "learned_imu", "learned_legs"):
+        odo = load_learned_odometry(_models(models), kinematics, T_heading_pelvis0=T0, imu=odometry == "learned_imu",
+                                    both_legs=odometry == "learned_legs")
     elif odometry == "mocap":
         odo = MocapOdometry(mocap, T0)
     else:
