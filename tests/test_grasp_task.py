@@ -115,3 +115,16 @@ def test_a_grasp_near_the_table_is_approached_more_steeply_instead_of_raised():
     assert np.allclose(dex3.grasp.position, level.position) and np.allclose(dex3.grasp.closing_axis, level.closing_axis)
     up = perception.geometry.up
     assert dex3.grasp.approach @ up < level.approach @ up - 0.2  # steeper, about 15°
+
+
+def test_a_cup_that_creeps_in_the_hand_is_followed_and_held():
+    """The Starbucks cup stops the fingers early; under the lift's load it slides along the palm and the fingers
+    close on. The closing command follows them (control.fingers follow_lag), so the cup is still held after
+    the hold (with the fixed squeeze it slid out: bench building_cafe seed 1)."""
+    episode = GraspEpisode(GraspConfig(scene="building_cafe", seed=1))
+    result, log, perception, _ = episode.run()
+    assert result.success, result.failure_detail
+    phase, closure = np.array(log.phase), np.array(log.closure)
+    closed = closure[phase == 3][-1]
+    assert closed < episode.cfg.fingers.follow_below + episode.cfg.fingers.squeeze  # an early stop
+    assert closure[phase == 5][-1] > closed + 0.05  # the command followed the fingers while held

@@ -4,7 +4,8 @@ The fingers ramp towards the closed preset; once the encoders show them lagging 
 blocks them), the command is held a fixed ``squeeze`` past where they stopped. The grip torque is then
 about ``HAND_KP · squeeze`` per joint whatever the object's width: a thin cartridge gets the same squeeze
 as an apple, where a fixed closure preset leaves thin objects unsqueezed and presses round ones out of the
-three-finger hand. Only the finger encoders are read.
+three-finger hand. While the object is lifted and held, a grip that stopped early (a wide object) follows
+fingers that creep on, so the squeeze is not used up as the object slides. Only the finger encoders are read.
 """
 
 from __future__ import annotations
@@ -27,12 +28,24 @@ class FingerCloseConfig:
     # closure held past the stopping point: ≈ HAND_KP · 0.2 · |preset| ≈ 0.6 N·m per finger joint, below the
     # 1.4 N·m limit; 0.2 let a 0.39 kg bottle slide, ≥ 0.6 pressed an apple out of the hand (ours)
     squeeze: float = 0.2
+    # once the hand holds the object (lift, hold), a grip whose fingers stopped early — before ``follow_below``,
+    # a wide object met near the fingertips — keeps its command at least ``follow_lag`` past the measured
+    # closure: under the lift's load such objects creep out of the hand while the fingers close on, and a
+    # command they have caught up with squeezes nothing (ours: the bench's cups stop at 0.39–0.44 and were
+    # held with 0.2; apples stop at ≈ 0.54 and were pressed out by any following, so they keep the fixed
+    # squeeze). None: the command stays where contact set it.
+    follow_lag: float | None = 0.2
+    follow_below: float = 0.48
 
     def __post_init__(self) -> None:
         if not 0.0 < self.contact_lag < 1.0:
             raise InvalidInputError(f"contact_lag must lie in (0, 1), got {self.contact_lag}")
         if not 0.0 < self.squeeze <= 1.0:
             raise InvalidInputError(f"squeeze must lie in (0, 1], got {self.squeeze}")
+        if self.follow_lag is not None and not 0.0 < self.follow_lag <= self.squeeze:
+            raise InvalidInputError(f"follow_lag must lie in (0, squeeze] or be None, got {self.follow_lag}")
+        if not 0.0 < self.follow_below <= 1.0:
+            raise InvalidInputError(f"follow_below must lie in (0, 1], got {self.follow_below}")
 
 
 def measured_closure(hand: Hand, q_hand: NDArray) -> float:
@@ -43,7 +56,8 @@ def measured_closure(hand: Hand, q_hand: NDArray) -> float:
 
 class FingerCloser:
     """Ramps the closure to ``max_closure`` over ``ramp_steps`` control steps unless contact stops it;
-    call :meth:`next` once per step with the finger encoders, it returns the closure to command."""
+    call :meth:`next` once per step with the finger encoders, it returns the closure to command; with
+    ``follow`` (the object is held: lift, hold) an early-stopped grip follows fingers that creep on."""
 
     def __init__(self, hand: Hand, max_closure: float, ramp_steps: int, cfg: FingerCloseConfig | None = None):
         if ramp_steps < 1:
@@ -57,7 +71,7 @@ class FingerCloser:
         self.command = 0.0
         self.contact_closure: float | None = None  # measured closure where the fingers stopped
 
-    def next(self, q_hand: NDArray) -> float:
+    def next(self, q_hand: NDArray, follow: bool = False) -> float:
         c = self.cfg
         if self.contact_closure is None:
             measured = measured_closure(self.hand, q_hand)
@@ -66,4 +80,7 @@ class FingerCloser:
                 self.command = min(self.max_closure, measured + c.squeeze)
             else:
                 self.command = min(self.max_closure, self.command + self._rate)
+        elif follow and c.follow_lag is not None and self.contact_closure < c.follow_below:
+            measured = measured_closure(self.hand, q_hand)
+            self.command = min(self.max_closure, max(self.command, measured + c.follow_lag))
         return self.command

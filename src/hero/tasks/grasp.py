@@ -324,14 +324,16 @@ class GraspEpisode:
                 if ok:
                     n_lift = len(loop.trajectory) + int(cfg.lift_settle_seconds / dt)
                     for _ in range(n_lift):
-                        step("lift")
+                        loop.hand_closure[hand] = closer.next(q_fingers, follow=True)
+                        q_fingers = step("lift").obs.q_hands[hand]
                         if plant.fell():
                             break
                     # 5. hold
                     z0 = object0[2, 3]
                     lifts, touching = [], []
                     for _ in range(int(cfg.hold_seconds / dt)):
-                        step("hold")
+                        loop.hand_closure[hand] = closer.next(q_fingers, follow=True)
+                        q_fingers = step("hold").obs.q_hands[hand]
                         lifts.append(self.object_pose()[2, 3] - z0)
                         touching.append(self._in_hand(hand))
                         if plant.fell():
