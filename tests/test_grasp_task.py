@@ -44,6 +44,14 @@ def test_the_coke_can_is_picked_up_and_held(coke_trial):
     assert 0.2 < closing[-1] < perception.dex3.closure
 
 
+def test_the_loaded_hand_is_not_replanned_once_it_has_settled_on_the_lift(coke_trial):
+    """The grasp loop skips due replans while the settled palm is within δ (LoopConfig.replan_only_beyond): the
+    paper's schedule replanned at the end of the lift reference (t ≈ 7.5 s) under the loaded hand."""
+    episode, z0, result, log, perception = coke_trial
+    assert episode.cfg.loop.replan_only_beyond == pytest.approx(episode.cfg.loop.grasp_threshold)
+    assert episode.loop.events.replans == []  # the events of the last goal: the lift
+
+
 def test_a_query_that_matches_nothing_is_refused_before_any_motion():
     episode = GraspEpisode(GraspConfig(scene="standard", query="purple giraffe", seed=0))
     q0 = episode.plant.read().q.copy()

@@ -60,7 +60,10 @@ class GraspConfig:
     table_height: float | None = None  # None: the scene's table
     controller: str = "wbc"
     seed: int = 0
-    loop: LoopConfig = field(default_factory=LoopConfig)
+    # the paper's loop, except that a due replan is skipped while the settled palm is within δ of its goal
+    # (LoopConfig.replan_only_beyond, ours): the replans at the grasp trigger and at the end of the lift
+    # restarted a reference under the closing / loaded hand (bench: the orange mug of office seed 2 is now held)
+    loop: LoopConfig = field(default_factory=lambda: LoopConfig(replan_only_beyond=LoopConfig.grasp_threshold))
     pregrasp_timeout: float = 8.0  # s to settle at the pre-grasp
     pregrasp_tolerance: float = 0.02  # m, estimated palm error that counts as "at the pre-grasp"
     approach_timeout: float = 10.0  # s for the palm to come within δ of the grasp (the grasp trigger)
