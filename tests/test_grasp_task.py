@@ -136,3 +136,11 @@ def test_a_cup_that_creeps_in_the_hand_is_followed_and_held():
     closed = closure[phase == 3][-1]
     assert closed < episode.cfg.fingers.follow_below + episode.cfg.fingers.squeeze  # an early stop
     assert closure[phase == 5][-1] > closed + 0.05  # the command followed the fingers while held
+
+
+def test_the_other_hand_is_tried_when_no_grasp_is_reachable_with_the_first():
+    """Spam on the 0.87 m kitchen table (bench office_kitchen seed 2): the object's side picks the left hand,
+    whose pre-grasps all collide; the right hand's grasp is reachable and lifts it (before: unreachable)."""
+    result, _, perception, _ = GraspEpisode(GraspConfig(scene="office_kitchen", seed=2)).run()
+    assert perception.dex3.hand.value == "left"
+    assert result.success and result.hand == "right", result.failure_detail

@@ -40,6 +40,10 @@ FAILURES = ("no_match", "no_grasp", "unreachable", "not_reached", "knocked_over"
 LIFT_FRACTIONS = (1.0, 0.75, 0.6)  # of the lift height, tried in turn (each still above the success lift)
 LIFT_OUTWARD = (0.0, 0.04)  # m, sideways away from the body, tried in turn
 MAX_GRASP_CANDIDATES = 6  # ranked grasps tried before "unreachable" (ours)
+# when no grasp is reachable with the hand on the object's side (appendix: the hand is chosen by the side),
+# the other hand is tried (ours: on the 0.87 m kitchen table every right-hand solution for the spam can put the
+# upper arm against the torso)
+OTHER_HAND_FALLBACK = True
 PREGRASP_FRACTIONS = (1.0, 0.5)  # of the retargeted pre-grasp back-off, tried in turn (ours)
 GRASP_HAND_CLEARANCE = 0.005  # m between the hand and the table while grasping (ours; reaching keeps 2 cm)
 GRASP_RAISE_MARGIN = 0.005  # m above that clearance when a grasp is raised off the table (tracking error)
@@ -367,29 +371,56 @@ class GraspEpisode:
 
     def _feasible_grasp(self, perception: PerceptionResult, palms: dict, obs, T_heading_pelvis: np.ndarray):
         """(Dex-3 grasp, T_heading_grasp, T_heading_pregrasp, raise, extra pitch, candidates tried) of the
-        best-ranked grasp whose grasp and pre-grasp have collision-free IK solutions, or why none has."""
+        best-ranked grasp whose grasp and pre-grasp have collision-free IK solutions, or why none has. The hand
+        on the object's side is tried first, then the other one (``OTHER_HAND_FALLBACK``)."""
+        why: list[str] = []
+        first = perception.dex3.hand
+        hands = (first, Hand.LEFT if first is Hand.RIGHT else Hand.RIGHT) if OTHER_HAND_FALLBACK else (first,)
+        tried = 0
+        for hand in hands:
+            if hand is first:
+                dex3 = perception.dex3
+            else:
+                try:
+                    sel = select_grasp(list(perception.grasps), perception.geometry, hand, palms[hand],
+                                       self.pipeline.selection)
+                except NoGraspError as exc:
+                    why.append(f"{hand.value} hand: {exc}")
+                    continue
+                dex3 = retarget_to_dex3(sel.grasp, hand, palms[hand], self.pipeline.retarget)
+            found = self._feasible_for_hand(perception, dex3, palms, obs, T_heading_pelvis, why)
+            if not isinstance(found, int):
+                dex3, T_grasp, T_pre, raised, pitch, k = found
+                return dex3, T_grasp, T_pre, raised, pitch, tried + k
+            tried += found
+        return "no selected grasp is reachable without collision (" + "; ".join(why) + ")"
+
+    def _feasible_for_hand(self, perception: PerceptionResult, dex3, palms: dict, obs, T_heading_pelvis: np.ndarray,
+                           why: list[str]):
+        """The first feasible grasp for ``dex3``'s hand, starting with ``dex3`` and going down the selection's
+        ranking, as in :meth:`_feasible_grasp`; else the number of candidates tried (reasons added to ``why``)."""
         pipe, grasps, geometry = self.pipeline, list(perception.grasps), perception.geometry
-        dex3 = perception.dex3
-        why = []
+        tag = f"{dex3.hand.value} hand, grasp"
+        k, selected = 0, dex3.grasp
         for k in range(MAX_GRASP_CANDIDATES):
             if k > 0:
                 grasps = [g for g in grasps if g is not selected]
                 try:
                     sel = select_grasp(grasps, geometry, dex3.hand, palms[dex3.hand], pipe.selection)
                 except NoGraspError:
-                    break
+                    return k  # the ranking is exhausted: k candidates were tried
                 dex3 = retarget_to_dex3(sel.grasp, dex3.hand, palms[dex3.hand], pipe.retarget)
             selected = dex3.grasp  # as proposed (a steeper approach to it is a new Grasp)
             T_grasp = T_heading_pelvis @ dex3.T_base_palm
             T_pre = T_heading_pelvis @ dex3.T_base_pregrasp
             quick = quick_reachability(dex3.hand, T_grasp)  # batched relaxed solve: a fast, sure "no"
             if not quick.reachable:
-                why.append(f"grasp {k + 1}: {quick.reason}")
+                why.append(f"{tag} {k + 1}: {quick.reason}")
                 continue
             dex3, T_grasp, pitch = self._steeper_if_near_table(dex3, T_grasp, palms, obs, T_heading_pelvis, geometry.up)
             sol, raised = self._clear_of_table(T_grasp, dex3.hand, obs, T_heading_pelvis, 0.5 * geometry.height)
             if not sol.success or self._in_collision(sol):
-                why.append(f"grasp {k + 1}: " + ("no IK solution within tolerance (residual "
+                why.append(f"{tag} {k + 1}: " + ("no IK solution within tolerance (residual "
                            f"{100 * sol.translation_residual:.1f} cm)" if not sol.success else "every IK solution collides"))
                 continue
             T_pre = T_heading_pelvis @ dex3.T_base_pregrasp
@@ -406,10 +437,10 @@ class GraspEpisode:
                         T_pre = T_try
                         break
                 else:
-                    why.append(f"grasp {k + 1}: the pre-grasp has no collision-free IK solution")
+                    why.append(f"{tag} {k + 1}: the pre-grasp has no collision-free IK solution")
                     continue
             return dex3, T_grasp, T_pre, raised, pitch, k + 1
-        return "no selected grasp is reachable without collision (" + "; ".join(why) + ")"
+        return k + 1
 
     def _in_collision(self, sol) -> bool:
         return self.reach_planner.world.in_collision(sol.q_body, sol.T_heading_pelvis)
