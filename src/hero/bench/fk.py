@@ -89,7 +89,7 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
     ds = load_dataset(data)
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(cfg.seed)
-    errs = {"ee": {m: [] for m in METHODS + EXTRA}, "odom": {m: [] for m in METHODS + EXTRA}}
+    errs = {"ee": {m: [] for m in METHODS + EXTRA}}  # the odometry parts are added below
     missing: list[str] = []
     loaded: dict[str, object] = {}
 

@@ -27,7 +27,7 @@ from hero.control.loop import LoopConfig
 from hero.errors import HeroError, InvalidInputError
 from hero.kinematics.ik import neutral_palm_rotation
 from hero.sim.twin import resolve_seed
-from hero.tasks.reach import HOLD_SECONDS, ReachConfig, ReachEpisode, ReachLog
+from hero.tasks.reach import HOLD_SECONDS, LEARNED_ODOMETRY_VARIANTS, ReachConfig, ReachEpisode, ReachLog
 
 ABLATIONS: dict[str, LoopConfig] = {
     "full": LoopConfig(),
@@ -116,8 +116,8 @@ class ReachBenchConfig:
             ee, odo = ESTIMATOR_SETS[e]
             if ee == "learned":
                 need |= set(end_effector_checkpoints(self.models).values())
-            if odo.startswith("learned"):
-                need.add(odometry_checkpoint(self.models, imu=odo == "learned_imu", both_legs=odo == "learned_legs"))
+            if odo in LEARNED_ODOMETRY_VARIANTS:
+                need.add(odometry_checkpoint(self.models, **LEARNED_ODOMETRY_VARIANTS[odo]))
         missing = sorted(p.name for p in need if not p.is_file())
         if missing:
             raise InvalidInputError(f"{self.models} lacks {', '.join(missing)}; train them with "
@@ -343,9 +343,7 @@ def _twin_tables(cfg: ReachBenchConfig, results: dict[str, dict[str, Any]]) -> t
         paper4 = {n: PAPER_TABLE4_FORWARD_MODEL[n] for e, n in _PAPER_TABLE4_NAMES.items() if e in cfg.estimators}
         lines += [f"## Forward-model ablation ({c}, full loop): EE estimate / base estimate (paper Table 4)", "",
                   reach_table_markdown(t4, paper4, "paper Tab. 4 (real G1)"), ""]
-        for e in cfg.ablated_sets:
-            if len(cfg.ablations) < 2 or c != cfg.controllers[0]:
-                break
+        for e in cfg.ablated_sets if len(cfg.ablations) > 1 and c == cfg.controllers[0] else ():
             t5 = {_group_name(cfg, c, a, e): results[_group_name(cfg, c, a, e)] for a in cfg.ablations}
             paper5 = {_PAPER_TABLE5_NAMES[a]: PAPER_TABLE5_ABLATION[_PAPER_TABLE5_NAMES[a]]
                       for a in cfg.ablations if a in _PAPER_TABLE5_NAMES}

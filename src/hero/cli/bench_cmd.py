@@ -109,14 +109,14 @@ def run_reach(args: argparse.Namespace) -> int:
             raise InvalidInputError(f"--stress takes 1–100000 targets, got {args.stress}")
         out = Path(args.out or "runs/bench_stress")
         return run_stress(args.stress, out, seed=args.seed, command=_command())
-    from hero.bench.reach import TWIN_ESTIMATORS
+    from hero.bench.reach import DEFAULT_ABLATIONS, TWIN_ESTIMATORS
 
     quick, twin = args.quick, args.robot is not None
     if not twin and (args.estimators or args.models or args.ablate_with):
         raise InvalidInputError("--estimators, --ablate-with and --models apply to the digital twin only; add --robot twin-a")
     cfg = ReachBenchConfig(
         controllers=tuple(args.controllers or (("wbc",) if twin else ("wbc", "pd"))),
-        ablations=tuple(args.ablations or (("full",) if quick else ("full", "no_replan", "no_goal_adjust", "paper_loop"))),
+        ablations=tuple(args.ablations or (("full",) if quick else DEFAULT_ABLATIONS)),
         per_height=args.per_height or (2 if quick else 60),
         seconds=args.seconds, workers=args.workers, seed=args.seed,
         robot=args.robot, estimators=tuple(args.estimators or (TWIN_ESTIMATORS if twin else ("sim",))),

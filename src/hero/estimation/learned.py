@@ -274,7 +274,6 @@ class OdometryData:
         a = ds.arrays
         leg = cfg.hand
         self.state = leg_state(a["q"], leg)
-        self.gravity = gravity_in_pelvis(a["quat_imu"])
         self.T_pelvis_sole = leg_chain(leg).forward(self.state)
         self.T_room_pelvis = a["T_room_pelvis"]
         self.q, self.quat_imu = a["q"], a["quat_imu"]

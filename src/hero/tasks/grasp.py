@@ -417,8 +417,9 @@ class GraspEpisode:
             if not quick.reachable:
                 why.append(f"{tag} {k + 1}: {quick.reason}")
                 continue
-            dex3, T_grasp, pitch = self._steeper_if_near_table(dex3, T_grasp, palms, obs, T_heading_pelvis, geometry.up)
-            sol, raised = self._clear_of_table(T_grasp, dex3.hand, obs, T_heading_pelvis, 0.5 * geometry.height)
+            dex3, T_grasp, pitch, sol = self._steeper_if_near_table(dex3, T_grasp, palms, obs, T_heading_pelvis,
+                                                                    geometry.up)
+            sol, raised = self._clear_of_table(T_grasp, dex3.hand, obs, T_heading_pelvis, 0.5 * geometry.height, sol)
             if not sol.success or self._in_collision(sol):
                 why.append(f"{tag} {k + 1}: " + ("no IK solution within tolerance (residual "
                            f"{100 * sol.translation_residual:.1f} cm)" if not sol.success else "every IK solution collides"))
@@ -431,8 +432,7 @@ class GraspEpisode:
                 for fraction in PREGRASP_FRACTIONS:
                     T_try = T_pre.copy()
                     T_try[:3, 3] = T_grasp[:3, 3] + fraction * (T_pre[:3, 3] - T_grasp[:3, 3])
-                    pre = self.loop.ik.solve(T_try, dex3.hand, obs.q, T_heading_pelvis, waist=self.cfg.loop.waist,
-                                             accept=lambda s: not self._in_collision(s))
+                    pre = self._solve(T_try, dex3.hand, obs, T_heading_pelvis)
                     if pre.success and not self._in_collision(pre):
                         T_pre = T_try
                         break
@@ -458,27 +458,30 @@ class GraspEpisode:
 
     def _steeper_if_near_table(self, dex3, T_grasp: np.ndarray, palms: dict, obs, T_heading_pelvis: np.ndarray,
                                up_base: np.ndarray):
-        """(Dex-3 grasp, T_heading_grasp, extra pitch in rad): the grasp as selected when its hand clears the
-        table, else the first of ``GRASP_PITCHES`` steeper approaches to the same contacts whose does."""
+        """(Dex-3 grasp, T_heading_grasp, extra pitch in rad, its IK solution): the grasp as selected when its
+        hand clears the table, else the first of ``GRASP_PITCHES`` steeper approaches to the same contacts whose
+        does."""
         sol = self._solve(T_grasp, dex3.hand, obs, T_heading_pelvis)
         if not sol.success or self._table_rise(sol) == 0.0:
-            return dex3, T_grasp, 0.0
+            return dex3, T_grasp, 0.0, sol
         for pitch in GRASP_PITCHES:
             d = retarget_to_dex3(dex3.grasp.pitched_down(pitch, up_base), dex3.hand, palms[dex3.hand],
                                  self.pipeline.retarget)
             T = T_heading_pelvis @ d.T_base_palm
             s = self._solve(T, d.hand, obs, T_heading_pelvis)
             if s.success and not self._in_collision(s) and self._table_rise(s) == 0.0:
-                return d, T, pitch
-        return dex3, T_grasp, 0.0
+                return d, T, pitch, s
+        return dex3, T_grasp, 0.0, sol
 
-    def _clear_of_table(self, T_grasp: np.ndarray, hand: Hand, obs, T_heading_pelvis: np.ndarray, max_raise: float):
+    def _clear_of_table(self, T_grasp: np.ndarray, hand: Hand, obs, T_heading_pelvis: np.ndarray, max_raise: float,
+                        first=None):
         """(IK solution, height in m to raise the palm by) so that the hand keeps its clearance from the
-        obstacles at the grasp; the raise is capped at ``max_raise``."""
+        obstacles at the grasp; the raise is capped at ``max_raise``. ``first``: the solution at ``T_grasp``
+        when the caller has it (the IK is deterministic)."""
         raised = 0.0
         T = T_grasp.copy()
-        for _ in range(5):
-            sol = self._solve(T, hand, obs, T_heading_pelvis)
+        for i in range(5):
+            sol = first if i == 0 and first is not None else self._solve(T, hand, obs, T_heading_pelvis)
             if not sol.success:
                 return sol, raised
             need = self._table_rise(sol)

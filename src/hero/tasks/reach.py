@@ -33,6 +33,10 @@ EE_ESTIMATORS = ("analytical", "learned", "mocap")
 # Where its base odometry comes from: the simulator's state, analytical leg odometry, learned ξ (paper or with
 # the IMU's gravity direction, ours), or the MOCAP oracle.
 ODOMETRIES = ("ground_truth", "leg_fk", "learned", "learned_imu", "learned_legs", "mocap")
+# the learned odometries and the ξ variant each loads (estimation.learned.load_learned_odometry keywords)
+LEARNED_ODOMETRY_VARIANTS: dict[str, dict[str, bool]] = {
+    "learned": {}, "learned_imu": {"imu": True}, "learned_legs": {"both_legs": True},
+}
 HOLD_SECONDS = 3.0  # facts §5/§7: hold window of 3 s after the reach
 HORIZON_PADDING_SECONDS = 6.0  # facts §7: horizon max(14 s, clip + 6 s)
 
@@ -148,9 +152,9 @@ def make_estimators(plant: Plant, ee: str, odometry: str, kinematics: Kinematics
         odo: BaseOdometry = GroundTruthOdometry(plant)
     elif odometry == "leg_fk":
         odo = LegOdometry(kinematics, T0)
-    elif odometry in ("learned", "learned_imu", "learned_legs"):
-        odo = load_learned_odometry(_models(models), kinematics, T_heading_pelvis0=T0, imu=odometry == "learned_imu",
-                                    both_legs=odometry == "learned_legs")
+    elif odometry in LEARNED_ODOMETRY_VARIANTS:
+        odo = load_learned_odometry(_models(models), kinematics, T_heading_pelvis0=T0,
+                                    **LEARNED_ODOMETRY_VARIANTS[odometry])
     elif odometry == "mocap":
         odo = MocapOdometry(mocap, T0)
     else:
