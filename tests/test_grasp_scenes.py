@@ -9,6 +9,7 @@ from hero.sim.grasp_scenes import (
     CLUTTER_LAYOUTS, LANGUAGE_PAIRS, ROBOT_TABLE_GAP, TESTING_SCENES, TOE_LINE, make_setup, scene_names,
 )
 from hero.sim.objects import get_object
+from hero.sim.scene import SceneConfig
 
 # the paper's "Testing scenes, table heights, language queries" table
 PAPER_SCENES = {
@@ -81,3 +82,15 @@ def test_trials_start_with_the_hands_clear_of_the_table(scene):
         s = make_setup(scene, seed=seed)
         hits = CollisionWorld(tables=(s.table,)).contacts(q, T, within=0.01)
         assert not [h for h in hits if "obstacle" in h.geom1 + h.geom2], (scene, seed, hits)
+
+
+def test_grasp_scenes_use_the_grasp_contact_model():
+    import mujoco
+
+    from hero.sim.objects import GRASP_IMPRATIO
+    from hero.sim.scene import build_scene
+
+    model = build_scene(make_setup("standard", seed=0).scene_config()).compile()
+    assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and model.opt.impratio == GRASP_IMPRATIO
+    plain = build_scene(SceneConfig()).compile()  # the reach scenes keep MuJoCo's defaults
+    assert plain.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and plain.opt.impratio == 1.0

@@ -104,12 +104,12 @@ def test_cli_scenes_lists_scenes_and_objects(capsys):
 
 
 def test_a_grasp_near_the_table_is_approached_more_steeply_instead_of_raised():
-    # seed 0's red apple on the short table: the selected level grasp would put the hand inside the table's
-    # clearance; 15° steeper, the same contacts clear it, where raising moved them above the equator
+    # the green apple of office_kitchenette seed 1 (bench): the selected level grasp would put the hand inside
+    # the table's clearance; 15° steeper, the same contacts clear it, where raising moved them above the equator
     from hero.robot.g1 import Hand
     from hero.sim.camera import HeadCamera
 
-    episode = GraspEpisode(GraspConfig(scene="short", object="red_apple", seed=0))
+    episode = GraspEpisode(GraspConfig(scene="office_kitchenette", seed=1))
     with HeadCamera(episode.plant.model, episode.camera_cfg) as camera:
         frame = episode.capture(camera)
     obs = episode.plant.read()
@@ -144,3 +144,38 @@ def test_the_other_hand_is_tried_when_no_grasp_is_reachable_with_the_first():
     result, _, perception, _ = GraspEpisode(GraspConfig(scene="office_kitchen", seed=2)).run()
     assert perception.dex3.hand.value == "left"
     assert result.success and result.hand == "right", result.failure_detail
+
+
+def test_the_light_wide_bottle_is_held_with_the_grasp_contact_model(monkeypatch):
+    """The 80 g, 9.5 cm olive-oil bottle (bench standard seed 1): held through the hold with the grasp
+    scenes' elliptic cone and impratio; with MuJoCo's default pyramidal cone and impratio 1 the friction is
+    as soft as the contact and the same grasp creeps out of the fingers while lifting."""
+    import hero.sim.grasp_scenes as grasp_scenes
+
+    cfg = GraspConfig(scene="standard", object="olive_oil_bottle", seed=1)
+    held, _, _, _ = GraspEpisode(cfg).run()
+    assert held.success, held.failure_detail
+    monkeypatch.setattr(grasp_scenes, "GRASP_FRICTION_CONE", "pyramidal")
+    monkeypatch.setattr(grasp_scenes, "GRASP_IMPRATIO", 1.0)
+    soft, _, _, _ = GraspEpisode(cfg).run()
+    assert soft.failure_reason == "slipped"
+
+
+def test_without_a_reachable_pre_grasp_the_grasp_is_approached_directly():
+    """The red apple of clutter_fruit seed 1 (bench): no ranked grasp of either hand has a collision-free
+    pre-grasp, so the grasps are tried again without one (DIRECT_APPROACH_FALLBACK)."""
+    from hero.robot.g1 import Hand
+    from hero.sim.camera import HeadCamera
+
+    episode = GraspEpisode(GraspConfig(scene="clutter_fruit", seed=1))
+    with HeadCamera(episode.plant.model, episode.camera_cfg) as camera:
+        frame = episode.capture(camera)
+    obs = episode.plant.read()
+    palms = {h: episode.kinematics.T_pelvis_palm(h, obs.q)[:3, 3] for h in Hand}
+    perception = episode.pipeline.run(frame, episode.query, palm_positions_base=palms)
+    assert perception.dex3.pregrasp_required
+    episode.loop.odometry.reset(obs)
+    choice = episode._feasible_grasp(perception, palms, obs, episode.loop.odometry.T_heading_pelvis(obs))
+    assert not isinstance(choice, str), choice
+    dex3, T_grasp, T_pre, *_ = choice
+    assert not dex3.pregrasp_required

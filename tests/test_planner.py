@@ -269,7 +269,33 @@ def test_new_config_fields_are_validated():
 
     with pytest.raises(InvalidInputError, match="lift_steps"):
         PlannerConfig(lift_steps=0)
+    with pytest.raises(InvalidInputError, match="palm_line_steps"):
+        PlannerConfig(palm_line_steps=-1)
     with pytest.raises(InvalidInputError, match="seed"):
         PlannerConfig(seed=-1)
     with pytest.raises(InvalidInputError, match="s_up"):
         LiftDetour(s_up=0.8, s_over=0.5)
+
+
+def test_palm_line_passes_where_the_joint_space_segment_collides():
+    """The joint-space segment swings the fingers forward and down through a box the straight palm line
+    passes above: with palm_line_steps the planner follows the line, the palm within 1.5 cm of it."""
+    q0 = g1.default_body_pose()
+    T0 = Kinematics().standing_pelvis_pose(q0)
+    q1 = reach_goal()
+    world = CollisionWorld(boxes=[((0.42, -0.19, 0.80), (0.02, 0.05, 0.02))])
+    assert not world.in_collision(q0, T0) and not world.in_collision(q1, T0), "precondition: free ends"
+    assert any(world.in_collision(q0 + f * (q1 - q0), T0) for f in np.linspace(0, 1, 21)), "precondition"
+    planner = ReferencePlanner(world, PlannerConfig(palm_line_steps=8))
+    traj = planner.plan(q0, T0, q1, T0, Hand.RIGHT)
+    assert planner.last_strategy == "line"
+    assert_valid(traj, planner)
+    assert np.allclose(traj.q_body[-1], q1, atol=1e-9)
+    palms = np.array([(T @ Tp)[:3, 3] for T, Tp in zip(traj.T_heading_pelvis, traj.T_pelvis_palm[Hand.RIGHT])])
+    a, b = palms[0], palms[-1]
+    u = (b - a) / np.linalg.norm(b - a)
+    off_line = np.linalg.norm((palms - a) - ((palms - a) @ u)[:, None] * u, axis=1)
+    assert off_line.max() < 0.015
+    default = ReferencePlanner(world)  # the line is opt-in: the default goes on to the lift detours
+    default.plan(q0, T0, q1, T0, Hand.RIGHT)
+    assert default.last_strategy != "line"

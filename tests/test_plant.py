@@ -155,6 +155,10 @@ def test_invalid_plant_config_raises(kwargs):
 def test_invalid_scene_and_push_configs_raise():
     with pytest.raises(InvalidInputError):
         SceneConfig(gains="soft")
+    with pytest.raises(InvalidInputError, match="friction_cone"):
+        SceneConfig(friction_cone="conical")
+    with pytest.raises(InvalidInputError, match="impratio"):
+        SceneConfig(impratio=0.5)
     with pytest.raises(InvalidInputError):
         TableConfig(height=3.0)
     with pytest.raises(InvalidInputError):

@@ -91,10 +91,13 @@ def test_pregrasp_backs_off_along_the_approach_and_is_required_only_off_axis():
     d = retarget_to_dex3(g, Hand.RIGHT, None)
     assert np.allclose(d.T_base_palm[:3, 3] - d.T_base_pregrasp[:3, 3], 0.10 * g.approach)
     assert np.allclose(d.T_base_pregrasp[:3, :3], d.T_base_palm[:3, :3])
-    behind = d.T_base_palm[:3, 3] - 0.3 * g.approach  # coming straight along the approach
-    assert not retarget_to_dex3(g, Hand.RIGHT, behind).pregrasp_required
+    cfg = RetargetConfig(pregrasp_angle_deg=30.0)
+    behind = d.T_base_palm[:3, 3] - 0.3 * g.approach + np.array([0.0, 0.0, 0.05])  # about 10° off the approach
+    assert not retarget_to_dex3(g, Hand.RIGHT, behind, cfg).pregrasp_required
     beside = d.T_base_palm[:3, 3] + np.array([0.0, -0.3, 0.0])  # coming from the side: would sweep through
-    assert retarget_to_dex3(g, Hand.RIGHT, beside).pregrasp_required
+    assert retarget_to_dex3(g, Hand.RIGHT, beside, cfg).pregrasp_required
+    # the default visits the pre-grasp whenever the hand is not already on the approach line
+    assert retarget_to_dex3(g, Hand.RIGHT, behind).pregrasp_required
     assert d.closure == RetargetConfig().closure and 0.0 < d.closure <= 1.0
 
 

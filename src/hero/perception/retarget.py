@@ -37,13 +37,15 @@ class RetargetConfig:
     yaw_limit_deg: float = 70.0  # paper §4 / appendix: yaw clipped within 70° (facts §5: "clipped at 70°")
     # Where the grasped object's centre sits in the right palm frame when the Dex-3 closes on it: between
     # the thumb pad and the two finger pads, in front of the palm face (+y); mirrored for the left hand.
-    # (0.09, 0.05) — the pads' midpoint at half closure (tests/test_retarget.py) — left the object at the
-    # fingertips, where closing pushed round and thin objects out; 1 cm deeper towards the palm and the
-    # thumb base the fingers wrap it (a 21-trial sweep of failing grasps: 9 → 15 held;
-    # 0.5 cm deeper still in y and the palm hit the object before the grasp trigger)
-    grasp_centre_right: tuple[float, float, float] = (0.08, 0.04, 0.0)
+    # (0.09, 0.05) is the pads' midpoint at half closure (tests/test_retarget.py). Ours, measured on the
+    # grasp bench: with the grasp scenes' contact model (sim.objects.GRASP_IMPRATIO) a palm that brushes the
+    # object on the way in sticks to it, so the palm stays 5 cm from the object's centre (0.04: 92 of 111
+    # wbc trials, 0.05: 99, 0.055: 98); 1 cm nearer the thumb base than the pads' midpoint, the fingers wrap it.
+    grasp_centre_right: tuple[float, float, float] = (0.08, 0.05, 0.0)
     pregrasp_distance: float = 0.10  # m backed off along the approach
-    pregrasp_angle_deg: float = 30.0  # path-vs-approach angle above which the pre-grasp is required
+    # path-vs-approach angle above which the pre-grasp is required. Ours: 0, the pre-grasp is always visited,
+    # so the last 10 cm come along the approach (30°: 82 of 111 wbc bench trials, 0°: 86)
+    pregrasp_angle_deg: float = 0.0
     # the finger closure (robot.g1.hand_pose) the hand closes towards; the closing stops at contact and
     # squeezes a fixed amount past it (control.fingers), so the full preset is only reached on a miss
     closure: float = 1.0

@@ -107,6 +107,10 @@ class PlannerConfig:
     lift_detours: tuple[LiftDetour, ...] = (LiftDetour(), LiftDetour(height=0.2, lateral=0.06),
                                             LiftDetour(height=0.15, lateral=0.06, retreat=0.10))
     lift_steps: int = 4  # waypoints along each traced palm line (rising, lowering)
+    # Waypoints of a straight palm line from the start to the goal, tried after the straight joint-space
+    # segment and before the lift detours; 0 = not tried. A short move near the table (a grasp's final
+    # approach from its pre-grasp) can bow into the table top in joint space while the palm line stays clear.
+    palm_line_steps: int = 0
     lift_orientation_weight: float = 0.3  # m/rad: palm rotation against position in the traced lines
     idle_arm_abduction: float = 0.2  # rad, the idle arm swings out this much while the palm rises
 
@@ -135,6 +139,9 @@ class PlannerConfig:
         check("idle_arm_abduction", 0.0, 1.0)
         if int(self.lift_steps) != self.lift_steps or not 1 <= self.lift_steps <= 50:
             raise InvalidInputError(f"PlannerConfig.lift_steps must be an integer in [1, 50], got {self.lift_steps}")
+        if int(self.palm_line_steps) != self.palm_line_steps or not 0 <= self.palm_line_steps <= 50:
+            raise InvalidInputError(
+                f"PlannerConfig.palm_line_steps must be an integer in [0, 50], got {self.palm_line_steps}")
         if int(self.seed) != self.seed or self.seed < 0:
             raise InvalidInputError(f"PlannerConfig.seed must be an integer ≥ 0, got {self.seed}")
         if not all(isinstance(d, LiftDetour) for d in self.lift_detours):
@@ -320,7 +327,7 @@ class ReferencePlanner:
         self.lower = robot.body_lower_limits
         self.upper = robot.body_upper_limits
         self.last_used_ompl = False  # whether the last successful plan needed the OMPL fallback
-        self.last_strategy = ""  # "straight", "lift" or "ompl": the path of the last successful plan
+        self.last_strategy = ""  # "straight", "line", "lift" or "ompl": the path of the last successful plan
         self.last_smooth = False  # whether the last plan passed its interior waypoints without stopping
 
     # ------------------------------------------------------------------ public
@@ -335,7 +342,7 @@ class ReferencePlanner:
     ) -> ReferenceTrajectory:
         """A verified reference from the start state to rest at the goal (raises PlanningError).
 
-        Afterwards ``last_strategy`` names the path used ("straight", "lift" or "ompl") and
+        Afterwards ``last_strategy`` names the path used ("straight", "line", "lift" or "ompl") and
         ``last_smooth`` whether it was timed without stopping at interior waypoints."""
         q0, T0, q1, T1, dq0 = self._check_inputs(
             q_body_start, T_heading_pelvis_start, q_body_goal, T_heading_pelvis_goal, hand, dq_body_start
@@ -365,6 +372,8 @@ class ReferencePlanner:
         a, b = np.append(q0[_UPPER], 0.0), np.append(q1[_UPPER], 1.0)  # (upper joints, progress s)
         reasons = []
         candidates = [("straight", lambda: np.stack([a, b]))]
+        if cfg.palm_line_steps:
+            candidates.append(("line", lambda: self._palm_line_waypoints(path, a, b, hand)))
         candidates += [("lift", lambda d=d: self._lift_waypoints(path, a, b, hand, d)) for d in cfg.lift_detours]
         for strategy, make in candidates:
             waypoints = make()
@@ -474,6 +483,13 @@ class ReferencePlanner:
         lowering = self._trace(path, b, over, hand, np.array([p_goal[0], p_goal[1], z]), R_goal)
         return np.vstack([a[None], rising, lowering[::-1], b[None]])
 
+    def _palm_line_waypoints(self, path: _WholeBodyPath, a: NDArray, b: NDArray, hand: Hand) -> NDArray:
+        """The palm on the straight line from its start to its goal pose, every other coordinate linear:
+        (palm_line_steps + 2, 18) waypoints a … b."""
+        p_goal, R_goal = self._palm(path, b, hand)
+        line = self._trace(path, a, b, hand, p_goal, R_goal, self.config.palm_line_steps)
+        return np.vstack([a[None], line, b[None]])
+
     def _table_top_under(self, p: NDArray) -> float:
         """Highest obstacle top whose footprint holds the point's xy (within _TABLE_MARGIN); −inf if none."""
         tops = [c[2] + h[2] for c, h in self.world.obstacles
@@ -487,23 +503,25 @@ class ReferencePlanner:
         return T[:3, 3], T[:3, :3]
 
     def _trace(self, path: _WholeBodyPath, x_from: NDArray, x_to: NDArray, hand: Hand,
-               p_end: NDArray, R_end: NDArray) -> NDArray:
-        """(lift_steps, 18): the active arm moves the palm along the straight line to p_end (rotation slerped
-        to R_end) by damped least squares, while every other coordinate goes linearly to x_to."""
+               p_end: NDArray, R_end: NDArray, steps: int | None = None) -> NDArray:
+        """(steps, 18), by default lift_steps: the active arm moves the palm along the straight line to p_end
+        (rotation slerped to R_end) by damped least squares, while every other coordinate goes linearly to
+        x_to."""
         cfg = self.config
+        steps = steps or cfg.lift_steps
         arm = _ARM[hand]
         lo, hi = self.lower[_UPPER][arm], self.upper[_UPPER][arm]
         p0, R0 = self._palm(path, x_from, hand)
         turn = rotvec_from_matrix(R0.T @ R_end)  # R0 → R_end about one axis, in R0's frame
         x = x_from.copy()
-        out = np.empty((cfg.lift_steps, len(x)))
-        for k in range(1, cfg.lift_steps + 1):
-            f = k / cfg.lift_steps
+        out = np.empty((steps, len(x)))
+        for k in range(1, steps + 1):
+            f = k / steps
             q_arm = x[arm].copy()
             x = x_from + f * (x_to - x_from)
             x[arm] = q_arm
             target_p, target_R = p0 + f * (p_end - p0), R0 @ matrix_from_rotvec(f * turn)
-            for _ in range(2 if k < cfg.lift_steps else 4):
+            for _ in range(2 if k < steps else 4):
                 x[arm] = np.clip(x[arm] + self._arm_step(path, x, hand, target_p, target_R), lo, hi)
             out[k - 1] = x
         return out

@@ -17,7 +17,8 @@ import numpy as np
 
 from hero.errors import InvalidInputError
 from hero.sim.camera import HeadCameraConfig, HeadCameraMount
-from hero.sim.objects import TABLE1_OBJECTS, ObjectPlacement, ObjectsBuilder, get_object
+from hero.sim.objects import (GRASP_FRICTION_CONE, GRASP_IMPRATIO, TABLE1_OBJECTS, ObjectPlacement, ObjectsBuilder,
+                              get_object)
 from hero.sim.scene import SceneConfig, TableConfig
 
 TABLE_STANDARD = 0.74  # m, paper §5 Fig. 4 (a): standard table
@@ -123,6 +124,7 @@ class GraspSetup:
 
     def scene_config(self, camera: HeadCameraConfig | None = None, **kw) -> SceneConfig:
         """A SceneConfig with the table, the objects and the head camera (extra SceneConfig fields in kw)."""
+        kw = {"friction_cone": GRASP_FRICTION_CONE, "impratio": GRASP_IMPRATIO} | kw  # objects' contact model
         return SceneConfig(
             tables=(self.table,),
             builders=(ObjectsBuilder(self.placements), HeadCameraMount(camera or HeadCameraConfig())),

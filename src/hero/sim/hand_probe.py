@@ -19,7 +19,8 @@ from hero.geometry import quat_from_matrix
 from hero.robot import g1
 from hero.robot.g1 import Hand
 from hero.robot.model import build_robot_spec
-from hero.sim.objects import ObjectPlacement, add_object, body_name
+from hero.sim.objects import GRASP_FRICTION_CONE, GRASP_IMPRATIO, ObjectPlacement, add_object, body_name
+from hero.sim.scene import set_contact_model
 
 _PREFIX = "probe_"
 
@@ -52,6 +53,7 @@ def _build(hand: Hand, placement: ObjectPlacement, table_height: float, table_xy
     spec = mujoco.MjSpec()
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    set_contact_model(spec, GRASP_FRICTION_CONE, GRASP_IMPRATIO)
     spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.7, table_height / 2],
                             pos=[table_xy[0], table_xy[1], table_height / 2], friction=[1.0, 0.005, 0.0001])
     add_object(spec, placement)

@@ -31,6 +31,9 @@ class TableConfig:
             raise InvalidInputError("table depth and width must be positive")
 
 
+_CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+
+
 @dataclass(frozen=True)
 class SceneConfig:
     tables: tuple[TableConfig, ...] = ()
@@ -38,6 +41,11 @@ class SceneConfig:
     gains: str = "real"  # "real" (facts §1) or "stiff" (Menagerie-like kp = 500, for debugging only)
     model_file: str | None = None
     timestep: float = 0.002  # 500 Hz physics (paper appendix "Policy Training")
+    # friction cone and impratio (MuJoCo's ratio of frictional to normal constraint impedance). The defaults,
+    # pyramidal and 1, let an object held by friction creep through the fingers; MuJoCo's documentation
+    # recommends an elliptic cone with a large impratio for grasping, which the grasp scenes use.
+    friction_cone: str = "pyramidal"
+    impratio: float = 1.0
     extra: dict = field(default_factory=dict, hash=False, compare=False)
     # Hooks called in order on the finished spec (e.g. sim.objects.ObjectsBuilder, sim.camera.HeadCameraMount):
     # objects, cameras and other additions that leave the robot and tables as they are.
@@ -46,6 +54,18 @@ class SceneConfig:
     def __post_init__(self) -> None:
         if self.gains not in ("real", "stiff"):
             raise InvalidInputError(f"gains must be 'real' or 'stiff', got {self.gains!r}")
+        if self.friction_cone not in _CONES:
+            raise InvalidInputError(f"friction_cone must be one of {sorted(_CONES)}, got {self.friction_cone!r}")
+        if not 1.0 <= self.impratio <= 100.0:
+            raise InvalidInputError(f"impratio must lie in [1, 100], got {self.impratio}")
+
+
+def set_contact_model(spec: mujoco.MjSpec, friction_cone: str, impratio: float) -> None:
+    """The friction cone ("pyramidal" or "elliptic") and impratio of a model (see SceneConfig)."""
+    if friction_cone not in _CONES:
+        raise InvalidInputError(f"friction_cone must be one of {sorted(_CONES)}, got {friction_cone!r}")
+    spec.option.cone = _CONES[friction_cone]
+    spec.option.impratio = float(impratio)
 
 
 def build_scene(cfg: SceneConfig) -> mujoco.MjSpec:
@@ -57,6 +77,7 @@ def build_scene(cfg: SceneConfig) -> mujoco.MjSpec:
     spec = build_robot_spec(cfg.model_file)
     spec.option.timestep = cfg.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    set_contact_model(spec, cfg.friction_cone, cfg.impratio)
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
     world = spec.worldbody

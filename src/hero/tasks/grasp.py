@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -45,12 +45,19 @@ MAX_GRASP_CANDIDATES = 6  # ranked grasps tried before "unreachable" (ours)
 # upper arm against the torso)
 OTHER_HAND_FALLBACK = True
 PREGRASP_FRACTIONS = (1.0, 0.5)  # of the retargeted pre-grasp back-off, tried in turn (ours)
+# when no ranked grasp of either hand has a collision-free pre-grasp, they are tried again straight from where
+# the hand is, without one (ours: the pre-grasp is always visited, RetargetConfig.pregrasp_angle_deg)
+DIRECT_APPROACH_FALLBACK = True
 GRASP_HAND_CLEARANCE = 0.005  # m between the hand and the table while grasping (ours; reaching keeps 2 cm)
 GRASP_RAISE_MARGIN = 0.005  # m above that clearance when a grasp is raised off the table (tracking error)
 # a grasp whose hand would come nearer the table than its clearance is first approached more steeply — the
 # same jaw contacts, the palm higher behind them — at these extra downward pitches, and raised only when none
 # clears (ours: raising a level grasp on an apple put the fingers above its equator, which pressed it out)
 GRASP_PITCHES = tuple(np.deg2rad(a) for a in (15.0, 30.0, 45.0))
+# the reach planner also tries a straight palm line (PlannerConfig.palm_line_steps) before its lift detours:
+# from the pre-grasp, the joint-space segment to the grasp bowed the fingers into the table top (ours; the
+# wbc grasp bench: 99 → 102 of 111)
+GRASP_PALM_LINE_STEPS = 8
 PHASES = ("perceive", "pregrasp", "approach", "close", "lift", "hold", "done")
 
 
@@ -165,7 +172,8 @@ class GraspEpisode:
         self.kinematics = Kinematics()
         tables = (self.setup.table,)
         self.loop: HeroLoop = make_hero_loop(self.plant, cfg.controller, tables, cfg.loop, kinematics=self.kinematics,
-                                             collision=CollisionConfig(hand_obstacle_clearance=GRASP_HAND_CLEARANCE))
+                                             collision=CollisionConfig(hand_obstacle_clearance=GRASP_HAND_CLEARANCE),
+                                             planner=PlannerConfig(palm_line_steps=GRASP_PALM_LINE_STEPS))
         self.reach_planner = self.loop.planner
         # Lifting starts with the fingers around an object on the table top, inside the table clearance the
         # reach planner keeps; the straight-up lift is planned against self-collision only.
@@ -372,12 +380,13 @@ class GraspEpisode:
     def _feasible_grasp(self, perception: PerceptionResult, palms: dict, obs, T_heading_pelvis: np.ndarray):
         """(Dex-3 grasp, T_heading_grasp, T_heading_pregrasp, raise, extra pitch, candidates tried) of the
         best-ranked grasp whose grasp and pre-grasp have collision-free IK solutions, or why none has. The hand
-        on the object's side is tried first, then the other one (``OTHER_HAND_FALLBACK``)."""
+        on the object's side is tried first, then the other one (``OTHER_HAND_FALLBACK``), then both without a
+        pre-grasp (``DIRECT_APPROACH_FALLBACK``)."""
         why: list[str] = []
         first = perception.dex3.hand
         hands = (first, Hand.LEFT if first is Hand.RIGHT else Hand.RIGHT) if OTHER_HAND_FALLBACK else (first,)
         tried = 0
-        for hand in hands:
+        for direct, hand in itertools.product((False, True) if DIRECT_APPROACH_FALLBACK else (False,), hands):
             if hand is first:
                 dex3 = perception.dex3
             else:
@@ -388,7 +397,7 @@ class GraspEpisode:
                     why.append(f"{hand.value} hand: {exc}")
                     continue
                 dex3 = retarget_to_dex3(sel.grasp, hand, palms[hand], self.pipeline.retarget)
-            found = self._feasible_for_hand(perception, dex3, palms, obs, T_heading_pelvis, why)
+            found = self._feasible_for_hand(perception, dex3, palms, obs, T_heading_pelvis, why, direct)
             if not isinstance(found, int):
                 dex3, T_grasp, T_pre, raised, pitch, k = found
                 return dex3, T_grasp, T_pre, raised, pitch, tried + k
@@ -396,11 +405,12 @@ class GraspEpisode:
         return "no selected grasp is reachable without collision (" + "; ".join(why) + ")"
 
     def _feasible_for_hand(self, perception: PerceptionResult, dex3, palms: dict, obs, T_heading_pelvis: np.ndarray,
-                           why: list[str]):
+                           why: list[str], direct: bool = False):
         """The first feasible grasp for ``dex3``'s hand, starting with ``dex3`` and going down the selection's
-        ranking, as in :meth:`_feasible_grasp`; else the number of candidates tried (reasons added to ``why``)."""
+        ranking, as in :meth:`_feasible_grasp`; else the number of candidates tried (reasons added to ``why``).
+        ``direct``: without a pre-grasp."""
         pipe, grasps, geometry = self.pipeline, list(perception.grasps), perception.geometry
-        tag = f"{dex3.hand.value} hand, grasp"
+        tag = f"{dex3.hand.value} hand{' (no pre-grasp)' if direct else ''}, grasp"
         k, selected = 0, dex3.grasp
         for k in range(MAX_GRASP_CANDIDATES):
             if k > 0:
@@ -427,6 +437,8 @@ class GraspEpisode:
             T_pre = T_heading_pelvis @ dex3.T_base_pregrasp
             T_grasp[2, 3] += raised
             T_pre[2, 3] += raised
+            if direct:
+                dex3 = replace(dex3, pregrasp_required=False)
             if dex3.pregrasp_required:
                 # the full back-off first, then nearer the grasp (a table edge or the body can be in the way)
                 for fraction in PREGRASP_FRACTIONS:
