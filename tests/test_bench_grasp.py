@@ -17,6 +17,8 @@ def test_full_protocol_has_the_papers_trial_counts():
     assert len({t.key for t in trials}) == len(trials)
     quick = grasp_trials(GraspBenchConfig(controllers=("wbc",), quick=True))
     assert len(quick) == 5
+    held_out = grasp_trials(GraspBenchConfig(controllers=("wbc",), first_seed=3))
+    assert {t.seed for t in held_out} == {3, 4, 5} and len(held_out) == len(trials)
 
 
 def _rec(controller, suite, scene, obj, seed, ok, reason=None):
@@ -47,3 +49,5 @@ def test_bad_bench_config_is_refused():
         GraspBenchConfig(controllers=("mpc",))
     with pytest.raises(InvalidInputError):
         GraspBenchConfig(trials=0)
+    with pytest.raises(InvalidInputError, match="first seed"):
+        GraspBenchConfig(first_seed=-1)

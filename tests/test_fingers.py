@@ -62,9 +62,9 @@ def test_an_early_stopped_grip_follows_fingers_that_creep_on_while_held():
 
 
 def test_a_late_stopped_grip_keeps_its_fixed_squeeze():
-    """Fingers that stopped past ``follow_below`` (a round fruit deep in the hand) are not followed."""
+    """Fingers that stopped past ``follow_below`` (an object deep in the hand) are not followed."""
     cfg = FingerCloseConfig()
-    stop = 0.55
+    stop = 0.65
     assert stop > cfg.follow_below
     closer, held = _blocked(Hand.LEFT, stop, cfg)
     assert closer.next(g1.hand_pose(Hand.LEFT, held - 0.02), follow=True) == pytest.approx(stop + cfg.squeeze)

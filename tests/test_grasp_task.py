@@ -125,11 +125,11 @@ def test_a_grasp_near_the_table_is_approached_more_steeply_instead_of_raised():
     assert dex3.grasp.approach @ up < level.approach @ up - 0.2  # steeper, about 15°
 
 
-def test_a_cup_that_creeps_in_the_hand_is_followed_and_held():
-    """The Starbucks cup stops the fingers early; under the lift's load it slides along the palm and the fingers
-    close on. The closing command follows them (control.fingers follow_lag), so the cup is still held after
-    the hold (with the fixed squeeze it slid out: bench building_cafe seed 1)."""
-    episode = GraspEpisode(GraspConfig(scene="building_cafe", seed=1))
+def test_a_wide_plush_toy_that_creeps_in_the_hand_is_followed_and_held():
+    """The toy dog of office_lounge seed 2 (bench) stops the fingers early; under the lift's load it creeps
+    along the palm and the fingers close on. The closing command follows them (control.fingers follow_lag)
+    and the dog is still held after the hold (with a 0.2 squeeze it turned out of the hand)."""
+    episode = GraspEpisode(GraspConfig(scene="office_lounge", seed=2))
     result, log, perception, _ = episode.run()
     assert result.success, result.failure_detail
     phase, closure = np.array(log.phase), np.array(log.closure)

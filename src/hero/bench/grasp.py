@@ -52,6 +52,7 @@ class GraspBenchConfig:
     controllers: tuple[str, ...] = CONTROLLERS
     suites: tuple[str, ...] = SUITES
     trials: int = 3  # paper: 3 trials per object / scene / layout
+    first_seed: int = 0  # trial k uses seed first_seed + k (a later first seed: trials no tuning has seen)
     quick: bool = False  # CI: two objects on the standard table, one scene, one layout, one pair, one trial
     workers: int = 2
 
@@ -64,28 +65,31 @@ class GraspBenchConfig:
                 raise InvalidInputError(f"suite must be one of {SUITES}, got {s!r}")
         if not 1 <= self.trials <= 100:
             raise InvalidInputError(f"trials must lie in [1, 100], got {self.trials}")
+        if not 0 <= self.first_seed <= 10_000:
+            raise InvalidInputError(f"first seed must lie in [0, 10000], got {self.first_seed}")
         if not 1 <= self.workers <= 64:
             raise InvalidInputError(f"workers must lie in [1, 64], got {self.workers}")
 
 
 def grasp_trials(cfg: GraspBenchConfig) -> list[GraspTrial]:
     trials = 1 if cfg.quick else cfg.trials
+    seeds = range(cfg.first_seed, cfg.first_seed + trials)
     out = []
     for c in cfg.controllers:
         for suite in cfg.suites:
             if suite == "objects":
                 objects = TABLE1_OBJECTS[:2] if cfg.quick else TABLE1_OBJECTS
                 tables = ("standard",) if cfg.quick else tuple(TABLE_SETUPS)
-                out += [GraspTrial(c, suite, t, o, k) for o in objects for t in tables for k in range(trials)]
+                out += [GraspTrial(c, suite, t, o, k) for o in objects for t in tables for k in seeds]
             elif suite == "scenes":
                 scenes = TESTING_SCENES[:1] if cfg.quick else TESTING_SCENES
-                out += [GraspTrial(c, suite, s.name, None, k) for s in scenes for k in range(trials)]
+                out += [GraspTrial(c, suite, s.name, None, k) for s in scenes for k in seeds]
             elif suite == "clutter":
                 layouts = CLUTTER_LAYOUTS[:1] if cfg.quick else CLUTTER_LAYOUTS
-                out += [GraspTrial(c, suite, lay.name, None, k) for lay in layouts for k in range(trials)]
+                out += [GraspTrial(c, suite, lay.name, None, k) for lay in layouts for k in seeds]
             else:
                 pairs = list(LANGUAGE_PAIRS)[:1] if cfg.quick else list(LANGUAGE_PAIRS)
-                out += [GraspTrial(c, suite, p, None, k) for p in pairs for k in range(trials)]
+                out += [GraspTrial(c, suite, p, None, k) for p in pairs for k in seeds]
     return out
 
 
@@ -258,7 +262,7 @@ def write_outputs(cfg: GraspBenchConfig, out: Path, records: list[dict[str, Any]
     summary = summarise(records)
     (out / "report.md").write_text(report_markdown(records, summary, command))
     write_json(out / "results.json", {"command": command, "config": {"controllers": cfg.controllers, "suites": cfg.suites,
-                                                                      "trials": cfg.trials, "quick": cfg.quick},
+                                                                      "trials": cfg.trials, "first_seed": cfg.first_seed, "quick": cfg.quick},
                                       "summary": summary})
     _plot(out / "success_rates.png", summary)
     return summary

@@ -47,6 +47,8 @@ def add_parser(sub) -> None:
     g.add_argument("--controllers", nargs="+", default=None, choices=["wbc", "pd"])
     g.add_argument("--suites", nargs="+", default=None, choices=["objects", "scenes", "clutter", "language"])
     g.add_argument("--trials", type=int, default=3, help="trials per object / scene / layout (paper: 3)")
+    g.add_argument("--first-seed", type=int, default=0,
+                   help="seed of the first trial; trial k uses first seed + k (default 0; 3 gives held-out seeds 3-5)")
     g.add_argument("--workers", type=int, default=2, help="worker processes (default: 2, one per core)")
     g.add_argument("--out", default=None, help="output folder (default: runs/bench_grasp[_quick])")
     g.set_defaults(func=run_grasp)
@@ -90,7 +92,8 @@ def run_grasp(args: argparse.Namespace) -> int:
 
     cfg = GraspBenchConfig(controllers=tuple(args.controllers or (("wbc",) if args.quick else ("wbc", "pd"))),
                            suites=tuple(args.suites or ("objects", "scenes", "clutter", "language")),
-                           trials=args.trials, quick=args.quick, workers=args.workers)
+                           trials=args.trials, first_seed=args.first_seed, quick=args.quick,
+                           workers=args.workers)
     out = Path(args.out or ("runs/bench_grasp_quick" if args.quick else "runs/bench_grasp"))
     run_grasp_bench(cfg, out, command=_command())
     print((out / "report.md").read_text())
