@@ -79,6 +79,8 @@ def test_config_and_scene_errors_are_clear():
         GraspConfig(lift_height=1.0)
     with pytest.raises(InvalidInputError):
         GraspConfig(query="   ")
+    with pytest.raises(InvalidInputError, match="stall trigger distance"):
+        GraspConfig(stall_trigger_distance=0.01)  # inside δ: the paper's trigger would fire first
     assert set(FAILURES) >= {"no_match", "no_grasp", "unreachable", "slipped", "knocked_over", "robot_fell"}
 
 
@@ -179,3 +181,14 @@ def test_without_a_reachable_pre_grasp_the_grasp_is_approached_directly():
     assert not isinstance(choice, str), choice
     dex3, T_grasp, T_pre, *_ = choice
     assert not dex3.pregrasp_required
+
+
+def test_an_approach_stalled_against_the_object_triggers_the_grasp():
+    """The standing purple book of building_den seed 3 (held-out bench seed): a finger comes to rest on the
+    book 2.8 cm short of the grasp, so the δ trigger never fires; the stall trigger closes the hand there
+    and the book is lifted (before: not reached)."""
+    result, _, _, _ = GraspEpisode(GraspConfig(scene="building_den", seed=3)).run()
+    assert result.grasp_trigger == "stall"
+    assert result.success, result.failure_detail
+    plain, _, _, _ = GraspEpisode(GraspConfig(scene="building_den", seed=3, stall_trigger_distance=None)).run()
+    assert plain.failure_reason == "not_reached"

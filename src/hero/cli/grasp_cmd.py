@@ -81,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
         elif name == "pregrasp":
             print(f"  pre-grasp reached at t = {info['seconds']:.1f} s")
         elif name == "approach":
-            print(f"  grasp trigger at t = {info['seconds']:.1f} s, palm {info['translation_error_cm']:.2f} cm "
+            why = " (the approach stalled against the object)" if info.get("trigger") == "stall" else ""
+            print(f"  grasp trigger at t = {info['seconds']:.1f} s{why}, palm {info['translation_error_cm']:.2f} cm "
                   f"from the grasp; closing")
         elif name == "hold":
             lift = info["object_lift_m"]

@@ -78,6 +78,12 @@ class GraspConfig:
     pregrasp_timeout: float = 8.0  # s to settle at the pre-grasp
     pregrasp_tolerance: float = 0.02  # m, estimated palm error that counts as "at the pre-grasp"
     approach_timeout: float = 10.0  # s for the palm to come within δ of the grasp (the grasp trigger)
+    # a stalled approach also triggers the grasp (ours): the reference has ended, the estimated palm is within
+    # this distance of the grasp and has come no more than ``stall_progress`` nearer in ``stall_seconds`` — a
+    # finger or the palm rests on the object it is about to grasp. None: only the paper's δ trigger.
+    stall_trigger_distance: float | None = 0.03
+    stall_seconds: float = 1.0
+    stall_progress: float = 0.002
     close_seconds: float = 0.8  # s of finger closing while the palm holds the grasp
     fingers: FingerCloseConfig = field(default_factory=FingerCloseConfig)  # closing stops at contact
     lift_height: float = 0.12  # m, straight up in the heading frame
@@ -92,6 +98,12 @@ class GraspConfig:
     def __post_init__(self) -> None:
         if self.query is not None:
             check_query(self.query)
+        if self.stall_trigger_distance is not None and not (
+                self.loop.grasp_threshold < self.stall_trigger_distance <= 0.1):
+            raise InvalidInputError(f"stall trigger distance must lie in (δ = {self.loop.grasp_threshold} m, 0.1] m "
+                                    f"or be None, got {self.stall_trigger_distance}")
+        if not (0.0 < self.stall_seconds <= 10.0 and 0.0 <= self.stall_progress <= 0.05):
+            raise InvalidInputError("stall seconds must lie in (0, 10] s and stall progress in [0, 0.05] m")
         for name in ("pregrasp_timeout", "approach_timeout", "close_seconds", "lift_settle_seconds",
                      "hold_seconds"):
             v = getattr(self, name)
@@ -125,6 +137,7 @@ class GraspResult:
     grasp_pitch_deg: float = 0.0  # the grasp approached this much more steeply to clear the table top
     grasp_candidates_tried: int = 0  # ranked grasps checked until one was reachable without collision
     translation_error_cm: float | None = None  # true palm vs grasp goal when the hand started closing
+    grasp_trigger: str | None = None  # "delta" (|ΔE| ≤ δ, the paper's) or "stall" (GraspConfig.stall_trigger_distance)
     rotation_error_deg: float | None = None
     lift_planned_m: float | None = None  # the palm lift that was planned
     object_lift_m: float | None = None  # object height gain at the end of the hold
@@ -295,12 +308,20 @@ class GraspEpisode:
             if not start(T_grasp, "approach"):
                 return self._finish(res, wall0), log, perception, frame
             triggered = False
+            errors: list[float] = []
+            n_stall = max(1, int(round(cfg.stall_seconds / dt)))
             for _ in range(int(cfg.approach_timeout / dt)):
                 st = step("approach")
                 if plant.fell():
                     break
                 if st.grasp_triggered:
-                    triggered = True
+                    triggered, res.grasp_trigger = True, "delta"
+                    break
+                errors.append(st.goal_error_est)
+                if (cfg.stall_trigger_distance is not None and loop._steps_since_plan >= len(loop.trajectory)
+                        and len(errors) > n_stall and errors[-1] <= cfg.stall_trigger_distance
+                        and errors[-1 - n_stall] - errors[-1] < cfg.stall_progress):
+                    triggered, res.grasp_trigger = True, "stall"
                     break
             if not triggered and not plant.fell():
                 err = float(log.goal_error_estimated[-1]) if log.goal_error_estimated else float("nan")
@@ -310,7 +331,8 @@ class GraspEpisode:
             T_palm = plant.true_palm_pose(hand)
             res.translation_error_cm = 100.0 * float(np.linalg.norm(T_palm[:3, 3] - T_grasp[:3, 3]))
             res.rotation_error_deg = float(np.rad2deg(rotation_angle(T_grasp[:3, :3].T @ T_palm[:3, :3])))
-            note("approach", {"seconds": plant.time, "translation_error_cm": res.translation_error_cm})
+            note("approach", {"seconds": plant.time, "translation_error_cm": res.translation_error_cm,
+                              "trigger": res.grasp_trigger})
             knocked = self._knocked(object0)
             # 3. close the fingers while holding the grasp
             n_close = max(1, int(cfg.close_seconds / dt))
