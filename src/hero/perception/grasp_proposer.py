@@ -52,7 +52,6 @@ class Grasp:
     def pitched_down(self, angle: float, up: NDArray) -> "Grasp":
         """The same jaw contacts approached ``angle`` (rad) further downwards: the grasp frame turned about
         its closing axis through the grasp point, the gripper rising behind it."""
-        y = self.closing_axis
         u = np.asarray(up, float) / np.linalg.norm(up)
         # turning about +y by θ moves x towards −z (z = x × y); choose the sign that lowers the approach
         sign = 1.0 if self.T_base_grasp[:3, 2] @ u >= 0 else -1.0
