@@ -299,3 +299,10 @@ def test_palm_line_passes_where_the_joint_space_segment_collides():
     default = ReferencePlanner(world)  # the line is opt-in: the default goes on to the lift detours
     default.plan(q0, T0, q1, T0, Hand.RIGHT)
     assert default.last_strategy != "line"
+
+
+def test_a_failed_plan_names_each_reason_once():
+    from hero.planning.planner import _summarise
+
+    assert _summarise(["straight: collides", "ompl: sample 3", "ompl: sample 3", "ompl: sample 3"]) == (
+        "straight: collides; ompl: sample 3 (× 3)")

@@ -398,7 +398,7 @@ class ReferencePlanner:
                 return self._done(traj, "ompl")
             reasons.append(f"ompl: {reason}")
         raise PlanningError(
-            f"no verified reference within the OMPL time budget ({cfg.ompl_time_budget:.2f} s): {'; '.join(reasons)}"
+            f"no verified reference within the OMPL time budget ({cfg.ompl_time_budget:.2f} s): {_summarise(reasons)}"
         )
 
     def _done(self, traj: tuple[ReferenceTrajectory, bool], strategy: str) -> ReferenceTrajectory:
@@ -782,6 +782,14 @@ def _distinct(xs: NDArray, scale: NDArray, tol: float = 1e-9) -> NDArray:
             keep.append(x)
     keep[-1] = xs[-1]  # the goal itself, or a point within tol of it
     return np.array(keep)
+
+
+def _summarise(reasons: list[str]) -> str:
+    """The reasons in first-seen order, each once, with a count where it repeated (OMPL retries)."""
+    counts: dict[str, int] = {}
+    for r in reasons:
+        counts[r] = counts.get(r, 0) + 1
+    return "; ".join(r if n == 1 else f"{r} (× {n})" for r, n in counts.items())
 
 
 def _describe(hits) -> str:
