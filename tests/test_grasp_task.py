@@ -105,21 +105,26 @@ def test_cli_scenes_lists_scenes_and_objects(capsys):
     assert "clutter_cans" in out and "coke_can" in out and "office_kitchen" in out
 
 
-def test_a_grasp_near_the_table_is_approached_more_steeply_instead_of_raised():
-    # the green apple of office_kitchenette seed 1 (bench): the selected level grasp would put the hand inside
-    # the table's clearance; 15° steeper, the same contacts clear it, where raising moved them above the equator
+def _perceive_and_choose(cfg: GraspConfig):
+    """Perception from the first frame and the execution's feasible-grasp choice, before anything moves."""
     from hero.robot.g1 import Hand
     from hero.sim.camera import HeadCamera
 
-    episode = GraspEpisode(GraspConfig(scene="office_kitchenette", seed=1))
+    episode = GraspEpisode(cfg)
     with HeadCamera(episode.plant.model, episode.camera_cfg) as camera:
         frame = episode.capture(camera)
     obs = episode.plant.read()
     palms = {h: episode.kinematics.T_pelvis_palm(h, obs.q)[:3, 3] for h in Hand}
     perception = episode.pipeline.run(frame, episode.query, palm_positions_base=palms)
     episode.loop.odometry.reset(obs)
-    T_heading_pelvis = episode.loop.odometry.T_heading_pelvis(obs)
-    dex3, T_grasp, T_pre, raised, pitch, tried = episode._feasible_grasp(perception, palms, obs, T_heading_pelvis)
+    return perception, episode._feasible_grasp(perception, palms, obs, episode.loop.odometry.T_heading_pelvis(obs))
+
+
+def test_a_grasp_near_the_table_is_approached_more_steeply_instead_of_raised():
+    # the green apple of office_kitchenette seed 1 (bench): the selected level grasp would put the hand inside
+    # the table's clearance; 15° steeper, the same contacts clear it, where raising moved them above the equator
+    perception, choice = _perceive_and_choose(GraspConfig(scene="office_kitchenette", seed=1))
+    dex3, T_grasp, T_pre, raised, pitch, tried = choice
     assert pitch > 0 and raised == 0.0
     level = perception.dex3.grasp
     assert np.allclose(dex3.grasp.position, level.position) and np.allclose(dex3.grasp.closing_axis, level.closing_axis)
@@ -166,18 +171,8 @@ def test_the_light_wide_bottle_is_held_with_the_grasp_contact_model(monkeypatch)
 def test_without_a_reachable_pre_grasp_the_grasp_is_approached_directly():
     """The red apple of clutter_fruit seed 1 (bench): no ranked grasp of either hand has a collision-free
     pre-grasp, so the grasps are tried again without one (DIRECT_APPROACH_FALLBACK)."""
-    from hero.robot.g1 import Hand
-    from hero.sim.camera import HeadCamera
-
-    episode = GraspEpisode(GraspConfig(scene="clutter_fruit", seed=1))
-    with HeadCamera(episode.plant.model, episode.camera_cfg) as camera:
-        frame = episode.capture(camera)
-    obs = episode.plant.read()
-    palms = {h: episode.kinematics.T_pelvis_palm(h, obs.q)[:3, 3] for h in Hand}
-    perception = episode.pipeline.run(frame, episode.query, palm_positions_base=palms)
+    perception, choice = _perceive_and_choose(GraspConfig(scene="clutter_fruit", seed=1))
     assert perception.dex3.pregrasp_required
-    episode.loop.odometry.reset(obs)
-    choice = episode._feasible_grasp(perception, palms, obs, episode.loop.odometry.T_heading_pelvis(obs))
     assert not isinstance(choice, str), choice
     dex3, T_grasp, T_pre, *_ = choice
     assert not dex3.pregrasp_required

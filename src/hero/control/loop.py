@@ -203,17 +203,22 @@ class HeroLoop:
             goal_error_est=goal_error, replanned=replanned, goal_adjusted=adjusted, grasp_triggered=triggered,
         )
 
+    @property
+    def reference_ended(self) -> bool:
+        """Whether the current reference has been played to its end (the loop now holds its goal)."""
+        return self._steps_since_plan >= len(self.trajectory)
+
     def _replan_due(self) -> bool:
         """Replan when the first reach ends (the authors' replan.py, facts §7), then every k steps; a failed
         attempt (the current plan is kept) waits k steps before the next one."""
         if self._plans == 1:
-            return self._steps_since_plan >= len(self.trajectory)
+            return self.reference_ended
         return self._steps_since_replan_attempt >= self.cfg.replan_every_steps
 
     def _settled_on_goal(self, goal_error: float) -> bool:
         """The reference has ended and the estimated palm is within ``replan_only_beyond`` of the goal."""
         limit = self.cfg.replan_only_beyond
-        return limit is not None and self._steps_since_plan >= len(self.trajectory) and goal_error <= limit
+        return limit is not None and self.reference_ended and goal_error <= limit
 
     def _adjusted_goal(self, T_heading_palm: np.ndarray) -> np.ndarray:
         """g^p − β·e^p on translation only (paper §3.3), e measured against the original target; returns the

@@ -54,16 +54,19 @@ class SceneConfig:
     def __post_init__(self) -> None:
         if self.gains not in ("real", "stiff"):
             raise InvalidInputError(f"gains must be 'real' or 'stiff', got {self.gains!r}")
-        if self.friction_cone not in _CONES:
-            raise InvalidInputError(f"friction_cone must be one of {sorted(_CONES)}, got {self.friction_cone!r}")
-        if not 1.0 <= self.impratio <= 100.0:
-            raise InvalidInputError(f"impratio must lie in [1, 100], got {self.impratio}")
+        _check_contact_model(self.friction_cone, self.impratio)
+
+
+def _check_contact_model(friction_cone: str, impratio: float) -> None:
+    if friction_cone not in _CONES:
+        raise InvalidInputError(f"friction_cone must be one of {sorted(_CONES)}, got {friction_cone!r}")
+    if not 1.0 <= impratio <= 100.0:
+        raise InvalidInputError(f"impratio must lie in [1, 100], got {impratio}")
 
 
 def set_contact_model(spec: mujoco.MjSpec, friction_cone: str, impratio: float) -> None:
     """The friction cone ("pyramidal" or "elliptic") and impratio of a model (see SceneConfig)."""
-    if friction_cone not in _CONES:
-        raise InvalidInputError(f"friction_cone must be one of {sorted(_CONES)}, got {friction_cone!r}")
+    _check_contact_model(friction_cone, impratio)
     spec.option.cone = _CONES[friction_cone]
     spec.option.impratio = float(impratio)
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections import deque
 from dataclasses import asdict, dataclass, field, replace
 from typing import Callable
 
@@ -300,7 +301,7 @@ class GraspEpisode:
                 st = step("pregrasp")
                 if plant.fell():
                     break
-                if loop._steps_since_plan >= len(loop.trajectory) and st.goal_error_est <= cfg.pregrasp_tolerance:
+                if loop.reference_ended and st.goal_error_est <= cfg.pregrasp_tolerance:
                     break
             note("pregrasp", {"seconds": plant.time})
         # 2. approach until the grasp trigger (|ΔE| ≤ δ at the end of the reference)
@@ -308,8 +309,8 @@ class GraspEpisode:
             if not start(T_grasp, "approach"):
                 return self._finish(res, wall0), log, perception, frame
             triggered = False
-            errors: list[float] = []
             n_stall = max(1, int(round(cfg.stall_seconds / dt)))
+            errors: deque[float] = deque(maxlen=n_stall + 1)  # the estimated goal error over the stall window
             for _ in range(int(cfg.approach_timeout / dt)):
                 st = step("approach")
                 if plant.fell():
@@ -318,9 +319,9 @@ class GraspEpisode:
                     triggered, res.grasp_trigger = True, "delta"
                     break
                 errors.append(st.goal_error_est)
-                if (cfg.stall_trigger_distance is not None and loop._steps_since_plan >= len(loop.trajectory)
+                if (cfg.stall_trigger_distance is not None and loop.reference_ended
                         and len(errors) > n_stall and errors[-1] <= cfg.stall_trigger_distance
-                        and errors[-1 - n_stall] - errors[-1] < cfg.stall_progress):
+                        and errors[0] - errors[-1] < cfg.stall_progress):
                     triggered, res.grasp_trigger = True, "stall"
                     break
             if not triggered and not plant.fell():
