@@ -191,3 +191,29 @@ def test_hand_obstacle_clearance_applies_to_hand_table_pairs_only():
             assert f.clearance[k] == pytest.approx(0.01 if upper else 0.02), names  # self pairs unchanged
             seen.add("self")
     assert seen == {"hand", "self"}
+
+
+def test_tolerating_a_touching_pair_allows_its_depth_and_no_deeper(kin, standing):
+    """A hand pressed 3 mm into a box is tolerated at that depth (minus the slack) when the penetration limit
+    allows it, not deeper, and is refused beyond the limit; the clearance is back after the block."""
+    q, T = standing
+    palm = (T @ kin.T_pelvis_palm(Hand.RIGHT, q))[:3, 3]
+    world = CollisionWorld(boxes=[(tuple(palm + [0.0, -0.05, 0.0]), (0.02, 0.02, 0.02))])
+    d0 = world.min_distance(q, T)
+    world = CollisionWorld(boxes=[(tuple(palm + [0.0, -0.05 + d0 + 0.003, 0.0]), (0.02, 0.02, 0.02))])
+    hits = world.contacts(q, T)
+    assert min(h.distance for h in hits) == pytest.approx(-0.003, abs=5e-4), "precondition"
+    with pytest.raises(InvalidInputError, match="touch or penetrate deeper"):
+        with world.tolerating(hits, slack=0.001):
+            pass
+    T_deeper, T_away = T.copy(), T.copy()
+    T_deeper[1, 3] -= 0.002  # the robot 2 mm towards the box
+    T_away[1, 3] += 0.01
+    with world.tolerating(hits, slack=0.001, max_penetration=0.005):
+        assert not world.in_collision(q, T)
+        assert not world.in_collision(q, T_away)
+        assert world.in_collision(q, T_deeper)
+    assert world.in_collision(q, T)
+    with pytest.raises(InvalidInputError, match="touch or penetrate deeper"):
+        with world.tolerating(hits, slack=0.001, max_penetration=0.003):
+            pass

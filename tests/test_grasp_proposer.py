@@ -12,6 +12,7 @@ from _perception_scene import rendered, to_world
 from hero.errors import HeroError, InvalidInputError, PerceptionError
 from hero.perception.grasp_proposer import (
     AntipodalConfig, AntipodalGraspProposer, AnyGraspProposer, Grasp, GraspContext, GraspProposer, fit_circle,
+    fit_rectangle,
 )
 from hero.perception.pointcloud import cloud_from_frame, support_height
 from hero.perception.sim_labels import SceneLabels
@@ -20,8 +21,8 @@ from hero.robot.g1 import Hand
 from hero.robot.model import RobotModel
 
 
-def _context(scene, name, target=None):
-    setup, plant, frame = rendered(scene, 0, target)
+def _context(scene, name, target=None, seed=0):
+    setup, plant, frame = rendered(scene, seed, target)
     labels = SceneLabels.from_model(plant.model)
     mask = labels.object_image(frame.segmentation) == [o.name for o in labels.objects].index(name)
     obj, rest = cloud_from_frame(frame, mask), cloud_from_frame(frame, ~mask, stride=2)
@@ -129,6 +130,80 @@ def test_round_grasps_prefer_the_middle_of_a_tall_can():
 
     assert best_height(AntipodalConfig()) == pytest.approx(0.115, abs=0.03)
     assert best_height(AntipodalConfig(round_height_penalty=0.0)) < 0.06  # unpenalised ties: the lowest slice
+
+
+def test_fit_rectangle_finds_a_turned_box_top_and_a_disc_fills_less():
+    rng = np.random.default_rng(1)
+    top = rng.uniform([-0.0525, -0.0165], [0.0525, 0.0165], (300, 2))  # a game cartridge's 10.5 × 3.3 cm top
+    t = 0.6
+    R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+    centre, axes, half, fill = fit_rectangle(top @ R.T + [0.4, 0.1])
+    assert np.allclose(centre, [0.4, 0.1], atol=2e-3)
+    assert np.allclose(half, [0.0165, 0.0525], atol=2e-3)
+    assert abs(axes[0] @ R[:, 1]) == pytest.approx(1.0, abs=1e-3)  # the short side first
+    assert fill > 0.9
+    a, r = rng.uniform(0, 2 * np.pi, 400), 0.03 * np.sqrt(rng.uniform(0, 1, 400))
+    assert fit_rectangle(np.c_[r * np.cos(a), r * np.sin(a)])[3] < AntipodalConfig().box_min_fill  # about π/4
+    assert fit_rectangle(np.c_[np.linspace(0, 0.1, 5), np.zeros(5)])[3] == 0.0  # collinear: no rectangle
+
+
+def test_box_completion_grasps_an_edge_on_cartridge_across_its_thickness():
+    """Short table, seed 1: the standing cartridge's 3.3 cm edge faces the camera and its broad faces are
+    barely seen, so the prism completion pairs only across its 10.5 cm width (no grasp fits the jaw). The
+    box fitted to its top gives pairs across the thickness, closing near the end the jaw comes from."""
+    setup, plant, ctx = _context("short", "game_cartridge", target="game_cartridge", seed=1)
+    cart = setup.placement("game_cartridge")
+    thickness_axis = np.array([-np.sin(cart.yaw), np.cos(cart.yaw), 0.0])  # the object's y (3.3 cm) in the world
+    T_world_base = plant.true_pelvis_pose()
+
+    def across_thickness(cfg):
+        out = []
+        for g in AntipodalGraspProposer(cfg).propose(ctx):
+            if abs((T_world_base[:3, :3] @ g.closing_axis) @ thickness_axis) > 0.95 and g.width < 0.04:
+                out.append(g)
+        return out
+
+    assert not across_thickness(AntipodalConfig(box_min_points=10**9))  # box completion off
+    grasps = across_thickness(AntipodalConfig())
+    assert grasps and all(g.width == pytest.approx(0.033, abs=0.004) for g in grasps)
+    level = [g for g in grasps if abs(g.approach @ ctx.up) < 0.1]
+    assert level, "a table-parallel approach along the cartridge's length"
+    for g in level:  # its contacts lie within a finger's reach of the cartridge's near end
+        along = np.array([np.cos(cart.yaw), np.sin(cart.yaw), 0.0])
+        c = to_world(plant, g.position)[:2] - [cart.x, cart.y]
+        assert 0.0525 - abs(c @ along[:2]) < 0.035
+
+
+def test_no_grasp_spans_a_box_side_wider_than_the_jaw():
+    """Standard table, seed 4: the cartridge's broad face is turned to the camera, and the prism completion
+    paired it across its 10.5 cm width at 10 cm, just inside the jaw's limit (the fingers pushed it over).
+    The box fitted to its top is 10.5 cm along that side, which the jaw cannot span: no grasp is kept there."""
+    setup, plant, ctx = _context("standard", "game_cartridge", target="game_cartridge", seed=4)
+    cart = setup.placement("game_cartridge")
+    T_world_base = plant.true_pelvis_pose()
+    length_axis = np.array([np.cos(cart.yaw), np.sin(cart.yaw), 0.0])  # the object's x (10.5 cm) in the world
+
+    def across_width(cfg):
+        return [g for g in AntipodalGraspProposer(cfg).propose(ctx)
+                if abs((T_world_base[:3, :3] @ g.closing_axis) @ length_axis) > 0.9]
+
+    assert across_width(AntipodalConfig(box_min_points=10**9))  # without the box: 9.7–10 cm wide pairs
+    assert not across_width(AntipodalConfig())
+
+
+def test_no_top_down_grasp_puts_the_palm_inside_a_tall_box():
+    """The box's inside gives no depth points; the wrist's approach corridor stops a top-down grasp low on
+    the 16.5 cm cartridge, whose palm would be inside it."""
+    setup, plant, ctx = _context("short", "game_cartridge", target="game_cartridge", seed=1)
+    top = ctx.object_points @ ctx.up
+    cfg = AntipodalConfig()
+
+    def low_top_down(c):
+        return [g for g in AntipodalGraspProposer(c).propose(ctx)
+                if g.approach @ ctx.up < -0.9 and g.position @ ctx.up < top.max() - c.finger_back - 0.01]
+
+    assert low_top_down(AntipodalConfig(approach_corridor=1e-6))  # without the corridor they pass
+    assert not low_top_down(cfg)
 
 
 def test_a_box_has_no_round_cross_section():

@@ -91,3 +91,28 @@ def test_depth_holes_and_nans_do_not_break_the_chain():
     p = to_world(plant, res.selection.grasp.position)
     assert res.detection.label == "coke_can" and np.hypot(p[0] - target.x, p[1] - target.y) < 0.035
     assert np.all(np.isfinite(res.dex3.T_base_palm))
+
+
+def test_the_other_hand_is_selected_when_no_grasp_suits_the_hand_on_the_objects_side(monkeypatch):
+    """Every grasp of a standing box turned towards the body can come from the side away from the hand on
+    its side: the chain then selects for the other hand, and names both when neither has one."""
+    import hero.perception.pipeline as pipeline_module
+    from hero.errors import NoGraspError
+
+    setup, plant, frame = rendered("standard")
+    pipe = pipeline_for("standard")
+    first = pipe.run(frame, setup.query).dex3.hand
+    real = pipeline_module.select_grasp
+
+    def refuse_first(grasps, geometry, hand, palm, cfg):
+        if hand is first:
+            raise NoGraspError(f"every proposed grasp approaches from the side opposite the {hand.value} hand")
+        return real(grasps, geometry, hand, palm, cfg)
+
+    monkeypatch.setattr(pipeline_module, "select_grasp", refuse_first)
+    res = pipe.run(frame, setup.query)
+    assert res.dex3.hand is not first and res.selection.hand is res.dex3.hand
+    monkeypatch.setattr(pipeline_module, "select_grasp", lambda g, geo, hand, p, c: (_ for _ in ()).throw(
+        NoGraspError(f"nothing for the {hand.value} hand")))
+    with pytest.raises(NoGraspError, match="left hand: nothing for the left hand; right hand|right hand: nothing"):
+        pipe.run(frame, setup.query)

@@ -306,3 +306,33 @@ def test_a_failed_plan_names_each_reason_once():
 
     assert _summarise(["straight: collides", "ompl: sample 3", "ompl: sample 3", "ompl: sample 3"]) == (
         "straight: collides; ompl: sample 3 (× 3)")
+
+
+def test_a_start_resting_on_an_obstacle_is_planned_away_from_without_pressing_deeper(start):
+    """An arm resting against an obstacle (as tracking can leave the fingers on a table top at a pre-grasp)
+    presses 2 mm into it: the plan leaves from there, never deeper than the start (minus the slack); a
+    deeper press is refused."""
+    q0, T0 = start
+    palm = (T0 @ Kinematics().T_pelvis_palm(Hand.RIGHT, q0))[:3, 3]
+    half = (0.03, 0.03, 0.03)
+
+    def box(dx):  # a block behind the right hand, dx nearer it
+        return ((palm[0] - 0.2 + dx, palm[1] - 0.02, palm[2]), half)
+
+    def depth(dx):
+        return CollisionWorld(boxes=[box(dx)]).min_distance(q0, T0)
+
+    lo, hi = 0.0, 0.2  # bisect to a 2 mm press
+    for _ in range(30):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if depth(mid) > -0.002 else (lo, mid)
+    planner = ReferencePlanner(CollisionWorld(boxes=[box(lo)]))
+    start_depth = planner.world.min_distance(q0, T0)
+    assert start_depth == pytest.approx(-0.002, abs=2e-4), "precondition"
+    traj = planner.plan(q0, T0, reach_goal(), T0, Hand.RIGHT)  # the arm forward, away from the block
+    worst = min(planner.world.min_distance(q, T) for q, T in zip(traj.q_body, traj.T_heading_pelvis))
+    assert worst >= start_depth - planner.config.start_slack - 1e-6
+    assert planner.world.in_collision(q0, T0)  # the tolerance ended with the plan
+    strict = ReferencePlanner(CollisionWorld(boxes=[box(lo)]), PlannerConfig(start_max_penetration=0.001))
+    with pytest.raises(PlanningError, match="start configuration in collision"):
+        strict.plan(q0, T0, reach_goal(), T0, Hand.RIGHT)

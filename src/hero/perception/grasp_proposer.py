@@ -3,10 +3,10 @@ AnyGrasp, filtered to the object's mask).
 
 - :class:`AntipodalGraspProposer` (default, CPU, no learned weights): contact pairs on the visible surface
   whose normals lie inside each other's friction cones, pairs completed across the hidden side (as a
-  vertical prism, or through the centre of a round cross-section fitted to the visible arc), jaw width
-  within the Dex-3's span, approach
-  directions around the pair's axis from the camera's side, each gripper checked against the support
-  plane and every other point of the cloud.
+  vertical prism, through the centre of a round cross-section fitted to the visible arc, or across an
+  upright box fitted to the visible top face), jaw width within the Dex-3's span, approach directions
+  around the pair's axis from the camera's side, each gripper checked against the support plane and every
+  other point of the cloud.
 - :class:`AnyGraspProposer`: an adapter for the AnyGrasp SDK (``gsnet``; licensed, not on PyPI), for users
   who have it.
 
@@ -17,6 +17,7 @@ Honesty: a proposer sees only the depth-derived points of the object and of the 
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import ConvexHull, QhullError
 
 from hero.errors import HeroError, InvalidInputError, PerceptionError
 from hero.perception.pointcloud import estimate_normals, voxel_downsample
@@ -114,6 +116,19 @@ class AntipodalConfig:
     # score lost by a round slice at the object's top or bottom against one at its middle height (about
     # where its mass is: the grip's torque is least there); without it the lowest slice won the ties
     round_height_penalty: float = 0.3
+    # box completion (ours): the top face of the visible points, when a rectangle fits it and the rest of
+    # the points stand inside it, is taken as the top of an upright box, and pairs across each side the jaw
+    # spans are added at a few heights — a standing game cartridge or book seen edge-on, whose broad faces
+    # the camera barely sees, which the prism completion pairs across its width
+    box_top_band: float = 0.01  # m below the highest point that counts as the top face
+    box_min_points: int = 15  # top-face points a rectangle fit needs
+    box_min_fill: float = 0.85  # share of the fitted rectangle the top face's hull must fill (a disc: π/4)
+    box_inside: float = 0.9  # share of all the object's points whose footprint must lie inside it (+ tube)
+    box_heights: tuple[float, ...] = (0.35, 0.5, 0.65)  # of the object's height above the support
+    # along the other side, pairs through the middle and this far (m) inside each end: the fingers are
+    # shorter than a long side, so a jaw approaching along it must close near the end it comes from
+    box_end_inset: float = 0.025
+    box_weight: float = 0.85  # score factor of box-completed pairs (times the fill, and the height penalty)
     max_pairs: int = 250  # antipodal pairs kept (the best ones, spread over the object) before approaches
     approaches_per_pair: int = 8  # approach directions sampled around each pair's axis
     # gripper proxy in the grasp frame (m): fingers from x = −finger_back to +finger_tip, thickness along
@@ -123,6 +138,9 @@ class AntipodalConfig:
     finger_thickness: float = 0.015
     finger_half_height: float = 0.01
     palm_depth: float = 0.06
+    # the wrist behind the palm, which comes in along the approach: the object's hidden inside gives no
+    # depth points, so without it a top-down grasp low on a tall box put the palm inside the box (ours)
+    approach_corridor: float = 0.08
     palm_half_height: float = 0.03
     table_clearance: float = 0.005  # m every gripper corner keeps above the support plane
     collision_voxel: float = 0.008  # m; points are thinned to this spacing for the collision test
@@ -137,7 +155,7 @@ class AntipodalConfig:
         if not 0 < self.friction_coefficient <= 2:
             raise InvalidInputError(f"friction coefficient must lie in (0, 2], got {self.friction_coefficient}")
         for name in ("voxel", "collision_voxel", "finger_back", "finger_tip", "finger_thickness", "finger_half_height",
-                     "palm_depth", "palm_half_height", "context_radius"):
+                     "palm_depth", "palm_half_height", "approach_corridor", "context_radius"):
             if not getattr(self, name) > 0:
                 raise InvalidInputError(f"{name} must be positive, got {getattr(self, name)}")
         cone_sin = math.sin(math.atan(self.friction_coefficient))
@@ -148,8 +166,12 @@ class AntipodalConfig:
                                     f"inside the friction cone), got {self.round_offsets}")
         if not (self.round_slice > 0 and self.round_step > 0 and self.round_max_rms > 0 and 0 < self.round_min_arc_deg <= 360):
             raise InvalidInputError("round completion: slice, step and RMS must be positive, the arc in (0, 360]°")
+        if not (0 < self.box_top_band <= 0.05 and 0 < self.box_min_fill <= 1 and 0 < self.box_inside <= 1
+                and 0 < self.box_weight <= 1 and all(0 < f < 1 for f in self.box_heights)):
+            raise InvalidInputError("box completion: the top band must lie in (0, 0.05] m, fill, inside share and "
+                                    "weight in (0, 1], heights in (0, 1) of the object's height")
         if min(self.max_points, self.max_pairs, self.approaches_per_pair, self.max_grasps, self.round_axes,
-               self.round_min_points) < 1:
+               self.round_min_points, self.box_min_points) < 1:
             raise InvalidInputError("point, pair, approach and grasp counts must be at least 1")
 
     @property
@@ -170,6 +192,43 @@ def fit_circle(xy: NDArray) -> tuple[NDArray[np.float64], float, float]:
     radius = math.sqrt(r2)
     rms = float(np.sqrt(np.mean((np.linalg.norm(xy - centre, axis=1) - radius) ** 2)))
     return centre, radius, rms
+
+
+@dataclass(frozen=True)
+class UprightBox:
+    """A box standing on the support, fitted to the visible top face (base frame, metres)."""
+
+    base: NDArray[np.float64]  # centre of its footprint on the support
+    axes: NDArray[np.float64]  # 2×3 unit horizontal side directions, the shorter side's first
+    half: NDArray[np.float64]  # half-extents along them
+    height: float
+    fill: float  # share of the fitted rectangle the top face's hull fills
+
+
+def fit_rectangle(xy: NDArray) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float]:
+    """Minimum-area rectangle around 2-D points (each edge direction of their convex hull tried): centre,
+    unit side directions as rows (the shorter side's first), half-extents along them, and the share of the
+    rectangle the hull fills. Degenerate point sets (collinear, fewer than 3) fill nothing."""
+    xy = np.asarray(xy, float)
+    try:
+        hull = ConvexHull(xy)
+    except (QhullError, ValueError):
+        return xy.mean(axis=0) if len(xy) else np.zeros(2), np.eye(2), np.zeros(2), 0.0
+    v = xy[hull.vertices]
+    edges = np.roll(v, -1, axis=0) - v
+    best = None
+    for t in np.unique(np.round(np.arctan2(edges[:, 1], edges[:, 0]) % (np.pi / 2), 9)):
+        axes = np.array([[math.cos(t), math.sin(t)], [-math.sin(t), math.cos(t)]])
+        p = v @ axes.T
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        area = float(np.prod(hi - lo))
+        if best is None or area < best[0]:
+            best = (area, axes, lo, hi)
+    area, axes, lo, hi = best
+    order = np.argsort(hi - lo)
+    axes, lo, hi = axes[order], lo[order], hi[order]
+    centre = ((lo + hi) / 2) @ axes
+    return centre, axes, (hi - lo) / 2, float(hull.volume / area) if area > 0 else 0.0
 
 
 def _arc_span_deg(xy: NDArray, centre: NDArray) -> float:
@@ -201,12 +260,18 @@ class AntipodalGraspProposer:
             raise PerceptionError(f"the object has only {len(obj)} valid depth points; too few to grasp")
         obj = obj[voxel_downsample(obj, c.voxel)]
         rounds = self._round_pairs(obj, up, np.asarray(ctx.camera_position, float), ctx.support_height)
+        box = self._fit_box(obj, up, ctx.support_height)
+        boxes = self._box_pairs(box, up)
         if len(obj) > c.max_points:
             obj = obj[np.sort(rng.choice(len(obj), c.max_points, replace=False))]
         normals, _ = estimate_normals(obj, np.asarray(ctx.camera_position, float), k=c.normal_neighbours)
 
-        centre, axis, width, quality = (np.concatenate([v, w]) for v, w in
-                                        zip(self._pairs(obj, normals, up, rng), rounds))
+        centre, axis, width, quality = (np.concatenate(parts) for parts in
+                                        zip(self._pairs(obj, normals, up, rng), rounds, boxes))
+        if box is not None:
+            # a pair across a box side the jaw cannot span (the prism completion's far side came short of it)
+            keep = np.abs(axis @ box.axes.T) @ (2 * box.half) <= c.max_width
+            centre, axis, width, quality = centre[keep], axis[keep], width[keep], quality[keep]
         if len(centre) == 0:
             return []
 
@@ -337,13 +402,57 @@ class AntipodalGraspProposer:
         return (np.array([o[0] for o in out]), np.array([o[1] for o in out]), np.array([o[2] for o in out]),
                 np.array([o[3] for o in out]))
 
+    def _fit_box(self, obj: NDArray, up: NDArray, support_height: float) -> UprightBox | None:
+        """The upright box whose top face the camera sees, or None.
+
+        The points within ``box_top_band`` of the top are fitted with a minimum-area rectangle; it is a box
+        when the hull of those points fills at least ``box_min_fill`` of it and ``box_inside`` of all the
+        object's points stand inside it."""
+        c = self.cfg
+        e1, e2 = _orthonormal_basis(up[None])
+        e1, e2 = e1[0], e2[0]
+        h = obj @ up
+        top = h >= h.max() - c.box_top_band
+        if top.sum() < c.box_min_points or h.max() - support_height < 2 * c.min_width:
+            return None
+        xy = np.column_stack([obj @ e1, obj @ e2])
+        centre, axes, half, fill = fit_rectangle(xy[top])
+        if fill < c.box_min_fill:
+            return None
+        local = np.abs((xy - centre) @ axes.T)
+        if np.mean(np.all(local <= half + c.completion_tube, axis=1)) < c.box_inside:
+            return None
+        return UprightBox(centre[0] * e1 + centre[1] * e2 + support_height * up, axes @ np.stack([e1, e2]), half,
+                          float(h.max() - support_height), fill)
+
+    def _box_pairs(self, box: UprightBox | None, up: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """Pairs across ``box`` (centre, unit axis, width, quality): each side the jaw spans gives pairs through
+        the box's vertical axis at ``box_heights``, through the middle of the other side and
+        ``box_end_inset`` inside each of its ends, scored by the fill and, as round pairs are, by the
+        distance from the middle height."""
+        c = self.cfg
+        out = []
+        for side in range(2) if box is not None else ():
+            if not c.min_width <= 2 * box.half[side] <= c.max_width:
+                continue
+            end = box.half[1 - side] - c.box_end_inset
+            for f, t in itertools.product(c.box_heights, (0.0, -end, end) if end > 0 else (0.0,)):
+                q = c.box_weight * box.fill * (1.0 - c.round_height_penalty * abs(2 * f - 1))
+                out.append((box.base + f * box.height * up + t * box.axes[1 - side], box.axes[side],
+                            2 * box.half[side], q))
+        if not out:
+            return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0)
+        return (np.array([o[0] for o in out]), np.array([o[1] for o in out]), np.array([o[2] for o in out]),
+                np.array([o[3] for o in out]))
+
     def _gripper_boxes(self, width: NDArray) -> tuple[NDArray, NDArray]:
-        """Lower and upper corners (n×3×3: left finger, right finger, palm) of the gripper proxy."""
+        """Lower and upper corners (n×4×3: left finger, right finger, palm, the wrist's approach corridor)
+        of the gripper proxy."""
         c = self.cfg
         n = len(width)
         half = width / 2 + 0.002  # the fingers' inner faces start 2 mm outside the contacts
-        lo = np.zeros((n, 3, 3))
-        hi = np.zeros((n, 3, 3))
+        lo = np.zeros((n, 4, 3))
+        hi = np.zeros((n, 4, 3))
         lo[:, 0] = np.stack([np.full(n, -c.finger_back), half, np.full(n, -c.finger_half_height)], 1)
         hi[:, 0] = np.stack([np.full(n, c.finger_tip), half + c.finger_thickness, np.full(n, c.finger_half_height)], 1)
         lo[:, 1] = np.stack([np.full(n, -c.finger_back), -half - c.finger_thickness, np.full(n, -c.finger_half_height)], 1)
@@ -351,6 +460,8 @@ class AntipodalGraspProposer:
         lo[:, 2] = np.stack([np.full(n, -c.finger_back - c.palm_depth), -half - c.finger_thickness,
                              np.full(n, -c.palm_half_height)], 1)
         hi[:, 2] = np.stack([np.full(n, -c.finger_back), half + c.finger_thickness, np.full(n, c.palm_half_height)], 1)
+        lo[:, 3] = lo[:, 2] - np.array([c.approach_corridor, 0.0, 0.0])
+        hi[:, 3] = np.stack([lo[:, 2, 0], hi[:, 2, 1], hi[:, 2, 2]], 1)
         return lo, hi
 
     def _collision_free(self, R: NDArray, centre: NDArray, width: NDArray, obj: NDArray, ctx: GraspContext,
@@ -359,7 +470,7 @@ class AntipodalGraspProposer:
         lo, hi = self._gripper_boxes(width)
         # support plane: every corner of every box above it by the clearance
         corners = np.stack(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij"), -1).reshape(8, 3)
-        local = lo[:, :, None, :] + corners[None, None] * (hi - lo)[:, :, None, :]  # n×3×8×3
+        local = lo[:, :, None, :] + corners[None, None] * (hi - lo)[:, :, None, :]  # n×4×8×3
         world = np.einsum("nij,nbkj->nbki", R, local) + centre[:, None, None, :]
         ok = (world @ up).min(axis=(1, 2)) >= ctx.support_height + c.table_clearance
         # points: the object must not enter the fingers or palm; nothing else may enter the gripper at all
@@ -382,7 +493,7 @@ class AntipodalGraspProposer:
             local = np.matmul(pts[None] - centre[b, None].astype(np.float32), R[b].astype(np.float32))
             x, y, z = local[..., 0], local[..., 1], local[..., 2]
             inside = np.zeros(x.shape, bool)
-            for k in range(3):
+            for k in range(lo.shape[1]):
                 l, h = lo32[b, k], hi32[b, k]
                 inside |= ((x >= l[:, None, 0]) & (x <= h[:, None, 0]) & (y >= l[:, None, 1]) & (y <= h[:, None, 1])
                            & (z >= l[:, None, 2]) & (z <= h[:, None, 2]))

@@ -138,10 +138,20 @@ class PerceptionPipeline:
         if not grasps:
             raise NoGraspError(f"no collision-free antipodal grasp on {det.label!r}")
         t = time.perf_counter()
-        hand = choose_hand(geometry, self.selection)
+        # the hand on the object's side; the other one when every grasp approaches from the side opposite
+        # it (ours: a standing box turned towards the body can be grasped only along its length)
+        first = choose_hand(geometry, self.selection)
         palms = palm_positions_base or {}
-        palm = palms.get(hand, np.array([0.1, 0.25 * hand.sign, 0.0]))
-        sel = select_grasp(grasps, geometry, hand, palm, self.selection)
+        errors = []
+        for hand in (first, Hand.LEFT if first is Hand.RIGHT else Hand.RIGHT):
+            palm = palms.get(hand, np.array([0.1, 0.25 * hand.sign, 0.0]))
+            try:
+                sel = select_grasp(grasps, geometry, hand, palm, self.selection)
+                break
+            except NoGraspError as exc:
+                errors.append(f"{hand.value} hand: {exc}")
+        else:
+            raise NoGraspError("; ".join(errors))
         timings["select"] = time.perf_counter() - t
         t = time.perf_counter()
         dex3 = retarget_to_dex3(sel.grasp, hand, palm, self.retarget)

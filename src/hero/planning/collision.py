@@ -324,16 +324,21 @@ class CollisionWorld:
         return False
 
     @contextmanager
-    def tolerating(self, reports: list[ContactReport], slack: float = 0.002) -> Iterator[None]:
+    def tolerating(self, reports: list[ContactReport], slack: float = 0.002,
+                   max_penetration: float = 0.0) -> Iterator[None]:
         """Within the block, the reported pairs need only (their distance − ``slack``) instead of their
-        clearance: a start that tracking left a little inside a clearance can still be planned away from.
-        Pairs that touch or penetrate are not tolerated (InvalidInputError)."""
+        clearance: a start that tracking left inside a clearance, or touching (fingers resting on the table
+        top), can still be planned away from without coming any nearer. Pairs that would then be allowed to
+        penetrate deeper than ``max_penetration`` (m) are not tolerated (InvalidInputError)."""
         f = self._filter
         ks = np.array([r.pair for r in reports], dtype=int)
         if np.any(ks < 0):
             raise InvalidInputError("only reports from CollisionWorld.contacts can be tolerated")
-        if any(r.distance - slack <= 0.0 for r in reports):
-            raise InvalidInputError("pairs that touch or penetrate cannot be tolerated")
+        if not 0.0 <= max_penetration <= 0.05:
+            raise InvalidInputError(f"max_penetration must lie in [0, 0.05] m, got {max_penetration}")
+        if any(r.distance - slack <= -max_penetration for r in reports):
+            raise InvalidInputError(f"pairs that touch or penetrate deeper than {100 * max_penetration:.1f} cm "
+                                    "cannot be tolerated")
         saved = (f.clearance[ks].copy(), f.self_reach2.copy(), f.box_reach2.copy())
         try:
             for r in reports:

@@ -50,7 +50,6 @@ _LEGS = g1.LOWER_BODY_SLICE
 _N_UPPER = 17
 _LIMIT_TOL = 1e-9
 _LIMIT_SNAP = 0.01  # rad: overshoot of a limit that is snapped back instead of failing
-_START_SLACK = 0.0005  # m: a start inside a clearance may come this much closer on its way out
 # The active arm's 7 joints inside the 17 upper-body coordinates (BODY_JOINTS order, waist first).
 _ARM = {Hand.LEFT: slice(3, 10), Hand.RIGHT: slice(10, 17)}
 _SHOULDER_ROLL = 1  # within an arm's 7 joints
@@ -102,6 +101,11 @@ class PlannerConfig:
     collision_check_resolution: float = 0.05  # rad: largest joint step between two checked configurations
     ompl_time_budget: float = 1.0  # s for RRTConnect, all attempts together
     start_limit_tolerance: float = 0.05  # rad a start joint may lie outside its limits (it is clipped in)
+    # A start inside a clearance (tracking error) is planned away from; its offending pairs may come this much
+    # (m) nearer on the way out. A start that touches or penetrates up to ``start_max_penetration`` (fingers
+    # resting on the table top at a grasp's pre-grasp) is planned from too, never deeper; a deeper one is refused.
+    start_slack: float = 0.0005
+    start_max_penetration: float = 0.005
     seed: int = 0  # OMPL is reseeded from this at every plan, so plans are deterministic
     # Lift detours, tried in order after the straight segment (our choice, measured on the benchmark goals).
     lift_detours: tuple[LiftDetour, ...] = (LiftDetour(), LiftDetour(height=0.2, lateral=0.06),
@@ -126,6 +130,8 @@ class PlannerConfig:
         check("max_jerk", 0.5, 1e4)
         check("max_pelvis_speed", 0.01, 2.0)
         check("max_pelvis_angular_speed", 0.01, 6.0)
+        check("start_slack", 0.0, 0.01)
+        check("start_max_penetration", 0.0, 0.02)
         check("duration_base", 0.0, 10.0)
         check("duration_per_palm_metre", 0.0, 20.0)
         check("duration_per_base_metre", 0.0, 20.0)
@@ -347,12 +353,13 @@ class ReferencePlanner:
         q0, T0, q1, T1, dq0 = self._check_inputs(
             q_body_start, T_heading_pelvis_start, q_body_goal, T_heading_pelvis_goal, hand, dq_body_start
         )
-        # a start inside some clearance (tracking error) is planned from: those pairs may keep the distance
-        # they have, along the path and at the goal; a start that touches or penetrates is refused
+        # a start inside some clearance (tracking error), or just touching, is planned from: those pairs may
+        # keep the distance they have, along the path and at the goal; a start that penetrates deeper is refused
+        cfg = self.config
         hits = self.world.contacts(q0, T0)
-        if any(h.distance - _START_SLACK <= 0.0 for h in hits):
+        if any(h.distance - cfg.start_slack <= -cfg.start_max_penetration for h in hits):
             raise PlanningError(f"start configuration in collision: {_describe(hits)}")
-        with self.world.tolerating(hits, _START_SLACK):
+        with self.world.tolerating(hits, cfg.start_slack, cfg.start_max_penetration):
             goal_hits = self.world.contacts(q1, T1)
             if goal_hits:
                 raise PlanningError(f"goal configuration in collision: {_describe(goal_hits)}")
@@ -793,4 +800,4 @@ def _summarise(reasons: list[str]) -> str:
 
 
 def _describe(hits) -> str:
-    return "; ".join(f"{h.geom1} – {h.geom2} at {h.distance * 100:.1f} cm (needs {h.clearance * 100:.0f} cm)" for h in hits[:3])
+    return "; ".join(f"{h.geom1} – {h.geom2} at {h.distance * 100:.1f} cm (needs {h.clearance * 100:.1f} cm)" for h in hits[:3])

@@ -49,12 +49,16 @@ PREGRASP_FRACTIONS = (1.0, 0.5)  # of the retargeted pre-grasp back-off, tried i
 # when no ranked grasp of either hand has a collision-free pre-grasp, they are tried again straight from where
 # the hand is, without one (ours: the pre-grasp is always visited, RetargetConfig.pregrasp_angle_deg)
 DIRECT_APPROACH_FALLBACK = True
-GRASP_HAND_CLEARANCE = 0.005  # m between the hand and the table while grasping (ours; reaching keeps 2 cm)
-GRASP_RAISE_MARGIN = 0.005  # m above that clearance when a grasp is raised off the table (tracking error)
+# m between the hand and the table while grasping, and above that when a grasp is raised off the table
+# (tracking error). Ours; reaching keeps 2 cm. With 5 mm + 5 mm, 41 of 222 wbc bench trials (seeds 0–5) raised
+# the grasp, by up to 2.4 cm, and 7 of them failed; with 2 mm + 3 mm, 36 were raised and 2 failed (201 → 203)
+GRASP_HAND_CLEARANCE = 0.002
+GRASP_RAISE_MARGIN = 0.003
 # a grasp whose hand would come nearer the table than its clearance is first approached more steeply — the
 # same jaw contacts, the palm higher behind them — at these extra downward pitches, and raised only when none
-# clears (ours: raising a level grasp on an apple put the fingers above its equator, which pressed it out)
-GRASP_PITCHES = tuple(np.deg2rad(a) for a in (15.0, 30.0, 45.0))
+# clears (ours: raising a level grasp on an apple put the fingers above its equator, which pressed it out).
+# A 30° step was dropped: the trials that took it failed in every bench run (0 of 5; 15° and 45°: 22 of 22)
+GRASP_PITCHES = tuple(np.deg2rad(a) for a in (15.0, 45.0))
 # the reach planner also tries a straight palm line (PlannerConfig.palm_line_steps) before its lift detours:
 # from the pre-grasp, the joint-space segment to the grasp bowed the fingers into the table top (ours; the
 # wbc grasp bench: 99 → 102 of 111)
