@@ -217,3 +217,25 @@ def test_tolerating_a_touching_pair_allows_its_depth_and_no_deeper(kin, standing
     with pytest.raises(InvalidInputError, match="touch or penetrate deeper"):
         with world.tolerating(hits, slack=0.001, max_penetration=0.003):
             pass
+
+
+def test_column_boxes_cover_a_cloud_down_to_its_support():
+    """A block's visible top and front (3 cm columns): every point lies in some box, every box stands on
+    the support and reaches no higher than the points above it, and stray points are ignored."""
+    from hero.planning.collision import column_boxes
+
+    rng = np.random.default_rng(0)
+    top = np.c_[rng.uniform(0.40, 0.48, 300), rng.uniform(-0.05, 0.05, 300), np.full(300, 0.84)]
+    front = np.c_[np.full(200, 0.40), rng.uniform(-0.05, 0.05, 200), rng.uniform(0.75, 0.84, 200)]
+    cloud = np.r_[top, front, [[0.9, 0.9, 0.8]], [[np.nan, 0.0, 0.8]], [[0.44, 0.0, 0.70]]]  # a stray, a hole, below
+    boxes = column_boxes(cloud, floor_z=0.74, cell=0.03)
+    c, h = np.array([b[0] for b in boxes]), np.array([b[1] for b in boxes])
+    assert np.allclose(c[:, 2] - h[:, 2], 0.74) and np.all(c[:, 2] + h[:, 2] <= 0.84 + 1e-9)
+    pts = np.r_[top, front]
+    inside = np.all(np.abs(pts[:, None, :] - c[None]) <= h[None] + 1e-9, axis=2).any(axis=1)
+    assert inside.all()
+    assert not np.any(np.all(np.abs(np.array([0.9, 0.9, 0.78]) - c) <= h, axis=1))  # the stray made no box
+    assert h[:, :2].max() <= 0.015 + 1e-9  # no wider than a cell
+    with pytest.raises(InvalidInputError, match="positive cell"):
+        column_boxes(pts, 0.74, cell=0.0)
+    assert column_boxes(np.zeros((0, 3)), 0.74) == ()

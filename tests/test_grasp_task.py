@@ -187,3 +187,17 @@ def test_an_approach_stalled_against_the_object_triggers_the_grasp():
     assert result.success, result.failure_detail
     plain, _, _, _ = GraspEpisode(GraspConfig(scene="building_den", seed=3, stall_trigger_distance=None)).run()
     assert plain.failure_reason == "not_reached"
+
+
+def test_the_way_to_the_pre_grasp_avoids_the_object_as_perception_sees_it(monkeypatch):
+    """The toy helicopter of robotics_lab seed 3 (held-out bench seed): its 39 cm rotor spans the way to the
+    pre-grasp; planned against the table alone, the hand came to rest on the rotor 5 cm above the pre-grasp
+    and never reached the grasp. With the perceived object's columns in the pre-grasp planner's world it is
+    lifted."""
+    import hero.tasks.grasp as grasp_task
+
+    result, _, _, _ = GraspEpisode(GraspConfig(scene="robotics_lab", seed=3)).run()
+    assert result.success, result.failure_detail
+    monkeypatch.setattr(grasp_task, "PREGRASP_AVOIDS_OBJECT", False)
+    blind, _, _, _ = GraspEpisode(GraspConfig(scene="robotics_lab", seed=3)).run()
+    assert blind.failure_reason == "not_reached"

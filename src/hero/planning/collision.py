@@ -76,6 +76,29 @@ def table_box(table: TableConfig) -> Box:
     )
 
 
+def column_boxes(points: np.ndarray, floor_z: float, cell: float = 0.03, min_points: int = 3) -> tuple[Box, ...]:
+    """Boxes standing on ``floor_z`` that cover a point cloud (heading frame, m): the points are binned into
+    ``cell``-wide columns, and each column with at least ``min_points`` points becomes a box spanning its
+    points horizontally and reaching from the floor to its highest point — an object seen from above, whose
+    hidden side is taken to go down to its support."""
+    if not (np.isfinite(floor_z) and cell > 0):
+        raise InvalidInputError(f"column_boxes needs a finite floor and a positive cell, got {floor_z}, {cell}")
+    pts = np.asarray(points, float).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1) & (pts[:, 2] > floor_z)]
+    if not len(pts):
+        return ()
+    keys = np.floor(pts[:, :2] / cell).astype(np.int64)
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    boxes = []
+    for k in np.flatnonzero(counts >= min_points):
+        col = pts[inverse.ravel() == k]
+        lo, hi = col[:, :2].min(axis=0), col[:, :2].max(axis=0)
+        half_xy = np.maximum((hi - lo) / 2, 0.002)  # a column of one point still has some width
+        top = col[:, 2].max()
+        boxes.append(((*((lo + hi) / 2), (floor_z + top) / 2), (*half_xy, (top - floor_z) / 2)))
+    return tuple((tuple(float(v) for v in c), tuple(float(v) for v in h)) for c, h in boxes)
+
+
 def _validate_box(box: Box) -> Box:
     try:
         center, half = (tuple(float(v) for v in part) for part in box)

@@ -27,7 +27,7 @@ from hero.perception.detector import check_query
 from hero.perception.pipeline import PerceptionPipeline, PerceptionResult
 from hero.perception.retarget import retarget_to_dex3
 from hero.perception.selection import select_grasp
-from hero.planning.collision import CollisionConfig, CollisionWorld
+from hero.planning.collision import CollisionConfig, CollisionWorld, column_boxes
 from hero.planning.planner import PlannerConfig, ReferencePlanner
 from hero.robot.g1 import Hand
 from hero.sim import Plant, PlantConfig
@@ -63,6 +63,11 @@ GRASP_PITCHES = tuple(np.deg2rad(a) for a in (15.0, 45.0))
 # from the pre-grasp, the joint-space segment to the grasp bowed the fingers into the table top (ours; the
 # wbc grasp bench: 99 → 102 of 111)
 GRASP_PALM_LINE_STEPS = 8
+# the way to the pre-grasp also avoids the object, as perception sees it (its depth points as columns standing
+# on the table, planning.collision.column_boxes); the final approach from the pre-grasp does not (ours: the
+# hand came to rest on a helicopter's rotor on its way to the pre-grasp)
+PREGRASP_AVOIDS_OBJECT = True
+OBJECT_COLUMN_CELL = 0.03  # m
 PHASES = ("perceive", "pregrasp", "approach", "close", "lift", "hold", "done")
 
 
@@ -193,6 +198,7 @@ class GraspEpisode:
                                              collision=CollisionConfig(hand_obstacle_clearance=GRASP_HAND_CLEARANCE),
                                              planner=PlannerConfig(palm_line_steps=GRASP_PALM_LINE_STEPS))
         self.reach_planner = self.loop.planner
+        self.pregrasp_planner = self.reach_planner  # with the perceived object, once it is seen (run)
         # Lifting starts with the fingers around an object on the table top, inside the table clearance the
         # reach planner keeps; the straight-up lift is planned against self-collision only.
         self.lift_planner = ReferencePlanner(CollisionWorld(), PlannerConfig())
@@ -260,6 +266,8 @@ class GraspEpisode:
         loop.odometry.reset(obs)
         T_heading_pelvis = loop.odometry.T_heading_pelvis(obs)
         t = time.perf_counter()
+        if PREGRASP_AVOIDS_OBJECT:
+            self.pregrasp_planner = self._object_aware_planner(perception, T_heading_pelvis)
         choice = self._feasible_grasp(perception, palms, obs, T_heading_pelvis)
         res.timings_s["ik_check"] = time.perf_counter() - t
         if isinstance(choice, str):
@@ -299,7 +307,9 @@ class GraspEpisode:
         dt = plant.control_dt
         # 1. pre-grasp, when the hand would otherwise sweep through the object
         if dex3.pregrasp_required:
+            loop.planner = self.pregrasp_planner
             if not start(T_pre, "pregrasp"):
+                loop.planner = self.reach_planner
                 return self._finish(res, wall0), log, perception, frame
             for _ in range(int(cfg.pregrasp_timeout / dt)):
                 st = step("pregrasp")
@@ -307,6 +317,7 @@ class GraspEpisode:
                     break
                 if loop.reference_ended and st.goal_error_est <= cfg.pregrasp_tolerance:
                     break
+            loop.planner = self.reach_planner
             note("pregrasp", {"seconds": plant.time})
         # 2. approach until the grasp trigger (|ΔE| ≤ δ at the end of the reference)
         if not plant.fell():
@@ -468,11 +479,12 @@ class GraspEpisode:
                 dex3 = replace(dex3, pregrasp_required=False)
             if dex3.pregrasp_required:
                 # the full back-off first, then nearer the grasp (a table edge or the body can be in the way)
+                world = self.pregrasp_planner.world
                 for fraction in PREGRASP_FRACTIONS:
                     T_try = T_pre.copy()
                     T_try[:3, 3] = T_grasp[:3, 3] + fraction * (T_pre[:3, 3] - T_grasp[:3, 3])
-                    pre = self._solve(T_try, dex3.hand, obs, T_heading_pelvis)
-                    if pre.success and not self._in_collision(pre):
+                    pre = self._solve(T_try, dex3.hand, obs, T_heading_pelvis, world)
+                    if pre.success and not self._in_collision(pre, world):
                         T_pre = T_try
                         break
                 else:
@@ -481,13 +493,21 @@ class GraspEpisode:
             return dex3, T_grasp, T_pre, raised, pitch, k + 1
         return k + 1
 
-    def _in_collision(self, sol) -> bool:
-        return self.reach_planner.world.in_collision(sol.q_body, sol.T_heading_pelvis)
+    def _object_aware_planner(self, perception: PerceptionResult, T_heading_pelvis: np.ndarray) -> ReferencePlanner:
+        """The reach planner's world plus the perceived object (its depth points as columns on the table)."""
+        pts = perception.object_cloud.points @ T_heading_pelvis[:3, :3].T + T_heading_pelvis[:3, 3]
+        boxes = column_boxes(pts, self.setup.table.height, OBJECT_COLUMN_CELL)
+        world = CollisionWorld(tables=(self.setup.table,), boxes=boxes, config=self.reach_planner.world.config)
+        return ReferencePlanner(world, self.reach_planner.config)
 
-    def _solve(self, T_grasp: np.ndarray, hand: Hand, obs, T_heading_pelvis: np.ndarray):
-        """Collision-free whole-body IK for a palm goal."""
+    def _in_collision(self, sol, world: CollisionWorld | None = None) -> bool:
+        return (world or self.reach_planner.world).in_collision(sol.q_body, sol.T_heading_pelvis)
+
+    def _solve(self, T_grasp: np.ndarray, hand: Hand, obs, T_heading_pelvis: np.ndarray,
+               world: CollisionWorld | None = None):
+        """Whole-body IK for a palm goal, free of collision in ``world`` (default: the reach planner's)."""
         return self.loop.ik.solve(T_grasp, hand, obs.q, T_heading_pelvis, waist=self.cfg.loop.waist,
-                                  accept=lambda s: not self._in_collision(s))
+                                  accept=lambda s: not self._in_collision(s, world))
 
     def _table_rise(self, sol) -> float:
         """How far (m) the hand of an IK solution must rise to keep its clearance from the obstacles (0: clear)."""
