@@ -145,9 +145,13 @@ def test_a_wide_plush_toy_that_creeps_in_the_hand_is_followed_and_held():
     assert closure[phase == 5][-1] > closed + 0.05  # the command followed the fingers while held
 
 
-def test_the_other_hand_is_tried_when_no_grasp_is_reachable_with_the_first():
-    """Spam on the 0.87 m kitchen table (bench office_kitchen seed 2): the object's side picks the left hand,
-    whose pre-grasps all collide; the right hand's grasp is reachable and lifts it (before: unreachable)."""
+def test_the_other_hand_is_tried_when_no_grasp_is_reachable_with_the_first(monkeypatch):
+    """Spam on the 0.87 m kitchen table (bench office_kitchen seed 2), with the IK's shoulder bound off (the
+    bound finds the left hand a solution): the object's side picks the left hand, whose pre-grasps all
+    collide; the right hand's grasp is reachable and lifts it (before the fallback: unreachable)."""
+    import hero.tasks.grasp as grasp_task
+
+    monkeypatch.setattr(grasp_task, "GRASP_SHOULDER_ABDUCTION", None)
     result, _, perception, _ = GraspEpisode(GraspConfig(scene="office_kitchen", seed=2)).run()
     assert perception.dex3.hand.value == "left"
     assert result.success and result.hand == "right", result.failure_detail
@@ -168,9 +172,13 @@ def test_the_light_wide_bottle_is_held_with_the_grasp_contact_model(monkeypatch)
     assert soft.failure_reason == "slipped"
 
 
-def test_without_a_reachable_pre_grasp_the_grasp_is_approached_directly():
-    """The red apple of clutter_fruit seed 1 (bench): no ranked grasp of either hand has a collision-free
-    pre-grasp, so the grasps are tried again without one (DIRECT_APPROACH_FALLBACK)."""
+def test_without_a_reachable_pre_grasp_the_grasp_is_approached_directly(monkeypatch):
+    """The red apple of clutter_fruit seed 1 (bench), with the IK's shoulder bound off: no ranked grasp of
+    either hand has a collision-free pre-grasp, so the grasps are tried again without one
+    (DIRECT_APPROACH_FALLBACK). With the bound its pre-grasp is reachable (bench: now lifted)."""
+    import hero.tasks.grasp as grasp_task
+
+    monkeypatch.setattr(grasp_task, "GRASP_SHOULDER_ABDUCTION", None)
     perception, choice = _perceive_and_choose(GraspConfig(scene="clutter_fruit", seed=1))
     assert perception.dex3.pregrasp_required
     assert not isinstance(choice, str), choice
@@ -193,9 +201,11 @@ def test_the_way_to_the_pre_grasp_avoids_the_object_as_perception_sees_it(monkey
     """The toy helicopter of robotics_lab seed 3 (held-out bench seed): its 39 cm rotor spans the way to the
     pre-grasp; planned against the table alone, the hand came to rest on the rotor 5 cm above the pre-grasp
     and never reached the grasp. With the perceived object's columns in the pre-grasp planner's world it is
-    lifted."""
+    lifted. (The IK's shoulder bound is off here: with it, the arm takes another way that also clears the
+    rotor.)"""
     import hero.tasks.grasp as grasp_task
 
+    monkeypatch.setattr(grasp_task, "GRASP_SHOULDER_ABDUCTION", None)
     result, _, _, _ = GraspEpisode(GraspConfig(scene="robotics_lab", seed=3)).run()
     assert result.success, result.failure_detail
     monkeypatch.setattr(grasp_task, "PREGRASP_AVOIDS_OBJECT", False)

@@ -220,3 +220,19 @@ def test_tighter_tolerance_is_honoured(kin: Kinematics) -> None:
     sol = ik.solve(T, Hand.LEFT)
     assert sol.success
     assert sol.translation_residual <= 5e-4 and sol.rotation_residual <= np.deg2rad(0.3)
+
+
+def test_the_shoulder_roll_bound_keeps_the_upper_arm_off_the_torso(kin: Kinematics) -> None:
+    """A palm target in front of the chest pulls the left upper arm in: unbounded, its roll comes within
+    0.08 rad of the torso side; with min_shoulder_abduction the solution keeps the roll outwards of it and
+    still reaches the target."""
+    T = target_pose(Hand.LEFT, [0.35, 0.1, 0.95])
+    roll = g1.BODY_JOINTS.index("left_shoulder_roll_joint")
+    free = ReachIK(kin, IkConfig()).solve(T, Hand.LEFT)
+    assert free.success and free.q_body[roll] < 0.15, "precondition: the arm comes in"
+    bounded = ReachIK(kin, IkConfig(min_shoulder_abduction=0.15)).solve(T, Hand.LEFT)
+    assert bounded.success and bounded.q_body[roll] >= 0.15 - 1e-9
+    right = g1.BODY_JOINTS.index("right_shoulder_roll_joint")
+    assert bounded.q_body[right] <= -0.15 + 1e-9  # mirrored for the right arm
+    with pytest.raises(InvalidInputError, match="min_shoulder_abduction"):
+        IkConfig(min_shoulder_abduction=1.0)

@@ -116,6 +116,10 @@ class IkConfig:
     # The idle arm is moved to this pose (left-arm values, mirrored for the right) so that leaning and
     # twisting never sweep its hand into the hip; None keeps it where it starts.
     idle_arm_pose: tuple[float, ...] | None = (0.2, 0.5, 0.0, 0.9, 0.0, 0.0, 0.0)
+    # rad: each shoulder's roll kept at least this far outwards (left positive, right negative); None = the
+    # joint's own limit. The solver does not model self-collision, and a roll near 0 puts the upper arm within
+    # 1 cm of the torso (ours: the grasp task uses a bound; the reach benchmarks were recorded without one)
+    min_shoulder_abduction: float | None = None
     polish_after: int = 6  # iterations of the weighted problem before the posture pull is dropped
     max_joint_step: float = 0.25  # rad per iteration
     max_base_step: float = 0.05  # m (and rad) per iteration for the pelvis
@@ -144,6 +148,10 @@ class IkConfig:
             raise InvalidInputError(
                 f"IkConfig.com_tolerance must be finite and ≥ com_margin ({self.com_margin}), "
                 f"got {self.com_tolerance}")
+        if self.min_shoulder_abduction is not None and not (
+                np.isfinite(self.min_shoulder_abduction) and -0.5 <= self.min_shoulder_abduction <= 0.5):
+            raise InvalidInputError(
+                f"IkConfig.min_shoulder_abduction must lie in [-0.5, 0.5] rad or be None, got {self.min_shoulder_abduction}")
         if not 0 < self.stop_fraction <= 1:
             raise InvalidInputError(f"IkConfig.stop_fraction must lie in (0, 1], got {self.stop_fraction}")
         if not (np.isfinite(self.min_knee_flexion) and 0.0 <= self.min_knee_flexion <= 1.0):
@@ -217,6 +225,12 @@ class ReachIK:
         for h in Hand:
             k = g1.BODY_JOINTS.index(f"{h.value}_knee_joint")
             self.q_min[k] = max(self.q_min[k], self.cfg.min_knee_flexion)
+            if self.cfg.min_shoulder_abduction is not None:
+                k = g1.BODY_JOINTS.index(f"{h.value}_shoulder_roll_joint")
+                if h is Hand.LEFT:
+                    self.q_min[k] = max(self.q_min[k], self.cfg.min_shoulder_abduction)
+                else:
+                    self.q_max[k] = min(self.q_max[k], -self.cfg.min_shoulder_abduction)
         self._dq_full = np.zeros(self.model.nv)
         self._q_default = g1.default_body_pose()
 

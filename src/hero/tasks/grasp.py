@@ -22,6 +22,7 @@ from hero.control.loop import HeroLoop, LoopConfig, LoopStep
 from hero.errors import HeroError, InvalidInputError, NoGraspError, NoMatchError, PerceptionError
 from hero.geometry import make_pose, rotation_angle
 from hero.kinematics.batched_ik import quick_reachability
+from hero.kinematics.ik import IkConfig
 from hero.kinematics.fk import Kinematics
 from hero.perception.detector import check_query
 from hero.perception.pipeline import PerceptionPipeline, PerceptionResult
@@ -63,6 +64,9 @@ GRASP_PITCHES = tuple(np.deg2rad(a) for a in (15.0, 45.0))
 # from the pre-grasp, the joint-space segment to the grasp bowed the fingers into the table top (ours; the
 # wbc grasp bench: 99 → 102 of 111)
 GRASP_PALM_LINE_STEPS = 8
+# rad: the grasp IK keeps each shoulder rolled at least this far outwards (IkConfig.min_shoulder_abduction);
+# without it most "unreachable" grasps had every IK solution's upper arm within 1 cm of the torso (ours)
+GRASP_SHOULDER_ABDUCTION = 0.08
 # the way to the pre-grasp also avoids the object, as perception sees it (its depth points as columns standing
 # on the table, planning.collision.column_boxes); the final approach from the pre-grasp does not (ours: the
 # hand came to rest on a helicopter's rotor on its way to the pre-grasp)
@@ -196,7 +200,8 @@ class GraspEpisode:
         tables = (self.setup.table,)
         self.loop: HeroLoop = make_hero_loop(self.plant, cfg.controller, tables, cfg.loop, kinematics=self.kinematics,
                                              collision=CollisionConfig(hand_obstacle_clearance=GRASP_HAND_CLEARANCE),
-                                             planner=PlannerConfig(palm_line_steps=GRASP_PALM_LINE_STEPS))
+                                             planner=PlannerConfig(palm_line_steps=GRASP_PALM_LINE_STEPS),
+                                             ik=IkConfig(min_shoulder_abduction=GRASP_SHOULDER_ABDUCTION))
         self.reach_planner = self.loop.planner
         self.pregrasp_planner = self.reach_planner  # with the perceived object, once it is seen (run)
         # Lifting starts with the fingers around an object on the table top, inside the table clearance the

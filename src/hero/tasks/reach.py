@@ -171,11 +171,11 @@ def _models(models: str | None) -> str:
 def make_hero_loop(plant: Plant, controller: str, tables: tuple[TableConfig, ...], loop: LoopConfig,
                    odometry: str = "ground_truth", kinematics: Kinematics | None = None,
                    collision: CollisionConfig | None = None, ee: str = "analytical", models: str | None = None,
-                   mocap_seed: int = 0, planner: PlannerConfig | None = None) -> HeroLoop:
-    """The HERO loop on a plant: the named EE estimator and odometry, reach IK, a planner (``planner``'s
-    limits) whose collision world holds ``tables``, and the named tracker."""
+                   mocap_seed: int = 0, planner: PlannerConfig | None = None, ik: IkConfig | None = None) -> HeroLoop:
+    """The HERO loop on a plant: the named EE estimator and odometry, reach IK (``ik``'s settings), a planner
+    (``planner``'s limits) whose collision world holds ``tables``, and the named tracker."""
     kinematics = kinematics or Kinematics()
-    ik = ReachIK(kinematics, IkConfig())
+    ik = ReachIK(kinematics, ik or IkConfig())
     planner = ReferencePlanner(CollisionWorld(tables=tables, config=collision), planner or PlannerConfig())
     ee_est, odo = make_estimators(plant, ee, odometry, kinematics, models, mocap_seed)
     return HeroLoop(plant, make_tracker(controller), ee_est, odo, ik, planner, loop)
