@@ -1,4 +1,5 @@
-"""The planner's collision world: the G1 (fingers open) against itself and against box obstacles (tables).
+"""The planner's collision world: the G1 (fingers open) against itself and against box obstacles (tables, and
+a perceived object as columns of boxes, :func:`column_boxes`).
 
 Every checked geom pair is an explicit MuJoCo contact pair, so ``mj_collision`` tests exactly those pairs and
 nothing else. A pair's contact margin is its required clearance when asking "is this configuration in

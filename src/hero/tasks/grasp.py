@@ -22,8 +22,8 @@ from hero.control.loop import HeroLoop, LoopConfig, LoopStep
 from hero.errors import HeroError, InvalidInputError, NoGraspError, NoMatchError, PerceptionError
 from hero.geometry import make_pose, rotation_angle
 from hero.kinematics.batched_ik import quick_reachability
-from hero.kinematics.ik import IkConfig
 from hero.kinematics.fk import Kinematics
+from hero.kinematics.ik import IkConfig
 from hero.perception.detector import check_query
 from hero.perception.pipeline import PerceptionPipeline, PerceptionResult
 from hero.perception.retarget import retarget_to_dex3
