@@ -106,7 +106,7 @@ def odometry_parts(q_body: NDArray, quat_imu: NDArray, cfg: ModelConfig) -> list
     direction (``imu``); ξ sees each at t and at 0 (:func:`odometry_inputs`)."""
     parts = [leg_state(q_body, cfg.hand)]
     if cfg.both_legs:
-        parts.append(leg_state(q_body, Hand.RIGHT if cfg.hand is Hand.LEFT else Hand.LEFT))
+        parts.append(leg_state(q_body, cfg.hand.other))
     if cfg.imu:
         parts.append(gravity_in_pelvis(quat_imu))
     return parts

@@ -421,7 +421,7 @@ class SeedLibrary:
 def reference_body_pose(hand: Hand) -> NDArray[np.float64]:
     """The held configuration: default legs, waist and active arm; the other arm at the IK's idle pose."""
     q = g1.default_body_pose()
-    idle = Hand.RIGHT if Hand(hand) is Hand.LEFT else Hand.LEFT
+    idle = Hand(hand).other
     pose = IkConfig().idle_arm_pose
     if pose is not None:
         q[g1.ARM_SLICE[idle]] = mirrored_arm_pose(idle, pose)

@@ -326,7 +326,7 @@ class _Solve:
         w[g1.LOWER_BODY_SLICE] = c.posture_weight_legs
         w[g1.WAIST_SLICE] = c.posture_weight_waist
         w[g1.ARM_SLICE[hand]] = c.posture_weight_active_arm
-        w[g1.ARM_SLICE[Hand.RIGHT if hand is Hand.LEFT else Hand.LEFT]] = c.posture_weight_idle_arm
+        w[g1.ARM_SLICE[hand.other]] = c.posture_weight_idle_arm
         self.w_posture = w[joints] ** 2
         self.w_pelvis = np.asarray(c.pelvis_position_weight, float) ** 2
         self.q_lo, self.q_hi = ik.q_min[joints], ik.q_max[joints]
@@ -334,7 +334,7 @@ class _Solve:
         self._diag = np.diag_indices(self.n)
         self._qadr = r.body.qpos[joints]
         if c.idle_arm_pose is not None:
-            idle = Hand.RIGHT if hand is Hand.LEFT else Hand.LEFT
+            idle = hand.other
             q_idle = mirrored_arm_pose(idle, c.idle_arm_pose)
             q0 = q0.copy()
             q0[g1.ARM_SLICE[idle]] = q_idle

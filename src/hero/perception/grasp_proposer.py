@@ -231,6 +231,14 @@ def fit_rectangle(xy: NDArray) -> tuple[NDArray[np.float64], NDArray[np.float64]
     return centre, axes, (hi - lo) / 2, float(hull.volume / area) if area > 0 else 0.0
 
 
+def _pair_arrays(pairs: list[tuple[NDArray, NDArray, float, float]]) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """(centre, unit axis, width, quality) arrays of a list of pairs (empty arrays for none)."""
+    if not pairs:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0)
+    centre, axis, width, quality = zip(*pairs)
+    return np.array(centre), np.array(axis), np.array(width, dtype=float), np.array(quality, dtype=float)
+
+
 def _arc_span_deg(xy: NDArray, centre: NDArray) -> float:
     """Angle (deg) the points cover around ``centre``: 360° minus the largest empty gap."""
     ang = np.sort(np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0]))
@@ -365,7 +373,6 @@ class AntipodalGraspProposer:
         distance from the middle height between the support and the object's top.
         """
         c = self.cfg
-        empty = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
         e1, e2 = _orthonormal_basis(up[None])
         e1, e2 = e1[0], e2[0]
         h = obj @ up
@@ -397,10 +404,7 @@ class AntipodalGraspProposer:
                     half = r * math.sqrt(1.0 - f * f)
                     if 2 * half >= c.min_width:
                         out.append((p + f * r * n, a, 2 * half, q * half / r))
-        if not out:
-            return empty
-        return (np.array([o[0] for o in out]), np.array([o[1] for o in out]), np.array([o[2] for o in out]),
-                np.array([o[3] for o in out]))
+        return _pair_arrays(out)
 
     def _fit_box(self, obj: NDArray, up: NDArray, support_height: float) -> UprightBox | None:
         """The upright box whose top face the camera sees, or None.
@@ -440,10 +444,7 @@ class AntipodalGraspProposer:
                 q = c.box_weight * box.fill * (1.0 - c.round_height_penalty * abs(2 * f - 1))
                 out.append((box.base + f * box.height * up + t * box.axes[1 - side], box.axes[side],
                             2 * box.half[side], q))
-        if not out:
-            return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0)
-        return (np.array([o[0] for o in out]), np.array([o[1] for o in out]), np.array([o[2] for o in out]),
-                np.array([o[3] for o in out]))
+        return _pair_arrays(out)
 
     def _gripper_boxes(self, width: NDArray) -> tuple[NDArray, NDArray]:
         """Lower and upper corners (n×4×3: left finger, right finger, palm, the wrist's approach corridor)

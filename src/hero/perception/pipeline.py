@@ -143,7 +143,7 @@ class PerceptionPipeline:
         first = choose_hand(geometry, self.selection)
         palms = palm_positions_base or {}
         errors = []
-        for hand in (first, Hand.LEFT if first is Hand.RIGHT else Hand.RIGHT):
+        for hand in (first, first.other):
             palm = palms.get(hand, np.array([0.1, 0.25 * hand.sign, 0.0]))
             try:
                 sel = select_grasp(grasps, geometry, hand, palm, self.selection)

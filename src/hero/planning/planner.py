@@ -480,7 +480,7 @@ class ReferencePlanner:
         p_goal, R_goal = self._palm(path, b, hand)
         z = max(p_goal[2], p_start[2], self._table_top_under(p_goal) + d.height)
         outward = np.sign(p_start[1]) * (max(abs(p_start[1]), abs(p_goal[1])) + d.lateral)
-        idle = _ARM[Hand.LEFT if hand is Hand.RIGHT else Hand.RIGHT]
+        idle = _ARM[hand.other]
         up = a + d.s_up * (b - a)
         up[idle] = b[idle]
         up[idle.start + _SHOULDER_ROLL] += self.config.idle_arm_abduction * (1.0 if hand is Hand.RIGHT else -1.0)  # outwards

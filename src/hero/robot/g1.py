@@ -20,6 +20,11 @@ class Hand(str, Enum):
         """+1 for the left hand, −1 for the right (mirror symmetry about the sagittal plane)."""
         return 1.0 if self is Hand.LEFT else -1.0
 
+    @property
+    def other(self) -> "Hand":
+        """The other hand."""
+        return Hand.RIGHT if self is Hand.LEFT else Hand.LEFT
+
 
 _LEG = ["hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll"]
 _ARM = ["shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw"]

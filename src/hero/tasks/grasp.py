@@ -427,7 +427,7 @@ class GraspEpisode:
         pre-grasp (``DIRECT_APPROACH_FALLBACK``)."""
         why: list[str] = []
         first = perception.dex3.hand
-        hands = (first, Hand.LEFT if first is Hand.RIGHT else Hand.RIGHT) if OTHER_HAND_FALLBACK else (first,)
+        hands = (first, first.other) if OTHER_HAND_FALLBACK else (first,)
         tried = 0
         for direct, hand in itertools.product((False, True) if DIRECT_APPROACH_FALLBACK else (False,), hands):
             if hand is first:
