@@ -239,3 +239,11 @@ def test_column_boxes_cover_a_cloud_down_to_its_support():
     with pytest.raises(InvalidInputError, match="positive cell"):
         column_boxes(pts, 0.74, cell=0.0)
     assert column_boxes(np.zeros((0, 3)), 0.74) == ()
+
+    # a margin grows every box sideways and upwards by itself; the boxes still stand on the support
+    grown = column_boxes(cloud, floor_z=0.74, cell=0.03, margin=0.02)
+    cg, hg = np.array([b[0] for b in grown]), np.array([b[1] for b in grown])
+    assert np.allclose(hg[:, :2], h[:, :2] + 0.02) and np.allclose(cg[:, 2] + hg[:, 2], c[:, 2] + h[:, 2] + 0.02)
+    assert np.allclose(cg[:, 2] - hg[:, 2], 0.74)
+    with pytest.raises(InvalidInputError, match=r"margin in \[0, 0.2\] m"):
+        column_boxes(pts, 0.74, margin=-0.01)

@@ -211,3 +211,16 @@ def test_the_way_to_the_pre_grasp_avoids_the_object_as_perception_sees_it(monkey
     monkeypatch.setattr(grasp_task, "PREGRASP_AVOIDS_OBJECT", False)
     blind, _, _, _ = GraspEpisode(GraspConfig(scene="robotics_lab", seed=3)).run()
     assert blind.failure_reason == "not_reached"
+
+
+def test_the_perceived_object_is_kept_clear_by_a_margin_on_the_way_to_the_pre_grasp(monkeypatch):
+    """The standing purple book of building_den seed 1 (bench seed), grasped from above: planned 2 mm over
+    the book's top (the hand's obstacle clearance), a tracked middle finger caught it on the way to the
+    pre-grasp and toppled it. With the object's columns grown by OBJECT_COLUMN_MARGIN it is lifted."""
+    import hero.tasks.grasp as grasp_task
+
+    result, _, _, _ = GraspEpisode(GraspConfig(scene="building_den", seed=1)).run()
+    assert result.success, result.failure_detail
+    monkeypatch.setattr(grasp_task, "OBJECT_COLUMN_MARGIN", 0.0)
+    tight, _, _, _ = GraspEpisode(GraspConfig(scene="building_den", seed=1)).run()
+    assert tight.failure_reason == "knocked_over"

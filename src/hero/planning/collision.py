@@ -77,13 +77,15 @@ def table_box(table: TableConfig) -> Box:
     )
 
 
-def column_boxes(points: np.ndarray, floor_z: float, cell: float = 0.03, min_points: int = 3) -> tuple[Box, ...]:
+def column_boxes(points: np.ndarray, floor_z: float, cell: float = 0.03, min_points: int = 3,
+                 margin: float = 0.0) -> tuple[Box, ...]:
     """Boxes standing on ``floor_z`` that cover a point cloud (heading frame, m): the points are binned into
     ``cell``-wide columns, and each column with at least ``min_points`` points becomes a box spanning its
     points horizontally and reaching from the floor to its highest point — an object seen from above, whose
-    hidden side is taken to go down to its support."""
-    if not (np.isfinite(floor_z) and cell > 0):
-        raise InvalidInputError(f"column_boxes needs a finite floor and a positive cell, got {floor_z}, {cell}")
+    hidden side is taken to go down to its support. ``margin`` grows each box sideways and upwards."""
+    if not (np.isfinite(floor_z) and cell > 0 and 0.0 <= margin <= 0.2):
+        raise InvalidInputError(f"column_boxes needs a finite floor, a positive cell and a margin in [0, 0.2] m, "
+                                f"got {floor_z}, {cell}, {margin}")
     pts = np.asarray(points, float).reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1) & (pts[:, 2] > floor_z)]
     if not len(pts):
@@ -94,8 +96,8 @@ def column_boxes(points: np.ndarray, floor_z: float, cell: float = 0.03, min_poi
     for k in np.flatnonzero(counts >= min_points):
         col = pts[inverse.ravel() == k]
         lo, hi = col[:, :2].min(axis=0), col[:, :2].max(axis=0)
-        half_xy = np.maximum((hi - lo) / 2, 0.002)  # a column of one point still has some width
-        top = col[:, 2].max()
+        half_xy = np.maximum((hi - lo) / 2, 0.002) + margin  # a column of one point still has some width
+        top = col[:, 2].max() + margin
         boxes.append(((*((lo + hi) / 2), (floor_z + top) / 2), (*half_xy, (top - floor_z) / 2)))
     return tuple((tuple(float(v) for v in c), tuple(float(v) for v in h)) for c, h in boxes)
 

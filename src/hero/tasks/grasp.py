@@ -72,6 +72,9 @@ GRASP_SHOULDER_ABDUCTION = 0.08
 # hand came to rest on a helicopter's rotor on its way to the pre-grasp)
 PREGRASP_AVOIDS_OBJECT = True
 OBJECT_COLUMN_CELL = 0.03  # m
+# m the columns grow sideways and upwards: the hand's 2 mm obstacle clearance holds for the plan, not for the
+# tracked hand (ours: a middle finger planned 2 mm over a standing book's top caught it and toppled it)
+OBJECT_COLUMN_MARGIN = 0.015
 PHASES = ("perceive", "pregrasp", "approach", "close", "lift", "hold", "done")
 
 
@@ -501,7 +504,7 @@ class GraspEpisode:
     def _object_aware_planner(self, perception: PerceptionResult, T_heading_pelvis: np.ndarray) -> ReferencePlanner:
         """The reach planner's world plus the perceived object (its depth points as columns on the table)."""
         pts = perception.object_cloud.points @ T_heading_pelvis[:3, :3].T + T_heading_pelvis[:3, 3]
-        boxes = column_boxes(pts, self.setup.table.height, OBJECT_COLUMN_CELL)
+        boxes = column_boxes(pts, self.setup.table.height, OBJECT_COLUMN_CELL, margin=OBJECT_COLUMN_MARGIN)
         world = CollisionWorld(tables=(self.setup.table,), boxes=boxes, config=self.reach_planner.world.config)
         return ReferencePlanner(world, self.reach_planner.config)
 
