@@ -254,6 +254,12 @@ def _orthonormal_basis(a: NDArray) -> tuple[NDArray, NDArray]:
     return u, np.cross(a, u)
 
 
+def _horizontal_basis(up: NDArray) -> tuple[NDArray, NDArray]:
+    """Two unit vectors spanning the plane perpendicular to ``up`` (the horizontal plane)."""
+    e1, e2 = _orthonormal_basis(np.asarray(up, float)[None])
+    return e1[0], e2[0]
+
+
 @dataclass
 class AntipodalGraspProposer:
     cfg: AntipodalConfig = field(default_factory=AntipodalConfig)
@@ -373,8 +379,7 @@ class AntipodalGraspProposer:
         distance from the middle height between the support and the object's top.
         """
         c = self.cfg
-        e1, e2 = _orthonormal_basis(up[None])
-        e1, e2 = e1[0], e2[0]
+        e1, e2 = _horizontal_basis(up)
         h = obj @ up
         xy = np.column_stack([obj @ e1, obj @ e2])
         cam_xy = np.array([camera @ e1, camera @ e2])
@@ -413,8 +418,7 @@ class AntipodalGraspProposer:
         when the hull of those points fills at least ``box_min_fill`` of it and ``box_inside`` of all the
         object's points stand inside it."""
         c = self.cfg
-        e1, e2 = _orthonormal_basis(up[None])
-        e1, e2 = e1[0], e2[0]
+        e1, e2 = _horizontal_basis(up)
         h = obj @ up
         top = h >= h.max() - c.box_top_band
         if top.sum() < c.box_min_points or h.max() - support_height < 2 * c.min_width:

@@ -316,16 +316,17 @@ class GraspEpisode:
         # 1. pre-grasp, when the hand would otherwise sweep through the object
         if dex3.pregrasp_required:
             loop.planner = self.pregrasp_planner
-            if not start(T_pre, "pregrasp"):
+            try:
+                if not start(T_pre, "pregrasp"):
+                    return self._finish(res, wall0), log, perception, frame
+                for _ in range(int(cfg.pregrasp_timeout / dt)):
+                    st = step("pregrasp")
+                    if plant.fell():
+                        break
+                    if loop.reference_ended and st.goal_error_est <= cfg.pregrasp_tolerance:
+                        break
+            finally:
                 loop.planner = self.reach_planner
-                return self._finish(res, wall0), log, perception, frame
-            for _ in range(int(cfg.pregrasp_timeout / dt)):
-                st = step("pregrasp")
-                if plant.fell():
-                    break
-                if loop.reference_ended and st.goal_error_est <= cfg.pregrasp_tolerance:
-                    break
-            loop.planner = self.reach_planner
             note("pregrasp", {"seconds": plant.time})
         # 2. approach until the grasp trigger (|ΔE| ≤ δ at the end of the reference)
         if not plant.fell():
