@@ -13,11 +13,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from hero.errors import InvalidInputError
+from hero.geometry import matrix_from_quat
 from hero.robot import g1
 from hero.robot.model import RobotModel
 
@@ -25,12 +25,6 @@ from hero.robot.model import RobotModel
 @lru_cache(maxsize=1)
 def _nominal_robot() -> RobotModel:
     return RobotModel.load()
-
-
-def _quat_matrix(q: NDArray) -> NDArray:
-    R = np.empty(9)
-    mujoco.mju_quat2Mat(R, np.asarray(q, float))
-    return R.reshape(3, 3)
 
 
 def axis_rotations(axis: NDArray, angle: NDArray) -> NDArray:
@@ -71,14 +65,14 @@ class CalibratedChain:
             if np.any(m.jnt_pos[j.id] != 0):
                 raise InvalidInputError(f"joint {name!r} is not at its body's origin; the chain assumes it is")
             self.body_pos.append(m.body_pos[b].copy())
-            self.body_R.append(_quat_matrix(m.body_quat[b]))
+            self.body_R.append(matrix_from_quat(m.body_quat[b]))
             self.axis.append(m.jnt_axis[j.id].copy())
             parent = b
         s = m.site(site)
         if int(m.site_bodyid[s.id]) != parent:
             raise InvalidInputError(f"site {site!r} is not on the chain's last body")
         self.site_pos = m.site_pos[s.id].copy()
-        self.site_R = _quat_matrix(m.site_quat[s.id])
+        self.site_R = matrix_from_quat(m.site_quat[s.id])
         self.n = len(joints)
         self.n_params = self.n + 3 * self.n + 3
 

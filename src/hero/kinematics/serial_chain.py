@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hero.errors import InvalidInputError
+from hero.geometry import matrix_from_quat
 from hero.robot import g1
 from hero.robot.model import RobotModel
 
@@ -27,12 +28,6 @@ HINGE, SLIDE = "hinge", "slide"
 
 def _skew(a: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
-def _quat_matrix(quat: ArrayLike) -> NDArray[np.float64]:
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, np.asarray(quat, dtype=float))
-    return R.reshape(3, 3)
 
 
 def axis_rotation(axis: ArrayLike, angle: float) -> NDArray[np.float64]:
@@ -130,7 +125,7 @@ class SerialChain:
             b = int(m.body_parentid[b])
         found: set[str] = set()
         for b in reversed(path):
-            steps.append(_Step(R=_quat_matrix(m.body_quat[b]), p=m.body_pos[b].copy()))
+            steps.append(_Step(R=matrix_from_quat(m.body_quat[b]), p=m.body_pos[b].copy()))
             joints = [j for j in range(m.njnt) if m.jnt_bodyid[j] == b]
             for j in joints:
                 name = m.joint(j).name
@@ -153,7 +148,7 @@ class SerialChain:
         missing = set(names) - found
         if missing:
             raise InvalidInputError(f"joints {sorted(missing)} are not on the path from the pelvis to {site!r}")
-        steps.append(_Step(R=_quat_matrix(m.site_quat[site_id]), p=m.site_pos[site_id].copy()))
+        steps.append(_Step(R=matrix_from_quat(m.site_quat[site_id]), p=m.site_pos[site_id].copy()))
         self._steps = self._merge(steps)
         self.path_bodies: tuple[int, ...] = tuple(reversed(path))
         self.n = len(self.names)
