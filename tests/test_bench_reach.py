@@ -108,3 +108,17 @@ def test_twin_ablations_run_with_the_chosen_estimator_sets():
     assert plain.groups() == [("wbc", "full", "fk/fk")]
     with pytest.raises(InvalidInputError, match="ablate-with"):
         ReachBenchConfig(robot="twin-a", estimators=("fk/fk",), ablate_with=("mocap/mocap",))
+
+
+def test_twin_estimator_sets_pair_any_ee_estimate_with_any_odometry(tmp_path):
+    from hero.bench.reach import ESTIMATOR_SETS
+    from hero.tasks.reach import EE_ESTIMATORS, ODOMETRIES
+
+    assert all(ee in EE_ESTIMATORS and odo in ODOMETRIES for ee, odo in ESTIMATOR_SETS.values())
+    # the mixed pairs that split a set's error between its palm estimate and its odometry
+    assert ESTIMATOR_SETS["learned/mocap"] == ("learned", "mocap")
+    assert ESTIMATOR_SETS["mocap/learned_legs_imu"] == ("mocap", "learned_legs_imu")
+    with pytest.raises(InvalidInputError, match="odometry_legs_imu_left.pt"):
+        ReachBenchConfig(robot="twin-a", estimators=("mocap/learned_legs_imu",), models=str(tmp_path))
+    with pytest.raises(InvalidInputError, match="estimators must be among"):
+        ReachBenchConfig(robot="twin-a", estimators=("mocap/imu",))

@@ -144,3 +144,18 @@ def test_loop_estimator_feeds_xi_the_inputs_it_was_trained_on(ds, both_legs, imu
     d.quat_imu[37] = quat
     expected = xi.predict(d.features(np.array([0]), np.array([37]))[0], O_fk)
     np.testing.assert_allclose(odo.T_pelvis0_pelvis(obs[1]), expected, atol=1e-9)
+
+
+def test_each_learned_odometry_of_the_reach_task_loads_the_xi_variant_it_names(ds, tmp_path):
+    from hero.estimation.learned import checkpoint_name, load_learned_odometry
+    from hero.tasks.reach import LEARNED_ODOMETRY_VARIANTS, ODOMETRIES
+
+    assert set(LEARNED_ODOMETRY_VARIANTS) <= set(ODOMETRIES)
+    for variant in LEARNED_ODOMETRY_VARIANTS.values():
+        cfg = ModelConfig(kind="odometry", side="left", hidden=8, epochs=1, pairs_per_epoch=200, **variant)
+        train_model(ds, cfg).save(tmp_path / f"{checkpoint_name('odometry', 'left', True, cfg.imu, cfg.both_legs)}.pt")
+    for name, variant in LEARNED_ODOMETRY_VARIANTS.items():
+        odo = load_learned_odometry(tmp_path, Kinematics(), **variant)
+        assert (odo.model.config.imu, odo.model.config.both_legs) == (variant.get("imu", False),
+                                                                      variant.get("both_legs", False)), name
+    assert LEARNED_ODOMETRY_VARIANTS["learned_legs_imu"] == {"both_legs": True, "imu": True}

@@ -23,11 +23,12 @@ from hero.geometry import rotation_angle
 
 METHODS = ("analytical", "calibrated", "learned_direct", "learned_residual")
 # ours, not in the paper: ξ that also sees the other leg's encoders, or the IMU's gravity direction
-EXTRA = ("learned_residual_legs", "learned_residual_imu")
+EXTRA = ("learned_residual_legs", "learned_residual_imu", "learned_residual_legs_imu")
 LABELS = {"analytical": "Analytical FK", "calibrated": "Kinematic calibration",
           "learned_direct": "Learned FK, no residual", "learned_residual": "Learned FK (residual η / ξ)",
           "learned_residual_legs": "ξ with both legs (ours, not in the paper)",
-          "learned_residual_imu": "ξ + IMU gravity (ours, not in the paper)"}
+          "learned_residual_imu": "ξ + IMU gravity (ours, not in the paper)",
+          "learned_residual_legs_imu": "ξ with both legs + IMU gravity (ours, not in the paper)"}
 
 
 @dataclass(frozen=True)
@@ -128,7 +129,8 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
     xi_models = {}
     for method, residual, imu, legs in (("learned_direct", False, False, False), ("learned_residual", True, False, False),
                                         ("learned_residual_legs", True, False, True),
-                                        ("learned_residual_imu", True, True, False)):
+                                        ("learned_residual_imu", True, True, False),
+                                        ("learned_residual_legs_imu", True, True, True)):
         stem = checkpoint_name("odometry", leg.value, residual, imu, legs)
         model = _load(models, stem)
         if model is None:
@@ -176,11 +178,14 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
     if eta is not None:
         est = LearnedEndEffector(kin, {Hand.RIGHT: eta})
         timing["eta_ms"] = _median_ms(lambda i: est.T_pelvis_palm(Hand.RIGHT, obs[i % 100]), cfg.timing_calls)
-    xi = loaded.get(checkpoint_name("odometry", leg.value, True))
-    if xi is not None:
-        odo = LearnedLegOdometry(kin, xi)
-        odo.reset(obs[0])
-        timing["xi_ms"] = _median_ms(lambda i: odo.T_heading_pelvis(obs[i % 100]), cfg.timing_calls)
+    # ξ as the paper defines it, and our widest variant (both legs + IMU gravity, 39 inputs)
+    for key, stem in (("xi_ms", checkpoint_name("odometry", leg.value, True)),
+                      ("xi_legs_imu_ms", checkpoint_name("odometry", leg.value, True, imu=True, both_legs=True))):
+        xi = loaded.get(stem)
+        if xi is not None:
+            odo = LearnedLegOdometry(kin, xi)
+            odo.reset(obs[0])
+            timing[key] = _median_ms(lambda i: odo.T_heading_pelvis(obs[i % 100]), cfg.timing_calls)
 
     checks = _targets(rows, timing)
     results = {"command": command, "data": str(data), "models": str(models), "config": asdict(cfg),
@@ -205,7 +210,8 @@ def _targets(rows: dict, timing: dict) -> list[dict]:
         gain = None if ours is None or not ana else 1 - ours / ana
         out.append({"target": f"learned {key} ≥ {FK_MIN_IMPROVEMENT:.0%} below analytical", "value": gain,
                     "met": gain is not None and gain >= FK_MIN_IMPROVEMENT})
-    for method, label in (("learned_residual_legs", "ξ both legs"), ("learned_residual_imu", "ξ + IMU")):
+    for method, label in (("learned_residual_legs", "ξ both legs"), ("learned_residual_imu", "ξ + IMU"),
+                          ("learned_residual_legs_imu", "ξ both legs + IMU")):
         variant = rows.get(method, {})
         for key in ("odom_cm", "odom_deg"):
             if variant.get(key) is not None:
@@ -213,8 +219,10 @@ def _targets(rows: dict, timing: dict) -> list[dict]:
                 out.append({"target": f"{label} {key} ≤ {paper[key]} (our variant)", "value": v, "met": v <= paper[key]})
                 out.append({"target": f"{label} {key} ≥ {FK_MIN_IMPROVEMENT:.0%} below analytical (our variant)",
                             "value": 1 - v / ana, "met": 1 - v / ana >= FK_MIN_IMPROVEMENT})
-    for key in ("eta_ms", "xi_ms"):
+    for key in ("eta_ms", "xi_ms", "xi_legs_imu_ms"):
         v = timing.get(key)
+        if v is None and key == "xi_legs_imu_ms":  # our variant: checked only when its checkpoint is there
+            continue
         out.append({"target": f"{key[:-3]} inference ≤ {FK_INFERENCE_BUDGET_MS} ms per call (median)", "value": v,
                     "met": v is not None and v <= FK_INFERENCE_BUDGET_MS})
     return out
@@ -251,7 +259,7 @@ def render_report(r: dict) -> str:
     t = r["timing_ms"]
     lines += ["", "Inference, median per call on this machine (one process, wall clock, FK included): "
               f"analytical FK {_fmt(t.get('analytical_fk_ms'), 3)} ms, η {_fmt(t.get('eta_ms'), 3)} ms, "
-              f"ξ {_fmt(t.get('xi_ms'), 3)} ms.", "", "| target | ours | met |", "|---|---|---|"]
+              f"ξ {_fmt(t.get('xi_ms'), 3)} ms, ξ with both legs + IMU (ours) {_fmt(t.get('xi_legs_imu_ms'), 3)} ms.", "", "| target | ours | met |", "|---|---|---|"]
     for chk in r["targets"]:
         v = chk["value"]
         shown = "–" if v is None else (f"{100 * v:.0f} %" if "below analytical" in chk["target"] else f"{v:.3f}")

@@ -35,6 +35,11 @@ def empirical_cdf(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return v, np.arange(1, v.size + 1) / max(v.size, 1)
 
 
+def _line_style(i: int) -> dict[str, str]:
+    """Matplotlib's ten colours, then the same colours dashed, so eleven or more methods stay apart."""
+    return {"color": f"C{i % 10}", "ls": ("-", "--", ":")[(i // 10) % 3]}
+
+
 def plot_cdf(
     errors_by_method: Mapping[str, np.ndarray], xlabel: str, path: str | os.PathLike,
     title: str | None = None, marks: Sequence[float] = (0.8, 0.9),
@@ -44,11 +49,12 @@ def plot_cdf(
         raise InvalidInputError("plot_cdf needs at least one method")
     fig = Figure(figsize=(5.0, 3.6))
     ax = fig.add_subplot()
-    for name, errs in errors_by_method.items():
+    for i, (name, errs) in enumerate(errors_by_method.items()):
         x, y = empirical_cdf(errs)
         if x.size == 0:
             continue
-        ax.step(np.concatenate([[x[0]], x]), np.concatenate([[0.0], y]), where="post", label=f"{name} (n={x.size})")
+        ax.step(np.concatenate([[x[0]], x]), np.concatenate([[0.0], y]), where="post", label=f"{name} (n={x.size})",
+                **_line_style(i))
     for m in marks:
         ax.axhline(m, color="0.6", lw=0.8, ls=":")
     ax.set_xlabel(xlabel)
@@ -81,14 +87,14 @@ def plot_error_vs_time(
         c = np.atleast_2d(np.asarray(curves, dtype=float))
         if c.shape[1] != t.size:
             raise InvalidInputError(f"{name}: curves must be (N, {t.size}), got {c.shape}")
-        color = f"C{i}"
+        style = _line_style(i)
         for row in c:
-            ax.plot(t, row, color=color, alpha=0.15, lw=0.7)
+            ax.plot(t, row, color=style["color"], alpha=0.15, lw=0.7)
         with np.errstate(invalid="ignore"):
             valid = np.isfinite(c).any(axis=0)
             mean = np.full(t.size, np.nan)
             mean[valid] = np.nanmean(c[:, valid], axis=0)
-        ax.plot(t, mean, color=color, lw=2.0, label=f"{name} (mean of {c.shape[0]})")
+        ax.plot(t, mean, lw=2.0, label=f"{name} (mean of {c.shape[0]})", **style)
     for k, tr in enumerate(replan_times or ()):
         ax.axvline(tr, color="0.5", ls="--", lw=0.8, label="replan" if k == 0 else None)
     ax.set_xlabel("time (s)")

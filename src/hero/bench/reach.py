@@ -44,17 +44,15 @@ DEFAULT_ABLATIONS = ("full", "no_replan", "no_goal_adjust", "paper_loop")
 CONTROLLERS = ("wbc", "pd")
 # The loop's (EE estimate, base odometry) per estimator set (tasks.reach EE_ESTIMATORS / ODOMETRIES). "sim" is
 # the nominal simulation's: analytical FK, which is exact there, and the simulator's pelvis pose (paper §5.2:
-# "in simulation, analytical FK and odometry are exact"). The others are paper Table 4's rows, on the twin.
-ESTIMATOR_SETS: dict[str, tuple[str, str]] = {
-    "sim": ("analytical", "ground_truth"),
-    "fk/fk": ("analytical", "leg_fk"),
-    "learned/fk": ("learned", "leg_fk"),
-    "fk/learned": ("analytical", "learned"),
-    "learned/learned": ("learned", "learned"),
-    "mocap/mocap": ("mocap", "mocap"),
-    "learned/learned_imu": ("learned", "learned_imu"),  # ours: ξ with the IMU's gravity direction
-    "learned/learned_legs": ("learned", "learned_legs"),  # ours: ξ with both legs' encoders
-}
+# "in simulation, analytical FK and odometry are exact"). On the twin, "EE/odometry" names any pair: paper
+# Table 4's rows (fk/fk … mocap/mocap), ours with the ξ variants (learned/learned_imu: ξ with the IMU's gravity
+# direction, learned_legs: with both legs' encoders, learned_legs_imu: with both), and mixed pairs such as
+# learned/mocap that split a set's error between its two estimates.
+_EE_SHORT = {"fk": "analytical", "learned": "learned", "mocap": "mocap"}
+_ODOMETRY_SHORT = {"fk": "leg_fk", "learned": "learned", "learned_imu": "learned_imu", "learned_legs": "learned_legs",
+                   "learned_legs_imu": "learned_legs_imu", "mocap": "mocap"}
+ESTIMATOR_SETS: dict[str, tuple[str, str]] = {"sim": ("analytical", "ground_truth")} | {
+    f"{e}/{o}": (ee, odo) for e, ee in _EE_SHORT.items() for o, odo in _ODOMETRY_SHORT.items()}
 _PAPER_TABLE4_NAMES = {"fk/fk": "FK / FK", "learned/fk": "Ours / FK", "fk/learned": "FK / Ours",
                        "learned/learned": "Ours / Ours", "mocap/mocap": "MoCap / MoCap"}
 TWIN_ESTIMATORS = tuple(_PAPER_TABLE4_NAMES)  # the default sets on the twin: paper Table 4's rows
@@ -353,7 +351,8 @@ def _twin_tables(cfg: ReachBenchConfig, results: dict[str, dict[str, Any]]) -> t
         mean = lambda r: (r or {}).get("translation_cm", {}).get("mean")  # noqa: E731
         # the paper's η / ξ, then ours with ξ + IMU gravity (not in the paper's Table 4)
         for e, label in (("learned/learned", "learned/learned"), ("learned/learned_legs", "learned/ξ both legs (ours)"),
-                         ("learned/learned_imu", "learned/ξ+IMU (ours)")):
+                         ("learned/learned_imu", "learned/ξ+IMU (ours)"),
+                         ("learned/learned_legs_imu", "learned/ξ both legs + IMU (ours)")):
             learned = results.get(_group_name(cfg, c, "full", e))
             if mean(learned) is None:
                 continue

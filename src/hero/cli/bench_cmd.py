@@ -9,7 +9,10 @@ from pathlib import Path
 
 
 def add_parser(sub) -> None:
+    from hero.bench.reach import ESTIMATOR_SETS
     from hero.cli.main import finite_float
+
+    twin_sets = [k for k in ESTIMATOR_SETS if k != "sim"]
 
     p = sub.add_parser("bench", help="benchmarks that reproduce the paper's tables")
     bsub = p.add_subparsers(dest="bench", required=True, parser_class=type(p))
@@ -28,12 +31,10 @@ def add_parser(sub) -> None:
     r.add_argument("--robot", default=None,
                    help="run on the digital twin (twin = twin-a | twin-b | twin-c | twin:<seed>): paper Tables 4 and 5")
     r.add_argument("--estimators", nargs="+", default=None,
-                   choices=["fk/fk", "learned/fk", "fk/learned", "learned/learned", "mocap/mocap", "learned/learned_imu",
-                            "learned/learned_legs"],
+                   choices=twin_sets,
                    help="EE estimate / base odometry sets on the twin (default: the five rows of paper Table 4)")
     r.add_argument("--ablate-with", nargs="+", default=None,
-                   choices=["fk/fk", "learned/fk", "fk/learned", "learned/learned", "mocap/mocap", "learned/learned_imu",
-                            "learned/learned_legs"],
+                   choices=twin_sets,
                    help="on the twin, the estimator sets the ablations run with (default: learned/learned)")
     r.add_argument("--models", default=None,
                    help="`hero train` folder with the learned η / ξ checkpoints (twin; default: runs/train)")

@@ -16,6 +16,7 @@ from hero.sim import PushConfig
 
 def add_parser(sub) -> None:
     from hero.cli.main import finite_float
+    from hero.tasks.reach import ODOMETRIES
 
     p = sub.add_parser("reach", help="reach a palm target with the HERO loop in simulation")
     p.add_argument("--hand", choices=[h.value for h in Hand], default="right")
@@ -37,9 +38,9 @@ def add_parser(sub) -> None:
     p.add_argument("--paper-loop", action="store_true",
                    help="the paper's loop exactly: ΔE against the plan until the next replan (default: after the "
                         "reach, hold the goal as seen from the current odometry)")
-    p.add_argument("--odometry", choices=["ground_truth", "leg_fk", "learned", "learned_imu", "learned_legs", "mocap"],
+    p.add_argument("--odometry", choices=list(ODOMETRIES),
                    default="ground_truth", help="base odometry: the simulator's pose (default), analytical leg "
-                   "odometry, learned ξ (paper, with the IMU, or with both legs), or the MOCAP oracle (with --robot)")
+                   "odometry, learned ξ (paper, with the IMU, with both legs, or with both), or the MOCAP oracle (with --robot)")
     p.add_argument("--ee", choices=["analytical", "learned", "mocap"], default="analytical",
                    help="palm estimate f_EE: analytical FK (default), learned η, or the MOCAP oracle")
     p.add_argument("--models", default=None, help="`hero train` folder with the learned checkpoints")

@@ -30,12 +30,13 @@ FRAMES = ("heading", "pelvis", "world")
 # Where the loop's palm estimate f_EE comes from: analytical FK, learned η (a `hero train` folder), or the
 # MOCAP oracle (paper Table 4).
 EE_ESTIMATORS = ("analytical", "learned", "mocap")
-# Where its base odometry comes from: the simulator's state, analytical leg odometry, learned ξ (paper or with
-# the IMU's gravity direction, ours), or the MOCAP oracle.
-ODOMETRIES = ("ground_truth", "leg_fk", "learned", "learned_imu", "learned_legs", "mocap")
+# Where its base odometry comes from: the simulator's state, analytical leg odometry, learned ξ (paper; ours with
+# the IMU's gravity direction, with both legs, or with both), or the MOCAP oracle.
+ODOMETRIES = ("ground_truth", "leg_fk", "learned", "learned_imu", "learned_legs", "learned_legs_imu", "mocap")
 # the learned odometries and the ξ variant each loads (estimation.learned.load_learned_odometry keywords)
 LEARNED_ODOMETRY_VARIANTS: dict[str, dict[str, bool]] = {
     "learned": {}, "learned_imu": {"imu": True}, "learned_legs": {"both_legs": True},
+    "learned_legs_imu": {"both_legs": True, "imu": True},
 }
 HOLD_SECONDS = 3.0  # facts §5/§7: hold window of 3 s after the reach
 HORIZON_PADDING_SECONDS = 6.0  # facts §7: horizon max(14 s, clip + 6 s)
