@@ -63,6 +63,9 @@ def test_bench_fk_quick(collection, tmp_path):
     assert all(r["rows"][m]["ee_cm"] is not None and r["rows"][m]["odom_cm"] is not None for m in METHODS)
     assert all(r["rows"][m]["odom_start_cm"] is not None for m in METHODS)  # pairs from a standing start
     assert "eta_ms" in r["timing_ms"] and "xi_ms" in r["timing_ms"]
+    # against the simulator's truth from standing, with the tilt part no larger than the whole rotation error
+    ana = r["rows"]["analytical"]
+    assert 0 < ana["odom_start_truth_tilt_deg"] <= ana["odom_start_truth_deg"] + 1e-9
     report = (tmp_path / "bench" / "report.md").read_text()
     assert "Kinematic calibration" in report and "1.30 / 6.03" in report
     assert (tmp_path / "bench" / "errors_cdf.png").stat().st_size > 0
@@ -73,3 +76,17 @@ def test_cli_refuses_bad_input(tmp_path, capsys):
     assert main(["bench", "fk", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "b")]) == 2
     assert main(["train", "fk", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "t")]) == 2
     assert "no metadata.json" in capsys.readouterr().err
+
+
+def test_tilt_errors_separate_tipping_the_vertical_from_yaw():
+    from hero.bench.fk import tilt_errors
+    from hero.geometry import make_pose, matrix_from_rotvec
+
+    T_true = np.stack([np.eye(4)] * 3)
+    R_world_frame = matrix_from_rotvec([0.0, 0.3, 0.0])  # the true end frame, pitched
+    frames = np.stack([make_pose(R_world_frame, np.zeros(3))] * 3)
+    T_est = np.stack([make_pose(matrix_from_rotvec(v), np.zeros(3)) for v in (
+        R_world_frame.T @ [0, 0, 0.02],  # about the world's vertical, seen in the frame: pure yaw
+        [0.0, 0.01, 0.0],  # about the frame's y axis, which is horizontal: pure tilt
+        [0.0, 0.0, 0.0])])
+    np.testing.assert_allclose(tilt_errors(T_est, T_true, frames), [0.0, 0.01, 0.0], atol=1e-6)

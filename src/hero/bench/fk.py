@@ -60,6 +60,15 @@ def pose_errors(T_est: np.ndarray, T_true: np.ndarray) -> tuple[np.ndarray, np.n
     return te, re
 
 
+def tilt_errors(T_est: np.ndarray, T_true: np.ndarray, T_world_frame: np.ndarray) -> np.ndarray:
+    """Per-sample tilt part (rad) of the rotation error of relative poses (N, 4, 4): how far the error tips
+    the world's vertical, seen in the true end frame (``T_world_frame``, (N, 4, 4)); the rest is yaw."""
+    E = np.swapaxes(T_est[:, :3, :3], -1, -2) @ T_true[:, :3, :3]
+    up = T_world_frame[:, 2, :3]  # the world's z axis in the frame: the third row of R_world_frame
+    cos = np.einsum("nij,nj,ni->n", E, up, up)
+    return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
 def _load(models: Path, stem: str):
     from hero.estimation.learned import load_model
 
@@ -138,24 +147,33 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
                 missing.append(stem)
             continue
         loaded[stem] = xi_models[method] = model
-    for part, start_fraction in (("odom", 0.0), ("odom_start", 1.0)):
+    # Ours: the standing-start pairs also against the simulator's true pelvis motion (no MOCAP noise), with the
+    # tilt part of the rotation error; a collection without the truth (a real robot's) has no such row.
+    T_sim = ds.arrays.get("true_T_world_pelvis")
+    parts = [("odom", 0.0, False), ("odom_start", 1.0, False)] + ([("odom_start_truth", 1.0, True)] if T_sim is not None else [])
+    tilt: dict[str, float] = {}
+    for part, start_fraction, truth in parts:
         errs[part] = {mm: [] for mm in METHODS + EXTRA}
         m, k = od.pairs(od.val, cfg.val_pairs, np.random.default_rng(cfg.seed + 1), start_fraction)
         O_fk = odometry_fk(od.T_pelvis_sole[m], od.T_pelvis_sole[k])
-        O_true = inverse(od.T_room_pelvis[m]) @ od.T_room_pelvis[k]
-        errs[part]["analytical"].append(pose_errors(O_fk, O_true))
-        O_cal = chain.forward(od.state[m], p) @ inverse(chain.forward(od.state[k], p))
-        errs[part]["calibrated"].append(pose_errors(O_cal, O_true))
+        T_ref = T_sim if truth else od.T_room_pelvis
+        O_true = inverse(T_ref[m]) @ T_ref[k]
+        estimates = {"analytical": O_fk,
+                     "calibrated": chain.forward(od.state[m], p) @ inverse(chain.forward(od.state[k], p))}
         for method, model in xi_models.items():
             x = od.features(m, k, model.config)
-            errs[part][method].append(pose_errors(model.predict(x, O_fk if model.config.residual else None), O_true))
+            estimates[method] = model.predict(x, O_fk if model.config.residual else None)
+        for method, O_est in estimates.items():
+            errs[part][method].append(pose_errors(O_est, O_true))
+            if truth:
+                tilt[method] = float(np.rad2deg(tilt_errors(O_est, O_true, T_sim[k]).mean()))
 
     # ---------------------------------------------------------------- summary
     rows: dict[str, dict] = {}
     for method in METHODS + EXTRA:
         row = {}
-        for part in ("ee", "odom", "odom_start"):
-            e = errs[part][method]
+        for part in ("ee", "odom", "odom_start", "odom_start_truth"):
+            e = errs.get(part, {}).get(method)
             if not e:
                 row[f"{part}_cm"] = row[f"{part}_deg"] = None
                 continue
@@ -164,6 +182,7 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
             row[f"{part}_cm"] = 100 * float(te.mean())
             row[f"{part}_deg"] = float(np.rad2deg(re.mean()))
             row[f"{part}_n"] = int(len(te))
+        row["odom_start_truth_tilt_deg"] = tilt.get(method)
         rows[method] = row
 
     # ---------------------------------------------------------------- inference time of η and ξ (median per call)
@@ -256,6 +275,16 @@ def render_report(r: dict) -> str:
         lines.append(f"| {LABELS[m]} | {_fmt(row.get('ee_cm'))} | {_fmt(row.get('ee_deg'))} | {_fmt(row.get('odom_cm'))} | "
                      f"{_fmt(row.get('odom_deg'))} | {paper} | {_fmt(row.get('odom_start_cm'))} / "
                      f"{_fmt(row.get('odom_start_deg'))} |")
+    truth_rows = [m for m in METHODS + EXTRA if r["rows"][m].get("odom_start_truth_cm") is not None]
+    if truth_rows:
+        lines += ["", "Ours, not in the paper: the odometry from a standing start against the simulator's true pelvis "
+                  "motion (the twin's truth, free of MOCAP noise), and the part of the rotation error that tips the "
+                  "vertical (tilt); the rest is yaw.", "",
+                  "| method | trans. (cm) | rot. (deg) | of which tilt (deg) |", "|---|---|---|---|"]
+        for m in truth_rows:
+            row = r["rows"][m]
+            lines.append(f"| {LABELS[m]} | {_fmt(row['odom_start_truth_cm'])} | {_fmt(row['odom_start_truth_deg'])} | "
+                         f"{_fmt(row.get('odom_start_truth_tilt_deg'))} |")
     t = r["timing_ms"]
     lines += ["", "Inference, median per call on this machine (one process, wall clock, FK included): "
               f"analytical FK {_fmt(t.get('analytical_fk_ms'), 3)} ms, η {_fmt(t.get('eta_ms'), 3)} ms, "
