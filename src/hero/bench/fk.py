@@ -22,7 +22,7 @@ from hero.errors import InvalidInputError
 from hero.geometry import rotation_angle
 
 METHODS = ("analytical", "calibrated", "learned_direct", "learned_residual")
-# ours, not in the paper: ξ that also sees the other leg's encoders, or the IMU's gravity direction
+# ours, not in the paper: ξ that also sees the other leg's encoders, the IMU's gravity direction, or both
 EXTRA = ("learned_residual_legs", "learned_residual_imu", "learned_residual_legs_imu")
 LABELS = {"analytical": "Analytical FK", "calibrated": "Kinematic calibration",
           "learned_direct": "Learned FK, no residual", "learned_residual": "Learned FK (residual η / ξ)",
@@ -150,7 +150,9 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
     # Ours: the standing-start pairs also against the simulator's true pelvis motion (no MOCAP noise), with the
     # tilt part of the rotation error; a collection without the truth (a real robot's) has no such row.
     T_sim = ds.arrays.get("true_T_world_pelvis")
-    parts = [("odom", 0.0, False), ("odom_start", 1.0, False)] + ([("odom_start_truth", 1.0, True)] if T_sim is not None else [])
+    parts = [("odom", 0.0, False), ("odom_start", 1.0, False)]
+    if T_sim is not None:
+        parts.append(("odom_start_truth", 1.0, True))
     tilt: dict[str, float] = {}
     for part, start_fraction, truth in parts:
         errs[part] = {mm: [] for mm in METHODS + EXTRA}
@@ -288,7 +290,8 @@ def render_report(r: dict) -> str:
     t = r["timing_ms"]
     lines += ["", "Inference, median per call on this machine (one process, wall clock, FK included): "
               f"analytical FK {_fmt(t.get('analytical_fk_ms'), 3)} ms, η {_fmt(t.get('eta_ms'), 3)} ms, "
-              f"ξ {_fmt(t.get('xi_ms'), 3)} ms, ξ with both legs + IMU (ours) {_fmt(t.get('xi_legs_imu_ms'), 3)} ms.", "", "| target | ours | met |", "|---|---|---|"]
+              f"ξ {_fmt(t.get('xi_ms'), 3)} ms, ξ with both legs + IMU (ours) {_fmt(t.get('xi_legs_imu_ms'), 3)} ms.",
+              "", "| target | ours | met |", "|---|---|---|"]
     for chk in r["targets"]:
         v = chk["value"]
         shown = "–" if v is None else (f"{100 * v:.0f} %" if "below analytical" in chk["target"] else f"{v:.3f}")

@@ -349,7 +349,7 @@ def _twin_tables(cfg: ReachBenchConfig, results: dict[str, dict[str, Any]]) -> t
                       reach_table_markdown(t5, paper5, "paper Tab. 5 (real G1)"), ""]
         oracle = results.get(_group_name(cfg, c, "full", "mocap/mocap"))
         mean = lambda r: (r or {}).get("translation_cm", {}).get("mean")  # noqa: E731
-        # the paper's η / ξ, then ours with ξ + IMU gravity (not in the paper's Table 4)
+        # the paper's η / ξ, then ours with the ξ variants (not in the paper's Table 4)
         for e, label in (("learned/learned", "learned/learned"), ("learned/learned_legs", "learned/ξ both legs (ours)"),
                          ("learned/learned_imu", "learned/ξ+IMU (ours)"),
                          ("learned/learned_legs_imu", "learned/ξ both legs + IMU (ours)")):
