@@ -53,7 +53,7 @@ class TwinProfile:
     encoder_offset: dict[str, float] = field(default_factory=lambda: {
         "leg": np.deg2rad(0.3), "waist": np.deg2rad(0.5), "arm": np.deg2rad(0.5), "wrist": np.deg2rad(3.0)})
     # m per axis, on the body each joint moves. None on the legs: our model-based balance controller does
-    # not survive mismatched leg lengths (3 mm per axis on the legs, stiffer legs: 4 falls in 10 simulated
+    # not survive mismatched leg lengths (3 mm per axis on the legs, stiffer legs: 21 falls in 10 simulated
     # minutes of `hero collect`; issue 5 note); the legs get encoder, axis and elastic errors.
     link_offset: dict[str, float] = field(default_factory=lambda: {
         "leg": 0.0, "waist": 0.001, "arm": 0.001, "wrist": 0.001})
