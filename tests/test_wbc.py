@@ -124,3 +124,38 @@ def test_refuses_nan_inputs(robot, reach_ref):
 def test_config_rejects_out_of_range_values(field, value):
     with pytest.raises(InvalidInputError, match=field):
         WBCConfig(**{field: value})
+
+
+def test_limit_aware_correction_gives_a_blocked_waist_share_to_the_other_joints(robot, reach_ref):
+    from hero.control.registry import make_tracker
+
+    plant = Plant()
+    obs = plant.read()
+    T = plant.true_pelvis_pose()
+    ref0 = reach_ref.at(0)
+    delta = {Hand.RIGHT: make_pose(np.eye(3), [0.03, 0.0, -0.03])}  # the palm should move forward and down
+    plain = WholeBodyController(robot=robot)
+    plain.reset(obs, T)
+    plain.balance.measure(obs, T)
+    pitch = g1.BODY_JOINTS.index("waist_pitch_joint") - 12
+    dq_free = plain._ee_correction_step(TrackerInput(obs, ref0, delta, T))
+    assert abs(dq_free[pitch]) > 1e-4  # unconstrained, the step uses the waist pitch
+    # put the reference's waist pitch at the limit the step pushes toward
+    q_body = ref0.q_body.copy()
+    q_body[12 + pitch] = (plain._hi if dq_free[pitch] > 0 else plain._lo)[12 + pitch]
+    inp = TrackerInput(obs, dataclasses.replace(ref0, q_body=q_body), delta, T)
+    aware = WholeBodyController(WBCConfig(limit_aware_correction=True), robot=robot)
+    aware.reset(obs, T)
+    aware.balance.measure(obs, T)
+    dq_plain, dq_aware = plain._ee_correction_step(inp), aware._ee_correction_step(inp)
+    np.testing.assert_allclose(dq_plain, dq_free)  # off (the default), the limit is not looked at
+    assert dq_aware[pitch] == 0.0
+    # what the anti-windup leaves of the plain step reduces the residual less than the limit-aware step
+    J = plain.stance.palm_jacobian(Hand.RIGHT)
+    J[3:] *= plain.cfg.ee_rotation_weight
+    e = residual_twist(delta[Hand.RIGHT], ref0.T_pelvis_palm[Hand.RIGHT])
+    e[3:] *= plain.cfg.ee_rotation_weight
+    clipped = dq_plain.copy()
+    clipped[pitch] = 0.0
+    assert np.linalg.norm(e + J @ dq_aware) < np.linalg.norm(e + J @ clipped)
+    assert make_tracker("wbc_limits").cfg.limit_aware_correction and not make_tracker("wbc").cfg.limit_aware_correction

@@ -41,7 +41,8 @@ ABLATIONS: dict[str, LoopConfig] = {
     "quiet_replan": LoopConfig(replan_only_beyond=LoopConfig.grasp_threshold),
 }
 DEFAULT_ABLATIONS = ("full", "no_replan", "no_goal_adjust", "paper_loop")
-CONTROLLERS = ("wbc", "pd")
+CONTROLLERS = ("wbc", "pd", "wbc_limits")  # wbc_limits: ours, the WBC with limit-aware ΔE steps (not yet default)
+DEFAULT_CONTROLLERS = ("wbc", "pd")
 # The loop's (EE estimate, base odometry) per estimator set (tasks.reach EE_ESTIMATORS / ODOMETRIES). "sim" is
 # the nominal simulation's: analytical FK, which is exact there, and the simulator's pelvis pose (paper §5.2:
 # "in simulation, analytical FK and odometry are exact"). On the twin, "EE/odometry" names any pair: paper
@@ -62,7 +63,7 @@ CURVE_DT = 0.1  # s, resolution of the stored error-vs-time curves
 
 @dataclass(frozen=True)
 class ReachBenchConfig:
-    controllers: tuple[str, ...] = CONTROLLERS
+    controllers: tuple[str, ...] = DEFAULT_CONTROLLERS
     ablations: tuple[str, ...] = DEFAULT_ABLATIONS
     table_heights: tuple[float, ...] = PAPER_TABLE_HEIGHTS
     per_height: int = 60  # facts §7: 60 clips per height, 30 per hand

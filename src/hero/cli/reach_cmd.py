@@ -16,6 +16,7 @@ from hero.sim import PushConfig
 
 def add_parser(sub) -> None:
     from hero.cli.main import finite_float
+    from hero.control.registry import TRACKERS
     from hero.tasks.reach import ODOMETRIES
 
     p = sub.add_parser("reach", help="reach a palm target with the HERO loop in simulation")
@@ -30,7 +31,8 @@ def add_parser(sub) -> None:
                         "between the feet, x forward; pelvis = the base link; world = the simulator's world")
     p.add_argument("--table-height", type=finite_float, default=0.74, help="table top height (m); 0 for no table")
     p.add_argument("--table-distance", type=finite_float, default=0.30, help="table edge distance from the feet centre (m)")
-    p.add_argument("--controller", choices=["wbc", "pd"], default="wbc")
+    p.add_argument("--controller", choices=list(TRACKERS), default="wbc",
+                   help="tracker: wbc (default), pd (the paper's baseline), wbc_limits (ours: limit-aware ΔE steps)")
     p.add_argument("--seconds", type=finite_float, default=14.0, help="episode length (s), 1–600")
     p.add_argument("--no-replan", action="store_true", help="ablation: never replan")
     p.add_argument("--no-goal-adjust", action="store_true", help="ablation: no goal adjustment")

@@ -5,15 +5,16 @@ from __future__ import annotations
 from hero.control.tracker import Tracker
 from hero.errors import InvalidInputError
 
-TRACKERS = ("wbc", "pd")
+TRACKERS = ("wbc", "pd", "wbc_limits")
 
 
 def make_tracker(name: str) -> Tracker:
-    """A fresh tracker: ``wbc`` (model-based whole-body controller) or ``pd`` (the paper's PD baseline)."""
-    if name == "wbc":
-        from hero.control.wbc import WholeBodyController
+    """A fresh tracker: ``wbc`` (model-based whole-body controller), ``pd`` (the paper's PD baseline), or
+    ``wbc_limits`` (ours, not yet the default: the WBC with ``WBCConfig.limit_aware_correction``)."""
+    if name in ("wbc", "wbc_limits"):
+        from hero.control.wbc import WBCConfig, WholeBodyController
 
-        return WholeBodyController()
+        return WholeBodyController(WBCConfig(limit_aware_correction=name == "wbc_limits"))
     if name == "pd":
         from hero.control.pd import PDTracker
 

@@ -38,6 +38,10 @@ class WBCConfig:
     waist_damping: float = 3.0  # N·m·s/rad
     arm_damping: float = 0.0  # N·m·s/rad, shoulder pitch/roll/yaw and elbow; off: measured to leave joint offsets
     inertia_feedforward: bool = True  # add M(q)·q̈_ref (upper body, finite-differenced q̇_ref) to the feed-forward
+    # Ours, off by default until the benchmarks are rerun with it: the ΔE step leaves out the joints that sit at a
+    # limit in the direction it asks, so the others take their share instead of the anti-windup clipping it away
+    # (on the twins' deep squats the waist pitch sits at its limit; tracker `wbc_limits` in the reach benchmark).
+    limit_aware_correction: bool = False
     balance: BalanceConfig = field(default_factory=BalanceConfig)
 
     def __post_init__(self) -> None:
@@ -93,7 +97,9 @@ class WholeBodyController:
         self._dq_ref_prev = None
 
     def _ee_correction_step(self, inp: TrackerInput) -> np.ndarray:
-        """One damped, weighted least-squares step Δq (17) that reduces the palm residuals ΔE."""
+        """One damped, weighted least-squares step Δq (17) that reduces the palm residuals ΔE; with
+        ``limit_aware_correction``, re-solved without the joints whose corrected target sits at a limit and
+        that the step would push further."""
         cfg = self.cfg
         rows, errs = [], []
         for h, dE in inp.delta_ee.items():
@@ -112,9 +118,18 @@ class WholeBodyController:
             return np.zeros(17)
         J = np.vstack(rows)
         e = np.concatenate(errs)
-        JW = J * self._w_inv
-        y = np.linalg.solve(JW @ J.T + cfg.damping**2 * np.eye(J.shape[0]), e)
-        return -(JW.T @ y)
+        free = np.ones(17, dtype=bool)
+        q_upper = inp.ref.q_upper + self.correction
+        at_lower, at_upper = q_upper <= self._lo[12:] + 1e-6, q_upper >= self._hi[12:] - 1e-6
+        for _ in range(3):  # each pass can only remove joints; three settle every case seen
+            JW = J * (self._w_inv * free)
+            y = np.linalg.solve(JW @ J.T + cfg.damping**2 * np.eye(J.shape[0]), e)
+            dq = -(JW.T @ y)
+            blocked = free & ((at_lower & (dq < 0)) | (at_upper & (dq > 0)))
+            if not cfg.limit_aware_correction or not blocked.any():
+                break
+            free &= ~blocked
+        return dq
 
     def step(self, inp: TrackerInput) -> JointCommand:
         check_tracker_input(inp)
