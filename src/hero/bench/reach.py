@@ -27,7 +27,9 @@ from hero.control.loop import LoopConfig
 from hero.errors import HeroError, InvalidInputError
 from hero.kinematics.ik import neutral_palm_rotation
 from hero.sim.twin import resolve_seed
-from hero.tasks.reach import HOLD_SECONDS, LEARNED_ODOMETRY_VARIANTS, ReachConfig, ReachEpisode, ReachLog
+from hero.tasks.reach import (
+    EE_ESTIMATORS, HOLD_SECONDS, LEARNED_ODOMETRY_VARIANTS, ODOMETRIES, ReachConfig, ReachEpisode, ReachLog,
+)
 
 ABLATIONS: dict[str, LoopConfig] = {
     "full": LoopConfig(),
@@ -49,9 +51,8 @@ DEFAULT_CONTROLLERS = ("wbc", "pd")
 # Table 4's rows (fk/fk … mocap/mocap), ours with the ξ variants (learned/learned_imu: ξ with the IMU's gravity
 # direction, learned_legs: with both legs' encoders, learned_legs_imu: with both), and mixed pairs such as
 # learned/mocap that split a set's error between its two estimates.
-_EE_SHORT = {"fk": "analytical", "learned": "learned", "mocap": "mocap"}
-_ODOMETRY_SHORT = {"fk": "leg_fk", "learned": "learned", "learned_imu": "learned_imu", "learned_legs": "learned_legs",
-                   "learned_legs_imu": "learned_legs_imu", "mocap": "mocap"}
+_EE_SHORT = {"fk" if e == "analytical" else e: e for e in EE_ESTIMATORS}
+_ODOMETRY_SHORT = {"fk" if o == "leg_fk" else o: o for o in ODOMETRIES if o != "ground_truth"}
 ESTIMATOR_SETS: dict[str, tuple[str, str]] = {"sim": ("analytical", "ground_truth")} | {
     f"{e}/{o}": (ee, odo) for e, ee in _EE_SHORT.items() for o, odo in _ODOMETRY_SHORT.items()}
 _PAPER_TABLE4_NAMES = {"fk/fk": "FK / FK", "learned/fk": "Ours / FK", "fk/learned": "FK / Ours",

@@ -118,17 +118,23 @@ class WholeBodyController:
             return np.zeros(17)
         J = np.vstack(rows)
         e = np.concatenate(errs)
-        free = np.ones(17, dtype=bool)
+
+        def solve(w_inv: np.ndarray) -> np.ndarray:
+            JW = J * w_inv
+            return -(JW.T @ np.linalg.solve(JW @ J.T + cfg.damping**2 * np.eye(J.shape[0]), e))
+
+        dq = solve(self._w_inv)
+        if not cfg.limit_aware_correction:
+            return dq
         q_upper = inp.ref.q_upper + self.correction
         at_lower, at_upper = q_upper <= self._lo[12:] + 1e-6, q_upper >= self._hi[12:] - 1e-6
-        for _ in range(3):  # each pass can only remove joints; three settle every case seen
-            JW = J * (self._w_inv * free)
-            y = np.linalg.solve(JW @ J.T + cfg.damping**2 * np.eye(J.shape[0]), e)
-            dq = -(JW.T @ y)
+        free = np.ones(17, dtype=bool)
+        for _ in range(2):  # each pass can only remove joints; three solves settle every case seen
             blocked = free & ((at_lower & (dq < 0)) | (at_upper & (dq > 0)))
-            if not cfg.limit_aware_correction or not blocked.any():
+            if not blocked.any():
                 break
             free &= ~blocked
+            dq = solve(self._w_inv * free)
         return dq
 
     def step(self, inp: TrackerInput) -> JointCommand:
