@@ -20,6 +20,7 @@ class Proprioception:
     q_hands: dict[Hand, np.ndarray]  # (7,) finger positions per hand
     quat_imu: np.ndarray  # (4,) pelvis orientation w, x, y, z (yaw drifts on hardware; use roll/pitch)
     gyro: np.ndarray  # (3,) pelvis angular velocity in the pelvis frame
+    accel: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (3,) specific force in the pelvis frame, m/s²
 
     @property
     def projected_gravity(self) -> np.ndarray:
@@ -57,7 +58,9 @@ class JointCommand:
 
 
 class RobotInterface(Protocol):
-    """Read state, send joint targets. The tracker and the HERO loop never know which robot this is."""
+    """Read state, send joint targets. The tracker and the HERO loop never know which robot this is.
+
+    A robot with a head camera also has ``head_camera`` (a :class:`hero.robot.camera.Camera`)."""
 
     control_dt: float
 
