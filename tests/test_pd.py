@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hero.control.pd import PDTracker
-from hero.control.rollout import rollout
+from hero.bench.rollout import rollout
 from hero.control.tracker import TrackerInput
 from hero.control.wbc import WholeBodyController
 from hero.errors import InvalidInputError

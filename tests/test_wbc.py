@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hero.control.rollout import interpolated_reference, rollout
+from hero.bench.rollout import interpolated_reference, rollout
 from hero.control.tracker import TrackerInput
 from hero.control.wbc import WBCConfig, WholeBodyController, residual_twist
 from hero.errors import InvalidInputError

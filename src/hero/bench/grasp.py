@@ -2,8 +2,11 @@
 
 Suites, per controller: ``objects`` — Table 1's ten objects on the 0.74 m and 0.56 m tables, 3 trials each
 with randomised placement; ``scenes`` — the ten testing scenes × 3; ``clutter`` — five cluttered layouts × 3;
-``language`` — the red / green apple pair × 3. Every trial is appended to ``episodes.jsonl`` as it ends, so an
-interrupted run keeps what it recorded and a rerun with the same folder resumes.
+``language`` — the red / green apple pair × 3; ``moving`` — objects slid 10–15 cm along the table during the reach
+(appendix "Moving Object Grasping") × 3. The robot runs what a real G1 has by default (the embedded perception from
+pixels and depth, analytical FK and leg odometry); ``--perception oracle --odometry ground_truth`` give the
+privileged upper-bound rows. Every trial is appended to ``episodes.jsonl`` as it ends, so an interrupted run keeps
+what it recorded and a rerun with the same folder resumes.
 """
 
 from __future__ import annotations
@@ -20,16 +23,19 @@ import numpy as np
 
 from hero.bench.metrics import wilson_interval
 from hero.bench.paper_numbers import (
-    GRASP_TARGETS, PAPER_GRASP_CLUTTER, PAPER_GRASP_LANGUAGE, PAPER_GRASP_SCENES, PAPER_TABLE1_GRASP,
+    GRASP_TARGETS, PAPER_GRASP_CLUTTER, PAPER_GRASP_LANGUAGE, PAPER_GRASP_MOVING, PAPER_GRASP_SCENES, PAPER_TABLE1_GRASP,
     PERCEPTION_BUDGET_S,
 )
 from hero.bench.report import read_episode_records, write_json
 from hero.errors import InvalidInputError
-from hero.sim.grasp_scenes import CLUTTER_LAYOUTS, LANGUAGE_PAIRS, TABLE_SETUPS, TESTING_SCENES
+from hero.control.registry import TRACKERS
+from hero.sim.grasp_scenes import CLUTTER_LAYOUTS, LANGUAGE_PAIRS, MOVING_SCENES, TABLE_SETUPS, TESTING_SCENES
 from hero.sim.objects import TABLE1_OBJECTS, get_object
+from hero.tasks.perceive import PerceptionChoice
 
-SUITES = ("objects", "scenes", "clutter", "language")
-CONTROLLERS = ("wbc", "pd")
+SUITES = ("objects", "scenes", "clutter", "language", "moving")
+DEFAULT_SUITES = SUITES
+CONTROLLERS = TRACKERS
 
 
 @dataclass(frozen=True)
@@ -49,12 +55,24 @@ class GraspTrial:
 
 @dataclass(frozen=True)
 class GraspBenchConfig:
-    controllers: tuple[str, ...] = CONTROLLERS
-    suites: tuple[str, ...] = SUITES
+    controllers: tuple[str, ...] = ("wbc", "pd")
+    suites: tuple[str, ...] = DEFAULT_SUITES
     trials: int = 3  # paper: 3 trials per object / scene / layout
     first_seed: int = 0  # trial k uses seed first_seed + k (a later first seed: trials no tuning has seen)
     quick: bool = False  # CI: two objects on the standard table, one scene, one layout, one pair, one trial
     workers: int = 2
+    perception: PerceptionChoice = PerceptionChoice()
+    odometry: str = "leg_fk"
+    ee: str = "analytical"
+    robot: str | None = None  # a twin name: the twin (paper's real-robot analogue)
+    models: str | None = None
+    camera_calibration: str | None = None
+
+    @property
+    def privileged(self) -> list[str]:
+        from hero.tasks.grasp import GraspConfig
+
+        return GraspConfig(perception=self.perception, odometry=self.odometry, ee=self.ee, models=self.models).privileged
 
     def __post_init__(self) -> None:
         for c in self.controllers:
@@ -87,19 +105,26 @@ def grasp_trials(cfg: GraspBenchConfig) -> list[GraspTrial]:
             elif suite == "clutter":
                 layouts = CLUTTER_LAYOUTS[:1] if cfg.quick else CLUTTER_LAYOUTS
                 out += [GraspTrial(c, suite, lay.name, None, k) for lay in layouts for k in seeds]
-            else:
+            elif suite == "language":
                 pairs = list(LANGUAGE_PAIRS)[:1] if cfg.quick else list(LANGUAGE_PAIRS)
                 out += [GraspTrial(c, suite, p, None, k) for p in pairs for k in seeds]
+            elif suite == "moving":
+                moving = list(MOVING_SCENES)[:1] if cfg.quick else list(MOVING_SCENES)
+                out += [GraspTrial(c, suite, m, None, k) for m in moving for k in seeds]
     return out
 
 
-def _run_trial(trial: GraspTrial) -> dict[str, Any]:
+def _run_trial(trial: GraspTrial, bench: GraspBenchConfig) -> dict[str, Any]:
     """One trial in this process (the perception models load once per process)."""
     from hero.tasks.grasp import GraspConfig, GraspEpisode
 
-    cfg = GraspConfig(scene=trial.scene, object=trial.object, controller=trial.controller, seed=trial.seed)
+    cfg = GraspConfig(scene=trial.scene, object=trial.object, controller=trial.controller, seed=trial.seed,
+                      perception=bench.perception, odometry=bench.odometry, ee=bench.ee, robot=bench.robot,
+                      models=bench.models, camera_calibration=bench.camera_calibration)
     try:
-        result, _, _, _ = GraspEpisode(cfg).run()
+        episode = GraspEpisode(cfg)
+        result, _, _, _ = episode.run()
+        episode.plant.close()
         rec = result.to_dict()
     except Exception as exc:  # recorded, not hidden: the report counts these as failures ("error")
         rec = {"success": False, "failure_reason": "error", "failure_detail": f"{type(exc).__name__}: {exc}",
@@ -129,10 +154,10 @@ def run_grasp_bench(cfg: GraspBenchConfig, out: Path, command: str = "", progres
 
         if cfg.workers == 1 or len(todo) <= 1:
             for t in todo:
-                record(_run_trial(t))
+                record(_run_trial(t, cfg))
         else:
             with ProcessPoolExecutor(max_workers=cfg.workers) as pool:
-                for fut in as_completed([pool.submit(_run_trial, t) for t in todo]):
+                for fut in as_completed([pool.submit(_run_trial, t, cfg) for t in todo]):
                     record(fut.result())
     bar.close()
     return write_outputs(cfg, out, [done[t.key] for t in trials], command)
@@ -185,11 +210,15 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
         return _frac(sum(bool(r["success"]) for r in rs), len(rs))
 
     ctrls = [c for c in CONTROLLERS if c in summary]
+    first = records[0] if records else {}
+    privileged = first.get("privileged") or []
     lines = ["# Grasp benchmark", "", f"Command: `{command}`", "",
-             "Simulated G1 + Dex-3, head-camera RGB-D, embedded perception (simulator segmentation + MiniLM "
-             "query matching, antipodal grasps on the depth cloud), HERO loop; success = the object ends ≥ 5 cm "
-             "above its start and touches the hand at every step of a 2.5 s hold. The paper's numbers are "
-             "real-robot trials.", ""]
+             f"Simulated G1 + Dex-3 ({first.get('setup', {}).get('robot') or 'nominal robot'}), head-camera RGB-D, "
+             f"perception `{first.get('perception', '?')}`, odometry `{first.get('odometry', '?')}`, palm estimate "
+             f"`{first.get('ee', '?')}`"
+             + (f" — **privileged: {', '.join(privileged)}**" if privileged else " — what a real G1 has, nothing more")
+             + "; HERO loop; success = the object ends ≥ 5 cm above its start and touches the hand at every step of "
+               "a 2.5 s hold. The paper's numbers are real-robot trials.", ""]
     if any(r["suite"] == "objects" for r in records):
         lines += ["## Table 1 — objects on the general (0.74 m) and short (0.56 m) tables", "",
                   "| language query | paper PD 0.74 / 0.56 | paper HERO 0.74 / 0.56 | "
@@ -217,6 +246,8 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
         ("scenes", "Fig. 5 — the ten testing scenes", [(s.name, f"{s.table_height:.2f} m", s.query) for s in TESTING_SCENES], PAPER_GRASP_SCENES),
         ("clutter", "Fig. 5 — cluttered layouts", [(c.name, f"{c.table_height:.2f} m", c.query) for c in CLUTTER_LAYOUTS], PAPER_GRASP_CLUTTER),
         ("language", "Language sensitivity — the apple pair", [(n, "0.74 m", q) for n, (q, _, _) in LANGUAGE_PAIRS.items()], PAPER_GRASP_LANGUAGE),
+        ("moving", "Moving objects (appendix) — slid along the table during the reach",
+         [(n, f"{h:.2f} m", get_object(o).query) for n, (o, h) in MOVING_SCENES.items()], PAPER_GRASP_MOVING),
     ):
         if not any(r["suite"] == suite for r in records):
             continue
@@ -229,10 +260,12 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
             f"**{_frac(summary[c]['suites'][suite]['successes'], summary[c]['suites'][suite]['trials'])}**"
             if suite in summary[c]["suites"] else "–" for c in ctrls)
         lines += [f"| **total** (paper HERO {paper[0]}/{paper[1]}) | | | {totals} |", ""]
-    lines += ["## Targets (wbc)", "", "| suite | ours | target | met |", "|---|---|---|---|"]
-    wbc = summary.get("wbc", {"suites": {}})
+    main = ctrls[0] if ctrls else "wbc"
+    lines += [f"## Targets ({main})", "", "| suite | ours | target | met |", "|---|---|---|---|"]
+    wbc = summary.get(main, {"suites": {}})
     for s in SUITES:
-        lines.append(_target_line(s, wbc["suites"].get(s, {}).get("rate"), GRASP_TARGETS[s]))
+        if s in GRASP_TARGETS:
+            lines.append(_target_line(s, wbc["suites"].get(s, {}).get("rate"), GRASP_TARGETS[s]))
     lines += ["", "## Failure modes", "", "| controller | suite | trials | successes | " + " | ".join(
         ("no_match", "no_grasp", "unreachable", "not_reached", "knocked_over", "slipped", "robot_fell", "error")) + " |",
               "|---|---|---|---|" + "---|" * 8]
@@ -261,9 +294,11 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
 def write_outputs(cfg: GraspBenchConfig, out: Path, records: list[dict[str, Any]], command: str) -> dict[str, Any]:
     summary = summarise(records)
     (out / "report.md").write_text(report_markdown(records, summary, command))
-    write_json(out / "results.json", {"command": command, "config": {"controllers": cfg.controllers, "suites": cfg.suites,
-                                                                      "trials": cfg.trials, "first_seed": cfg.first_seed, "quick": cfg.quick},
-                                      "summary": summary})
+    write_json(out / "results.json", {"command": command, "config": {
+        "controllers": cfg.controllers, "suites": cfg.suites, "trials": cfg.trials, "first_seed": cfg.first_seed,
+        "quick": cfg.quick, "perception": cfg.perception.label, "odometry": cfg.odometry, "ee": cfg.ee,
+        "robot": cfg.robot, "models": cfg.models, "camera_calibration": cfg.camera_calibration,
+        "privileged": cfg.privileged}, "summary": summary})
     _plot(out / "success_rates.png", summary)
     return summary
 

@@ -86,11 +86,17 @@ PAPER_TABLE1_GRASP: Mapping[str, Mapping[str, tuple[int, int]]] = MappingProxyTy
     "red_apple": MappingProxyType({"PD Controller": (0, 0), "SONIC": (0, 1), "HERO": (3, 2)}),
 })
 # Paper Fig. 5: HERO in the ten testing scenes (3 trials each) and the five cluttered layouts (3 each);
-# appendix "Language Sensitivity": both apples picked as asked (qualitative, counted here as 2/2).
+# appendix "Language Sensitivity": both apples picked as asked (qualitative, counted here as 2/2); appendix
+# "Moving Object Grasping": two trials shown, both grasped.
 PAPER_GRASP_SCENES = (22, 30)
 PAPER_GRASP_CLUTTER = (12, 15)
 PAPER_GRASP_LANGUAGE = (2, 2)
-# Issue 3's targets for `wbc` (success fractions): Table 1, scenes, clutter, language pairs.
-GRASP_TARGETS: Mapping[str, float] = MappingProxyType({"objects": 0.95, "scenes": 0.90, "clutter": 0.90, "language": 1.0})
-# Issue 3: embedded perception (detect + segment + propose + select) within 0.5 s median per query.
+PAPER_GRASP_MOVING = (2, 2)
+# The project's targets (success fractions) for the nominal robot with what a real G1 has (embedded perception,
+# analytical FK and leg odometry), on report seeds: beyond the paper's real-robot 90 % / 73.3 % / 80 %.
+GRASP_TARGETS: Mapping[str, float] = MappingProxyType({"objects": 0.95, "scenes": 0.85, "clutter": 0.85,
+                                                        "language": 1.0, "moving": 0.80})
+# ... and on the digital twin with the learned η / ξ and the calibrated camera (paper: 90 %, 73.3 %, 80 %).
+TWIN_GRASP_TARGETS: Mapping[str, float] = MappingProxyType({"objects": 0.90, "scenes": 0.80, "clutter": 0.80})
+# Perception from an image to a grasp within 0.5 s median per query on a laptop CPU.
 PERCEPTION_BUDGET_S = 0.5

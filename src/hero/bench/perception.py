@@ -29,6 +29,7 @@ class PerceptionBenchConfig:
     seeds: int = 3
     seed: int = 0
     probe: bool = False  # also try each chosen palm target with a floating Dex-3 (sim.hand_probe)
+    perception: str = "oracle"  # tasks.perceive.PERCEPTIONS
 
     def __post_init__(self) -> None:
         if not 1 <= self.seeds <= 100:
@@ -38,13 +39,13 @@ class PerceptionBenchConfig:
 def run_perception_bench(cfg: PerceptionBenchConfig, out: Path, command: str = "") -> dict:
     from tqdm import tqdm
 
+    from hero.estimation.camera import CameraExtrinsicBelief
     from hero.kinematics.fk import Kinematics
-    from hero.perception.pipeline import PerceptionPipeline
     from hero.robot.g1 import Hand
-    from hero.sim.camera import HeadCamera
     from hero.sim.grasp_scenes import TABLE_SETUPS, make_setup, scene_names
     from hero.sim.objects import TABLE1_OBJECTS
     from hero.sim.plant import Plant, PlantConfig
+    from hero.tasks.perceive import PerceptionChoice, capture_frame, make_pipeline
 
     scenes = cfg.scenes or scene_names()
     for s in scenes:
@@ -61,12 +62,11 @@ def run_perception_bench(cfg: PerceptionBenchConfig, out: Path, command: str = "
     for scene, target_name, seed in tqdm(jobs, desc="perception", unit="trial"):
         setup = make_setup(scene, seed=seed, target=target_name)
         plant = Plant(PlantConfig(scene=setup.scene_config()))
-        kin = kin or Kinematics(plant.robot)
+        kin = kin or Kinematics()
         q = plant.read().q
         palms = {h: kin.T_pelvis_palm(h, q)[:3, 3] for h in Hand}
-        with HeadCamera(plant.model) as cam:
-            frame = cam.capture(plant.data)
-        pipe = PerceptionPipeline.simulator_default(plant.model)
+        frame = capture_frame(plant, CameraExtrinsicBelief(kin))
+        pipe = make_pipeline(PerceptionChoice(cfg.perception), plant)
         t = time.perf_counter()
         pipe.warm_up()
         load_s = load_s if load_s is not None else time.perf_counter() - t
@@ -83,7 +83,7 @@ def run_perception_bench(cfg: PerceptionBenchConfig, out: Path, command: str = "
             row.update(outcome=type(exc).__name__, message=str(exc))
         else:
             target = setup.placement(setup.target)
-            T = plant.true_pelvis_pose()
+            T = plant.privileged.pelvis_pose()
             p = T[:3, :3] @ res.selection.grasp.position + T[:3, 3]
             on = (np.hypot(p[0] - target.x, p[1] - target.y) <= target.spec.footprint_radius
                   and target.z <= p[2] <= target.z + target.spec.height)
@@ -106,6 +106,7 @@ def run_perception_bench(cfg: PerceptionBenchConfig, out: Path, command: str = "
         except NoMatchError:
             row["nonsense_refused"] = True
         rows.append(row)
+        plant.close()
     summary = _summarise(rows, load_s or 0.0, cfg, command)
     (out / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     (out / "results.json").write_text(json.dumps(summary, indent=2))

@@ -28,7 +28,8 @@ from hero.errors import HeroError, InvalidInputError
 from hero.kinematics.ik import neutral_palm_rotation
 from hero.sim.twin import resolve_seed
 from hero.tasks.reach import (
-    EE_ESTIMATORS, HOLD_SECONDS, LEARNED_ODOMETRY_VARIANTS, ODOMETRIES, ReachConfig, ReachEpisode, ReachLog,
+    EE_ESTIMATORS, HOLD_SECONDS, LEARNED_ODOMETRY_VARIANTS, ODOMETRIES, ORACLE_ESTIMATORS, ReachConfig, ReachEpisode,
+    ReachLog,
 )
 
 ABLATIONS: dict[str, LoopConfig] = {
@@ -45,16 +46,25 @@ ABLATIONS: dict[str, LoopConfig] = {
 DEFAULT_ABLATIONS = ("full", "no_replan", "no_goal_adjust", "paper_loop")
 CONTROLLERS = ("wbc", "pd", "wbc_limits")  # wbc_limits: ours, the WBC with limit-aware ΔE steps (not yet default)
 DEFAULT_CONTROLLERS = ("wbc", "pd")
-# The loop's (EE estimate, base odometry) per estimator set (tasks.reach EE_ESTIMATORS / ODOMETRIES). "sim" is
-# the nominal simulation's: analytical FK, which is exact there, and the simulator's pelvis pose (paper §5.2:
-# "in simulation, analytical FK and odometry are exact"). On the twin, "EE/odometry" names any pair: paper
-# Table 4's rows (fk/fk … mocap/mocap), ours with the ξ variants (learned/learned_imu: ξ with the IMU's gravity
-# direction, learned_legs: with both legs' encoders, learned_legs_imu: with both), and mixed pairs such as
-# learned/mocap that split a set's error between its two estimates.
+# The loop's (EE estimate, base odometry) per estimator set "EE/odometry" (tasks.reach EE_ESTIMATORS / ODOMETRIES):
+# "fk/fk" — analytical FK and analytical leg odometry, what the robot computes itself — is the nominal robot's
+# default; "fk/truth" is the paper's simulation protocol for Table 2 ("in simulation, analytical FK and odometry
+# are exact"), the simulator's true pelvis, and its rows are labelled privileged. On the twin: paper Table 4's rows
+# (fk/fk … mocap/mocap), ours with the ξ variants (learned/learned_imu: ξ with the IMU's gravity direction,
+# learned_legs: with both legs' encoders, learned_legs_imu: with both), and mixed pairs such as learned/mocap that
+# split a set's error between its two estimates.
 _EE_SHORT = {"fk" if e == "analytical" else e: e for e in EE_ESTIMATORS}
-_ODOMETRY_SHORT = {"fk" if o == "leg_fk" else o: o for o in ODOMETRIES if o != "ground_truth"}
-ESTIMATOR_SETS: dict[str, tuple[str, str]] = {"sim": ("analytical", "ground_truth")} | {
+_ODOMETRY_SHORT = {{"leg_fk": "fk", "ground_truth": "truth"}.get(o, o): o for o in ODOMETRIES}
+ESTIMATOR_SETS: dict[str, tuple[str, str]] = {
     f"{e}/{o}": (ee, odo) for e, ee in _EE_SHORT.items() for o, odo in _ODOMETRY_SHORT.items()}
+NOMINAL_ESTIMATORS = ("fk/fk",)
+
+
+def privileged_set(estimators: str) -> bool:
+    """Whether a set reads the simulator's truth or the MOCAP oracle (its rows say so)."""
+    return any(x in ORACLE_ESTIMATORS for x in ESTIMATOR_SETS[estimators])
+
+
 _PAPER_TABLE4_NAMES = {"fk/fk": "FK / FK", "learned/fk": "Ours / FK", "fk/learned": "FK / Ours",
                        "learned/learned": "Ours / Ours", "mocap/mocap": "MoCap / MoCap"}
 TWIN_ESTIMATORS = tuple(_PAPER_TABLE4_NAMES)  # the default sets on the twin: paper Table 4's rows
@@ -72,7 +82,7 @@ class ReachBenchConfig:
     workers: int = 2
     seed: int = 0
     robot: str | None = None  # None: the nominal simulation; a twin name: the digital twin (issue 5, Tables 4–5)
-    estimators: tuple[str, ...] = ("sim",)  # ESTIMATOR_SETS keys
+    estimators: tuple[str, ...] = NOMINAL_ESTIMATORS  # ESTIMATOR_SETS keys
     models: str | None = None  # `hero train` folder for the learned estimators
     ablate_with: tuple[str, ...] = ()  # on the twin, the sets the ablations run with; () = learned/learned
 
@@ -80,18 +90,14 @@ class ReachBenchConfig:
         bad = [e for e in self.estimators if e not in ESTIMATOR_SETS]
         if bad or not self.estimators:
             raise InvalidInputError(f"estimators must be among {tuple(ESTIMATOR_SETS)}, got {self.estimators}")
-        if self.robot is None and self.estimators != ("sim",):
-            raise InvalidInputError("estimator sets other than 'sim' need the digital twin (--robot twin-a, …)")
         if self.robot is not None:
             resolve_seed(self.robot)
-            if "sim" in self.estimators:
-                raise InvalidInputError("on the twin the simulator's pose is no estimator; use mocap/mocap as the oracle")
-            bad = [e for e in self.ablate_with if e not in self.estimators]
-            if bad:
-                raise InvalidInputError(f"--ablate-with sets must be among the estimators {self.estimators}, got {bad}")
-            needs = [e for e in self.estimators if "learned" in e]
-            if needs:
-                self._check_models(needs)
+        bad = [e for e in self.ablate_with if e not in self.estimators]
+        if bad:
+            raise InvalidInputError(f"--ablate-with sets must be among the estimators {self.estimators}, got {bad}")
+        needs = [e for e in self.estimators if "learned" in e]
+        if needs:
+            self._check_models(needs)
         bad = [c for c in self.controllers if c not in CONTROLLERS]
         if bad or not self.controllers:
             raise InvalidInputError(f"controllers must be among {CONTROLLERS}, got {self.controllers}")
@@ -126,14 +132,16 @@ class ReachBenchConfig:
     def groups(self) -> list[tuple[str, str, str]]:
         """(controller, ablation, estimators) of every reported row. The ablations run for the first controller
         only (the others run the full loop); on the twin the full loop runs with every estimator set and the
-        ablations with the :attr:`ablated_sets` (default: the learned estimators, paper Tables 4 and 5)."""
+        ablations with the :attr:`ablated_sets` (default: the first set; on the twin the learned estimators, paper
+        Tables 4 and 5)."""
         main = self.controllers[0]
         return [(c, a, e) for c in self.controllers for e in self.estimators for a in self.ablations
-                if a == "full" or (c == main and (self.robot is None or e in self.ablated_sets))]
+                if a == "full" or (c == main and e in self.ablated_sets)]
 
     @property
     def ablated_sets(self) -> tuple[str, ...]:
-        return tuple(e for e in (self.ablate_with or ("learned/learned",)) if e in self.estimators)
+        default = ("learned/learned",) if self.robot is not None else self.estimators[:1]
+        return tuple(e for e in (self.ablate_with or default) if e in self.estimators)
 
     def jobs(self, targets: list[ReachTarget]) -> list[tuple[str, str, str, ReachTarget]]:
         """(controller, ablation, estimators, target) of every episode."""
@@ -207,9 +215,6 @@ def _job(controller: str, ablation: str, estimators: str, target: ReachTarget, s
 
 
 def _key(controller: str, ablation: str, estimators: str, target: ReachTarget) -> str:
-    # the nominal simulation's keys predate estimator sets: files of earlier runs still resume
-    if estimators == "sim":
-        return f"{controller}/{ablation}/{target.name}"
     return f"{controller}/{ablation}/{estimators}/{target.name}"
 
 
@@ -288,7 +293,10 @@ def _metrics(rec: dict[str, Any]) -> EpisodeMetrics | None:
 
 def _group_name(cfg: ReachBenchConfig, controller: str, ablation: str, estimators: str) -> str:
     a = ablation.replace("_", " ")
-    return f"{controller} ({a})" if cfg.robot is None else f"{controller} {estimators} ({a})"
+    tag = " — privileged" if privileged_set(estimators) else ""
+    if cfg.robot is None and cfg.estimators == NOMINAL_ESTIMATORS:
+        return f"{controller} ({a})"
+    return f"{controller} {estimators} ({a}){tag}"
 
 
 def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]], n_targets: int,
@@ -297,7 +305,7 @@ def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]
     errors: dict[str, list[str]] = {}
     for c, a, e in cfg.groups():
         name = _group_name(cfg, c, a, e)
-        recs = [r for r in records if r["controller"] == c and r["ablation"] == a and r.get("estimators", "sim") == e]
+        recs = [r for r in records if r["controller"] == c and r["ablation"] == a and r.get("estimators") == e]
         eps = [m for m in (_metrics(r) for r in recs) if m is not None]
         results[name] = aggregate(eps, n_expected=n_targets)
         results[name]["not_finite"] = sum(1 for r in recs if r.get("finite") is False)
@@ -377,12 +385,13 @@ def _plots(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]]) -> N
     ok = [r for r in records if "metrics" in r and not r["metrics"]["fell"]]
 
     def by(c: str, a: str, e: str) -> list[dict[str, Any]]:
-        return [r for r in ok if r["controller"] == c and r["ablation"] == a and r.get("estimators", "sim") == e]
+        return [r for r in ok if r["controller"] == c and r["ablation"] == a and r.get("estimators") == e]
 
     main = "wbc" if "wbc" in cfg.controllers else cfg.controllers[0]
     if cfg.robot is None:
-        first = {c: by(c, "full", "sim") for c in cfg.controllers if "full" in cfg.ablations}
-        abl = {a: by(main, a, "sim") for a in cfg.ablations}
+        e0 = cfg.estimators[0]
+        first = {c: by(c, "full", e0) for c in cfg.controllers if "full" in cfg.ablations}
+        abl = {a: by(main, a, e0) for a in cfg.ablations}
         sets = (("controllers", first), ("ablations", abl))
     else:
         est = {e: by(main, "full", e) for e in cfg.estimators} if "full" in cfg.ablations else {}

@@ -33,6 +33,8 @@ def run_stress(n: int, out: Path, seed: int = 0, command: str = "", controller: 
                                    max_candidates=per_height)
     order = np.random.default_rng(seed).permutation(len(targets))[:n]
     plant, loop = episode.plant, episode.loop
+    truth = plant.privileged
+    T_world_heading = truth.heading_frame()  # the targets are in the heading frame of the start
     steps = int(round(SECONDS_PER_TARGET / plant.control_dt))
     fell = nan = False
     refused = 0
@@ -51,10 +53,10 @@ def run_stress(n: int, out: Path, seed: int = 0, command: str = "", controller: 
                 st = loop.step()
                 if not (np.all(np.isfinite(st.command.q_target)) and np.all(np.isfinite(st.command.tau_ff))):
                     nan = True
-                if plant.fell():
+                if truth.fell():
                     fell = True
                     break
-            te, re = pose_error(plant.true_palm_pose(t.hand), t.T_heading_palm)
+            te, re = pose_error(truth.palm_pose(t.hand), T_world_heading @ t.T_heading_palm)
             errors.append(te)
             f.write(json.dumps({"k": k, "target": t.name, "translation_error_cm": 100 * te,
                                 "rotation_error_deg": float(np.rad2deg(re)), "time": plant.time}) + "\n")

@@ -12,7 +12,7 @@ def add_parser(sub) -> None:
     from hero.bench.reach import ESTIMATOR_SETS
     from hero.cli.main import finite_float
 
-    twin_sets = [k for k in ESTIMATOR_SETS if k != "sim"]
+    sets = list(ESTIMATOR_SETS)
 
     p = sub.add_parser("bench", help="benchmarks that reproduce the paper's tables")
     bsub = p.add_subparsers(dest="bench", required=True, parser_class=type(p))
@@ -32,11 +32,13 @@ def add_parser(sub) -> None:
     r.add_argument("--robot", default=None,
                    help="run on the digital twin (twin = twin-a | twin-b | twin-c | twin:<seed>): paper Tables 4 and 5")
     r.add_argument("--estimators", nargs="+", default=None,
-                   choices=twin_sets,
-                   help="EE estimate / base odometry sets on the twin (default: the five rows of paper Table 4)")
+                   choices=sets,
+                   help="EE estimate / base odometry sets: fk/fk (analytical FK and leg odometry, the nominal default), "
+                        "fk/truth (the simulator's true pelvis: the paper's Table 2 protocol, privileged), learned/…, "
+                        "mocap/mocap (the oracle); on the twin the default is the five rows of paper Table 4")
     r.add_argument("--ablate-with", nargs="+", default=None,
-                   choices=twin_sets,
-                   help="on the twin, the estimator sets the ablations run with (default: learned/learned)")
+                   choices=sets,
+                   help="the estimator sets the ablations run with (default: the first set; on the twin learned/learned)")
     r.add_argument("--models", default=None,
                    help="`hero train` folder with the learned η / ξ checkpoints (twin; default: runs/train)")
     r.add_argument("--stress", type=int, default=None, metavar="N",
@@ -46,8 +48,13 @@ def add_parser(sub) -> None:
 
     g = bsub.add_parser("grasp", help="the paper's grasping evaluation (Table 1, scenes, clutter, language pairs)")
     g.add_argument("--quick", action="store_true", help="two objects, one scene, one layout, one pair, one trial (CI)")
-    g.add_argument("--controllers", nargs="+", default=None, choices=["wbc", "pd"])
-    g.add_argument("--suites", nargs="+", default=None, choices=["objects", "scenes", "clutter", "language"])
+    from hero.bench.grasp import SUITES as GRASP_SUITES
+    from hero.cli.grasp_cmd import add_robot_options
+    from hero.control.registry import TRACKERS
+
+    g.add_argument("--controllers", nargs="+", default=None, choices=list(TRACKERS), help="default: wbc pd")
+    g.add_argument("--suites", nargs="+", default=None, choices=list(GRASP_SUITES), help="default: all")
+    add_robot_options(g, controller=False)
     g.add_argument("--trials", type=int, default=3, help="trials per object / scene / layout (paper: 3)")
     g.add_argument("--first-seed", type=int, default=0,
                    help="seed of the first trial; trial k uses first seed + k (default 0; 3 gives held-out seeds 3-5)")
@@ -90,12 +97,15 @@ def _command() -> str:
 
 
 def run_grasp(args: argparse.Namespace) -> int:
-    from hero.bench.grasp import GraspBenchConfig, run_grasp_bench
+    from hero.bench.grasp import DEFAULT_SUITES, GraspBenchConfig, run_grasp_bench
+    from hero.cli.grasp_cmd import perception_choice
 
     cfg = GraspBenchConfig(controllers=tuple(args.controllers or (("wbc",) if args.quick else ("wbc", "pd"))),
-                           suites=tuple(args.suites or ("objects", "scenes", "clutter", "language")),
+                           suites=tuple(args.suites or DEFAULT_SUITES),
                            trials=args.trials, first_seed=args.first_seed, quick=args.quick,
-                           workers=args.workers)
+                           workers=args.workers, perception=perception_choice(args), odometry=args.odometry,
+                           ee=args.ee, robot=args.robot, models=args.models,
+                           camera_calibration=args.camera_calibration)
     out = Path(args.out or ("runs/bench_grasp_quick" if args.quick else "runs/bench_grasp"))
     run_grasp_bench(cfg, out, command=_command())
     print((out / "report.md").read_text())
@@ -114,17 +124,15 @@ def run_reach(args: argparse.Namespace) -> int:
             raise InvalidInputError(f"--stress takes 1–100000 targets, got {args.stress}")
         out = Path(args.out or "runs/bench_stress")
         return run_stress(args.stress, out, seed=args.seed, command=_command())
-    from hero.bench.reach import DEFAULT_ABLATIONS, TWIN_ESTIMATORS
+    from hero.bench.reach import DEFAULT_ABLATIONS, NOMINAL_ESTIMATORS, TWIN_ESTIMATORS
 
     quick, twin = args.quick, args.robot is not None
-    if not twin and (args.estimators or args.models or args.ablate_with):
-        raise InvalidInputError("--estimators, --ablate-with and --models apply to the digital twin only; add --robot twin-a")
     cfg = ReachBenchConfig(
         controllers=tuple(args.controllers or (("wbc",) if twin else ("wbc", "pd"))),
         ablations=tuple(args.ablations or (("full",) if quick else DEFAULT_ABLATIONS)),
         per_height=args.per_height or (2 if quick else 60),
         seconds=args.seconds, workers=args.workers, seed=args.seed,
-        robot=args.robot, estimators=tuple(args.estimators or (TWIN_ESTIMATORS if twin else ("sim",))),
+        robot=args.robot, estimators=tuple(args.estimators or (TWIN_ESTIMATORS if twin else NOMINAL_ESTIMATORS)),
         models=args.models or ("runs/train" if twin else None),
         ablate_with=tuple(args.ablate_with or ()),
     )

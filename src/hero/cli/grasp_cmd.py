@@ -9,7 +9,39 @@ from pathlib import Path
 
 EXIT_NOT_FEASIBLE = 3  # as hero.cli.main: nothing matched, no grasp, out of reach — the robot did not move
 EXIT_GRASP_FAILED = 4  # the trial ran and failed (the reason is printed and in summary.json)
-BEFORE_MOTION = ("no_match", "no_grasp", "unreachable")
+
+
+def add_robot_options(p, controller: bool = True) -> None:
+    """The options that say which robot runs and what it senses with (``hero grasp``, ``hero bench grasp``)."""
+    from hero.control.registry import TRACKERS
+    from hero.tasks.perceive import PERCEPTIONS, SEGMENTERS
+    from hero.tasks.reach import EE_ESTIMATORS, ODOMETRIES
+
+    p.add_argument("--perception", choices=PERCEPTIONS, default="oracle",
+                   help="embedded (default): objects from pixels and depth, recognised by the shipped model; "
+                        "grounding-dino / owlv2: open-vocabulary detectors from --detector-model; oracle: the "
+                        "simulator's segmentation and object names (an upper bound)")
+    p.add_argument("--detector-model", default=None, help="local weights folder of the detector (save_pretrained)")
+    p.add_argument("--segmenter", choices=SEGMENTERS, default="default",
+                   help="default: the chain's own masks; sam: SAM from --segmenter-model")
+    p.add_argument("--segmenter-model", default=None, help="local weights folder of SAM (save_pretrained)")
+    p.add_argument("--odometry", choices=list(ODOMETRIES), default="leg_fk",
+                   help="base odometry: leg_fk (default, analytical leg odometry with the IMU's tilt), learned ξ "
+                        "variants (--models), or an oracle: mocap, ground_truth (the simulator's pelvis)")
+    p.add_argument("--ee", choices=list(EE_ESTIMATORS), default="analytical",
+                   help="palm estimate: analytical FK (default), learned η (--models), or the mocap oracle")
+    p.add_argument("--models", default=None, help="`hero train` folder with the learned η / ξ")
+    p.add_argument("--robot", default=None, help="the digital twin to drive (twin-a | twin-b | twin-c | twin:<seed>)")
+    p.add_argument("--camera-calibration", default=None,
+                   help="`hero calibrate camera` output (folder or extrinsic.json): the believed camera mount")
+    if controller:
+        p.add_argument("--controller", choices=list(TRACKERS), default="wbc")
+
+
+def perception_choice(args: argparse.Namespace):
+    from hero.tasks.perceive import PerceptionChoice
+
+    return PerceptionChoice(args.perception, args.detector_model, args.segmenter, args.segmenter_model)
 
 
 def add_parser(sub) -> None:
@@ -22,7 +54,7 @@ def add_parser(sub) -> None:
                    help="scene (`hero scenes` lists them; default: standard, the 0.74 m table with one object)")
     p.add_argument("--object", default=None, help="object on the standard / short table (default: coke_can)")
     p.add_argument("--table-height", type=finite_float, default=None, help="override the scene's table height (m)")
-    p.add_argument("--controller", choices=["wbc", "pd"], default="wbc")
+    add_robot_options(p)
     p.add_argument("--seed", type=int, default=0, help="placement and simulation seed")
     p.add_argument("--out", default="runs/grasp", help="output folder (default: runs/grasp)")
     p.add_argument("--video", action="store_true", help="also render an MP4 offscreen")
@@ -56,20 +88,24 @@ def list_scenes(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     from hero.bench.report import write_json
-    from hero.tasks.grasp import GraspConfig, GraspEpisode
+    from hero.tasks.grasp import BEFORE_MOTION, GraspConfig, GraspEpisode
 
     cfg = GraspConfig(scene=args.scene, query=args.query, object=args.object, table_height=args.table_height,
-                      controller=args.controller, seed=args.seed)  # validates before anything runs
+                      controller=args.controller, seed=args.seed, robot=args.robot,
+                      perception=perception_choice(args), odometry=args.odometry, ee=args.ee, models=args.models,
+                      camera_calibration=args.camera_calibration)  # validates before anything runs
     out = Path(args.out)
     print(f"setting up {cfg.scene} (loading the perception models) …", file=sys.stderr)
     episode = GraspEpisode(cfg)
     setup = episode.setup
     print(f"scene {setup.name}: table {setup.table.height:.2f} m, objects {', '.join(p.name for p in setup.placements)}; "
-          f"query {episode.query!r}; controller {cfg.controller}")
+          f"query {episode.query!r}; controller {cfg.controller}; perception {cfg.perception.label}; "
+          f"odometry {cfg.odometry}; palm estimate {cfg.ee}"
+          + (f"; privileged: {', '.join(cfg.privileged)}" if cfg.privileged else ""))
     out.mkdir(parents=True, exist_ok=True)
     recorder = None
     if args.video:
-        from hero.tasks.video import VideoRecorder
+        from hero.sim.video import VideoRecorder
 
         recorder = VideoRecorder(episode.plant, out / "grasp.mp4")
 
@@ -101,7 +137,8 @@ def run(args: argparse.Namespace) -> int:
     log.save_npz(out / "log.npz")
     import imageio.v2 as imageio
 
-    imageio.imwrite(out / "camera.png", frame.rgb)
+    if frame is not None:
+        imageio.imwrite(out / "camera.png", frame.rgb)
     if perception is not None:
         from hero.perception.pipeline import annotate
 
@@ -109,8 +146,9 @@ def run(args: argparse.Namespace) -> int:
     t = result.timings_s
     print(f"episode: {t['simulated']:.1f} s simulated in {t['episode_wall']:.1f} s wall "
           f"(model loading {t.get('model_load', 0.0):.1f} s before)")
-    files = "summary.json, log.npz, camera.png" + (", perception.png" if perception is not None else "") + \
-        (", grasp.mp4" if args.video else "")
+    episode.plant.close()
+    files = "summary.json, log.npz" + (", camera.png" if frame is not None else "") + \
+        (", perception.png" if perception is not None else "") + (", grasp.mp4" if args.video else "")
     if result.success:
         print(f"success: picked up {result.target} ({100 * result.object_lift_m:.1f} cm up after the hold); "
               f"wrote {out}/{{{files}}}")

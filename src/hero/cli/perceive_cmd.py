@@ -24,13 +24,18 @@ def add_parser(sub) -> None:
     p.add_argument("--table-height", type=finite_float, default=None, help="override the scene's table height (m)")
     p.add_argument("--seed", type=int, default=0, help="placement seed")
     p.add_argument("--out", default="runs/perceive", help="output folder (default: runs/perceive)")
-    p.add_argument("--detector", choices=["sim", "grounding-dino", "owlv2"], default="sim",
-                   help="sim (default): the embedded simulator-backed detector; grounding-dino / owlv2: a "
-                        "transformers model from --detector-model")
+    from hero.tasks.perceive import PERCEPTIONS, SEGMENTERS
+
+    p.add_argument("--perception", choices=PERCEPTIONS, default="oracle",
+                   help="embedded (default): objects from pixels and depth, recognised by the shipped model; "
+                        "grounding-dino / owlv2: open-vocabulary detectors from --detector-model; oracle: the "
+                        "simulator's segmentation and object names (an upper bound)")
     p.add_argument("--detector-model", default=None, help="local directory of the detector's weights (save_pretrained)")
-    p.add_argument("--segmenter", choices=["sim", "sam"], default="sim",
-                   help="sim (default): the simulator's segmentation; sam: SAM from --segmenter-model")
+    p.add_argument("--segmenter", choices=SEGMENTERS, default="default",
+                   help="default: the chain's own masks; sam: SAM from --segmenter-model")
     p.add_argument("--segmenter-model", default=None, help="local directory of SAM's weights (save_pretrained)")
+    p.add_argument("--camera-calibration", default=None,
+                   help="`hero calibrate camera` output (folder or extrinsic.json): the believed camera mount")
     p.add_argument("--list-scenes", action="store_true", help="list scenes and objects, then exit")
     p.set_defaults(func=run)
 
@@ -49,27 +54,32 @@ def run(args: argparse.Namespace) -> int:
     import imageio.v2 as imageio
 
     from hero.errors import InvalidInputError
+    from hero.estimation.camera import CameraExtrinsicBelief
     from hero.kinematics.fk import Kinematics
     from hero.perception.detector import check_query
     from hero.perception.pipeline import annotate
     from hero.robot.g1 import Hand
-    from hero.sim.camera import HeadCamera
     from hero.sim.plant import Plant, PlantConfig
+    from hero.tasks.judging import GraspJudge
+    from hero.tasks.perceive import PerceptionChoice, capture_frame, make_pipeline
 
     if args.query is None:
         raise InvalidInputError('name the object to find, e.g. hero perceive "red apple"')
     query = check_query(args.query)
+    choice = PerceptionChoice(args.perception, args.detector_model, args.segmenter, args.segmenter_model)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     plant = Plant(PlantConfig(scene=setup.scene_config()))
-    q = plant.read().q
-    kin = Kinematics(plant.robot)
-    palms = {h: kin.T_pelvis_palm(h, q)[:3, 3] for h in Hand}  # FK from the encoders
-    with HeadCamera(plant.model) as cam:
-        t = time.perf_counter()
-        frame = cam.capture(plant.data)
-        t_render = time.perf_counter() - t
-    pipe = _pipeline(args, plant.model)
+    kin = Kinematics()
+    obs = plant.read()
+    palms = {h: kin.T_pelvis_palm(h, obs.q)[:3, 3] for h in Hand}  # FK from the encoders
+    belief = (CameraExtrinsicBelief.from_calibration(kin, args.camera_calibration) if args.camera_calibration
+              else CameraExtrinsicBelief(kin))
+    T_heading_pelvis = kin.standing_pelvis_pose(obs.q)
+    t = time.perf_counter()
+    frame = capture_frame(plant, belief)
+    t_render = time.perf_counter() - t
+    pipe = make_pipeline(choice, plant)
     t = time.perf_counter()
     pipe.warm_up()
     t_load = time.perf_counter() - t
@@ -81,13 +91,13 @@ def run(args: argparse.Namespace) -> int:
         "camera": {"width": frame.intrinsics.width, "height": frame.intrinsics.height, "fx": frame.intrinsics.fx,
                    "fy": frame.intrinsics.fy, "cx": frame.intrinsics.cx, "cy": frame.intrinsics.cy,
                    "T_base_camera": np.round(frame.T_base_camera, 6).tolist(), "depth_png_unit": "mm"},
-        "render_s": round(t_render, 4), "model_load_s": round(t_load, 3),
+        "render_s": round(t_render, 4), "model_load_s": round(t_load, 3), "perception": choice.label,
     }
     print(f"scene {setup.name} (table {setup.table.height:.2f} m, seed {setup.seed}): "
           f"{', '.join(p.name for p in setup.placements)}; query {query!r}")
     print(f"  render        {t_render * 1000:7.1f} ms   (model load {t_load:.2f} s, once)")
     try:
-        result = pipe.run(frame, query, palms)
+        result = pipe.run(frame, query, palms, floor_height=-float(T_heading_pelvis[2, 3]))
     except Exception as exc:
         record.update({"success": False, "failure": type(exc).__name__, "message": str(exc)})
         (out / "perception.json").write_text(json.dumps(record, indent=2))
@@ -95,9 +105,12 @@ def run(args: argparse.Namespace) -> int:
     for stage, secs in result.timings.items():
         print(f"  {stage:13s} {secs * 1000:7.1f} ms")
     s = result.summary()
+    judge = GraspJudge(plant.privileged, setup)  # the scene's truth, for the record only
     record.update({"success": True, **s, "true_target": setup.target,
-                   "detected_target": result.detection.label == setup.target,
+                   "detected_target": judge.chose_target(result.selection.grasp.T_base_grasp, T_heading_pelvis,
+                                                         judge.heading_frame()),
                    "wall_s": round(time.perf_counter() - t_start, 3)})
+    plant.close()
     imageio.imwrite(out / "annotated.png", annotate(frame, result))
     imageio.imwrite(out / "mask.png", (result.mask * 255).astype(np.uint8))
     (out / "perception.json").write_text(json.dumps(record, indent=2))
@@ -114,32 +127,12 @@ def run(args: argparse.Namespace) -> int:
 
 def _command(args: argparse.Namespace) -> str:
     parts = ["hero", "perceive", args.query or "", "--scene", args.scene, "--seed", str(args.seed), "--out", args.out]
-    for opt in ("detector", "detector_model", "segmenter", "segmenter_model"):
+    for opt in ("perception", "detector_model", "segmenter", "segmenter_model", "camera_calibration"):
         v = getattr(args, opt, None)
-        if v and v != "sim":
+        if v and v not in ("embedded", "default"):
             parts += ["--" + opt.replace("_", "-"), v]
     if args.object:
         parts += ["--object", args.object]
     if args.table_height is not None:
         parts += ["--table-height", str(args.table_height)]
     return shlex.join(parts)
-
-
-def _pipeline(args: argparse.Namespace, model):
-    """The embedded pipeline with the detector / segmenter the options ask for."""
-    from hero.errors import InvalidInputError
-    from hero.perception.detector import GroundingDinoDetector, Owlv2Detector
-    from hero.perception.pipeline import PerceptionPipeline
-    from hero.perception.segmenter import SamSegmenter
-
-    pipe = PerceptionPipeline.simulator_default(model)
-    if args.detector != "sim":
-        if not args.detector_model:
-            raise InvalidInputError(f"--detector {args.detector} needs --detector-model DIR (a local save_pretrained folder)")
-        pipe.detector = (GroundingDinoDetector(args.detector_model) if args.detector == "grounding-dino"
-                         else Owlv2Detector(args.detector_model))
-    if args.segmenter != "sim":
-        if not args.segmenter_model:
-            raise InvalidInputError("--segmenter sam needs --segmenter-model DIR (a local save_pretrained folder)")
-        pipe.segmenter = SamSegmenter(args.segmenter_model)
-    return pipe

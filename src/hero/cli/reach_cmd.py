@@ -40,9 +40,10 @@ def add_parser(sub) -> None:
     p.add_argument("--paper-loop", action="store_true",
                    help="the paper's loop exactly: ΔE against the plan until the next replan (default: after the "
                         "reach, hold the goal as seen from the current odometry)")
-    p.add_argument("--odometry", choices=list(ODOMETRIES),
-                   default="ground_truth", help="base odometry: the simulator's pose (default), analytical leg "
-                   "odometry, learned ξ (paper, with the IMU, with both legs, or with both), or the MOCAP oracle (with --robot)")
+    p.add_argument("--odometry", choices=list(ODOMETRIES), default="leg_fk",
+                   help="base odometry: leg_fk (default: analytical leg odometry with the IMU's tilt), learned ξ "
+                        "(paper, with the IMU, with both legs, or with both; --models), or an oracle: mocap (with "
+                        "--robot), ground_truth (the simulator's pelvis)")
     p.add_argument("--ee", choices=["analytical", "learned", "mocap"], default="analytical",
                    help="palm estimate f_EE: analytical FK (default), learned η, or the MOCAP oracle")
     p.add_argument("--models", default=None, help="`hero train` folder with the learned checkpoints")
@@ -86,9 +87,11 @@ def screen_target(cfg) -> None:
     """Raise UnreachableTargetError when the batched solver's relaxed whole-body check cannot reach the goal."""
     from hero.errors import UnreachableTargetError
     from hero.kinematics.batched_ik import quick_reachability, standing_T_heading_pelvis
-    from hero.tasks.reach import goal_in_world
+    from hero.tasks.reach import goal_pose
 
-    T_goal = goal_in_world(cfg, standing_T_heading_pelvis(cfg.model_file))  # world == heading at t = 0
+    T_goal = goal_pose(cfg)
+    if cfg.frame == "pelvis":
+        T_goal = standing_T_heading_pelvis(cfg.model_file) @ T_goal
     verdict = quick_reachability(cfg.hand, T_goal, model_file=cfg.model_file)
     if not verdict.reachable:
         raise UnreachableTargetError(f"{cfg.hand.value} palm target {np.round(T_goal[:3, 3], 3).tolist()} (heading "
@@ -102,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     from hero.bench.reach import summarise_episode as episode_summary
     from hero.bench.plots import plot_episode
     from hero.bench.report import write_json
-    from hero.tasks.reach import ReachEpisode
+    from hero.tasks.reach import ORACLE_ESTIMATORS, ReachEpisode
 
     cfg = config_from_args(args)  # validates everything before anything runs
     screen_target(cfg)  # an unreachable target is refused in milliseconds, before the plant is built
@@ -110,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
     episode = ReachEpisode(cfg)
     recorder = None
     if args.video:
-        from hero.tasks.video import VideoRecorder
+        from hero.sim.video import VideoRecorder
 
         recorder = VideoRecorder(episode.plant, out / "reach.mp4")
     out.mkdir(parents=True, exist_ok=True)
@@ -124,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
         log = episode.run(progress=progress, frame_callback=recorder)
     if recorder is not None:
         recorder.close()
+    episode.plant.close()
     log.save_npz(out / "log.npz")
     summary = episode_summary(log)
     summary["command"] = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
@@ -131,6 +135,7 @@ def run(args: argparse.Namespace) -> int:
                          "frame": cfg.frame, "table_height": cfg.table_height, "controller": cfg.controller,
                          "seconds": cfg.seconds, "replan": cfg.loop.replan, "goal_adjust": cfg.loop.goal_adjust,
                          "odometry": cfg.odometry, "ee": cfg.ee, "robot": cfg.robot,
+                         "privileged": [x for x in (cfg.odometry, cfg.ee) if x in ORACLE_ESTIMATORS],
                          "hold_goal_after_reach": cfg.loop.hold_goal_after_reach, "seed": cfg.seed}
     write_json(out / "summary.json", summary)
     plot_episode(log.time, log.translation_error, log.rotation_error, out / "error_vs_time.png",

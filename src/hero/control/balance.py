@@ -25,14 +25,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hero.errors import InvalidInputError
-from hero.geometry.rotations import matrix_from_quat
+from hero.geometry.rotations import matrix_from_quat, quat_from_matrix, yaw_of, yaw_rotation
 from hero.planning.trajectory import ReferencePoint
 from hero.robot import g1
 from hero.robot.g1 import Hand
 from hero.robot.interface import Proprioception
 from hero.robot.model import RobotModel
 from hero.control.contact import ContactConfig, ContactWrenchSolver
-from hero.control.stance import StanceModel, flat_sole_poses, quat_of, yaw_of
+from hero.control.stance import StanceModel, flat_sole_poses
 
 GRAVITY = 9.81
 
@@ -135,8 +135,8 @@ class BalanceLayer:
     def reset(self, obs: Proprioception, T_heading_pelvis: np.ndarray | None = None) -> None:
         """Fix the sole poses (flat on the floor) from the first observation and the odometry estimate.
 
-        Without an estimate the pelvis gets the IMU tilt (heading 0) and the position that centres the soles
-        on the heading origin with the lower sole on the floor; the soles are then fixed again from the
+        Without an estimate the pelvis gets the IMU tilt (heading 0) and the position that puts the heading
+        origin midway between the ankles with the lower sole on the floor; the soles are then fixed again from the
         odometry estimate of the first step (a reset in the middle of a run, after the feet have moved)."""
         self._fix_soles(obs, T_heading_pelvis)
         self._soles_await_estimate = T_heading_pelvis is None
@@ -151,8 +151,9 @@ class BalanceLayer:
         if T_heading_pelvis is None:
             T = self._pelvis_pose_guess(obs, np.eye(4))
             st.set_configuration(T, obs.q, obs.q_hands)
+            ankles = np.array([st.data.xpos[b] for b in self.robot.foot_body.values()])
             soles = np.array([st.data.site_xpos[s] for s in self._sole_sites.values()])
-            T[:2, 3] = -soles[:, :2].mean(axis=0)
+            T[:2, 3] = -ankles[:, :2].mean(axis=0)  # the heading origin: midway between the ankles, on the floor
             T[2, 3] = -soles[:, 2].min()
         else:
             T = self._pelvis_pose_guess(obs, np.asarray(T_heading_pelvis, dtype=float))
@@ -175,7 +176,7 @@ class BalanceLayer:
         position."""
         R_imu = matrix_from_quat(obs.quat_imu)
         T = np.eye(4)
-        T[:3, :3] = _rotate_yaw(R_imu, yaw_of(T_heading_pelvis[:3, :3]) - yaw_of(R_imu))
+        T[:3, :3] = yaw_rotation(yaw_of(T_heading_pelvis[:3, :3]) - yaw_of(R_imu)) @ R_imu
         T[:3, 3] = T_heading_pelvis[:3, 3]
         return T
 
@@ -192,7 +193,7 @@ class BalanceLayer:
             self._soles_await_estimate = False
         st, d = self.stance, self.stance.data
         T = self._pelvis_pose_guess(obs, T_heading_pelvis)
-        st.set_configuration_quat(np.zeros(3), quat_of(T[:3, :3]), obs.q, obs.q_hands)
+        st.set_configuration_quat(np.zeros(3), quat_from_matrix(T[:3, :3]), obs.q, obs.q_hands)
         offset = np.zeros(3)
         for h, s in self._sole_sites.items():
             offset += self.soles[h][:3, 3] - d.site_xpos[s]
@@ -305,15 +306,6 @@ class BalanceLayer:
         lo = np.maximum(corners.min(axis=0) + m, centre - half)
         hi = np.minimum(corners.max(axis=0) - m, centre + half)
         return np.minimum(lo, centre), np.maximum(hi, centre)
-
-
-def _rotate_yaw(R: np.ndarray, yaw: float) -> np.ndarray:
-    """R_z(yaw) · R."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    out = R.copy()
-    out[0] = c * R[0] - s * R[1]
-    out[1] = s * R[0] + c * R[1]
-    return out
 
 
 def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:

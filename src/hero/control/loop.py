@@ -80,6 +80,7 @@ class LoopEvents:
     replans: list[float] = field(default_factory=list)
     failed_replans: list[tuple[float, str]] = field(default_factory=list)
     goal_adjustments: list[tuple[float, float]] = field(default_factory=list)  # (time, step size m)
+    retargets: list[float] = field(default_factory=list)  # times a goal source gave a new goal
     grasp_trigger: float | None = None
 
 
@@ -96,6 +97,7 @@ class HeroLoop:
         planner: ReferencePlanner,
         config: LoopConfig | None = None,
         on_grasp_trigger: Callable[["HeroLoop"], None] | None = None,
+        goal_source: Callable[[Proprioception], np.ndarray | None] | None = None,
     ):
         self.robot = robot
         self.tracker = tracker
@@ -105,6 +107,9 @@ class HeroLoop:
         self.planner = planner
         self.cfg = config or LoopConfig()
         self.on_grasp_trigger = on_grasp_trigger
+        # asked for a fresh goal whenever a replan is due (visual replanning: perception runs again and the goal
+        # follows an object that moved); None from it keeps the goal
+        self.goal_source = goal_source
         self.events = LoopEvents()
         self.trajectory: ReferenceTrajectory | None = None
         self.hand_closure = {Hand.LEFT: 0.0, Hand.RIGHT: 0.0}
@@ -161,6 +166,12 @@ class HeroLoop:
 
         replanned = adjusted = triggered = False
         settled = self._steps_since_plan >= len(self.trajectory) - 1 + self.cfg.goal_adjust_settle_steps
+        if self.cfg.replan and self._replan_due() and self.goal_source is not None:
+            new_goal = self.goal_source(obs)
+            if new_goal is not None:
+                self.retarget(new_goal, obs.time)
+                goal_error = float(np.linalg.norm(T_heading_palm[:3, 3] - self.T_heading_target[:3, 3]))
+                settled = False
         if self.cfg.replan and self._replan_due() and not self._settled_on_goal(goal_error):
             self._plans += 1
             self._steps_since_replan_attempt = 0
@@ -202,6 +213,17 @@ class HeroLoop:
             T_heading_pelvis_est=T_heading_pelvis, T_heading_palm_est=T_heading_palm,
             goal_error_est=goal_error, replanned=replanned, goal_adjusted=adjusted, grasp_triggered=triggered,
         )
+
+    def retarget(self, T_heading_goal: np.ndarray, time: float) -> None:
+        """A new goal for the current reach (the object moved): goal adjustment starts over, the next replan plans
+        toward it."""
+        T = np.asarray(T_heading_goal, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise InvalidInputError("the goal must be a finite 4×4 pose")
+        self.T_heading_target = T.copy()
+        self.T_heading_command = T.copy()
+        self._goal_adjust_done = False
+        self.events.retargets.append(float(time))
 
     @property
     def reference_ended(self) -> bool:

@@ -14,28 +14,11 @@ import mujoco
 import numpy as np
 
 from hero.errors import InvalidInputError
-from hero.geometry.rotations import matrix_from_quat, rotvec_from_matrix
+from hero.geometry.rotations import floor_pose, matrix_from_quat, quat_from_matrix, rotvec_from_matrix, yaw_of, yaw_rotation
 from hero.geometry.se3 import make_pose
 from hero.robot import g1
 from hero.robot.g1 import Hand
 from hero.robot.model import RobotModel
-
-
-def quat_of(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (MuJoCo's conversion; the sign is arbitrary)."""
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
-    return q
-
-
-def yaw_rotation(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def yaw_of(R: np.ndarray) -> float:
-    """Heading angle of a rotation: the direction its x-axis points to in the ground plane."""
-    return math.atan2(R[1, 0], R[0, 0])
 
 
 @dataclass(frozen=True)
@@ -99,7 +82,7 @@ class StanceModel:
         self, T_heading_pelvis: np.ndarray, q_body: np.ndarray, q_hands: dict[Hand, np.ndarray] | None = None
     ) -> None:
         """Place the model: pelvis pose (heading frame), 29 body joints, optional finger joints."""
-        self.set_configuration_quat(T_heading_pelvis[:3, 3], quat_of(T_heading_pelvis[:3, :3]), q_body, q_hands)
+        self.set_configuration_quat(T_heading_pelvis[:3, 3], quat_from_matrix(T_heading_pelvis[:3, :3]), q_body, q_hands)
 
     def set_configuration_quat(
         self, position: np.ndarray, quat: np.ndarray, q_body: np.ndarray, q_hands: dict[Hand, np.ndarray] | None = None
@@ -125,7 +108,7 @@ class StanceModel:
         qpos = self.data.qpos
         a = self.robot.free_qpos
         qpos[a : a + 3] = T_heading_pelvis[:3, 3]
-        qpos[a + 3 : a + 7] = quat_of(T_heading_pelvis[:3, :3])
+        qpos[a + 3 : a + 7] = quat_from_matrix(T_heading_pelvis[:3, :3])
         qpos[self._body_qpos] = q_body
         mujoco.mj_kinematics(self.model, self.data)
 
@@ -207,7 +190,7 @@ class StanceModel:
         legs = slice(0, 12)
         q[legs] = np.clip(q[legs], self.lower[legs], self.upper[legs])  # a measured start may lie just outside
         q[self._knees] = np.maximum(q[self._knees], cfg.knee_seed_min)
-        self.set_configuration_quat(T_heading_pelvis[:3, 3], quat_of(T_heading_pelvis[:3, :3]), q)
+        self.set_configuration_quat(T_heading_pelvis[:3, 3], quat_from_matrix(T_heading_pelvis[:3, :3]), q)
         d, J = self.data, self._jac
         worst = np.inf
         for _ in range(cfg.max_iterations):
@@ -268,8 +251,4 @@ class StanceModel:
 
 def flat_sole_poses(stance: StanceModel) -> dict[Hand, np.ndarray]:
     """The current soles projected flat onto the floor z = 0 (yaw and xy kept): the planted-feet model."""
-    out = {}
-    for h in Hand:
-        T = stance.sole_pose(h)
-        out[h] = make_pose(yaw_rotation(yaw_of(T[:3, :3])), [T[0, 3], T[1, 3], 0.0])
-    return out
+    return {h: floor_pose(stance.sole_pose(h)) for h in Hand}

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from hero.errors import InvalidInputError
 from hero.estimation.chain import arm_chain, arm_state, leg_chain, leg_state
+from hero.estimation.odometry import OdometryAnchor
 from hero.geometry import compose, inverse, matrix_from_rot6d, rot6d_from_matrix
 from hero.kinematics.fk import Kinematics
 from hero.robot.g1 import Hand
@@ -477,7 +478,8 @@ class LearnedLegOdometry:
             raise InvalidInputError(f"leg odometry needs an odometry model, got {model.config.kind}")
         self.model = model
         self.leg = model.config.hand
-        self._T_heading_pelvis0 = np.eye(4) if T_heading_pelvis0 is None else np.asarray(T_heading_pelvis0, float)
+        self._anchor = OdometryAnchor(kinematics, T_heading_pelvis0)
+        self._T_heading_pelvis0 = np.eye(4)
         self._y0: NDArray | None = None
 
     @classmethod
@@ -486,11 +488,8 @@ class LearnedLegOdometry:
         return cls(kinematics, load_model(path), T_heading_pelvis0)
 
     def reset(self, obs: Proprioception, T_heading_pelvis0: NDArray | None = None) -> None:
-        """Anchor at ``T_heading_pelvis0``; without one, a later reset keeps the current estimate."""
-        if T_heading_pelvis0 is not None:
-            self._T_heading_pelvis0 = np.asarray(T_heading_pelvis0, float)
-        elif self._y0 is not None:
-            self._T_heading_pelvis0 = self.T_heading_pelvis(obs)
+        """Anchor at the start pose (``estimation.odometry.OdometryAnchor``) and take y_0 from ``obs``."""
+        self._T_heading_pelvis0 = self._anchor.reset(obs, T_heading_pelvis0, self.T_heading_pelvis)
         self._y0 = [v.copy() for v in odometry_parts(obs.q, obs.quat_imu, self.model.config)]
         self._S0 = self.kinematics.T_pelvis_sole(self.leg, obs.q)
 

@@ -1,15 +1,17 @@
 """Base odometry: the pelvis pose in the heading frame of the run's start (paper §3.2, "leg odometry").
 
-The HERO loop keeps its goal fixed in that frame and reads the base displacement from one of these.
+The HERO loop keeps its goal fixed in that frame and reads the base displacement from one of these. Every odometry
+here is anchored from the encoders: at the first reset the robot stands with both soles flat on the floor, so leg
+FK alone gives the pelvis pose in the heading frame (:func:`standing_pelvis_estimate`).
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 
-from hero.geometry import compose, inverse, make_pose, matrix_from_quat
+from hero.geometry import compose, floor_pose, inverse, make_pose, matrix_from_quat, remove_yaw, yaw_of, yaw_rotation
 from hero.kinematics.fk import Kinematics
 from hero.robot.g1 import Hand
 from hero.robot.interface import Proprioception
@@ -23,54 +25,67 @@ class BaseOdometry(Protocol):
     def T_heading_pelvis(self, obs: Proprioception) -> np.ndarray: ...
 
 
-class GroundTruthOdometry:
-    """The simulator's true pelvis pose: the MOCAP-oracle stand-in (world == heading at the start)."""
+def standing_pelvis_estimate(kinematics: Kinematics, obs: Proprioception) -> np.ndarray:
+    """T_heading_pelvis of a robot standing with both soles flat on the floor, from the encoders alone: the heading
+    frame is gravity-aligned with its origin midway between the ankles and x along the pelvis heading."""
+    return kinematics.standing_pelvis_pose(obs.q)
 
-    name = "ground_truth"
 
-    def __init__(self, plant):
-        self._plant = plant
+class OdometryAnchor:
+    """Where an odometry's pose in the heading frame starts: a given pose, else the standing estimate at the first
+    reset, and at a later reset (a new goal: the feet have not moved) the odometry's own current estimate."""
 
-    def reset(self, obs: Proprioception) -> None:
-        pass
+    def __init__(self, kinematics: Kinematics, T_heading_pelvis0: np.ndarray | None = None):
+        self.kinematics = kinematics
+        self.T_heading_pelvis0 = None if T_heading_pelvis0 is None else np.asarray(T_heading_pelvis0, float)
+        self.anchored = False
 
-    def T_heading_pelvis(self, obs: Proprioception) -> np.ndarray:
-        return self._plant.true_pelvis_pose()
+    def reset(self, obs: Proprioception, T_heading_pelvis0: np.ndarray | None,
+              current: Callable[[Proprioception], np.ndarray]) -> np.ndarray:
+        """The start pose for this reset (``current`` is the odometry's estimate, used once it has been anchored)."""
+        if T_heading_pelvis0 is not None:
+            self.T_heading_pelvis0 = np.asarray(T_heading_pelvis0, float)
+        elif self.anchored:
+            self.T_heading_pelvis0 = current(obs)
+        elif self.T_heading_pelvis0 is None:
+            self.T_heading_pelvis0 = standing_pelvis_estimate(self.kinematics, obs)
+        self.anchored = True
+        return self.T_heading_pelvis0
 
 
 class LegOdometry:
-    """Analytical leg odometry: the soles are assumed fixed, so the pelvis follows from leg FK.
+    """Analytical leg odometry: the soles stay where they were at reset, flat on the floor, so the pelvis follows
+    from leg FK; both legs are averaged, the IMU gives roll and pitch (its yaw is not used, paper §3.1) and the
+    legs the heading.
 
-    O_FK(y_t, y_0) is the pelvis motion since reset; both legs are averaged in translation and the
-    IMU gives roll and pitch (its yaw is not used, paper §3.1).
-    """
+    The pelvis position is placed with the IMU's tilt, not the legs': a sole that rocks on the floor by a fraction
+    of a degree would otherwise move the estimate by that angle times the leg's length."""
 
     name = "leg_fk"
 
     def __init__(self, kinematics: Kinematics, T_heading_pelvis0: np.ndarray | None = None):
         self.kinematics = kinematics
-        self._T_heading_pelvis0 = np.eye(4) if T_heading_pelvis0 is None else np.asarray(T_heading_pelvis0)
+        self._anchor = OdometryAnchor(kinematics, T_heading_pelvis0)
         self._T_heading_sole: dict[Hand, np.ndarray] = {}
 
     def reset(self, obs: Proprioception, T_heading_pelvis0: np.ndarray | None = None) -> None:
-        """Anchor the soles at ``T_heading_pelvis0``; without one, a later reset keeps the current estimate
-        (the HERO loop resets at every new goal, the robot has not moved)."""
-        if T_heading_pelvis0 is not None:
-            self._T_heading_pelvis0 = np.asarray(T_heading_pelvis0)
-        elif self._T_heading_sole:
-            self._T_heading_pelvis0 = self.T_heading_pelvis(obs)
+        """Anchor the soles, flat on the floor, at the start pose (:class:`OdometryAnchor`)."""
+        T0 = self._anchor.reset(obs, T_heading_pelvis0, self.T_heading_pelvis)
         for h in Hand:
-            self._T_heading_sole[h] = compose(self._T_heading_pelvis0, self.kinematics.T_pelvis_sole(h, obs.q))
+            T = compose(T0, self.kinematics.T_pelvis_sole(h, obs.q))
+            self._T_heading_sole[h] = floor_pose(T)
 
     def T_heading_pelvis(self, obs: Proprioception) -> np.ndarray:
         if not self._T_heading_sole:
             raise RuntimeError("LegOdometry.reset() must be called before use")
-        estimates = [compose(self._T_heading_sole[h], inverse(self.kinematics.T_pelvis_sole(h, obs.q))) for h in Hand]
-        p = np.mean([T[:3, 3] for T in estimates], axis=0)
-        R_legs = estimates[0][:3, :3]
-        yaw = np.arctan2(R_legs[1, 0], R_legs[0, 0])
-        R_imu = matrix_from_quat(obs.quat_imu)
-        yaw_imu = np.arctan2(R_imu[1, 0], R_imu[0, 0])
-        c, s = np.cos(yaw - yaw_imu), np.sin(yaw - yaw_imu)
-        Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-        return make_pose(Rz @ R_imu, p)
+        T_pelvis_sole = {h: self.kinematics.T_pelvis_sole(h, obs.q) for h in Hand}
+        yaws = [yaw_of(self._T_heading_sole[h][:3, :3] @ T_pelvis_sole[h][:3, :3].T) for h in Hand]
+        yaw = float(np.arctan2(np.mean(np.sin(yaws)), np.mean(np.cos(yaws))))
+        R = yaw_rotation(yaw) @ remove_yaw(matrix_from_quat(obs.quat_imu))
+        p = np.mean([self._T_heading_sole[h][:3, 3] - R @ T_pelvis_sole[h][:3, 3] for h in Hand], axis=0)
+        return make_pose(R, p)
+
+
+def leg_fk_pelvis_motion(kinematics: Kinematics, q0: np.ndarray, q: np.ndarray, hand: Hand = Hand.LEFT) -> np.ndarray:
+    """O_FK(y_t, y_0): the pelvis motion between two configurations with one sole fixed (paper eq. 4)."""
+    return compose(kinematics.T_pelvis_sole(hand, q0), inverse(kinematics.T_pelvis_sole(hand, q)))

@@ -1,18 +1,43 @@
-"""MOCAP-oracle estimators (paper Table 4, last row): palm and pelvis poses measured by the MOCAP system.
+"""Oracle estimators: what no robot has on board, as explicitly named upper bounds.
 
-They stand in for what no robot has on board — an external measurement of its own links — so the reach
-benchmark on the twin can show how close the learned estimators come to the best estimate there is. Both read
-a :class:`hero.sim.mocap.Mocap` (noisy markers on the twin's true links, Kabsch–Umeyama fits).
+- ``ground_truth`` (:class:`GroundTruthOdometry`): the simulator's true pelvis pose, in the true heading frame of
+  the start (the paper's simulation protocol for Table 2: "in simulation, analytical FK and odometry are exact").
+- ``mocap`` (paper Table 4, last row): palm and pelvis poses measured by the MOCAP system, read from a
+  :class:`hero.sim.mocap.Mocap` (noisy markers on the twin's true links, Kabsch–Umeyama fits), so the reach
+  benchmark on the twin can show how close the learned estimators come to the best estimate there is.
+Every result that uses one says so.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from hero.estimation.odometry import OdometryAnchor
 from hero.geometry import compose, inverse
+from hero.kinematics.fk import Kinematics
 from hero.robot.g1 import Hand
 from hero.robot.interface import Proprioception
 from hero.sim.mocap import Mocap
+from hero.sim.privileged import PrivilegedState
+
+
+class GroundTruthOdometry:
+    """The simulator's true pelvis pose in the true heading frame at the first reset (``BaseOdometry``)."""
+
+    name = "ground_truth"
+
+    def __init__(self, privileged: PrivilegedState):
+        self._truth = privileged
+        self._T_heading_world: np.ndarray | None = None
+
+    def reset(self, obs: Proprioception) -> None:
+        if self._T_heading_world is None:
+            self._T_heading_world = inverse(self._truth.heading_frame())
+
+    def T_heading_pelvis(self, obs: Proprioception) -> np.ndarray:
+        if self._T_heading_world is None:
+            raise RuntimeError("GroundTruthOdometry.reset() must be called before use")
+        return self._T_heading_world @ self._truth.pelvis_pose()
 
 
 class MocapEndEffector:
@@ -41,19 +66,17 @@ class MocapOdometry:
 
     name = "mocap"
 
-    def __init__(self, mocap: Mocap, T_heading_pelvis0: np.ndarray | None = None):
+    def __init__(self, mocap: Mocap, kinematics: Kinematics, T_heading_pelvis0: np.ndarray | None = None):
         self.mocap = mocap
-        self._T_heading_pelvis0 = np.eye(4) if T_heading_pelvis0 is None else np.asarray(T_heading_pelvis0, float)
+        self._anchor = OdometryAnchor(kinematics, T_heading_pelvis0)
+        self._T_heading_pelvis0 = np.eye(4)
         self._T_pelvis0_room: np.ndarray | None = None
         self._cache: tuple[float, np.ndarray] | None = None
 
     def reset(self, obs: Proprioception, T_heading_pelvis0: np.ndarray | None = None) -> None:
-        """Anchor at ``T_heading_pelvis0``; without one, a later reset keeps the current estimate (a new goal
-        does not move the robot)."""
-        if T_heading_pelvis0 is not None:
-            self._T_heading_pelvis0 = np.asarray(T_heading_pelvis0, float)
-        elif self._T_pelvis0_room is not None:
-            self._T_heading_pelvis0 = self.T_heading_pelvis(obs)
+        """Anchor at the start pose (``estimation.odometry.OdometryAnchor``): the heading frame comes from the
+        encoders like every odometry's, the motion since then from MOCAP."""
+        self._T_heading_pelvis0 = self._anchor.reset(obs, T_heading_pelvis0, self.T_heading_pelvis)
         self._T_pelvis0_room = inverse(self.mocap.link_pose("pelvis").T_room_link)
         self._cache = None
 

@@ -2,15 +2,19 @@
 
 from hero.geometry.kabsch import kabsch_umeyama
 from hero.geometry.rotations import (
+    floor_pose,
     matrix_from_quat,
     matrix_from_rot6d,
     matrix_from_rotvec,
     matrix_from_rpy,
     quat_from_matrix,
+    remove_yaw,
     rot6d_from_matrix,
     rotation_angle,
     rotvec_from_matrix,
     rpy_from_matrix,
+    yaw_of,
+    yaw_rotation,
 )
 from hero.geometry.se3 import (
     compose,
@@ -24,6 +28,7 @@ from hero.geometry.se3 import (
 
 __all__ = [
     "compose",
+    "floor_pose",
     "inverse",
     "inverse_compose",
     "kabsch_umeyama",
@@ -34,10 +39,13 @@ __all__ = [
     "matrix_from_rpy",
     "pose_error",
     "quat_from_matrix",
+    "remove_yaw",
     "rot6d_from_matrix",
     "rotation_angle",
     "rotation_of",
     "rotvec_from_matrix",
     "rpy_from_matrix",
     "translation_of",
+    "yaw_of",
+    "yaw_rotation",
 ]

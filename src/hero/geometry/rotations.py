@@ -44,8 +44,12 @@ def matrix_from_quat(quat_wxyz: ArrayLike) -> NDArray[np.float64]:
 
 
 def quat_from_matrix(R: ArrayLike) -> NDArray[np.float64]:
-    """Unit quaternion (w, x, y, z) with w ≥ 0 from a rotation matrix (Shepperd's method)."""
+    """Unit quaternion (w, x, y, z) with w ≥ 0 from a rotation matrix (or a stack of them; Shepperd's method)."""
     R = _as_matrix(R)
+    if R.shape == (3, 3):  # the common case, in MuJoCo's C code
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).ravel())
+        return q if q[0] >= 0 else -q
     flat = R.reshape(-1, 3, 3)
     out = np.empty((flat.shape[0], 4))
     for i, M in enumerate(flat):
@@ -167,3 +171,30 @@ def matrix_from_rotvec(w: ArrayLike) -> NDArray[np.float64]:
                   np.stack([k[..., 2], zero, -k[..., 0]], -1),
                   np.stack([-k[..., 1], k[..., 0], zero], -1)], -2)
     return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+
+
+def yaw_of(R: ArrayLike) -> float:
+    """Heading angle of a rotation: the direction its x-axis points to in the ground (x–y) plane."""
+    R = _as_matrix(R)
+    return math.atan2(R[1, 0], R[0, 0])
+
+
+def floor_pose(T: ArrayLike) -> NDArray[np.float64]:
+    """A pose levelled onto the floor z = 0 with its heading and horizontal position kept (a sole standing flat)."""
+    T = np.asarray(T, dtype=float)
+    out = np.eye(4)
+    out[:3, :3] = yaw_rotation(yaw_of(T[:3, :3]))
+    out[:2, 3] = T[:2, 3]
+    return out
+
+
+def yaw_rotation(yaw: float) -> NDArray[np.float64]:
+    """R_z(yaw)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def remove_yaw(R: ArrayLike) -> NDArray[np.float64]:
+    """The tilt of a rotation: R_z(−yaw(R)) · R, which has zero heading and the same gravity direction."""
+    R = _as_matrix(R)
+    return yaw_rotation(-yaw_of(R)) @ R

@@ -18,7 +18,8 @@ from hero.errors import InvalidInputError
 from hero.kinematics.serial_chain import SerialChain
 from hero.robot import g1
 from hero.robot.g1 import Hand
-from hero.robot.model import RobotModel
+from hero.geometry import make_pose, matrix_from_quat
+from hero.robot.model import RobotModel, standing_base_pose
 
 
 def _check_q_body(q_body: ArrayLike) -> NDArray[np.float64]:
@@ -58,6 +59,7 @@ class Kinematics:
         self.robot = robot if robot is not None else RobotModel.load()
         self.model = self.robot.model
         self._data = mujoco.MjData(self.model)
+        self._scratch: mujoco.MjData | None = None
         self._data.qpos[:] = 0.0
         self._data.qpos[self.robot.free_qpos + 3] = 1.0  # pelvis at the identity
         self._q_cached: NDArray[np.float64] | None = None
@@ -173,11 +175,10 @@ class Kinematics:
         return WholeBodyPose(palms=palms, soles=soles, com=com, pelvis=T_hp.copy())
 
     def standing_pelvis_pose(self, q_body: ArrayLike | None = None) -> NDArray[np.float64]:
-        """T_heading_pelvis of a robot standing upright in ``q_body`` (default pose when omitted) with
-        both soles at z = 0 and the heading origin midway between them (as the plant's reset)."""
+        """T_heading_pelvis of a robot standing in ``q_body`` (default pose when omitted) with both soles flat on
+        z = 0 and the heading origin midway between the ankles (as the plant's reset; ``standing_base_pose``)."""
         q = g1.default_body_pose() if q_body is None else _check_q_body(q_body)
-        self._update(q)
-        soles = np.array([self._data.site_xpos[self.robot.sole_site[h]] for h in Hand])
-        T = np.eye(4)
-        T[:3, 3] = -soles.mean(axis=0)
-        return T
+        if self._scratch is None:
+            self._scratch = mujoco.MjData(self.model)
+        quat, pos = standing_base_pose(self.robot, self._scratch, q)
+        return make_pose(matrix_from_quat(quat), pos)

@@ -1,18 +1,15 @@
 """Open-vocabulary detection: a free-form query and a colour image → boxes with scores (paper §4,
 appendix "Object of Interest from Language").
 
-Detectors:
-- :class:`SimulatorDetector` (the embedded default): the rendered segmentation gives the candidate objects
-  in view, and the MiniLM sentence embedding ranks each candidate's visual description against the query.
-  It refuses (returns nothing) when no candidate is similar enough.
-- :class:`GroundingDinoDetector` (the paper's detector) and :class:`Owlv2Detector`, through Hugging Face
-  ``transformers``, from weights in a local directory.
+Detectors here: :class:`GroundingDinoDetector` (the paper's detector) and :class:`Owlv2Detector`, through Hugging
+Face ``transformers``, from weights in a local directory. The embedded detector that needs no downloaded weights is
+in ``perception.recognition``; the simulator-backed upper bound in ``perception.oracle``.
 """
 
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
@@ -20,9 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hero.errors import InvalidInputError, ModelNotFoundError
-from hero.perception.sim_labels import SceneLabels
-from hero.perception.text import SentenceEmbedder
-from hero.sim.camera import RGBDFrame
+from hero.robot.camera import RGBDFrame
 
 MAX_QUERY_CHARS = 200
 
@@ -39,14 +34,15 @@ def check_query(query: str) -> str:
     return q
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Detection:
-    """A box (x0, y0, x1, y1) in pixels, half-open on the right/bottom, its score and the label the
-    detector gave it."""
+    """A box (x0, y0, x1, y1) in pixels, half-open on the right/bottom, its score, the label the detector gave it,
+    and the object's pixel mask when the detector segments as well (H×W bool, else None)."""
 
     box: tuple[float, float, float, float]
     score: float
     label: str
+    mask: NDArray[np.bool_] | None = None
 
     def __post_init__(self) -> None:
         x0, y0, x1, y1 = self.box
@@ -56,7 +52,7 @@ class Detection:
     def clipped(self, width: int, height: int) -> "Detection":
         x0, y0, x1, y1 = self.box
         box = (max(0.0, x0), max(0.0, y0), min(float(width), x1), min(float(height), y1))
-        return Detection(box, self.score, self.label)
+        return Detection(box, self.score, self.label, self.mask)
 
 
 @runtime_checkable
@@ -65,65 +61,6 @@ class Detector(Protocol):
     empty list means no object in view matches."""
 
     def detect(self, frame: RGBDFrame, query: str) -> list[Detection]: ...
-
-
-@dataclass(frozen=True)
-class SimulatorDetectorConfig:
-    # Cosine similarity below which a candidate is not the queried object. all-MiniLM-L6-v2 gives
-    # 0.65–0.85 to paraphrases ("the red soda can" / "a red Coca-Cola soda can"), 0.45–0.54 to a
-    # different object of the same kind ("banana", "strawberry" / an apple) and 0.1–0.3 to unrelated
-    # text; the tests pin these cases (ours, not the paper's). One-word generic queries ("button" 0.53)
-    # fall below it too: the refusal errs on the side of not moving.
-    min_score: float = 0.55
-    min_pixels: int = 40  # candidates smaller than this in the image are not detected
-
-    def __post_init__(self) -> None:
-        if not -1.0 <= self.min_score <= 1.0:
-            raise InvalidInputError(f"min_score must lie in [-1, 1], got {self.min_score}")
-        if self.min_pixels < 1:
-            raise InvalidInputError(f"min_pixels must be at least 1, got {self.min_pixels}")
-
-
-@dataclass
-class SimulatorDetector:
-    """Candidates from the rendered segmentation, ranked by the similarity of the query to each object's
-    description and name (the better of the two)."""
-
-    labels: SceneLabels
-    cfg: SimulatorDetectorConfig = field(default_factory=SimulatorDetectorConfig)
-    embedder: SentenceEmbedder = field(default_factory=SentenceEmbedder)
-
-    def candidates(self, frame: RGBDFrame) -> list[tuple[int, tuple[float, float, float, float], int]]:
-        """(object index, box, pixel count) of each catalogue object visible in the frame."""
-        obj = self.labels.object_image(frame.segmentation)
-        out = []
-        for i in np.unique(obj[obj >= 0]):
-            rows, cols = np.nonzero(obj == i)
-            if len(rows) < self.cfg.min_pixels:
-                continue
-            box = (float(cols.min()), float(rows.min()), float(cols.max() + 1), float(rows.max() + 1))
-            out.append((int(i), box, len(rows)))
-        return out
-
-    def scores(self, frame: RGBDFrame, query: str) -> list[tuple[str, float, tuple[float, float, float, float]]]:
-        """Every visible candidate's (name, score, box), best first, with no threshold applied."""
-        q = check_query(query)
-        cands = self.candidates(frame)
-        if not cands:
-            return []
-        specs = [self.labels.objects[i] for i, _, _ in cands]
-        texts = [s.description for s in specs] + [s.query for s in specs]
-        sim = self.embedder.similarity(q, texts)
-        score = np.maximum(sim[: len(specs)], sim[len(specs) :])
-        ranked = sorted(zip([s.name for s in specs], score, [b for _, b, _ in cands]), key=lambda t: -t[1])
-        return [(n, float(s), b) for n, s, b in ranked]
-
-    def detect(self, frame: RGBDFrame, query: str) -> list[Detection]:
-        return [Detection(b, s, n) for n, s, b in self.scores(frame, query) if s >= self.cfg.min_score]
-
-    def warm_up(self) -> None:
-        """Load the embedding model and embed every catalogue description once."""
-        self.embedder.embed([o.description for o in self.labels.objects] + [o.query for o in self.labels.objects])
 
 
 def _local_model_dir(path: str | Path, what: str) -> Path:
@@ -223,10 +160,6 @@ class Owlv2Detector:
         )[0]
         labels = res.get("text_labels") or [q] * len(res["scores"])
         return _to_detections(res["boxes"].cpu().numpy(), res["scores"].cpu().numpy(), labels, w, h)
-
-
-def best_detection(detections: list[Detection]) -> Detection | None:
-    return max(detections, key=lambda d: d.score) if detections else None
 
 
 def box_mask(box: tuple[float, float, float, float], width: int, height: int) -> NDArray[np.bool_]:

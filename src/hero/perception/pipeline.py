@@ -1,8 +1,8 @@
 """The perception chain end to end: query + RGB-D frame → detection → mask → object cloud → grasp
 proposals → selection → Dex-3 palm target, with the time each stage took.
 
-``PerceptionPipeline.simulator_default(model)`` is the embedded default (simulator-backed detection and
-segmentation, antipodal proposals); any stage can be swapped for a real model behind the same interface.
+Each stage sits behind a small interface: the embedded default, open-vocabulary models from local weights, or the
+simulator-backed oracle (``perception.oracle``) as an upper bound.
 """
 
 from __future__ import annotations
@@ -14,15 +14,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hero.errors import NoGraspError, NoMatchError, PerceptionError
-from hero.perception.detector import Detection, Detector, SimulatorDetector, check_query
+from hero.perception.detector import Detection, Detector, check_query
 from hero.perception.grasp_proposer import AntipodalGraspProposer, Grasp, GraspContext, GraspProposer
 from hero.perception.pointcloud import PointCloud, cloud_from_frame, support_height
 from hero.perception.retarget import Dex3Grasp, RetargetConfig, retarget_to_dex3
-from hero.perception.segmenter import Segmenter, SimulatorSegmenter
+from hero.perception.segmenter import Segmenter
 from hero.perception.selection import ObjectGeometry, Selection, SelectionConfig, choose_hand, select_grasp
-from hero.perception.sim_labels import SceneLabels
+from hero.perception.table import TableEstimate, TableFitConfig, fit_table
 from hero.robot.g1 import Hand
-from hero.sim.camera import RGBDFrame
+from hero.robot.camera import RGBDFrame
 
 
 @dataclass(eq=False)
@@ -36,13 +36,14 @@ class PerceptionResult:
     grasps: list[Grasp]
     selection: Selection
     dex3: Dex3Grasp
+    table: TableEstimate
     timings: dict[str, float] = field(default_factory=dict)  # seconds per stage
 
     @property
     def perception_time(self) -> float:
-        """Detect + segment + propose + select (the issue's perception budget), seconds."""
+        """Detect + segment + cloud + table + propose + select: the time from an image to a grasp, seconds."""
         t = self.timings
-        return t["detect"] + t["segment"] + t["cloud"] + t["propose"] + t["select"]
+        return t["detect"] + t["segment"] + t["cloud"] + t["table"] + t["propose"] + t["select"]
 
     def summary(self) -> dict:
         """JSON-ready description of the result."""
@@ -78,16 +79,12 @@ class PerceptionResult:
 @dataclass
 class PerceptionPipeline:
     detector: Detector
-    segmenter: Segmenter
+    segmenter: Segmenter | None  # None: the detector's own masks
     proposer: GraspProposer
     selection: SelectionConfig = field(default_factory=SelectionConfig)
     retarget: RetargetConfig = field(default_factory=RetargetConfig)
+    table: TableFitConfig = field(default_factory=TableFitConfig)
     scene_stride: int = 2  # every 2nd row/column of the rest of the view for support and collision checks
-
-    @classmethod
-    def simulator_default(cls, model, **kw) -> "PerceptionPipeline":
-        labels = SceneLabels.from_model(model)
-        return cls(SimulatorDetector(labels), SimulatorSegmenter(labels), AntipodalGraspProposer(), **kw)
 
     def warm_up(self) -> None:
         warm = getattr(self.detector, "warm_up", None)
@@ -113,14 +110,20 @@ class PerceptionPipeline:
                                best_score=best[1] if best else None, best_label=best[0] if best else None)
         det = dets[0]
         t = time.perf_counter()
-        mask = self.segmenter.segment(frame, det.box)
+        if self.segmenter is None:
+            if det.mask is None:
+                raise PerceptionError(f"the detector gave no mask for {det.label!r} and the pipeline has no segmenter")
+            mask = det.mask
+        else:
+            mask = self.segmenter.segment(frame, det.box)
         timings["segment"] = time.perf_counter() - t
         return dets, det, mask
 
-    def run(self, frame: RGBDFrame, query: str, palm_positions_base: dict[Hand, NDArray] | None = None
-            ) -> PerceptionResult:
+    def run(self, frame: RGBDFrame, query: str, palm_positions_base: dict[Hand, NDArray] | None = None,
+            floor_height: float | None = None) -> PerceptionResult:
         """The whole chain. ``palm_positions_base`` (where each palm is now, e.g. from FK) informs the side
-        filter and the pre-grasp; without it a palm 0.25 m to the hand's side of the base is assumed."""
+        filter and the pre-grasp; without it a palm 0.25 m to the hand's side of the base is assumed.
+        ``floor_height``: the floor along up in the base frame, when the robot knows it (the table fit)."""
         timings: dict[str, float] = {}
         dets, det, mask = self.perceive(frame, query, timings)
         t = time.perf_counter()
@@ -131,6 +134,9 @@ class PerceptionPipeline:
         h_support = support_height(rest.points, obj.points, frame.up_base)
         geometry = ObjectGeometry.from_points(obj.points, frame.up_base, h_support)
         timings["cloud"] = time.perf_counter() - t
+        t = time.perf_counter()
+        table = fit_table(frame, self.table, floor_height)
+        timings["table"] = time.perf_counter() - t
         t = time.perf_counter()
         ctx = GraspContext(obj.points, rest.points, frame.T_base_camera[:3, 3], frame.up_base, h_support)
         grasps = self.proposer.propose(ctx)
@@ -156,7 +162,7 @@ class PerceptionPipeline:
         t = time.perf_counter()
         dex3 = retarget_to_dex3(sel.grasp, hand, palm, self.retarget)
         timings["retarget"] = time.perf_counter() - t
-        return PerceptionResult(check_query(query), dets, det, mask, obj, geometry, grasps, sel, dex3, timings)
+        return PerceptionResult(check_query(query), dets, det, mask, obj, geometry, grasps, sel, dex3, table, timings)
 
 
 def project(points_base: NDArray, frame: RGBDFrame) -> NDArray[np.float64]:

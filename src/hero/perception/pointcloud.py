@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hero.errors import InvalidInputError, PerceptionError
-from hero.sim.camera import CameraIntrinsics, RGBDFrame
+from hero.robot.camera import CameraIntrinsics, RGBDFrame
 
 
 @dataclass

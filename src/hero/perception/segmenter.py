@@ -1,8 +1,6 @@
 """Box-prompted segmentation: a detection box → the object's pixel mask (paper appendix: the box prompts
 SAM-3).
 
-- :class:`SimulatorSegmenter` (default): the rendered segmentation — the catalogue object with the most
-  pixels inside the box, its pixels within the box grown by a small margin.
 - :class:`SamSegmenter`: SAM through ``transformers``, from weights in a local directory; the mask with the
   best predicted IoU wins. (SAM-3, the paper's segmenter, is in ``transformers`` too, but its image
   processor needs torchvision, which this CPU-only install leaves out; see docs/decisions.md.)
@@ -18,9 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hero.errors import InvalidInputError, PerceptionError
-from hero.perception.detector import _local_model_dir, box_mask
-from hero.perception.sim_labels import SceneLabels
-from hero.sim.camera import RGBDFrame
+from hero.perception.detector import _local_model_dir
+from hero.robot.camera import RGBDFrame
 
 
 @runtime_checkable
@@ -29,24 +26,6 @@ class Segmenter(Protocol):
     the box holds no object."""
 
     def segment(self, frame: RGBDFrame, box: tuple[float, float, float, float]) -> NDArray[np.bool_]: ...
-
-
-@dataclass
-class SimulatorSegmenter:
-    labels: SceneLabels
-    margin_px: int = 4
-
-    def segment(self, frame: RGBDFrame, box: tuple[float, float, float, float]) -> NDArray[np.bool_]:
-        h, w = frame.segmentation.shape
-        obj = self.labels.object_image(frame.segmentation)
-        inside = box_mask(box, w, h)
-        ids, counts = np.unique(obj[inside & (obj >= 0)], return_counts=True)
-        if len(ids) == 0:
-            raise PerceptionError(f"no object inside the box {tuple(round(v) for v in box)}")
-        x0, y0, x1, y1 = box
-        m = self.margin_px
-        grown = box_mask((x0 - m, y0 - m, x1 + m, y1 + m), w, h)
-        return (obj == ids[np.argmax(counts)]) & grown
 
 
 @dataclass

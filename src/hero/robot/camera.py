@@ -22,6 +22,18 @@ from typing import Protocol
 import numpy as np
 
 from hero.errors import InvalidInputError
+from hero.geometry import make_pose, matrix_from_rpy
+
+# ROS-style camera link (x forward, y left, z up) -> optical frame
+_R_LINK_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def d435i_mount() -> np.ndarray:
+    """The nominal T_torso_camera (optical frame) of the D435i on the G1: the ``d435_joint`` of Unitree's G1 URDF as we
+    know it (origin (0.0576235, 0.01753, 0.42987) m on ``torso_link``, pitched 0.8307767 rad = 47.6° down);
+    no copy of that URDF is installed here to check it against, but it lies in the front of the head mesh."""
+    R_torso_link = matrix_from_rpy(0.0, 0.8307767239493009, 0.0)
+    return make_pose(R_torso_link @ _R_LINK_OPTICAL, np.array([0.0576235, 0.01753, 0.42987]))
 
 
 @dataclass(frozen=True)

@@ -140,3 +140,6 @@ TORSO_BODY = "torso_link"
 FOOT_BOX_HALF_SIZE = (0.085, 0.03, 0.005)
 FOOT_BOX_POS = (0.035, 0.0, -0.03)
 FOOT_FRICTION = (1.0, 0.005, 0.0001)
+# Ours: a stiffer sole–floor contact than MuJoCo's default (0.02 s, 1): under the robot's weight the default lets
+# each sole sink 0.6 mm into the floor, which leg odometry (soles on z = 0) reads as a 0.6 mm higher pelvis.
+FOOT_SOLREF = (0.005, 1.0)

@@ -79,6 +79,7 @@ def build_robot_spec(model_file: str | os.PathLike | None = None, self_collision
             pos=g1.FOOT_BOX_POS,
             friction=g1.FOOT_FRICTION,
             condim=3,
+            solref=g1.FOOT_SOLREF,
             group=3,
             rgba=[0.2, 0.2, 0.2, 1],
         )
@@ -133,6 +134,7 @@ class RobotModel:
         self.free_dof = int(model.jnt_dofadr[free[0]])
         self.palm_site = {h: model.site(g1.PALM_SITE[h]).id for h in Hand}
         self.sole_site = {h: model.site(g1.FOOT_SITE[h]).id for h in Hand}
+        self.foot_body = {h: model.body(g1.FOOT_BODY[h]).id for h in Hand}
         self.pelvis_body = model.body(g1.PELVIS_BODY).id
         self.torso_body = model.body(g1.TORSO_BODY).id
         self.joint_range = model.jnt_range[[model.joint(n).id for n in g1.BODY_JOINTS]].copy()
@@ -163,15 +165,38 @@ class RobotModel:
         return self.joint_range[:, 1].copy()
 
     def standing_qpos(self, q_body: np.ndarray | None = None) -> np.ndarray:
-        """A full qpos standing with both soles on z = 0 in the default pose, pelvis over the origin
-        between the feet, facing +x."""
+        """A full qpos standing in the default pose (or ``q_body``) with both soles flat on z = 0, facing +x, the
+        heading origin (midway between the ankles, on the floor) at the world origin (:func:`standing_base_pose`)."""
         q_body = g1.default_body_pose() if q_body is None else np.asarray(q_body, float)
         qpos = self.model.qpos0.copy()  # hinges at 0; objects of a scene rest where the scene put them
-        qpos[self.free_qpos : self.free_qpos + 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
-        qpos[self.body.qpos] = q_body
         data = mujoco.MjData(self.model)
-        data.qpos[:] = qpos
-        mujoco.mj_kinematics(self.model, data)
-        soles = np.array([data.site_xpos[self.sole_site[h]] for h in Hand])
-        qpos[self.free_qpos : self.free_qpos + 3] = [-soles[:, 0].mean(), -soles[:, 1].mean(), -soles[:, 2].mean()]
+        quat, pos = standing_base_pose(self, data, q_body)
+        qpos[self.free_qpos : self.free_qpos + 3] = pos
+        qpos[self.free_qpos + 3 : self.free_qpos + 7] = quat
+        qpos[self.body.qpos] = q_body
         return qpos
+
+
+def standing_base_pose(robot: RobotModel, data: mujoco.MjData, q_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(quaternion w, x, y, z; position) of the pelvis of a robot standing in ``q_body`` with both soles flat on the
+    floor z = 0, in the heading frame: gravity-aligned, x along the pelvis heading, origin on the floor midway
+    between the two ankle joints (the authors' stance centre; ``g1.FOOT_BODY`` origins).
+
+    The pelvis is tilted by the average sole tilt, so that the soles lie flat (the default pose's joints leave
+    them pitched by 0.34° under an upright pelvis). ``data`` is scratch space of ``robot.model``."""
+    m = robot.model
+    a = robot.free_qpos
+    data.qpos[:] = m.qpos0
+    data.qpos[a : a + 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    data.qpos[robot.body.qpos] = q_body
+    mujoco.mj_kinematics(m, data)
+    normal = np.mean([data.site_xmat[robot.sole_site[h]].reshape(3, 3)[:, 2] for h in Hand], axis=0)
+    normal /= np.linalg.norm(normal)
+    quat = np.empty(4)
+    mujoco.mju_quatZ2Vec(quat, normal)  # rotates z onto the sole normal (no yaw for a normal in the xz-plane)
+    quat[1:] *= -1.0  # its inverse levels the soles
+    data.qpos[a + 3 : a + 7] = quat
+    mujoco.mj_kinematics(m, data)
+    ankles = np.array([data.xpos[robot.foot_body[h]] for h in Hand])
+    soles = np.array([data.site_xpos[robot.sole_site[h]] for h in Hand])
+    return quat, np.array([-ankles[:, 0].mean(), -ankles[:, 1].mean(), -soles[:, 2].mean()])

@@ -93,3 +93,19 @@ def set_board_pose(model: mujoco.MjModel, data: mujoco.MjData, T_world_board: np
     mid = int(model.body_mocapid[model.body(BOARD_BODY).id])
     data.mocap_pos[mid] = T_world_board[:3, 3]
     data.mocap_quat[mid] = quat_from_matrix(T_world_board[:3, :3])
+
+
+class BoardHolder:
+    """The person of the calibration procedure: holds the board at a pose relative to the robot's pelvis (where
+    they see the robot's head pointing), so the board lands in the camera's view."""
+
+    def __init__(self, plant):
+        self._plant = plant
+
+    def hold(self, T_pelvis_board: np.ndarray) -> np.ndarray:
+        """Move the board to ``T_pelvis_board`` of the true pelvis; returns T_world_board."""
+        truth = self._plant.privileged
+        T_world_board = truth.pelvis_pose() @ np.asarray(T_pelvis_board, float)
+        set_board_pose(truth.model, truth.data, T_world_board)
+        mujoco.mj_forward(truth.model, truth.data)
+        return T_world_board

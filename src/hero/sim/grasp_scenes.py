@@ -17,17 +17,18 @@ import numpy as np
 
 from hero.errors import InvalidInputError
 from hero.sim.camera import HeadCameraConfig, HeadCameraMount
+from hero.sim.object_motion import ObjectSlide
 from hero.sim.objects import (GRASP_FRICTION_CONE, GRASP_IMPRATIO, TABLE1_OBJECTS, ObjectPlacement, ObjectsBuilder,
                               get_object)
 from hero.sim.scene import SceneConfig, TableConfig
 
 TABLE_STANDARD = 0.74  # m, paper §5 Fig. 4 (a): standard table
 TABLE_SHORT = 0.56  # m, paper §5 Fig. 4 (b): short table
-TOE_LINE = 0.12  # m ahead of the stance centre (facts §7: table edge = toe line 0.12 m + gap)
+TOE_LINE = 0.12  # m ahead of the heading origin (authors' data_tools/reach_specs.py: table edge = toe line 0.12 m + gap)
 ROBOT_TABLE_GAP = (0.10, 0.20)  # m from the toes to the table edge (paper §5.1)
-# The default pose holds the fingertips 0.255 m ahead of the stance centre, 0.58–0.70 m high: a table edge
+# The default pose holds the fingertips 0.29 m ahead of the heading origin (the ankles), 0.58–0.70 m high: a table edge
 # nearer than that would start the trial with the fingers inside the table, so the edge keeps this gap (ours).
-HANDS_FRONT = 0.255
+HANDS_FRONT = 0.29
 HANDS_TABLE_GAP = 0.03
 # Object centres: this far behind the table edge (m) and this far to the side (|y|, m) — inside the
 # reach benchmark's workspace (facts §7: x 0.30–0.50, |y| 0.10–0.35 in the heading frame).
@@ -99,10 +100,23 @@ LANGUAGE_PAIRS: dict[str, tuple[str, str, tuple[str, ...]]] = {
 
 TABLE_SETUPS: dict[str, float] = {"standard": TABLE_STANDARD, "short": TABLE_SHORT}
 
+# Moving-object scenes (paper appendix "Moving Object Grasping"): a person slides the object 10–20 cm along the
+# table while the robot reaches (ours: placed near the midline and slid outwards along the table, so it stays in
+# reach of the same hand and in the camera's view).
+MOVING_SCENES: dict[str, tuple[str, float]] = {
+    "moving_coke_can": ("coke_can", TABLE_STANDARD), "moving_chip_can": ("chip_can", TABLE_STANDARD),
+    "moving_orange_cube": ("orange_cube", TABLE_STANDARD), "moving_hand_soap": ("hand_soap", TABLE_STANDARD),
+    "moving_water_bottle": ("water_bottle", TABLE_SHORT),
+}
+MOVING_SIDE_RANGE = (0.06, 0.12)  # m, |y| of the object before it slides
+MOVING_DISTANCE = (0.10, 0.15)  # m, along the table (paper: 10–20 cm; kept where the head camera still sees it)
+MOVING_START = (0.5, 1.5)  # s after the robot starts moving
+MOVING_DURATION = 1.0  # s
+
 
 def scene_names() -> tuple[str, ...]:
     return (tuple(TABLE_SETUPS) + tuple(s.name for s in TESTING_SCENES) + tuple(c.name for c in CLUTTER_LAYOUTS)
-            + tuple(LANGUAGE_PAIRS))
+            + tuple(LANGUAGE_PAIRS) + tuple(MOVING_SCENES))
 
 
 @dataclass(frozen=True)
@@ -115,6 +129,7 @@ class GraspSetup:
     table: TableConfig
     placements: tuple[ObjectPlacement, ...]
     seed: int = 0
+    motion: ObjectSlide | None = None  # the target slides along the table during the reach (moving scenes)
 
     def placement(self, name: str) -> ObjectPlacement:
         for p in self.placements:
@@ -137,6 +152,8 @@ class GraspSetup:
             "table_height_m": self.table.height, "table_edge_x_m": round(self.table.edge_x, 4),
             "objects": [{"name": p.name, "x": round(p.x, 4), "y": round(p.y, 4), "yaw_rad": round(p.yaw, 4)}
                         for p in self.placements],
+            **({"slide": {"start_s": round(self.motion.start, 3), "duration_s": self.motion.duration,
+                          "displacement_m": [round(v, 4) for v in self.motion.displacement]}} if self.motion else {}),
         }
 
 
@@ -159,11 +176,11 @@ class _Placer:
         yaw = float(self.rng.uniform(*FACING.get(name, (-math.pi, math.pi))))
         return ObjectPlacement(name, x, y, self.table.height, yaw)
 
-    def target(self, name: str) -> ObjectPlacement:
+    def target(self, name: str, side_range: tuple[float, float] = SIDE_RANGE) -> ObjectPlacement:
         r = get_object(name).footprint_radius
         for _ in range(200):
             x = self.edge_x + max(float(self.rng.uniform(*DEPTH_RANGE)), r + 0.02)
-            y = float(self.rng.choice([-1.0, 1.0]) * self.rng.uniform(*SIDE_RANGE))
+            y = float(self.rng.choice([-1.0, 1.0]) * self.rng.uniform(*side_range))
             if self.fits(name, x, y):
                 return self.put(name, x, y)
         raise InvalidInputError(f"could not place {name!r} on the table")  # pragma: no cover
@@ -198,7 +215,11 @@ def make_setup(scene: str, seed: int = 0, target: str | None = None, table_heigh
     rng = np.random.default_rng([seed, zlib.crc32(scene.encode()), zlib.crc32((target or "").encode())])
     distractors: tuple[str, ...] = ()
     spread = 0.0
-    if scene in TABLE_SETUPS:
+    side_range = SIDE_RANGE
+    if scene in MOVING_SCENES:
+        target, height = MOVING_SCENES[scene]
+        query, side_range = get_object(target).query, MOVING_SIDE_RANGE
+    elif scene in TABLE_SETUPS:
         height = TABLE_SETUPS[scene]
         target = target or TABLE1_OBJECTS[0]
         query = get_object(target).query
@@ -215,8 +236,13 @@ def make_setup(scene: str, seed: int = 0, target: str | None = None, table_heigh
     gap = float(rng.uniform(*ROBOT_TABLE_GAP))
     table = TableConfig(height=height, edge_x=max(TOE_LINE + gap, HANDS_FRONT + HANDS_TABLE_GAP))
     placer = _Placer(rng, table.edge_x, table)
-    placements = [placer.target(target)]
+    placements = [placer.target(target, side_range)]
     anchor = (placements[0].x, placements[0].y)
     for d in sorted(distractors, key=lambda n: -get_object(n).footprint_radius):  # the largest first
         placements.append(placer.near(d, anchor, spread))
-    return GraspSetup(scene, query, target, table, tuple(placements), seed)
+    motion = None
+    if scene in MOVING_SCENES:
+        distance = float(rng.uniform(*MOVING_DISTANCE))
+        motion = ObjectSlide(target, float(rng.uniform(*MOVING_START)), MOVING_DURATION,
+                             (0.0, float(np.sign(placements[0].y)) * distance))
+    return GraspSetup(scene, query, target, table, tuple(placements), seed, motion)

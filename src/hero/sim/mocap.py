@@ -71,12 +71,13 @@ class Mocap:
         self._T_room_world = inverse(make_pose(matrix_from_rpy(*self.cfg.room_rpy), self.cfg.room_xyz))
 
     def _true_link(self, link: str) -> np.ndarray:
+        truth = self.plant.privileged
         if link == "pelvis":
-            return self.plant.true_pelvis_pose()
+            return truth.pelvis_pose()
         if link == "palm_left":
-            return self.plant.true_palm_pose(Hand.LEFT)
+            return truth.palm_pose(Hand.LEFT)
         if link == "palm_right":
-            return self.plant.true_palm_pose(Hand.RIGHT)
+            return truth.palm_pose(Hand.RIGHT)
         raise InvalidInputError(f"MOCAP tracks pelvis, palm_left, palm_right (and a board), not {link!r}")
 
     def markers(self, offsets: np.ndarray, T_world_frame: np.ndarray) -> np.ndarray:

@@ -1,9 +1,10 @@
 """The simulated G1: 500 Hz physics, 50 Hz control, the real robot's PD, sensors as the real robot has them.
 
-Honesty rule (issue 2 item 12): a controller drives the plant only through :meth:`Plant.send` (joint
-targets, velocity targets, feed-forward torques, finger closure) and reads it only through
-:meth:`Plant.read` (encoders and IMU). The ``true_*`` accessors exist for judging and for the
-ground-truth estimator, never for a tracker.
+A controller drives the plant only through :meth:`Plant.send` (joint targets, velocity targets, feed-forward
+torques, finger closure) and reads it only through :meth:`Plant.read` (encoders and IMU) and its head camera
+(:attr:`Plant.head_camera`, colour and depth). Everything else the simulator knows — poses, the model, contacts,
+segmentation — is behind :attr:`Plant.privileged` (``hero.sim.privileged``), for judges, teachers and named
+oracles only.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from hero.robot import g1
 from hero.robot.g1 import Hand
 from hero.robot.interface import JointCommand, Proprioception
 from hero.robot.model import RobotModel
+from hero.sim.imu import ImuConfig, ImuModel
+from hero.sim.privileged import PrivilegedState
 from hero.sim.scene import SceneConfig, build_scene
 
 if TYPE_CHECKING:
@@ -46,8 +49,8 @@ class PlantConfig:
     control_delay_steps: int = 0  # commands reach the motors this many control steps late (0–2)
     joint_pos_noise: float = 0.0  # rad, std of encoder noise
     joint_vel_noise: float = 0.0  # rad/s
-    gyro_noise: float = 0.0  # rad/s
-    imu_tilt_noise: float = 0.0  # rad, std of roll/pitch noise
+    # the pelvis IMU's errors (sim.imu); None: ideal on the nominal robot, the realistic model on a twin
+    imu: ImuConfig | None = None
     push: PushConfig | None = None
     seed: int = 0
     twin: "DigitalTwin | None" = None  # hidden deviations of a 'real' robot (sim.twin); None: the nominal model
@@ -57,7 +60,7 @@ class PlantConfig:
             raise InvalidInputError(f"control delay must be 0, 1 or 2 steps, got {self.control_delay_steps}")
         if self.control_decimation < 1:
             raise InvalidInputError("control decimation must be at least 1")
-        for name in ("joint_pos_noise", "joint_vel_noise", "gyro_noise", "imu_tilt_noise"):
+        for name in ("joint_pos_noise", "joint_vel_noise"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise InvalidInputError(f"{name} must be a finite non-negative number, got {v}")
@@ -68,70 +71,98 @@ class Plant:
 
     def __init__(self, cfg: PlantConfig | None = None):
         self.cfg = cfg or PlantConfig()
-        self.spec = build_scene(self.cfg.scene)
+        spec = build_scene(self.cfg.scene)
         if self.cfg.twin is not None:
-            self.cfg.twin.modify_spec(self.spec)
-        self.model = self.spec.compile()
-        self.data = mujoco.MjData(self.model)
-        self.robot = RobotModel(self.model)
-        self.control_dt = self.model.opt.timestep * self.cfg.control_decimation
-        self._kp = self.model.actuator_gainprm[:, 0].copy()
-        self._kd = -self.model.actuator_biasprm[:, 2].copy()
+            self.cfg.twin.modify_spec(spec)
+        self._model = spec.compile()
+        self._data = mujoco.MjData(self._model)
+        self._robot = RobotModel(self._model)
+        self.privileged = PrivilegedState(self)
+        self.control_dt = self._model.opt.timestep * self.cfg.control_decimation
+        self._kp = self._model.actuator_gainprm[:, 0].copy()
+        self._kd = -self._model.actuator_biasprm[:, 2].copy()
         # actuators were added in BODY_JOINTS order, then left hand, then right hand (sim.scene)
         self._act_body = np.arange(g1.NUM_BODY_JOINTS)
         self._act_hand = {Hand.LEFT: np.arange(29, 36), Hand.RIGHT: np.arange(36, 43)}
-        self._imu_site = self.model.site("imu_in_pelvis").id
-        self._vel_limit = np.array([m.velocity for m in g1.BODY_MOTORS])
+        m = self._model
+        # the pelvis IMU's gyro and accelerometer (the model file's sensors on site imu_in_pelvis)
+        self._gyro_adr = m.sensor_adr[m.sensor("imu-pelvis-angular-velocity").id]
+        self._accel_adr = m.sensor_adr[m.sensor("imu-pelvis-linear-acceleration").id]
+        self._vel_limit = np.array([mot.velocity for mot in g1.BODY_MOTORS])
+        imu = self.cfg.imu if self.cfg.imu is not None else (ImuConfig() if self.cfg.twin is not None else ImuConfig.ideal())
+        self._imu_cfg = imu
+        self._camera = None
         self.reset()
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self, q_body: np.ndarray | None = None) -> None:
-        """Stand in the default pose (or ``q_body``), soles on the floor, feet centred on the origin."""
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:] = self.robot.standing_qpos(q_body)
-        self.data.qpos[self.robot.hands[Hand.LEFT].qpos] = g1.hand_pose(Hand.LEFT, 0.0)
-        self.data.qpos[self.robot.hands[Hand.RIGHT].qpos] = g1.hand_pose(Hand.RIGHT, 0.0)
-        mujoco.mj_forward(self.model, self.data)
+        """Stand in the default pose (or ``q_body``), soles flat on the floor, the ankles centred on the origin."""
+        m, d = self._model, self._data
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = self._robot.standing_qpos(q_body)
+        d.qpos[self._robot.hands[Hand.LEFT].qpos] = g1.hand_pose(Hand.LEFT, 0.0)
+        d.qpos[self._robot.hands[Hand.RIGHT].qpos] = g1.hand_pose(Hand.RIGHT, 0.0)
+        mujoco.mj_forward(m, d)
         self._rng = np.random.default_rng(self.cfg.seed)
-        q0 = self.data.qpos[self.robot.body.qpos].copy()
+        self._imu = ImuModel(self._imu_cfg, np.random.default_rng([self.cfg.seed, 1]))
+        q0 = d.qpos[self._robot.body.qpos].copy()
         hold = JointCommand(q_target=q0)
         self._queue: deque[JointCommand] = deque([hold] * self.cfg.control_delay_steps)
         self._apply(hold)
         if self.cfg.twin is not None:  # its setpoint and encoders depend on the actuator force: settle it
             for _ in range(3):
-                mujoco.mj_forward(self.model, self.data)
+                mujoco.mj_forward(m, d)
                 self._apply(hold)
-            mujoco.mj_forward(self.model, self.data)
-        self.max_velocity_ratio = 0.0
+            mujoco.mj_forward(m, d)
+        self._max_velocity_ratio = 0.0
 
     @property
     def time(self) -> float:
-        return float(self.data.time)
+        return float(self._data.time)
+
+    @property
+    def head_camera(self):
+        """The head RGB-D camera (``hero.sim.camera.HeadCamera``; the scene needs a ``HeadCameraMount``)."""
+        if self._camera is None:
+            from hero.sim.camera import HeadCamera, HeadCameraConfig, HeadCameraMount
+
+            mount = next((b for b in self.cfg.scene.builders if isinstance(b, HeadCameraMount)), None)
+            cfg = mount.cfg if mount is not None else HeadCameraConfig()
+            self._camera = HeadCamera(self._model, self._data, cfg)
+        return self._camera
+
+    def close(self) -> None:
+        """Free the camera's GL context (also done at garbage collection, where EGL may already be gone)."""
+        if self._camera is not None:
+            self._camera.close()
+            self._camera = None
+
+    def __enter__(self) -> "Plant":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     # ------------------------------------------------------------------ RobotInterface
     def read(self) -> Proprioception:
         """Encoders and IMU, with the configured noise."""
-        d, r, c = self.data, self.robot, self.cfg
+        d, r, c = self._data, self._robot, self.cfg
         q = d.qpos[r.body.qpos].copy()
         dq = d.qvel[r.body.dof].copy()
         quat = d.qpos[r.free_qpos + 3 : r.free_qpos + 7].copy()
-        gyro = d.qvel[r.free_dof + 3 : r.free_dof + 6].copy()  # free-joint angular velocity is in the body frame
+        gyro = d.sensordata[self._gyro_adr : self._gyro_adr + 3].copy()
+        accel = d.sensordata[self._accel_adr : self._accel_adr + 3].copy()
+        quat, gyro, accel = self._imu.measure(float(d.time), quat, gyro, accel)
         if c.twin is not None:
             q = c.twin.encoder_reading(q, d.actuator_force[self._act_body])
         if c.joint_pos_noise:
             q += self._rng.normal(0, c.joint_pos_noise, q.shape)
         if c.joint_vel_noise:
             dq += self._rng.normal(0, c.joint_vel_noise, dq.shape)
-        if c.gyro_noise:
-            gyro += self._rng.normal(0, c.gyro_noise, 3)
-        if c.imu_tilt_noise:
-            dr, dp = self._rng.normal(0, c.imu_tilt_noise, 2)
-            dq_tilt = np.array([1.0, dr / 2, dp / 2, 0.0])
-            quat = _quat_mul(quat, dq_tilt / np.linalg.norm(dq_tilt))
         return Proprioception(
             time=self.time, q=q, dq=dq,
             q_hands={h: d.qpos[r.hands[h].qpos].copy() for h in Hand},
-            quat_imu=quat, gyro=gyro,
+            quat_imu=quat, gyro=gyro, accel=accel,
         )
 
     def send(self, command: JointCommand) -> None:
@@ -139,58 +170,21 @@ class Plant:
         self._queue.append(command)
         self._apply(self._queue.popleft())
         push = self.cfg.push
-        body = self.robot.pelvis_body
+        body = self._robot.pelvis_body
+        m, d = self._model, self._data
         for _ in range(self.cfg.control_decimation):
             if push is not None:
-                active = push.start <= self.data.time < push.start + push.duration
-                self.data.xfrc_applied[body, :3] = push.force if active else 0.0
-            mujoco.mj_step(self.model, self.data)
-        ratio = np.max(np.abs(self.data.qvel[self.robot.body.dof]) / self._vel_limit)
-        self.max_velocity_ratio = max(self.max_velocity_ratio, float(ratio))
+                active = push.start <= d.time < push.start + push.duration
+                d.xfrc_applied[body, :3] = push.force if active else 0.0
+            mujoco.mj_step(m, d)
+        ratio = np.max(np.abs(d.qvel[self._robot.body.dof]) / self._vel_limit)
+        self._max_velocity_ratio = max(self._max_velocity_ratio, float(ratio))
 
     def _apply(self, cmd: JointCommand) -> None:
-        kp, kd = self._kp, self._kd
+        kp, kd, d = self._kp, self._kd, self._data
         b = self._act_body
-        self.data.ctrl[b] = cmd.q_target + (cmd.tau_ff + kd[b] * cmd.dq_target) / kp[b]
+        d.ctrl[b] = cmd.q_target + (cmd.tau_ff + kd[b] * cmd.dq_target) / kp[b]
         if self.cfg.twin is not None:
-            self.data.ctrl[b] = self.cfg.twin.motor_setpoint(self.data.ctrl[b], self.data.actuator_force[b])
+            d.ctrl[b] = self.cfg.twin.motor_setpoint(d.ctrl[b], d.actuator_force[b])
         for h in Hand:
-            self.data.ctrl[self._act_hand[h]] = g1.hand_pose(h, float(np.clip(cmd.hand_closure[h], 0.0, 1.0)))
-
-    # ------------------------------------------------------------------ ground truth (judging only)
-    def true_site_pose(self, site_id: int) -> np.ndarray:
-        T = np.eye(4)
-        T[:3, :3] = self.data.site_xmat[site_id].reshape(3, 3)
-        T[:3, 3] = self.data.site_xpos[site_id]
-        return T
-
-    def true_palm_pose(self, hand: Hand) -> np.ndarray:
-        """T_world_palm from the simulator."""
-        return self.true_site_pose(self.robot.palm_site[hand])
-
-    def true_pelvis_pose(self) -> np.ndarray:
-        """T_world_pelvis from the simulator."""
-        T = np.eye(4)
-        T[:3, :3] = self.data.xmat[self.robot.pelvis_body].reshape(3, 3)
-        T[:3, 3] = self.data.xpos[self.robot.pelvis_body]
-        return T
-
-    def true_qpos(self) -> np.ndarray:
-        return self.data.qpos.copy()
-
-    def fell(self) -> bool:
-        """Pelvis below 0.30 m or tilted by more than ~53° (facts §7 'fall'; §5 termination |g_xy| > 0.8)."""
-        z = self.data.xpos[self.robot.pelvis_body][2]
-        R = self.data.xmat[self.robot.pelvis_body].reshape(3, 3)
-        return bool(z < 0.30 or np.hypot(R[2, 0], R[2, 1]) > 0.8)
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
+            d.ctrl[self._act_hand[h]] = g1.hand_pose(h, float(np.clip(cmd.hand_closure[h], 0.0, 1.0)))

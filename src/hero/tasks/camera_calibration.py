@@ -2,8 +2,9 @@
 markers in 60–70 poses in front of the standing robot's head camera; Tsai–Lenz gives T_base_camera, judged
 against the twin's hidden camera mount (its passive neck pitch).
 
-Outputs ``extrinsic.json`` (T_base_camera, and T_torso_camera for ``HeadCamera.set_mount`` of the grasp
-pipeline), ``summary.json`` and ``report.md``.
+Outputs ``extrinsic.json`` (T_base_camera, and T_torso_camera: the robot's calibrated belief of its camera mount,
+which perception then back-projects depth with — ``estimation.camera.CameraExtrinsicBelief.from_calibration``; the
+simulated camera stays where the twin's hidden mount puts it), ``summary.json`` and ``report.md``.
 """
 
 from __future__ import annotations
@@ -12,7 +13,6 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from hero.errors import InvalidInputError
@@ -39,29 +39,18 @@ class CameraCalibrationConfig:
             raise InvalidInputError(f"board distance range must lie within [0.15, 3] m, got {self.distance}")
 
 
-def _T_pelvis_torso(kin, q_body: np.ndarray) -> np.ndarray:
-    """Nominal FK of the torso link (the camera's parent) from the encoders."""
-    from hero.robot import g1
-
-    d = mujoco.MjData(kin.model)
-    d.qpos[:] = 0.0
-    d.qpos[kin.robot.free_qpos + 3] = 1.0  # pelvis at the identity
-    d.qpos[kin.robot.body.qpos] = q_body
-    mujoco.mj_kinematics(kin.model, d)
-    b = kin.model.body(g1.TORSO_BODY).id
-    return make_pose(d.xmat[b].reshape(3, 3), d.xpos[b])
-
-
 def run_camera_calibration(cfg: CameraCalibrationConfig, out: Path, command: str = "") -> dict:
     from tqdm import tqdm
 
+    from hero.estimation.camera import CameraExtrinsicBelief
     from hero.estimation.handeye import board_pose_in_camera, solve_camera_extrinsic
     from hero.kinematics.fk import Kinematics
     from hero.sim import Plant, PlantConfig, SceneConfig
-    from hero.sim.aruco_board import ArucoBoardConfig, ArucoBoardMount, set_board_pose
-    from hero.sim.camera import HeadCamera, HeadCameraConfig, HeadCameraMount
+    from hero.sim.aruco_board import ArucoBoardConfig, ArucoBoardMount, BoardHolder
+    from hero.sim.camera import HeadCameraConfig, HeadCameraMount
     from hero.sim.mocap import Mocap
     from hero.sim.twin import DigitalTwin
+    from hero.tasks.judging import CameraJudge
 
     out.mkdir(parents=True, exist_ok=True)
     board_cfg = ArucoBoardConfig()
@@ -69,46 +58,45 @@ def run_camera_calibration(cfg: CameraCalibrationConfig, out: Path, command: str
     plant = Plant(PlantConfig(twin=DigitalTwin(cfg.robot),
                               scene=SceneConfig(builders=(HeadCameraMount(cam_cfg), ArucoBoardMount(board_cfg)))))
     mocap = Mocap(plant)
+    holder = BoardHolder(plant)
     kin = Kinematics()
     rng = np.random.default_rng(cfg.seed)
-    q_enc = plant.read().q
-    T_pelvis_torso = _T_pelvis_torso(kin, q_enc)
-    T_pelvis_cam_nominal = T_pelvis_torso @ cam_cfg.T  # what the software believes before calibration
+    obs = plant.read()
+    nominal = CameraExtrinsicBelief(kin)  # what the software believes before calibration
+    T_pelvis_torso = kin.T_pelvis_body(nominal.parent_body, obs.q)
+    T_pelvis_cam_nominal = nominal.T_base_camera(obs)
     board = board_cfg.opencv_board()
     K = cam_cfg.intrinsics.K
     views_base, views_cam, used = [], [], []
-    with HeadCamera(plant.model, cam_cfg) as cam:
-        T_world_pelvis = plant.true_pelvis_pose()
-        T_world_cam_nominal = T_world_pelvis @ T_pelvis_cam_nominal
-        for i in tqdm(range(cfg.poses), desc="board poses", unit="pose"):
-            d = rng.uniform(*cfg.distance)
-            half_w = 0.6 * d * np.tan(np.deg2rad(cam_cfg.intrinsics.fovx_deg / 2)) - 0.1
-            half_h = 0.6 * d * np.tan(np.deg2rad(cam_cfg.intrinsics.fovy_deg / 2)) - 0.08
-            p = np.array([rng.uniform(-1, 1) * max(half_w, 0.0), rng.uniform(-1, 1) * max(half_h, 0.0), d])
-            # board z toward the camera, tilted and spun at random
-            R = np.diag([1.0, -1.0, -1.0]) @ matrix_from_rpy(rng.uniform(-cfg.tilt, cfg.tilt),
-                                                              rng.uniform(-cfg.tilt, cfg.tilt),
-                                                              rng.uniform(-cfg.spin, cfg.spin))
-            T_world_board = T_world_cam_nominal @ make_pose(R, p)
-            set_board_pose(plant.model, plant.data, T_world_board)
-            mujoco.mj_forward(plant.model, plant.data)
-            seen = board_pose_in_camera(cam.capture(plant.data).rgb, K, board)
-            if seen is None:
-                continue
-            pel = mocap.link_pose("pelvis").T_room_link
-            brd = mocap.board_pose(T_world_board).T_room_link  # markers on the board where it truly is
-            views_base.append(inverse(pel) @ brd)
-            views_cam.append(seen[0])
-            used.append(i)
-        T_true = cam.T_base_camera(plant.data)  # the hidden truth (judging only)
+    cam = plant.head_camera
+    for i in tqdm(range(cfg.poses), desc="board poses", unit="pose"):
+        d = rng.uniform(*cfg.distance)
+        half_w = 0.6 * d * np.tan(np.deg2rad(cam_cfg.intrinsics.fovx_deg / 2)) - 0.1
+        half_h = 0.6 * d * np.tan(np.deg2rad(cam_cfg.intrinsics.fovy_deg / 2)) - 0.08
+        p = np.array([rng.uniform(-1, 1) * max(half_w, 0.0), rng.uniform(-1, 1) * max(half_h, 0.0), d])
+        # board z toward the camera, tilted and spun at random
+        R = np.diag([1.0, -1.0, -1.0]) @ matrix_from_rpy(rng.uniform(-cfg.tilt, cfg.tilt),
+                                                          rng.uniform(-cfg.tilt, cfg.tilt),
+                                                          rng.uniform(-cfg.spin, cfg.spin))
+        T_world_board = holder.hold(T_pelvis_cam_nominal @ make_pose(R, p))
+        seen = board_pose_in_camera(cam.capture().rgb, K, board)
+        if seen is None:
+            continue
+        pel = mocap.link_pose("pelvis").T_room_link
+        brd = mocap.board_pose(T_world_board).T_room_link  # markers on the board where it truly is
+        views_base.append(inverse(pel) @ brd)
+        views_cam.append(seen[0])
+        used.append(i)
+    T_true = CameraJudge(plant).true_T_base_camera()  # the hidden truth (judging only)
+    plant.close()
     T_est = solve_camera_extrinsic(views_base, views_cam)
     te, re = pose_error(T_est, T_true)
     te0, re0 = pose_error(T_pelvis_cam_nominal, T_true)
     T_torso_cam = inverse(T_pelvis_torso) @ T_est
     (out / "extrinsic.json").write_text(json.dumps({
         "T_base_camera": T_est.tolist(), "T_torso_camera": T_torso_cam.tolist(),
-        "note": "T_torso_camera = nominal FK of the torso from the encoders at calibration ⊖ T_base_camera; "
-                "load it with HeadCamera.set_mount", "command": command}, indent=2))
+        "note": "T_torso_camera = T_base_camera in the torso frame of nominal FK from the encoders at calibration: "
+                "the robot's calibrated camera mount (hero grasp --camera-calibration)", "command": command}, indent=2))
     summary = {
         "command": command, "config": asdict(cfg), "views_used": len(used), "views_total": cfg.poses,
         "error_mm": 1e3 * te, "error_deg": float(np.rad2deg(re)),

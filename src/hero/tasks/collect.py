@@ -72,7 +72,10 @@ class CollectConfig:
     hold_seconds: float = 1.0  # s at each target after its reference ends, then the next target
     controller: str = "wbc"
     mocap_noise: float = 0.0002  # m, paper appendix (≤ 0.2 mm)
-    sensor_noise: bool = False  # encoder / IMU noise on top of the twin's deviations
+    sensor_noise: bool = False  # encoder noise on top of the twin's deviations
+    # the sweep's own base odometry (tasks.reach.ODOMETRIES); the recorded data do not depend on how accurately
+    # the sweep reaches its random targets
+    odometry: str = "leg_fk"
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.hours) and 0 < self.hours <= 24):
@@ -84,8 +87,11 @@ class CollectConfig:
         if not 0 <= self.hold_seconds <= 30:
             raise InvalidInputError(f"hold seconds must lie in [0, 30], got {self.hold_seconds}")
         from hero.sim.twin import resolve_seed
+        from hero.tasks.reach import ODOMETRIES
 
         resolve_seed(self.robot)
+        if self.odometry not in ODOMETRIES or self.odometry.startswith("learned"):
+            raise InvalidInputError(f"the sweep's odometry must be leg_fk, mocap or ground_truth, got {self.odometry!r}")
 
     @property
     def n_chunks(self) -> int:
@@ -141,29 +147,28 @@ def sample_target(rng: np.random.Generator):
 
 def collect_chunk(cfg: CollectConfig, index: int) -> dict[str, np.ndarray]:
     """Simulate chunk ``index``: stand, then reach random targets one after another for chunk_seconds."""
-    from hero.control.loop import HeroLoop, LoopConfig
-    from hero.control.registry import make_tracker
-    from hero.estimation import AnalyticalEndEffector, GroundTruthOdometry
+    from hero.control.loop import LoopConfig
     from hero.kinematics.fk import Kinematics
-    from hero.kinematics.ik import IkConfig, ReachIK
-    from hero.planning.collision import CollisionWorld
-    from hero.planning.planner import PlannerConfig, ReferencePlanner
     from hero.robot.g1 import Hand
     from hero.sim import Plant, PlantConfig
     from hero.sim.mocap import Mocap, MocapConfig
     from hero.sim.twin import DigitalTwin
+    from hero.tasks.judging import TruthRecorder
+    from hero.tasks.reach import SENSOR_NOISE, make_hero_loop
 
     rng = np.random.default_rng([cfg.seed, index])
-    noise = dict(joint_pos_noise=0.002, joint_vel_noise=0.02, gyro_noise=0.01, imu_tilt_noise=0.002) if cfg.sensor_noise else {}
+    noise = {k: SENSOR_NOISE[k] for k in ("joint_pos_noise", "joint_vel_noise")} if cfg.sensor_noise else {}
     plant = Plant(PlantConfig(twin=DigitalTwin(cfg.robot), seed=int(rng.integers(1 << 31)), **noise))
     mocap = Mocap(plant, MocapConfig(noise_std=cfg.mocap_noise, seed=int(rng.integers(1 << 31))))
+    truth = TruthRecorder(plant.privileged)
     kin = Kinematics()
-    ik = ReachIK(kin, IkConfig())
-    planner = ReferencePlanner(CollisionWorld(), PlannerConfig())
-    # The sweep's own pose feedback is the MOCAP oracle for the base and analytical FK for the palm; the
-    # recorded data do not depend on how accurately the sweep reaches its random targets.
-    loop = HeroLoop(plant, make_tracker(cfg.controller), AnalyticalEndEffector(kin), GroundTruthOdometry(plant),
-                    ik, planner, LoopConfig(goal_adjust=False))
+    mocap_seed = int(rng.integers(1 << 31))
+
+    def new_loop():  # after every stand-up: the odometry is anchored again from the standing robot
+        return make_hero_loop(plant, cfg.controller, (), LoopConfig(goal_adjust=False), odometry=cfg.odometry,
+                              kinematics=kin, mocap_seed=mocap_seed)
+
+    loop = new_loop()
     rec = _Recorder()
     n_steps = int(round(cfg.chunk_seconds / plant.control_dt))
     hold_steps = int(round(cfg.hold_seconds / plant.control_dt))
@@ -174,6 +179,7 @@ def collect_chunk(cfg: CollectConfig, index: int) -> dict[str, np.ndarray]:
             raise CollectionError(f"chunk {index}: the robot fell {segment} times; the twin or the sweep is too hard")
         if refused_in_row >= MAX_REFUSED_IN_ROW:  # stuck in a posture no target can be planned from
             plant.reset()
+            loop = new_loop()
             segment += 1
             refused_in_row = 0
         hand, T_goal = sample_target(rng)
@@ -202,15 +208,17 @@ def collect_chunk(cfg: CollectConfig, index: int) -> dict[str, np.ndarray]:
             r["T_room_pelvis"].append(pel.T_room_link)
             r["T_room_palm"].append([palms[0].T_room_link, palms[1].T_room_link])
             r["mocap_rmse"].append([pel.rmse, palms[0].rmse, palms[1].rmse])
-            r["true_T_world_pelvis"].append(plant.true_pelvis_pose())
-            r["true_T_world_palm"].append([plant.true_palm_pose(Hand.LEFT), plant.true_palm_pose(Hand.RIGHT)])
+            T_pelvis, T_palms = truth.poses()
+            r["true_T_world_pelvis"].append(T_pelvis)
+            r["true_T_world_palm"].append(T_palms)
             loop.step()
-            if plant.fell():
+            if truth.fell():
                 fell = True
                 break
         if fell:  # drop this target's record, stand up again, start a new segment
             rec.truncate(mark)
             plant.reset()
+            loop = new_loop()
             segment += 1
     out = rec.arrays()
     out["resets"] = np.array(segment, dtype=np.int32)

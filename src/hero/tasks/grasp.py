@@ -1,10 +1,16 @@
 """One open-vocabulary grasp episode in simulation (paper §4, appendix): perceive → reach → close → lift → hold.
 
-The robot looks at the table with its head camera, the perception pipeline turns the language query into a
-Dex-3 palm target (and a pre-grasp where the hand would otherwise sweep through the object), the HERO loop
-reaches it, the hand closes once the palm is within δ of the grasp, the palm lifts straight up and holds.
-Perception and control see only the rendered image, the encoders and the IMU; the judge reads the
-simulator's true object and robot poses. Every failure gets one reason from :data:`FAILURES`.
+The robot looks at the table with its head camera; perception turns the language query and the RGB-D frame (with
+the robot's belief of where the camera is) into a Dex-3 palm target, a pre-grasp, and the table as an obstacle; the
+HERO loop reaches the pre-grasp and then the grasp, perceiving again at every replan so the goal follows an object
+that moved; the hand closes once the palm is within δ of the grasp, the palm lifts straight up and holds. The robot
+side sees only the camera's colour and depth, the encoders and the IMU; the judge (``tasks.judging``) reads the
+simulator's object pose and contacts. Every failure gets one reason from :data:`FAILURES`.
+
+The episode runs in named stages — :meth:`GraspEpisode.perceive`, :meth:`~GraspEpisode.choose`,
+:meth:`~GraspEpisode.pregrasp`, :meth:`~GraspEpisode.approach`, :meth:`~GraspEpisode.close`,
+:meth:`~GraspEpisode.lift`, :meth:`~GraspEpisode.hold` — each returning a typed result or raising
+:class:`StageFailed` with its reason.
 """
 
 from __future__ import annotations
@@ -19,68 +25,87 @@ import numpy as np
 
 from hero.control.fingers import FingerCloseConfig, FingerCloser
 from hero.control.loop import HeroLoop, LoopConfig, LoopStep
+from hero.control.registry import TRACKERS
 from hero.errors import HeroError, InvalidInputError, NoGraspError, NoMatchError, PerceptionError
-from hero.geometry import make_pose, rotation_angle
+from hero.estimation.camera import CameraExtrinsicBelief
 from hero.kinematics.batched_ik import quick_reachability
 from hero.kinematics.fk import Kinematics
-from hero.kinematics.ik import IkConfig
+from hero.kinematics.ik import IkConfig, IkSolution
 from hero.perception.detector import check_query
 from hero.perception.pipeline import PerceptionPipeline, PerceptionResult
-from hero.perception.retarget import retarget_to_dex3
+from hero.perception.retarget import Dex3Grasp, retarget_to_dex3
 from hero.perception.selection import select_grasp
 from hero.planning.collision import CollisionConfig, CollisionWorld, column_boxes
 from hero.planning.planner import PlannerConfig, ReferencePlanner
+from hero.robot.camera import RGBDFrame
 from hero.robot.g1 import Hand
+from hero.robot.interface import Proprioception
 from hero.sim import Plant, PlantConfig
-from hero.sim.camera import HeadCamera, HeadCameraConfig, RGBDFrame
+from hero.sim.camera import HeadCameraConfig
 from hero.sim.grasp_scenes import GraspSetup, make_setup
-from hero.sim.objects import BODY_PREFIX, get_object
-from hero.geometry.rotations import matrix_from_quat
-from hero.tasks.reach import SENSOR_NOISE, make_hero_loop
+from hero.sim.object_motion import ObjectMover
+from hero.sim.twin import DigitalTwin, resolve_seed
+from hero.tasks.judging import GraspJudge
+from hero.tasks.perceive import PerceptionChoice, capture_frame, make_pipeline
+from hero.tasks.reach import EE_ESTIMATORS, ODOMETRIES, ORACLE_ESTIMATORS, SENSOR_NOISE, make_hero_loop
 
 FAILURES = ("no_match", "no_grasp", "unreachable", "not_reached", "knocked_over", "slipped", "robot_fell")
-LIFT_FRACTIONS = (1.0, 0.75, 0.6)  # of the lift height, tried in turn (each still above the success lift)
-LIFT_OUTWARD = (0.0, 0.04)  # m, sideways away from the body, tried in turn
-MAX_GRASP_CANDIDATES = 6  # ranked grasps tried before "unreachable" (ours)
-# when no grasp is reachable with the hand on the object's side (appendix: the hand is chosen by the side),
-# the other hand is tried (ours: on the 0.87 m kitchen table every right-hand solution for the spam can put the
-# upper arm against the torso)
-OTHER_HAND_FALLBACK = True
-PREGRASP_FRACTIONS = (1.0, 0.5)  # of the retargeted pre-grasp back-off, tried in turn (ours)
-# when no ranked grasp of either hand has a collision-free pre-grasp, they are tried again straight from where
-# the hand is, without one (ours: the pre-grasp is always visited, RetargetConfig.pregrasp_angle_deg)
-DIRECT_APPROACH_FALLBACK = True
-# m between the hand and the table while grasping, and above that when a grasp is raised off the table
-# (tracking error). Ours; reaching keeps 2 cm. With 5 mm + 5 mm, 41 of 222 wbc bench trials (seeds 0–5) raised
-# the grasp, by up to 2.4 cm, and 7 of them failed; with 2 mm + 3 mm, 36 were raised and 2 failed (201 → 203)
-GRASP_HAND_CLEARANCE = 0.002
-GRASP_RAISE_MARGIN = 0.003
-# a grasp whose hand would come nearer the table than its clearance is first approached more steeply — the
-# same jaw contacts, the palm higher behind them — at these extra downward pitches, and raised only when none
-# clears (ours: raising a level grasp on an apple put the fingers above its equator, which pressed it out).
-# A 30° step was dropped: the trials that took it failed in every bench run (0 of 5; 15° and 45°: 22 of 22)
-GRASP_PITCHES = tuple(np.deg2rad(a) for a in (15.0, 45.0))
-# the reach planner also tries a straight palm line (PlannerConfig.palm_line_steps) before its lift detours:
-# from the pre-grasp, the joint-space segment to the grasp bowed the fingers into the table top (ours; the
-# wbc grasp bench: 99 → 102 of 111)
-GRASP_PALM_LINE_STEPS = 8
-# rad: the grasp IK keeps each shoulder rolled at least this far outwards (IkConfig.min_shoulder_abduction);
-# without it most "unreachable" grasps had every IK solution's upper arm within 1 cm of the torso (ours)
-GRASP_SHOULDER_ABDUCTION = 0.08
-# the way to the pre-grasp also avoids the object, as perception sees it (its depth points as columns standing
-# on the table, planning.collision.column_boxes); the final approach from the pre-grasp does not (ours: the
-# hand came to rest on a helicopter's rotor on its way to the pre-grasp)
-PREGRASP_AVOIDS_OBJECT = True
-OBJECT_COLUMN_CELL = 0.03  # m
-# m the columns grow sideways and upwards: the hand's 2 mm obstacle clearance holds for the plan, not for the
-# tracked hand (ours: a middle finger planned 2 mm over a standing book's top caught it and toppled it)
-OBJECT_COLUMN_MARGIN = 0.015
+BEFORE_MOTION = ("no_match", "no_grasp", "unreachable")
 PHASES = ("perceive", "pregrasp", "approach", "close", "lift", "hold", "done")
 
 
 @dataclass(frozen=True)
+class GraspStrategy:
+    """How a selected grasp is made reachable and approached (ours, beyond the paper; each measured on the grasp
+    benchmark's tuning seeds, docs/decisions.md)."""
+
+    max_candidates: int = 6  # ranked grasps tried per hand before "unreachable"
+    # the other hand is tried when no grasp is reachable with the hand on the object's side (appendix: the hand is
+    # chosen by the side); a spam can on the 0.87 m kitchen table put every right-hand solution's upper arm
+    # against the torso
+    other_hand_fallback: bool = True
+    pregrasp_fractions: tuple[float, ...] = (1.0, 0.5)  # of the retargeted pre-grasp back-off, tried in turn
+    # when no ranked grasp of either hand has a collision-free pre-grasp, try them again without one
+    direct_approach_fallback: bool = True
+    hand_clearance: float = 0.002  # m between the hand and the table while grasping (reaching keeps 2 cm)
+    raise_margin: float = 0.003  # m added when a grasp is raised off the table
+    # a grasp whose hand would come nearer the table than its clearance is first approached more steeply (the
+    # same jaw contacts, the palm higher behind them), and raised only when none of these clears
+    pitches_deg: tuple[float, ...] = (15.0, 45.0)
+    palm_line_steps: int = 8  # the reach planner tries a straight palm line before its lift detours
+    shoulder_abduction: float = 0.08  # rad each shoulder stays rolled outwards (IkConfig.min_shoulder_abduction)
+    # the way to the pre-grasp avoids the object as perception sees it: its depth points as columns standing on the
+    # table, grown sideways and upwards by the margin (the final approach from the pre-grasp does not)
+    pregrasp_avoids_object: bool = True
+    object_column_cell: float = 0.03  # m
+    object_column_margin: float = 0.015  # m
+    lift_fractions: tuple[float, ...] = (1.0, 0.75, 0.6)  # of the lift height, tried in turn
+    lift_outward: tuple[float, ...] = (0.0, 0.04)  # m sideways away from the body, tried in turn
+    # visual replanning: at each replan perception runs again, and the goal follows the object when its visible
+    # points moved this far (m) from where the current goal was chosen
+    replan_perception: bool = True
+    moved_threshold: float = 0.03
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.max_candidates <= 50:
+            raise InvalidInputError(f"max_candidates must lie in [1, 50], got {self.max_candidates}")
+        for name in ("hand_clearance", "raise_margin", "object_column_margin"):
+            if not 0.0 <= getattr(self, name) <= 0.05:
+                raise InvalidInputError(f"{name} must lie in [0, 0.05] m, got {getattr(self, name)}")
+        if not 0.005 <= self.object_column_cell <= 0.2 or not 0.005 <= self.moved_threshold <= 0.5:
+            raise InvalidInputError("object_column_cell must lie in [0.005, 0.2] m and moved_threshold in [0.005, 0.5] m")
+        if not all(0.0 < f <= 1.0 for f in self.pregrasp_fractions + self.lift_fractions):
+            raise InvalidInputError("pre-grasp and lift fractions must lie in (0, 1]")
+
+    @property
+    def pitches(self) -> tuple[float, ...]:
+        return tuple(np.deg2rad(a) for a in self.pitches_deg)
+
+
+@dataclass(frozen=True)
 class GraspConfig:
-    """One grasp trial: the scene and query, the controller, and the timing of each phase (SI units)."""
+    """One grasp trial: the scene and query, the robot and what it senses with, the controller, and the timing of
+    each phase (SI units)."""
 
     scene: str = "standard"
     query: str | None = None  # None: the scene's own query
@@ -88,9 +113,16 @@ class GraspConfig:
     table_height: float | None = None  # None: the scene's table
     controller: str = "wbc"
     seed: int = 0
+    robot: str | None = None  # None: the nominal simulation; a twin name ('twin-a', …): the digital twin
+    perception: PerceptionChoice = field(default_factory=PerceptionChoice)
+    odometry: str = "leg_fk"  # tasks.reach.ODOMETRIES
+    ee: str = "analytical"  # tasks.reach.EE_ESTIMATORS
+    models: str | None = None  # `hero train` folder of the learned η / ξ
+    camera_calibration: str | None = None  # `hero calibrate camera` output: the believed camera mount
+    strategy: GraspStrategy = field(default_factory=GraspStrategy)
     # the paper's loop, except that a due replan is skipped while the settled palm is within δ of its goal
-    # (LoopConfig.replan_only_beyond, ours): the replans at the grasp trigger and at the end of the lift
-    # restarted a reference under the closing / loaded hand (bench: the orange mug of office seed 2 is now held)
+    # (LoopConfig.replan_only_beyond, ours): a replan at the grasp trigger or at the end of the lift restarts a
+    # reference under the closing or loaded hand
     loop: LoopConfig = field(default_factory=lambda: LoopConfig(replan_only_beyond=LoopConfig.grasp_threshold))
     pregrasp_timeout: float = 8.0  # s to settle at the pre-grasp
     pregrasp_tolerance: float = 0.02  # m, estimated palm error that counts as "at the pre-grasp"
@@ -105,8 +137,8 @@ class GraspConfig:
     fingers: FingerCloseConfig = field(default_factory=FingerCloseConfig)  # closing stops at contact
     lift_height: float = 0.12  # m, straight up in the heading frame
     lift_settle_seconds: float = 0.5  # s after the lift reference ends, before the hold starts
-    hold_seconds: float = 2.5  # issue 3: hold for more than 2 s
-    success_lift: float = 0.05  # m: issue 3 success, the object ends ≥ 5 cm above its start, in the hand
+    hold_seconds: float = 2.5  # s the object must stay lifted and in the hand
+    success_lift: float = 0.05  # m: success, the object ends ≥ 5 cm above its start, in the hand
     knock_over_shift: float = 0.04  # m: object moved this far (or tilted as far) before the hand closed
     knock_over_tilt: float = float(np.deg2rad(30.0))
     sensor_noise: bool = False
@@ -130,10 +162,25 @@ class GraspConfig:
             raise InvalidInputError(f"lift height must lie in [0.05, 0.4] m, got {self.lift_height}")
         if not 0.0 < self.success_lift < self.lift_height:
             raise InvalidInputError(f"success lift must lie in (0, lift height), got {self.success_lift}")
-        if self.controller not in ("wbc", "pd"):
-            raise InvalidInputError(f"controller must be 'wbc' or 'pd', got {self.controller!r}")
+        if self.controller not in TRACKERS:
+            raise InvalidInputError(f"controller must be one of {TRACKERS}, got {self.controller!r}")
         if not 0 <= self.control_delay_steps <= 2:
             raise InvalidInputError(f"control delay must be 0, 1 or 2 steps, got {self.control_delay_steps}")
+        if self.odometry not in ODOMETRIES:
+            raise InvalidInputError(f"odometry must be one of {ODOMETRIES}, got {self.odometry!r}")
+        if self.ee not in EE_ESTIMATORS:
+            raise InvalidInputError(f"the EE estimator must be one of {EE_ESTIMATORS}, got {self.ee!r}")
+        if self.models is None and (self.ee == "learned" or self.odometry.startswith("learned")):
+            raise InvalidInputError("learned estimators need a models folder (`hero train` output): --models DIR")
+        if self.robot is not None:
+            resolve_seed(self.robot)
+
+    @property
+    def privileged(self) -> list[str]:
+        """The oracle options this trial uses (each result that used one says so)."""
+        out = [f"odometry={self.odometry}"] if self.odometry in ORACLE_ESTIMATORS else []
+        out += [f"ee={self.ee}"] if self.ee in ORACLE_ESTIMATORS else []
+        return out + (["perception=oracle"] if self.perception.perception == "oracle" else [])
 
 
 @dataclass
@@ -142,17 +189,25 @@ class GraspResult:
 
     scene: str
     query: str
-    target: str  # the object the query names (ground truth)
+    target: str  # the object the query names (ground truth, for the judge)
     success: bool = False
     failure_reason: str | None = None  # one of FAILURES
     failure_detail: str = ""
-    detected: str | None = None  # the object perception chose
+    perception: str = ""  # which chain ran ('embedded', 'oracle', 'grounding-dino + sam', …)
+    odometry: str = ""
+    ee: str = ""
+    privileged: list[str] = field(default_factory=list)  # the oracle options used, if any
+    detected: str | None = None  # the label perception gave the chosen object
+    detected_target: bool | None = None  # judge: the chosen object is the queried one
     hand: str | None = None
     grasp_pose_base: list | None = None  # T_base_palm the loop reached for (retargeted, raised clear of the table)
     pregrasp_required: bool = False
     grasp_raised_m: float = 0.0  # the palm target raised this much to clear the table top
     grasp_pitch_deg: float = 0.0  # the grasp approached this much more steeply to clear the table top
     grasp_candidates_tried: int = 0  # ranked grasps checked until one was reachable without collision
+    table_height_error_cm: float | None = None  # perceived table top against the truth (judge)
+    table_edge_error_cm: float | None = None
+    retargets: int = 0  # times visual replanning moved the goal
     translation_error_cm: float | None = None  # true palm vs grasp goal when the hand started closing
     grasp_trigger: str | None = None  # "delta" (|ΔE| ≤ δ, the paper's) or "stall" (GraspConfig.stall_trigger_distance)
     rotation_error_deg: float | None = None
@@ -188,293 +243,440 @@ class GraspLog:
                             closure=np.array(self.closure), phases=np.array(PHASES))
 
 
+class StageFailed(Exception):
+    """A stage ended the trial: ``reason`` is one of FAILURES."""
+
+    def __init__(self, reason: str, detail: str):
+        if reason not in FAILURES:
+            raise ValueError(f"unknown failure reason {reason!r}")
+        super().__init__(detail)
+        self.reason, self.detail = reason, detail
+
+
+@dataclass(frozen=True)
+class Perceived:
+    """What the first look gave: the frame, perception's result and the odometry's pelvis pose at the capture."""
+
+    frame: RGBDFrame
+    result: PerceptionResult
+    T_heading_pelvis: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class GraspPlan:
+    """The chosen grasp, made reachable: goals in the heading frame and how they were found."""
+
+    dex3: Dex3Grasp
+    T_grasp: np.ndarray
+    T_pregrasp: np.ndarray
+    raised: float
+    pitch: float
+    candidates_tried: int
+    object_centroid: np.ndarray  # heading frame, of the points the grasp was chosen on
+
+    @property
+    def hand(self) -> Hand:
+        return self.dex3.hand
+
+
+@dataclass(frozen=True)
+class ApproachResult:
+    trigger: str  # "delta" or "stall"
+    translation_error_cm: float
+    rotation_error_deg: float
+
+
+@dataclass(frozen=True)
+class HoldResult:
+    object_lift: float
+    min_lift: float
+    in_hand_fraction: float
+
+
 class GraspEpisode:
-    """Builds the scene (table, objects, head camera), the plant, the perception pipeline and the HERO loop."""
+    """Builds the scene (table, objects, head camera), the plant, the robot-side perception and HERO loop, and the
+    judge; :meth:`run` plays the stages."""
 
     def __init__(self, cfg: GraspConfig, pipeline: PerceptionPipeline | None = None, setup: GraspSetup | None = None):
         self.cfg = cfg
+        s = cfg.strategy
         self.setup = setup or make_setup(cfg.scene, seed=cfg.seed, target=cfg.object, table_height=cfg.table_height)
         self.query = check_query(cfg.query or self.setup.query)
-        self.camera_cfg = HeadCameraConfig()
         noise = SENSOR_NOISE if cfg.sensor_noise else {}
-        self.plant = Plant(PlantConfig(scene=self.setup.scene_config(self.camera_cfg), seed=cfg.seed,
+        twin = None if cfg.robot is None else DigitalTwin(cfg.robot)
+        self.plant = Plant(PlantConfig(scene=self.setup.scene_config(HeadCameraConfig()), seed=cfg.seed, twin=twin,
                                        control_delay_steps=cfg.control_delay_steps, **noise))
+        self.judge = GraspJudge(self.plant.privileged, self.setup)
+        self.T_world_heading = self.judge.heading_frame()  # the judge's frame for the robot's goals
+        self.mover = ObjectMover(self.plant, self.setup.motion) if self.setup.motion is not None else None
+        # the robot side
         self.kinematics = Kinematics()
-        tables = (self.setup.table,)
-        self.loop: HeroLoop = make_hero_loop(self.plant, cfg.controller, tables, cfg.loop, kinematics=self.kinematics,
-                                             collision=CollisionConfig(hand_obstacle_clearance=GRASP_HAND_CLEARANCE),
-                                             planner=PlannerConfig(palm_line_steps=GRASP_PALM_LINE_STEPS),
-                                             ik=IkConfig(min_shoulder_abduction=GRASP_SHOULDER_ABDUCTION))
-        self.reach_planner = self.loop.planner
-        self.pregrasp_planner = self.reach_planner  # with the perceived object, once it is seen (run)
+        self.camera_belief = (CameraExtrinsicBelief.from_calibration(self.kinematics, cfg.camera_calibration)
+                              if cfg.camera_calibration else CameraExtrinsicBelief(self.kinematics))
+        self.collision_config = CollisionConfig(hand_obstacle_clearance=s.hand_clearance)
+        self.planner_config = PlannerConfig(palm_line_steps=s.palm_line_steps)
+        self.loop: HeroLoop = make_hero_loop(self.plant, cfg.controller, (), cfg.loop, cfg.odometry, self.kinematics,
+                                             collision=self.collision_config, ee=cfg.ee, models=cfg.models,
+                                             mocap_seed=cfg.seed, planner=self.planner_config,
+                                             ik=IkConfig(min_shoulder_abduction=s.shoulder_abduction))
         # Lifting starts with the fingers around an object on the table top, inside the table clearance the
         # reach planner keeps; the straight-up lift is planned against self-collision only.
         self.lift_planner = ReferencePlanner(CollisionWorld(), PlannerConfig())
-        self.pipeline = pipeline or PerceptionPipeline.simulator_default(self.plant.model)
+        self.reach_planner = self.pregrasp_planner = self.loop.planner  # with the perceived table once seen
+        self.pipeline = pipeline or make_pipeline(cfg.perception, self.plant)
         t = time.perf_counter()
         self.pipeline.warm_up()  # model loading is not part of the per-query perception time
         self.model_load_seconds = time.perf_counter() - t
-        self._object_body = self.plant.model.body(BODY_PREFIX + self.setup.target).id
-        m = self.plant.model
-        self._hand_bodies = {h: np.array([b for b in range(m.nbody) if m.body(b).name.startswith(f"{h.value}_hand")
-                                          or m.body(b).name == f"{h.value}_wrist_yaw_link"]) for h in Hand}
-        self._round = all(p.kind in ("sphere", "ellipsoid") for p in get_object(self.setup.target).parts)
+        self.log = GraspLog()
+        self.on_step: Callable[[Plant], None] | None = None
+        self._plan: GraspPlan | None = None
+        self.frame: RGBDFrame | None = None  # the first look
+        self._timings: dict[str, float] = {}
+        self._retargets = 0
 
-    # ------------------------------------------------------------------ sensing
-    def capture(self, camera: HeadCamera) -> RGBDFrame:
-        """An RGB-D frame whose extrinsic comes from the encoders (nominal FK to the torso, then the mount)
-        and whose up direction comes from the IMU: what a real G1 would know."""
-        obs = self.plant.read()
-        T_base_camera = self.kinematics.T_pelvis_body(self.camera_cfg.parent_body, obs.q) @ self.camera_cfg.T
-        up_base = matrix_from_quat(obs.quat_imu).T @ np.array([0.0, 0.0, 1.0])
-        return camera.capture(self.plant.data, T_base_camera=T_base_camera, up_base=up_base)
-
-    def object_pose(self) -> np.ndarray:
-        """T_world_object of the target (judging only)."""
-        d = self.plant.data
-        return make_pose(d.xmat[self._object_body].reshape(3, 3), d.xpos[self._object_body].copy())
-
-    # ------------------------------------------------------------------ episode
+    # ------------------------------------------------------------------ the trial
     def run(self, on_step: Callable[[Plant], None] | None = None,
-            on_phase: Callable[[str, dict], None] | None = None) -> tuple[GraspResult, GraspLog, PerceptionResult | None, RGBDFrame]:
-        """The whole trial. ``on_step`` is called after every control step (video), ``on_phase`` when a phase
-        ends with what it measured (the CLI prints it)."""
-        cfg, plant, loop = self.cfg, self.plant, self.loop
-        wall0 = time.perf_counter()
-        res = GraspResult(scene=self.setup.name, query=self.query, target=self.setup.target,
-                          setup=self.setup.describe())
-        log = GraspLog()
-        res.timings_s["model_load"] = self.model_load_seconds
+            on_phase: Callable[[str, dict], None] | None = None
+            ) -> tuple[GraspResult, GraspLog, PerceptionResult | None, RGBDFrame | None]:
+        """The whole trial. ``on_step`` is called after every control step (video, viewer), ``on_phase`` when a
+        phase ends with what it measured (the CLI prints it)."""
+        cfg = self.cfg
+        self.on_step = on_step
         note = on_phase or (lambda name, info: None)
-
-        with HeadCamera(plant.model, self.camera_cfg) as camera:
-            frame = self.capture(camera)
+        wall0 = time.perf_counter()
+        res = GraspResult(scene=self.setup.name, query=self.query, target=self.setup.target, setup=self.setup.describe(),
+                          perception=cfg.perception.label, odometry=cfg.odometry, ee=cfg.ee,
+                          privileged=cfg.privileged)
+        res.timings_s["model_load"] = self.model_load_seconds
+        perceived = None
         try:
-            obs = plant.read()
-            palms = {h: self.kinematics.T_pelvis_palm(h, obs.q)[:3, 3] for h in Hand}
-            perception = self.pipeline.run(frame, self.query, palm_positions_base=palms)
+            perceived = self.perceive(res)
+            note("perceive", {"object": res.detected, "hand": res.hand, "seconds": perceived.result.perception_time,
+                              "timings": perceived.result.timings})
+            plan = self.choose(perceived, res)
+            object0 = self.judge.object_pose()
+            if self.mover is not None:
+                self.mover.start()
+            if plan.dex3.pregrasp_required:
+                self.pregrasp(plan)
+                note("pregrasp", {"seconds": self.plant.time})
+            approach = self.approach(res)
+            res.grasp_trigger = approach.trigger
+            res.translation_error_cm, res.rotation_error_deg = approach.translation_error_cm, approach.rotation_error_deg
+            note("approach", {"seconds": self.plant.time, "translation_error_cm": approach.translation_error_cm,
+                              "trigger": approach.trigger})
+            knocked = self.judge.knocked(object0, cfg.knock_over_shift, cfg.knock_over_tilt)
+            closer = self.close()
+            res.lift_planned_m = self.lift(closer)
+            hold = self.hold(closer, object0)
+            res.object_lift_m, res.min_hold_lift_m = hold.object_lift, hold.min_lift
+            res.hold_in_hand_fraction = hold.in_hand_fraction
+            note("hold", {"seconds": self.plant.time, "object_lift_m": hold.object_lift})
+            self._judge_hold(res, hold, knocked)
+        except StageFailed as f:
+            res.success, res.failure_reason, res.failure_detail = False, f.reason, f.detail
+        finally:
+            self.loop.planner = self.reach_planner
+        if self.judge.fell():
+            res.success, res.failure_reason = False, "robot_fell"
+            res.failure_detail = f"the robot fell at t = {self.plant.time:.2f} s"
+        res.retargets = self._retargets
+        res.timings_s.update(self._timings)
+        res.fell = self.judge.fell()
+        res.timings_s["episode_wall"] = time.perf_counter() - wall0
+        res.timings_s["simulated"] = self.plant.time
+        return res, self.log, None if perceived is None else perceived.result, self.frame
+
+    # ------------------------------------------------------------------ stages
+    def perceive(self, res: GraspResult) -> Perceived:
+        """Look at the table: detection, mask, table, grasps, selection, retargeting."""
+        obs = self.plant.read()
+        frame = self.frame = capture_frame(self.plant, self.camera_belief)
+        self.loop.odometry.reset(obs)
+        T_heading_pelvis = self.loop.odometry.T_heading_pelvis(obs)
+        try:
+            result = self.pipeline.run(frame, self.query, palm_positions_base=self._palms(obs),
+                                       floor_height=-float(T_heading_pelvis[2, 3]))
         except NoMatchError as exc:
-            return self._fail(res, "no_match", str(exc), wall0), log, None, frame
-        except NoGraspError as exc:
-            return self._fail(res, "no_grasp", str(exc), wall0), log, None, frame
-        except PerceptionError as exc:
-            return self._fail(res, "no_grasp", str(exc), wall0), log, None, frame
-        res.timings_s.update({f"perception_{k}": v for k, v in perception.timings.items()})
-        res.timings_s["perception_total"] = perception.perception_time
-        dex3 = perception.dex3
-        hand = dex3.hand
-        res.detected, res.hand = perception.detection.label, hand.value
-        note("perceive", {"object": res.detected, "hand": hand.value, "seconds": perception.perception_time,
-                          "timings": perception.timings})
+            raise StageFailed("no_match", str(exc)) from None
+        except PerceptionError as exc:  # NoGraspError included
+            raise StageFailed("no_grasp", str(exc)) from None
+        res.timings_s.update({f"perception_{k}": v for k, v in result.timings.items()})
+        res.timings_s["perception_total"] = result.perception_time
+        res.detected, res.hand = result.detection.label, result.dex3.hand.value
+        res.detected_target = self.judge.chose_target(result.selection.grasp.T_base_grasp, T_heading_pelvis,
+                                                      self.T_world_heading)
+        table = result.table.in_heading(T_heading_pelvis)
+        dh, de = self.judge.table_errors(table.height, table.edge_x)
+        res.table_height_error_cm, res.table_edge_error_cm = 100.0 * dh, 100.0 * de
+        self._set_table(result, T_heading_pelvis)
+        return Perceived(frame, result, T_heading_pelvis)
 
-        # goals in the heading frame (fixed in the world while the robot balances); the selected grasp is
-        # checked before anything moves, and the next-best one is taken when its grasp or pre-grasp has no
-        # collision-free whole-body solution
-        obs = plant.read()
-        loop.odometry.reset(obs)
-        T_heading_pelvis = loop.odometry.T_heading_pelvis(obs)
+    def choose(self, perceived: Perceived, res: GraspResult) -> GraspPlan:
+        """The best-ranked grasp whose grasp and pre-grasp have collision-free whole-body solutions, checked before
+        anything moves; the next-best one when not."""
+        obs = self.plant.read()
         t = time.perf_counter()
-        if PREGRASP_AVOIDS_OBJECT:
-            self.pregrasp_planner = self._object_aware_planner(perception, T_heading_pelvis)
-        choice = self._feasible_grasp(perception, palms, obs, T_heading_pelvis)
+        plan = self._feasible_grasp(perceived.result, obs, perceived.T_heading_pelvis)
         res.timings_s["ik_check"] = time.perf_counter() - t
-        if isinstance(choice, str):
-            return self._fail(res, "unreachable", choice + "; the robot did not move", wall0), log, perception, frame
-        dex3, T_grasp, T_pre, raised, pitch, res.grasp_candidates_tried = choice
-        hand = dex3.hand
-        res.hand = hand.value
-        res.pregrasp_required = bool(dex3.pregrasp_required)
-        res.grasp_raised_m = raised
-        res.grasp_pitch_deg = float(np.rad2deg(pitch))
-        res.grasp_pose_base = np.round(np.linalg.inv(T_heading_pelvis) @ T_grasp, 6).tolist()
-        object0 = self.object_pose()
+        if isinstance(plan, str):
+            raise StageFailed("unreachable", plan + "; the robot did not move")
+        res.hand = plan.hand.value
+        res.pregrasp_required = bool(plan.dex3.pregrasp_required)
+        res.grasp_raised_m, res.grasp_pitch_deg = plan.raised, float(np.rad2deg(plan.pitch))
+        res.grasp_candidates_tried = plan.candidates_tried
+        res.grasp_pose_base = np.round(np.linalg.inv(perceived.T_heading_pelvis) @ plan.T_grasp, 6).tolist()
+        self._plan = plan
+        return plan
 
-        def step(phase: str) -> LoopStep:
-            st = loop.step()
-            log.time.append(plant.time)
-            log.phase.append(PHASES.index(phase))
-            log.palm_world.append(plant.true_palm_pose(hand)[:3, 3].copy())
-            log.object_world.append(self.object_pose()[:3, 3].copy())
-            log.goal_error_estimated.append(st.goal_error_est)
-            log.closure.append(loop.hand_closure[hand])
-            if on_step is not None:
-                on_step(plant)
-            return st
-
-        def start(goal: np.ndarray, phase: str) -> bool:
-            t0 = time.perf_counter()
-            try:
-                loop.start(goal, hand)
-            except HeroError as exc:
-                self._fail(res, "unreachable", f"{phase}: {exc}", wall0)
-                return False
-            finally:
-                res.timings_s[f"plan_{phase}"] = time.perf_counter() - t0
-            return True
-
-        dt = plant.control_dt
-        # 1. pre-grasp, when the hand would otherwise sweep through the object
-        if dex3.pregrasp_required:
-            loop.planner = self.pregrasp_planner
-            try:
-                if not start(T_pre, "pregrasp"):
-                    return self._finish(res, wall0), log, perception, frame
-                for _ in range(int(cfg.pregrasp_timeout / dt)):
-                    st = step("pregrasp")
-                    if plant.fell():
-                        break
-                    if loop.reference_ended and st.goal_error_est <= cfg.pregrasp_tolerance:
-                        break
-            finally:
-                loop.planner = self.reach_planner
-            note("pregrasp", {"seconds": plant.time})
-        # 2. approach until the grasp trigger (|ΔE| ≤ δ at the end of the reference)
-        if not plant.fell():
-            if not start(T_grasp, "approach"):
-                return self._finish(res, wall0), log, perception, frame
-            triggered = False
-            n_stall = max(1, int(round(cfg.stall_seconds / dt)))
-            errors: deque[float] = deque(maxlen=n_stall + 1)  # the estimated goal error over the stall window
-            for _ in range(int(cfg.approach_timeout / dt)):
-                st = step("approach")
-                if plant.fell():
+    def pregrasp(self, plan: GraspPlan) -> None:
+        """Reach the pre-grasp, around the perceived object, until the palm settles there."""
+        cfg, dt = self.cfg, self.plant.control_dt
+        self.loop.planner = self.pregrasp_planner
+        try:
+            self._start(plan.T_pregrasp, "pregrasp", plan.hand)
+            self.loop.goal_source = self._goal_source("pregrasp")
+            for _ in range(int(cfg.pregrasp_timeout / dt)):
+                st = self._step("pregrasp")
+                if self.judge.fell():
+                    raise StageFailed("robot_fell", f"the robot fell at t = {self.plant.time:.2f} s")
+                if self.loop.reference_ended and st.goal_error_est <= cfg.pregrasp_tolerance:
                     break
+        finally:
+            self.loop.planner = self.reach_planner
+            self.loop.goal_source = None
+
+    def approach(self, res: GraspResult) -> ApproachResult:
+        """From the pre-grasp (or from where the hand is) to the grasp, until the grasp trigger: |ΔE| ≤ δ at the end
+        of the reference (the paper's), or a stalled approach near the grasp (ours)."""
+        cfg, dt, plan = self.cfg, self.plant.control_dt, self._plan
+        self._start(plan.T_grasp, "approach", plan.hand)
+        self.loop.goal_source = self._goal_source("approach")
+        n_stall = max(1, int(round(cfg.stall_seconds / dt)))
+        errors: deque[float] = deque(maxlen=n_stall + 1)  # the estimated goal error over the stall window
+        trigger = None
+        try:
+            for _ in range(int(cfg.approach_timeout / dt)):
+                st = self._step("approach")
+                if self.judge.fell():
+                    raise StageFailed("robot_fell", f"the robot fell at t = {self.plant.time:.2f} s")
                 if st.grasp_triggered:
-                    triggered, res.grasp_trigger = True, "delta"
+                    trigger = "delta"
                     break
                 errors.append(st.goal_error_est)
-                if (cfg.stall_trigger_distance is not None and loop.reference_ended
+                if (cfg.stall_trigger_distance is not None and self.loop.reference_ended
                         and len(errors) > n_stall and errors[-1] <= cfg.stall_trigger_distance
                         and errors[0] - errors[-1] < cfg.stall_progress):
-                    triggered, res.grasp_trigger = True, "stall"
+                    trigger = "stall"
                     break
-            if not triggered and not plant.fell():
-                err = float(log.goal_error_estimated[-1]) if log.goal_error_estimated else float("nan")
-                self._fail(res, "not_reached", f"the palm never came within δ = {100 * cfg.loop.grasp_threshold:.1f} cm "
-                                               f"of the grasp in {cfg.approach_timeout:.0f} s (last estimate {100 * err:.1f} cm)", wall0)
-        if res.failure_reason is None and not plant.fell():
-            T_palm = plant.true_palm_pose(hand)
-            res.translation_error_cm = 100.0 * float(np.linalg.norm(T_palm[:3, 3] - T_grasp[:3, 3]))
-            res.rotation_error_deg = float(np.rad2deg(rotation_angle(T_grasp[:3, :3].T @ T_palm[:3, :3])))
-            note("approach", {"seconds": plant.time, "translation_error_cm": res.translation_error_cm,
-                              "trigger": res.grasp_trigger})
-            knocked = self._knocked(object0)
-            # 3. close the fingers while holding the grasp
-            n_close = max(1, int(cfg.close_seconds / dt))
-            closer = FingerCloser(hand, dex3.closure, max(1, int(0.75 * n_close)), cfg.fingers)
-            q_fingers = st.obs.q_hands[hand]
-            for _ in range(n_close):
-                loop.hand_closure[hand] = closer.next(q_fingers)
-                q_fingers = step("close").obs.q_hands[hand]
-                if plant.fell():
-                    break
-            # 4. lift straight up, against self-collision only (the reach planner is back after the hold)
-            if not plant.fell():
-                loop.planner = self.lift_planner
-                ok = False
-                # the full lift first; a lower one when the arm cannot rise that far without collision
-                # (or one moved outwards, which takes the upper arm off the torso)
-                for outward, fraction in itertools.product(LIFT_OUTWARD, LIFT_FRACTIONS):
-                    T_lift = T_grasp.copy()
-                    T_lift[2, 3] += fraction * cfg.lift_height
-                    T_lift[1, 3] += outward * hand.sign
-                    ok = start(T_lift, "lift")
-                    if ok:
-                        res.failure_reason, res.failure_detail = None, ""  # a lower lift succeeded
-                        res.lift_planned_m = fraction * cfg.lift_height
-                        break
-                if ok:
-                    n_lift = len(loop.trajectory) + int(cfg.lift_settle_seconds / dt)
-                    for _ in range(n_lift):
-                        loop.hand_closure[hand] = closer.next(q_fingers, follow=True)
-                        q_fingers = step("lift").obs.q_hands[hand]
-                        if plant.fell():
-                            break
-                    # 5. hold
-                    z0 = object0[2, 3]
-                    lifts, touching = [], []
-                    for _ in range(int(cfg.hold_seconds / dt)):
-                        loop.hand_closure[hand] = closer.next(q_fingers, follow=True)
-                        q_fingers = step("hold").obs.q_hands[hand]
-                        lifts.append(self.object_pose()[2, 3] - z0)
-                        touching.append(self._in_hand(hand))
-                        if plant.fell():
-                            break
-                    if lifts:
-                        res.object_lift_m = float(lifts[-1])
-                        res.min_hold_lift_m = float(min(lifts))
-                        res.hold_in_hand_fraction = float(np.mean(touching))
-                    note("hold", {"seconds": plant.time, "object_lift_m": res.object_lift_m})
-                    if not plant.fell():
-                        # success (issue 3): ends ≥ 5 cm up, and in the hand (touching it) through the hold
-                        held = bool(touching) and all(touching)
-                        if held and res.object_lift_m >= cfg.success_lift:
-                            res.success = True
-                        elif knocked:
-                            self._fail(res, "knocked_over", knocked, wall0)
-                        else:
-                            self._fail(res, "slipped", f"the object ended {100 * (res.object_lift_m or 0):.1f} cm above "
-                                                       f"its start and touched the hand in "
-                                                       f"{100 * (res.hold_in_hand_fraction or 0):.0f} % of the hold "
-                                                       f"(success: ≥ {100 * cfg.success_lift:.0f} cm at the end, in "
-                                                       f"the hand throughout)", wall0)
-        loop.planner = self.reach_planner
-        if plant.fell():
-            res.success = False
-            self._fail(res, "robot_fell", f"the robot fell at t = {plant.time:.2f} s", wall0, override=True)
-        return self._finish(res, wall0), log, perception, frame
+        finally:
+            self.loop.goal_source = None
+        if trigger is None:
+            err = self.log.goal_error_estimated[-1] if self.log.goal_error_estimated else float("nan")
+            raise StageFailed("not_reached", f"the palm never came within δ = {100 * cfg.loop.grasp_threshold:.1f} cm "
+                                             f"of the grasp in {cfg.approach_timeout:.0f} s (last estimate {100 * err:.1f} cm)")
+        plan = self._plan  # visual replanning may have moved the goal
+        te, re = self.judge.palm_error(plan.hand, self.loop.T_heading_target, self.T_world_heading)
+        return ApproachResult(trigger, 100.0 * te, float(np.rad2deg(re)))
 
-    def _feasible_grasp(self, perception: PerceptionResult, palms: dict, obs, T_heading_pelvis: np.ndarray):
-        """(Dex-3 grasp, T_heading_grasp, T_heading_pregrasp, raise, extra pitch, candidates tried) of the
-        best-ranked grasp whose grasp and pre-grasp have collision-free IK solutions, or why none has. The hand
-        on the object's side is tried first, then the other one (``OTHER_HAND_FALLBACK``), then both without a
-        pre-grasp (``DIRECT_APPROACH_FALLBACK``)."""
+    def close(self) -> FingerCloser:
+        """Close the fingers (stopping at contact) while the palm holds the grasp."""
+        cfg, plan = self.cfg, self._plan
+        n_close = max(1, int(cfg.close_seconds / self.plant.control_dt))
+        closer = FingerCloser(plan.hand, plan.dex3.closure, max(1, int(0.75 * n_close)), cfg.fingers)
+        q_fingers = self.plant.read().q_hands[plan.hand]
+        for _ in range(n_close):
+            self.loop.hand_closure[plan.hand] = closer.next(q_fingers)
+            q_fingers = self._step("close").obs.q_hands[plan.hand]
+            if self.judge.fell():
+                raise StageFailed("robot_fell", f"the robot fell at t = {self.plant.time:.2f} s")
+        return closer
+
+    def lift(self, closer: FingerCloser) -> float:
+        """Lift the palm straight up (planned against self-collision only): the full lift first, a lower one or one
+        moved outwards (which takes the upper arm off the torso) when the arm cannot rise that far. Returns the
+        planned lift (m)."""
+        cfg, s, plan = self.cfg, self.cfg.strategy, self._plan
+        self.loop.planner = self.lift_planner
+        T_held = self.loop.T_heading_target
+        lifted = None
+        why = ""
+        for outward, fraction in itertools.product(s.lift_outward, s.lift_fractions):
+            T_lift = T_held.copy()
+            T_lift[2, 3] += fraction * cfg.lift_height
+            T_lift[1, 3] += outward * plan.hand.sign
+            try:
+                self._start(T_lift, "lift", plan.hand)
+            except StageFailed as f:
+                why = f.detail
+                continue
+            lifted = fraction * cfg.lift_height
+            break
+        if lifted is None:
+            raise StageFailed("unreachable", why)
+        q_fingers = self.plant.read().q_hands[plan.hand]
+        for _ in range(len(self.loop.trajectory) + int(cfg.lift_settle_seconds / self.plant.control_dt)):
+            self.loop.hand_closure[plan.hand] = closer.next(q_fingers, follow=True)
+            q_fingers = self._step("lift").obs.q_hands[plan.hand]
+            if self.judge.fell():
+                raise StageFailed("robot_fell", f"the robot fell at t = {self.plant.time:.2f} s")
+        return lifted
+
+    def hold(self, closer: FingerCloser, object0: np.ndarray) -> HoldResult:
+        """Hold the object up while the judge watches its height and whether it touches the hand."""
+        cfg, plan = self.cfg, self._plan
+        z0 = object0[2, 3]
+        lifts, touching = [], []
+        q_fingers = self.plant.read().q_hands[plan.hand]
+        for _ in range(max(1, int(cfg.hold_seconds / self.plant.control_dt))):
+            self.loop.hand_closure[plan.hand] = closer.next(q_fingers, follow=True)
+            q_fingers = self._step("hold").obs.q_hands[plan.hand]
+            lifts.append(self.judge.object_pose()[2, 3] - z0)
+            touching.append(self.judge.in_hand(plan.hand))
+            if self.judge.fell():
+                raise StageFailed("robot_fell", f"the robot fell at t = {self.plant.time:.2f} s")
+        return HoldResult(float(lifts[-1]), float(min(lifts)), float(np.mean(touching)))
+
+    def _judge_hold(self, res: GraspResult, hold: HoldResult, knocked: str) -> None:
+        """Success: the object ends ≥ ``success_lift`` up, and in the hand (touching it) through the hold."""
+        cfg = self.cfg
+        if hold.in_hand_fraction == 1.0 and hold.object_lift >= cfg.success_lift:
+            res.success = True
+        elif knocked:
+            raise StageFailed("knocked_over", knocked)
+        else:
+            raise StageFailed("slipped", f"the object ended {100 * hold.object_lift:.1f} cm above its start and touched "
+                                         f"the hand in {100 * hold.in_hand_fraction:.0f} % of the hold (success: "
+                                         f"≥ {100 * cfg.success_lift:.0f} cm at the end, in the hand throughout)")
+
+    # ------------------------------------------------------------------ control steps
+    def _step(self, phase: str) -> LoopStep:
+        st = self.loop.step()
+        if self.mover is not None:
+            self.mover.step()
+        log, hand = self.log, self._plan.hand
+        log.time.append(self.plant.time)
+        log.phase.append(PHASES.index(phase))
+        log.palm_world.append(self.judge.palm_position(hand))
+        log.object_world.append(self.judge.object_pose()[:3, 3].copy())
+        log.goal_error_estimated.append(st.goal_error_est)
+        log.closure.append(self.loop.hand_closure[hand])
+        if self.on_step is not None:
+            self.on_step(self.plant)
+        return st
+
+    def _start(self, goal: np.ndarray, phase: str, hand: Hand) -> None:
+        t0 = time.perf_counter()
+        try:
+            self.loop.start(goal, hand)
+        except HeroError as exc:
+            raise StageFailed("unreachable", f"{phase}: {exc}") from None
+        finally:
+            key = f"plan_{phase}"
+            self._timings[key] = self._timings.get(key, 0.0) + time.perf_counter() - t0
+
+    def _palms(self, obs: Proprioception) -> dict[Hand, np.ndarray]:
+        return {h: self.kinematics.T_pelvis_palm(h, obs.q)[:3, 3] for h in Hand}
+
+    # ------------------------------------------------------------------ the world as perceived
+    def _set_table(self, result: PerceptionResult, T_heading_pelvis: np.ndarray) -> None:
+        """The planners' collision worlds from perception: the table box from depth, and for the way to the
+        pre-grasp the object's depth points as columns on the table."""
+        table = result.table.in_heading(T_heading_pelvis)
+        box = table.box()
+        self.reach_planner = ReferencePlanner(CollisionWorld(boxes=(box,), config=self.collision_config),
+                                              self.planner_config)
+        self.loop.planner = self.reach_planner
+        s = self.cfg.strategy
+        if s.pregrasp_avoids_object:
+            pts = result.object_cloud.points @ T_heading_pelvis[:3, :3].T + T_heading_pelvis[:3, 3]
+            columns = column_boxes(pts, table.height, s.object_column_cell, margin=s.object_column_margin)
+            self.pregrasp_planner = ReferencePlanner(
+                CollisionWorld(boxes=(box, *columns), config=self.collision_config), self.planner_config)
+        else:
+            self.pregrasp_planner = self.reach_planner
+
+    def _goal_source(self, phase: str) -> Callable[[Proprioception], np.ndarray | None] | None:
+        """Visual replanning: perceive again; when the object's points moved, choose the grasp anew for the same hand
+        and give the loop the new goal of this phase (the pre-grasp or the grasp)."""
+        if not self.cfg.strategy.replan_perception:
+            return None
+
+        def source(obs: Proprioception) -> np.ndarray | None:
+            plan = self._plan
+            frame = capture_frame(self.plant, self.camera_belief)
+            T_heading_pelvis = self.loop.odometry.T_heading_pelvis(obs)
+            try:
+                result = self.pipeline.run(frame, self.query, palm_positions_base=self._palms(obs),
+                                           floor_height=-float(T_heading_pelvis[2, 3]))
+            except PerceptionError:
+                return None  # nothing better seen (the hand may hide the object): keep the goal
+            centroid = T_heading_pelvis[:3, :3] @ result.geometry.centroid + T_heading_pelvis[:3, 3]
+            if np.linalg.norm(centroid[:2] - plan.object_centroid[:2]) < self.cfg.strategy.moved_threshold:
+                return None
+            found = self._feasible_for_hand(result, self._retarget(result, plan.hand, obs), obs, T_heading_pelvis,
+                                            [], direct=not plan.dex3.pregrasp_required)
+            if isinstance(found, int):
+                return None
+            self._plan = replace(found, candidates_tried=plan.candidates_tried)
+            self._retargets += 1
+            return found.T_pregrasp if phase == "pregrasp" else found.T_grasp
+
+        return source
+
+    # ------------------------------------------------------------------ making a grasp reachable
+    def _retarget(self, result: PerceptionResult, hand: Hand, obs: Proprioception) -> Dex3Grasp:
+        if hand is result.dex3.hand:
+            return result.dex3
+        sel = select_grasp(list(result.grasps), result.geometry, hand, self._palms(obs)[hand], self.pipeline.selection)
+        return retarget_to_dex3(sel.grasp, hand, self._palms(obs)[hand], self.pipeline.retarget)
+
+    def _feasible_grasp(self, result: PerceptionResult, obs: Proprioception,
+                        T_heading_pelvis: np.ndarray) -> GraspPlan | str:
+        """The first feasible grasp: the hand on the object's side first, then the other one
+        (``other_hand_fallback``), then both without a pre-grasp (``direct_approach_fallback``); or why none is."""
+        s = self.cfg.strategy
         why: list[str] = []
-        first = perception.dex3.hand
-        hands = (first, first.other) if OTHER_HAND_FALLBACK else (first,)
+        first = result.dex3.hand
+        hands = (first, first.other) if s.other_hand_fallback else (first,)
         tried = 0
-        for direct, hand in itertools.product((False, True) if DIRECT_APPROACH_FALLBACK else (False,), hands):
-            if hand is first:
-                dex3 = perception.dex3
-            else:
-                try:
-                    sel = select_grasp(list(perception.grasps), perception.geometry, hand, palms[hand],
-                                       self.pipeline.selection)
-                except NoGraspError as exc:
-                    why.append(f"{hand.value} hand: {exc}")
-                    continue
-                dex3 = retarget_to_dex3(sel.grasp, hand, palms[hand], self.pipeline.retarget)
-            found = self._feasible_for_hand(perception, dex3, palms, obs, T_heading_pelvis, why, direct)
+        for direct, hand in itertools.product((False, True) if s.direct_approach_fallback else (False,), hands):
+            try:
+                dex3 = self._retarget(result, hand, obs)
+            except NoGraspError as exc:
+                why.append(f"{hand.value} hand: {exc}")
+                continue
+            found = self._feasible_for_hand(result, dex3, obs, T_heading_pelvis, why, direct)
             if not isinstance(found, int):
-                dex3, T_grasp, T_pre, raised, pitch, k = found
-                return dex3, T_grasp, T_pre, raised, pitch, tried + k
+                return replace(found, candidates_tried=tried + found.candidates_tried)
             tried += found
         return "no selected grasp is reachable without collision (" + "; ".join(why) + ")"
 
-    def _feasible_for_hand(self, perception: PerceptionResult, dex3, palms: dict, obs, T_heading_pelvis: np.ndarray,
-                           why: list[str], direct: bool = False):
-        """The first feasible grasp for ``dex3``'s hand, starting with ``dex3`` and going down the selection's
-        ranking, as in :meth:`_feasible_grasp`; else the number of candidates tried (reasons added to ``why``).
-        ``direct``: without a pre-grasp."""
-        pipe, grasps, geometry = self.pipeline, list(perception.grasps), perception.geometry
+    def _feasible_for_hand(self, result: PerceptionResult, dex3: Dex3Grasp, obs: Proprioception,
+                           T_heading_pelvis: np.ndarray, why: list[str], direct: bool = False) -> GraspPlan | int:
+        """The first feasible grasp for ``dex3``'s hand, starting with ``dex3`` and going down the selection's ranking;
+        else the number of candidates tried (reasons added to ``why``). ``direct``: without a pre-grasp."""
+        s, pipe = self.cfg.strategy, self.pipeline
+        grasps, geometry = list(result.grasps), result.geometry
+        palm = self._palms(obs)[dex3.hand]
+        centroid = T_heading_pelvis[:3, :3] @ geometry.centroid + T_heading_pelvis[:3, 3]
         tag = f"{dex3.hand.value} hand{' (no pre-grasp)' if direct else ''}, grasp"
         k, selected = 0, dex3.grasp
-        for k in range(MAX_GRASP_CANDIDATES):
+        for k in range(s.max_candidates):
             if k > 0:
                 grasps = [g for g in grasps if g is not selected]
                 try:
-                    sel = select_grasp(grasps, geometry, dex3.hand, palms[dex3.hand], pipe.selection)
+                    sel = select_grasp(grasps, geometry, dex3.hand, palm, pipe.selection)
                 except NoGraspError:
                     return k  # the ranking is exhausted: k candidates were tried
-                dex3 = retarget_to_dex3(sel.grasp, dex3.hand, palms[dex3.hand], pipe.retarget)
+                dex3 = retarget_to_dex3(sel.grasp, dex3.hand, palm, pipe.retarget)
             selected = dex3.grasp  # as proposed (a steeper approach to it is a new Grasp)
             T_grasp = T_heading_pelvis @ dex3.T_base_palm
-            T_pre = T_heading_pelvis @ dex3.T_base_pregrasp
             quick = quick_reachability(dex3.hand, T_grasp)  # batched relaxed solve: a fast, sure "no"
             if not quick.reachable:
                 why.append(f"{tag} {k + 1}: {quick.reason}")
                 continue
-            dex3, T_grasp, pitch, sol = self._steeper_if_near_table(dex3, T_grasp, palms, obs, T_heading_pelvis,
+            dex3, T_grasp, pitch, sol = self._steeper_if_near_table(dex3, T_grasp, palm, obs, T_heading_pelvis,
                                                                     geometry.up)
             sol, raised = self._clear_of_table(T_grasp, dex3.hand, obs, T_heading_pelvis, 0.5 * geometry.height, sol)
             if not sol.success or self._in_collision(sol):
@@ -489,7 +691,7 @@ class GraspEpisode:
             if dex3.pregrasp_required:
                 # the full back-off first, then nearer the grasp (a table edge or the body can be in the way)
                 world = self.pregrasp_planner.world
-                for fraction in PREGRASP_FRACTIONS:
+                for fraction in s.pregrasp_fractions:
                     T_try = T_pre.copy()
                     T_try[:3, 3] = T_grasp[:3, 3] + fraction * (T_pre[:3, 3] - T_grasp[:3, 3])
                     pre = self._solve(T_try, dex3.hand, obs, T_heading_pelvis, world)
@@ -499,53 +701,45 @@ class GraspEpisode:
                 else:
                     why.append(f"{tag} {k + 1}: the pre-grasp has no collision-free IK solution")
                     continue
-            return dex3, T_grasp, T_pre, raised, pitch, k + 1
+            return GraspPlan(dex3, T_grasp, T_pre, raised, pitch, k + 1, centroid)
         return k + 1
 
-    def _object_aware_planner(self, perception: PerceptionResult, T_heading_pelvis: np.ndarray) -> ReferencePlanner:
-        """The reach planner's world plus the perceived object (its depth points as columns on the table)."""
-        pts = perception.object_cloud.points @ T_heading_pelvis[:3, :3].T + T_heading_pelvis[:3, 3]
-        boxes = column_boxes(pts, self.setup.table.height, OBJECT_COLUMN_CELL, margin=OBJECT_COLUMN_MARGIN)
-        world = CollisionWorld(tables=(self.setup.table,), boxes=boxes, config=self.reach_planner.world.config)
-        return ReferencePlanner(world, self.reach_planner.config)
-
-    def _in_collision(self, sol, world: CollisionWorld | None = None) -> bool:
+    def _in_collision(self, sol: IkSolution, world: CollisionWorld | None = None) -> bool:
         return (world or self.reach_planner.world).in_collision(sol.q_body, sol.T_heading_pelvis)
 
-    def _solve(self, T_grasp: np.ndarray, hand: Hand, obs, T_heading_pelvis: np.ndarray,
-               world: CollisionWorld | None = None):
+    def _solve(self, T_grasp: np.ndarray, hand: Hand, obs: Proprioception, T_heading_pelvis: np.ndarray,
+               world: CollisionWorld | None = None) -> IkSolution:
         """Whole-body IK for a palm goal, free of collision in ``world`` (default: the reach planner's)."""
         return self.loop.ik.solve(T_grasp, hand, obs.q, T_heading_pelvis, waist=self.cfg.loop.waist,
                                   accept=lambda s: not self._in_collision(s, world))
 
-    def _table_rise(self, sol) -> float:
+    def _table_rise(self, sol: IkSolution) -> float:
         """How far (m) the hand of an IK solution must rise to keep its clearance from the obstacles (0: clear)."""
         hits = [h for h in self.reach_planner.world.contacts(sol.q_body, sol.T_heading_pelvis)
                 if h.geom1.startswith("obstacle") or h.geom2.startswith("obstacle")]
-        return max(h.clearance - h.distance for h in hits) + GRASP_RAISE_MARGIN if hits else 0.0
+        return max(h.clearance - h.distance for h in hits) + self.cfg.strategy.raise_margin if hits else 0.0
 
-    def _steeper_if_near_table(self, dex3, T_grasp: np.ndarray, palms: dict, obs, T_heading_pelvis: np.ndarray,
-                               up_base: np.ndarray):
-        """(Dex-3 grasp, T_heading_grasp, extra pitch in rad, its IK solution): the grasp as selected when its
-        hand clears the table, else the first of ``GRASP_PITCHES`` steeper approaches to the same contacts whose
-        does."""
+    def _steeper_if_near_table(self, dex3: Dex3Grasp, T_grasp: np.ndarray, palm: np.ndarray, obs: Proprioception,
+                               T_heading_pelvis: np.ndarray, up_base: np.ndarray
+                               ) -> tuple[Dex3Grasp, np.ndarray, float, IkSolution]:
+        """(Dex-3 grasp, T_heading_grasp, extra pitch in rad, its IK solution): the grasp as selected when its hand
+        clears the table, else the first steeper approach to the same contacts whose hand does."""
         sol = self._solve(T_grasp, dex3.hand, obs, T_heading_pelvis)
         if not sol.success or self._table_rise(sol) == 0.0:
             return dex3, T_grasp, 0.0, sol
-        for pitch in GRASP_PITCHES:
-            d = retarget_to_dex3(dex3.grasp.pitched_down(pitch, up_base), dex3.hand, palms[dex3.hand],
-                                 self.pipeline.retarget)
+        for pitch in self.cfg.strategy.pitches:
+            d = retarget_to_dex3(dex3.grasp.pitched_down(pitch, up_base), dex3.hand, palm, self.pipeline.retarget)
             T = T_heading_pelvis @ d.T_base_palm
             s = self._solve(T, d.hand, obs, T_heading_pelvis)
             if s.success and not self._in_collision(s) and self._table_rise(s) == 0.0:
                 return d, T, pitch, s
         return dex3, T_grasp, 0.0, sol
 
-    def _clear_of_table(self, T_grasp: np.ndarray, hand: Hand, obs, T_heading_pelvis: np.ndarray, max_raise: float,
-                        first=None):
-        """(IK solution, height in m to raise the palm by) so that the hand keeps its clearance from the
-        obstacles at the grasp; the raise is capped at ``max_raise``. ``first``: the solution at ``T_grasp``
-        when the caller has it (the IK is deterministic)."""
+    def _clear_of_table(self, T_grasp: np.ndarray, hand: Hand, obs: Proprioception, T_heading_pelvis: np.ndarray,
+                        max_raise: float, first: IkSolution | None = None) -> tuple[IkSolution, float]:
+        """(IK solution, height in m to raise the palm by) so that the hand keeps its clearance from the obstacles at
+        the grasp; the raise is capped at ``max_raise``. ``first``: the solution at ``T_grasp`` when the caller has
+        it (the IK is deterministic)."""
         raised = 0.0
         T = T_grasp.copy()
         for i in range(5):
@@ -553,47 +747,8 @@ class GraspEpisode:
             if not sol.success:
                 return sol, raised
             need = self._table_rise(sol)
-            if need == 0.0:
-                return sol, raised
-            if raised + need > max_raise:
+            if need == 0.0 or raised + need > max_raise:
                 return sol, raised
             raised += need
             T[2, 3] += need
         return sol, raised
-
-    # ------------------------------------------------------------------ judging
-    def _in_hand(self, hand: Hand) -> bool:
-        """Whether the target touches the hand (palm, fingers) now (judging only: simulator contacts)."""
-        d = self.plant.data
-        bodies = d.contact.geom[: d.ncon]
-        if not len(bodies):
-            return False
-        b = self.plant.model.geom_bodyid[bodies]
-        other = np.where(b[:, 0] == self._object_body, b[:, 1], np.where(b[:, 1] == self._object_body, b[:, 0], -1))
-        return bool(np.isin(other, self._hand_bodies[hand]).any())
-
-    def _knocked(self, object0: np.ndarray) -> str:
-        """Why the object counts as knocked over before the hand closed, or ''."""
-        T = self.object_pose()
-        shift = float(np.linalg.norm(T[:2, 3] - object0[:2, 3]))
-        tilt = float(np.arccos(np.clip(T[:3, 2] @ object0[:3, 2], -1.0, 1.0)))  # of its up axis
-        if self._round:
-            tilt = 0.0  # a sphere that rolls has not fallen over
-        if shift > self.cfg.knock_over_shift or tilt > self.cfg.knock_over_tilt:
-            return (f"the object moved {100 * shift:.1f} cm and tilted {np.rad2deg(tilt):.0f}° before the hand "
-                    f"closed")
-        return ""
-
-    def _fail(self, res: GraspResult, reason: str, detail: str, wall0: float, override: bool = False) -> GraspResult:
-        if reason not in FAILURES:
-            raise ValueError(f"unknown failure reason {reason!r}")
-        if res.failure_reason is None or override:
-            res.failure_reason, res.failure_detail = reason, detail
-        res.success = False
-        return self._finish(res, wall0)
-
-    def _finish(self, res: GraspResult, wall0: float) -> GraspResult:
-        res.fell = self.plant.fell()
-        res.timings_s["episode_wall"] = time.perf_counter() - wall0
-        res.timings_s["simulated"] = self.plant.time
-        return res

@@ -1,6 +1,9 @@
 """One reach episode in simulation: the HERO loop drives the plant toward a palm goal fixed in the world.
 
-Judging uses the simulator's true palm pose; the controllers see only encoders, IMU and the estimators.
+The robot side — estimators, IK, planner, tracker, loop — sees only the encoders and the IMU; by default its
+palm estimate is analytical FK and its base odometry analytical leg odometry with the IMU's tilt, anchored from the
+encoders at the start. The judge (``tasks.judging``) places the goal in the true heading frame and measures the
+true palm against it.
 """
 
 from __future__ import annotations
@@ -13,10 +16,11 @@ import numpy as np
 from hero.control.loop import HeroLoop, LoopConfig
 from hero.control.registry import make_tracker
 from hero.errors import InvalidInputError
-from hero.estimation import AnalyticalEndEffector, BaseOdometry, EndEffectorEstimator, GroundTruthOdometry, LegOdometry
+from hero.estimation import AnalyticalEndEffector, BaseOdometry, EndEffectorEstimator, LegOdometry
 from hero.estimation.learned import load_learned_end_effector, load_learned_odometry
-from hero.estimation.oracle import MocapEndEffector, MocapOdometry
-from hero.geometry import make_pose, pose_error
+from hero.estimation.odometry import standing_pelvis_estimate
+from hero.estimation.oracle import GroundTruthOdometry, MocapEndEffector, MocapOdometry
+from hero.geometry import make_pose
 from hero.kinematics.fk import Kinematics
 from hero.kinematics.ik import IkConfig, ReachIK, target_rotation
 from hero.planning.collision import CollisionConfig, CollisionWorld
@@ -24,15 +28,18 @@ from hero.planning.planner import PlannerConfig, ReferencePlanner
 from hero.robot.g1 import Hand, UPPER_BODY_SLICE
 from hero.sim import Plant, PlantConfig, PushConfig, SceneConfig, TableConfig
 from hero.sim.mocap import Mocap, MocapConfig
+from hero.sim.imu import ImuConfig
 from hero.sim.twin import DigitalTwin, resolve_seed
+from hero.tasks.judging import ReachJudge
 
 FRAMES = ("heading", "pelvis", "world")
 # Where the loop's palm estimate f_EE comes from: analytical FK, learned η (a `hero train` folder), or the
 # MOCAP oracle (paper Table 4).
 EE_ESTIMATORS = ("analytical", "learned", "mocap")
-# Where its base odometry comes from: the simulator's state, analytical leg odometry, learned ξ (paper; ours with
-# the IMU's gravity direction, with both legs, or with both), or the MOCAP oracle.
-ODOMETRIES = ("ground_truth", "leg_fk", "learned", "learned_imu", "learned_legs", "learned_legs_imu", "mocap")
+# Where its base odometry comes from: analytical leg odometry, learned ξ (paper; ours with the IMU's gravity
+# direction, with both legs, or with both), or an oracle: the MOCAP system or the simulator's true pelvis.
+ODOMETRIES = ("leg_fk", "learned", "learned_imu", "learned_legs", "learned_legs_imu", "mocap", "ground_truth")
+ORACLE_ESTIMATORS = ("mocap", "ground_truth")  # privileged: every result that uses one says so
 # the learned odometries and the ξ variant each loads (estimation.learned.load_learned_odometry keywords)
 LEARNED_ODOMETRY_VARIANTS: dict[str, dict[str, bool]] = {
     "learned": {}, "learned_imu": {"imu": True}, "learned_legs": {"both_legs": True},
@@ -56,7 +63,7 @@ class ReachConfig:
     seconds: float = 14.0
     pad_horizon: bool = False  # benchmark horizon: max(seconds, reach + hold + 6 s) (facts §7 "Closed loop")
     loop: LoopConfig = field(default_factory=LoopConfig)
-    odometry: str = "ground_truth"  # one of ODOMETRIES
+    odometry: str = "leg_fk"  # one of ODOMETRIES
     ee: str = "analytical"  # one of EE_ESTIMATORS
     models: str | None = None  # the `hero train` folder the learned estimators load
     robot: str | None = None  # None: the nominal simulation; a twin name ('twin-a', …, sim.twin): the digital twin
@@ -123,44 +130,60 @@ class ReachLog:
         np.savez_compressed(path, **arrays)
 
 
-def goal_in_world(cfg: ReachConfig, T_world_pelvis0: np.ndarray) -> np.ndarray:
-    """The goal pose in the world (== heading frame at t = 0)."""
-    R = target_rotation(cfg.hand, *cfg.rpy)
-    T = make_pose(R, cfg.position)
+def goal_pose(cfg: ReachConfig) -> np.ndarray:
+    """The goal as given: position and roll/pitch/yaw in ``cfg.frame``."""
+    return make_pose(target_rotation(cfg.hand, *cfg.rpy), cfg.position)
+
+
+def robot_goal(cfg: ReachConfig, T_heading_pelvis0: np.ndarray, judge: ReachJudge | None = None) -> np.ndarray:
+    """The goal in the robot's heading frame: as given ("heading"), from its own estimate of the start pelvis
+    ("pelvis"), or — for a goal in the simulator's world — converted by the simulator's operator (``judge``)."""
+    T = goal_pose(cfg)
     if cfg.frame == "pelvis":
-        return T_world_pelvis0 @ T
+        return T_heading_pelvis0 @ T
+    if cfg.frame == "world":
+        if judge is None:
+            raise InvalidInputError("a goal in the simulator's world frame needs the simulator to convert it")
+        return judge.heading_goal_of_world_goal(T)
     return T
 
 
-SENSOR_NOISE = dict(joint_pos_noise=0.002, joint_vel_noise=0.02, gyro_noise=0.01, imu_tilt_noise=0.002)
+# --noise: encoder noise and the realistic IMU (sim.imu) on top of whatever robot is simulated
+SENSOR_NOISE = dict(joint_pos_noise=0.002, joint_vel_noise=0.02, imu=ImuConfig())
 
 
-def make_estimators(plant: Plant, ee: str, odometry: str, kinematics: Kinematics, models: str | None = None,
-                    mocap_seed: int = 0) -> tuple[EndEffectorEstimator, BaseOdometry]:
-    """The loop's palm estimate and base odometry by name (EE_ESTIMATORS, ODOMETRIES). Odometries start from
-    the plant's pelvis pose at this moment (world == heading frame at the start of a run)."""
-    T0 = plant.true_pelvis_pose()
-    mocap = Mocap(plant, MocapConfig(seed=mocap_seed)) if "mocap" in (ee, odometry) else None
+def make_estimators(robot, ee: str, odometry: str, kinematics: Kinematics, models: str | None = None,
+                    mocap: Mocap | None = None, truth=None) -> tuple[EndEffectorEstimator, BaseOdometry]:
+    """The loop's palm estimate and base odometry by name (EE_ESTIMATORS, ODOMETRIES). Every odometry is anchored
+    at the standing estimate from the encoders now. The oracles need the simulator: ``mocap`` (a ``Mocap``) and
+    ``truth`` (the plant's ``privileged`` state) for ``ground_truth``."""
     if ee == "analytical":
         ee_est: EndEffectorEstimator = AnalyticalEndEffector(kinematics)
     elif ee == "learned":
         ee_est = load_learned_end_effector(_models(models), kinematics)
     elif ee == "mocap":
-        ee_est = MocapEndEffector(mocap)
+        ee_est = MocapEndEffector(_oracle(mocap, "mocap"))
     else:
         raise InvalidInputError(f"the EE estimator must be one of {EE_ESTIMATORS}, got {ee!r}")
-    if odometry == "ground_truth":
-        odo: BaseOdometry = GroundTruthOdometry(plant)
-    elif odometry == "leg_fk":
-        odo = LegOdometry(kinematics, T0)
+    T0 = standing_pelvis_estimate(kinematics, robot.read())
+    if odometry == "leg_fk":
+        odo: BaseOdometry = LegOdometry(kinematics, T0)
     elif odometry in LEARNED_ODOMETRY_VARIANTS:
         odo = load_learned_odometry(_models(models), kinematics, T_heading_pelvis0=T0,
                                     **LEARNED_ODOMETRY_VARIANTS[odometry])
     elif odometry == "mocap":
-        odo = MocapOdometry(mocap, T0)
+        odo = MocapOdometry(_oracle(mocap, "mocap"), kinematics, T0)
+    elif odometry == "ground_truth":
+        odo = GroundTruthOdometry(_oracle(truth, "ground_truth"))
     else:
         raise InvalidInputError(f"odometry must be one of {ODOMETRIES}, got {odometry!r}")
     return ee_est, odo
+
+
+def _oracle(source, name: str):
+    if source is None:
+        raise InvalidInputError(f"the {name} oracle exists in simulation only")
+    return source
 
 
 def _models(models: str | None) -> str:
@@ -169,21 +192,24 @@ def _models(models: str | None) -> str:
     return models
 
 
-def make_hero_loop(plant: Plant, controller: str, tables: tuple[TableConfig, ...], loop: LoopConfig,
-                   odometry: str = "ground_truth", kinematics: Kinematics | None = None,
+def make_hero_loop(robot, controller: str, tables: tuple[TableConfig, ...], loop: LoopConfig,
+                   odometry: str = "leg_fk", kinematics: Kinematics | None = None,
                    collision: CollisionConfig | None = None, ee: str = "analytical", models: str | None = None,
                    mocap_seed: int = 0, planner: PlannerConfig | None = None, ik: IkConfig | None = None) -> HeroLoop:
-    """The HERO loop on a plant: the named EE estimator and odometry, reach IK (``ik``'s settings), a planner
-    (``planner``'s limits) whose collision world holds ``tables``, and the named tracker."""
+    """The HERO loop on a robot: the named EE estimator and odometry, reach IK (``ik``'s settings), a planner
+    (``planner``'s limits) whose collision world holds ``tables``, and the named tracker. On a simulated plant
+    the oracle estimators (``mocap``, ``ground_truth``) are available too."""
     kinematics = kinematics or Kinematics()
     ik = ReachIK(kinematics, ik or IkConfig())
     planner = ReferencePlanner(CollisionWorld(tables=tables, config=collision), planner or PlannerConfig())
-    ee_est, odo = make_estimators(plant, ee, odometry, kinematics, models, mocap_seed)
-    return HeroLoop(plant, make_tracker(controller), ee_est, odo, ik, planner, loop)
+    truth = getattr(robot, "privileged", None) if (ee in ORACLE_ESTIMATORS or odometry in ORACLE_ESTIMATORS) else None
+    mocap = Mocap(robot, MocapConfig(seed=mocap_seed)) if "mocap" in (ee, odometry) and truth is not None else None
+    ee_est, odo = make_estimators(robot, ee, odometry, kinematics, models, mocap=mocap, truth=truth)
+    return HeroLoop(robot, make_tracker(controller), ee_est, odo, ik, planner, loop)
 
 
 class ReachEpisode:
-    """Builds plant, estimators, IK, planner, tracker and the HERO loop for one ReachConfig."""
+    """Builds plant, estimators, IK, planner, tracker and the HERO loop for one ReachConfig, and its judge."""
 
     def __init__(self, cfg: ReachConfig, kinematics: Kinematics | None = None):
         self.cfg = cfg
@@ -194,16 +220,20 @@ class ReachEpisode:
             scene=SceneConfig(tables=tables, model_file=cfg.model_file),
             control_delay_steps=cfg.control_delay_steps, push=cfg.push, seed=cfg.seed, twin=twin, **noise,
         ))
+        self.judge = ReachJudge(self.plant.privileged, cfg.hand)
         self.loop = make_hero_loop(self.plant, cfg.controller, tables, cfg.loop, cfg.odometry, kinematics,
                                    ee=cfg.ee, models=cfg.models, mocap_seed=cfg.seed)
         self.kinematics = self.loop.ik.kin
         self.ik, self.planner, self.tracker = self.loop.ik, self.loop.planner, self.loop.tracker
         self.collision = self.planner.world
-        self.T_world_goal = goal_in_world(cfg, self.plant.true_pelvis_pose())
+        T0 = standing_pelvis_estimate(self.kinematics, self.plant.read())
+        self.T_heading_goal = robot_goal(cfg, T0, self.judge)
+        # the judge's goal: where the user put it, in the true frames of the start
+        self.T_world_goal = self.judge.world_goal(goal_pose(cfg), cfg.frame)
 
     def run(self, progress: Callable[[float], None] | None = None, frame_callback: Callable[[Plant], None] | None = None) -> ReachLog:
-        cfg, plant = self.cfg, self.plant
-        sol = self.loop.start(self.T_world_goal, cfg.hand)
+        cfg, plant, judge = self.cfg, self.plant, self.judge
+        sol = self.loop.start(self.T_heading_goal, cfg.hand)
         reach_end = plant.time + self.loop.trajectory.duration
         seconds = cfg.seconds
         if cfg.pad_horizon:
@@ -213,19 +243,17 @@ class ReachEpisode:
         fell_latched = False
         for i in range(n_steps):
             st = self.loop.step()
-            T_palm = plant.true_palm_pose(cfg.hand)
-            te, re = pose_error(T_palm, self.T_world_goal)
-            q_true = plant.data.qpos[plant.robot.body.qpos]
+            truth = judge.sample()
             ref = st.ref
-            fell_latched = fell_latched or plant.fell()
+            fell_latched = fell_latched or truth.fell
             rec["time"].append(plant.time)
-            rec["te"].append(te)
-            rec["re"].append(re)
-            rec["je"].append(float(np.mean(np.abs(ref.q_body[UPPER_BODY_SLICE] - q_true[UPPER_BODY_SLICE]))))
-            rec["palm"].append(T_palm[:3, 3].copy())
-            rec["pelvis"].append(plant.true_pelvis_pose()[:3, 3].copy())
+            rec["te"].append(truth.translation_error)
+            rec["re"].append(truth.rotation_error)
+            rec["je"].append(float(np.mean(np.abs(ref.q_body[UPPER_BODY_SLICE] - truth.q[UPPER_BODY_SLICE]))))
+            rec["palm"].append(truth.palm_world)
+            rec["pelvis"].append(truth.pelvis_world)
             rec["ge"].append(st.goal_error_est)
-            rec["q"].append(q_true.copy())
+            rec["q"].append(truth.q)
             rec["qref"].append(ref.q_body.copy())
             rec["tau"].append(st.command.tau_ff.copy())
             rec["fell"].append(fell_latched)
@@ -233,7 +261,7 @@ class ReachEpisode:
                 frame_callback(plant)
             if progress is not None:
                 progress((i + 1) / n_steps)
-            if fell_latched and plant.data.xpos[plant.robot.pelvis_body][2] < 0.2:
+            if fell_latched and truth.pelvis_height < 0.2:
                 break
         ev = self.loop.events
         return ReachLog(
@@ -245,5 +273,5 @@ class ReachEpisode:
             goal_adjust_times=[t for t, _ in ev.goal_adjustments],
             grasp_trigger_time=ev.grasp_trigger, T_world_goal=self.T_world_goal,
             ik_translation_residual=sol.translation_residual, ik_rotation_residual=sol.rotation_residual,
-            max_velocity_ratio=plant.max_velocity_ratio,
+            max_velocity_ratio=judge.max_velocity_ratio(),
         )

@@ -1,8 +1,8 @@
-"""Run a tracker on the simulated plant along a reference and log what happened (tests, benchmarks).
+"""Run a tracker on the simulated plant along a reference and log what happened (tests, the speed benchmark).
 
-ΔE_t comes from the nominal palm FK of the measured joints; the base pose estimate defaults to the plant's
-ground truth (a perfect odometry, world == heading at t = 0) and can be replaced by any estimator callable.
-The ``true_*`` poses are read only for the log, never passed to the tracker.
+ΔE_t comes from the nominal palm FK of the measured joints; the base pose estimate defaults to the plant's true
+pelvis pose (a perfect odometry, world == heading at t = 0: an oracle, for isolating the tracker) and can be
+replaced by any estimator callable. The true poses are read only for the log and that oracle.
 """
 
 from __future__ import annotations
@@ -61,9 +61,10 @@ def rollout(
     stop_on_fall: bool = True,
 ) -> RolloutLog:
     """Reset ``tracker`` on the plant's current state and run ``steps`` control steps along ``reference``."""
-    odo = odometry or (lambda p, _obs: p.true_pelvis_pose())
+    odo = odometry or (lambda p, _obs: p.privileged.pelvis_pose())
     fk = stance or StanceModel(tracker_robot(tracker))
     closure = hand_closure or {h: 0.0 for h in Hand}
+    truth = plant.privileged
     obs = plant.read()
     if len(inspect.signature(tracker.reset).parameters) >= 2:
         tracker.reset(obs, odo(plant, obs))  # type: ignore[call-arg]
@@ -92,16 +93,16 @@ def rollout(
         rec["q"].append(obs.q)
         rec["qt"].append(cmd.q_target)
         rec["tau"].append(cmd.tau_ff)
-        T_wp = plant.true_pelvis_pose()
+        T_wp = truth.pelvis_pose()
         rec["pel"].append(T_wp)
         rec["ref_pel"].append(ref.T_heading_pelvis)
         for h in Hand:
-            T = plant.true_palm_pose(h)
+            T = truth.palm_pose(h)
             palm_w[h].append(T)
             palm_p[h].append(inverse(T_wp) @ T)
             ee[h].append(ref.T_pelvis_palm.get(h, np.full((4, 4), np.nan)))
         obs = plant.read()
-        if fell_at is None and plant.fell():
+        if fell_at is None and truth.fell():
             fell_at = k
             if stop_on_fall:
                 break

@@ -1,4 +1,5 @@
-"""Offscreen MP4 recording of a plant (EGL or OSMesa on CPU; shadows are off in the scene)."""
+"""Offscreen MP4 recording of a plant from the scene's overview camera, for people to watch (EGL or OSMesa on CPU;
+shadows are off in the scene)."""
 
 from __future__ import annotations
 
@@ -16,11 +17,11 @@ class VideoRecorder:
                  camera: str = "overview"):
         import imageio.v2 as imageio
 
-        self.plant = plant
+        self._model, self._data = plant.privileged.model, plant.privileged.data
         self.every = every
         self._count = 0
         try:
-            self.renderer = mujoco.Renderer(plant.model, height=height, width=width)
+            self.renderer = mujoco.Renderer(self._model, height=height, width=width)
         except Exception as exc:  # no EGL/OSMesa: say how to fix it
             raise HeroError(
                 f"offscreen rendering is unavailable ({exc}); install libegl1 and libgl1-mesa-dri "
@@ -35,7 +36,7 @@ class VideoRecorder:
         self._count += 1
         if self._count % self.every:
             return
-        self.renderer.update_scene(plant.data, camera=self.camera)
+        self.renderer.update_scene(self._data, camera=self.camera)
         self.writer.append_data(self.renderer.render())
 
     def close(self) -> None:
