@@ -12,11 +12,11 @@ from hero.errors import InvalidInputError
 
 def test_full_protocol_has_the_papers_trial_counts():
     trials = grasp_trials(GraspBenchConfig(controllers=("wbc",)))
-    by_suite = {s: sum(t.suite == s for t in trials) for s in ("objects", "scenes", "clutter", "language")}
-    assert by_suite == {"objects": 60, "scenes": 30, "clutter": 15, "language": 6}
+    by_suite = {s: sum(t.suite == s for t in trials) for s in ("objects", "scenes", "clutter", "language", "moving")}
+    assert by_suite == {"objects": 60, "scenes": 30, "clutter": 15, "language": 6, "moving": 15}
     assert len({t.key for t in trials}) == len(trials)
     quick = grasp_trials(GraspBenchConfig(controllers=("wbc",), quick=True))
-    assert len(quick) == 5
+    assert len(quick) == 6 and {t.suite for t in quick} == set(by_suite)
     held_out = grasp_trials(GraspBenchConfig(controllers=("wbc",), first_seed=3))
     assert {t.seed for t in held_out} == {3, 4, 5} and len(held_out) == len(trials)
 
@@ -36,7 +36,7 @@ def test_report_counts_successes_failures_and_misses(tmp_path):
     assert summary["wbc"]["suites"]["objects"]["failures"] == {"slipped": 1}
     md = report_markdown(recs, summary, "hero bench grasp")
     assert "| coke can | 2/3 / 0/3 | 3/3 / 3/3 | 2/3 / 3/3 |" in md
-    assert "| scenes | 0.0 % | ≥ 90 % | **no** |" in md  # a miss is shown as a miss
+    assert "| scenes | 0.0 % | ≥ 85 % | **no** |" in md  # a miss is shown as a miss
     assert "| objects | 83.3 % | ≥ 95 % | **no** |" in md
     out = write_outputs(GraspBenchConfig(controllers=("wbc",)), tmp_path, recs, "cmd")
     assert json.loads((tmp_path / "results.json").read_text())["summary"]["wbc"]["overall"]["trials"] == 7

@@ -41,7 +41,7 @@ def test_reach_writes_summary_log_and_plot(tmp_path, capsys):
         (["reach", "--target", "9", "0", "0.9"], "valid range is ≤ 3 m"),
         (["reach", "--model", "/nonexistent/g1.xml"], "robot model file not found"),
         (["bench", "reach", "--per-height", "3"], "even number"),
-        (["bench", "reach", "--estimators", "fk/fk"], "digital twin only"),
+        (["bench", "reach", "--estimators", "learned/fk"], "need --models"),
         (["bench", "reach", "--robot", "twin-q"], "unknown twin robot"),
         (["bench", "reach", "--robot", "twin", "--models", "/nonexistent"], "lacks fk_left.pt"),
         (["reach", "--ee", "learned"], "need a models folder"),

@@ -18,7 +18,7 @@ R_SHOULDER_PITCH, R_SHOULDER_ROLL, R_ELBOW = 22, 23, 25
 
 @pytest.fixture(scope="module")
 def table_world() -> CollisionWorld:
-    return CollisionWorld([TableConfig(height=0.74, edge_x=0.30)])
+    return CollisionWorld([TableConfig(height=0.74, edge_x=0.34)])
 
 
 @pytest.fixture(scope="module")
@@ -123,7 +123,7 @@ def test_table_box_matches_scene_geometry():
 
 def test_from_scene_and_keyword_obstacles(standing):
     q, T = standing
-    world = CollisionWorld.from_scene(SceneConfig(tables=(TableConfig(height=0.74, edge_x=0.30),)))
+    world = CollisionWorld.from_scene(SceneConfig(tables=(TableConfig(height=0.74, edge_x=0.34),)))
     assert len(world.obstacles) == 1
     assert not world.in_collision(q, T)
 

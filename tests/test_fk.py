@@ -31,13 +31,13 @@ def _random_q(kin: Kinematics, rng: np.random.Generator) -> np.ndarray:
 
 
 def _place(plant: Plant, q: np.ndarray, T_world_pelvis: np.ndarray) -> None:
-    r = plant.robot
-    plant.data.qpos[r.free_qpos:r.free_qpos + 3] = T_world_pelvis[:3, 3]
+    r = plant.privileged.robot
+    plant.privileged.data.qpos[r.free_qpos:r.free_qpos + 3] = T_world_pelvis[:3, 3]
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, T_world_pelvis[:3, :3].ravel())
-    plant.data.qpos[r.free_qpos + 3:r.free_qpos + 7] = quat
-    plant.data.qpos[r.body.qpos] = q
-    mujoco.mj_forward(plant.model, plant.data)
+    plant.privileged.data.qpos[r.free_qpos + 3:r.free_qpos + 7] = quat
+    plant.privileged.data.qpos[r.body.qpos] = q
+    mujoco.mj_forward(plant.privileged.model, plant.privileged.data)
 
 
 def _random_pelvis(rng: np.random.Generator) -> np.ndarray:
@@ -53,11 +53,11 @@ def test_palm_and_sole_match_the_simulator(kin: Kinematics, plant: Plant) -> Non
         q = _random_q(kin, rng)
         T_wp = _random_pelvis(rng)
         _place(plant, q, T_wp)
-        T_pw = inverse(plant.true_pelvis_pose())
+        T_pw = inverse(plant.privileged.pelvis_pose())
         for h in Hand:
-            sim_palm = T_pw @ plant.true_palm_pose(h)
+            sim_palm = T_pw @ plant.privileged.palm_pose(h)
             np.testing.assert_allclose(kin.T_pelvis_palm(h, q), sim_palm, atol=1e-9)
-            sim_sole = T_pw @ plant.true_site_pose(plant.robot.sole_site[h])
+            sim_sole = T_pw @ plant.privileged.site_pose(plant.privileged.robot.sole_site[h])
             np.testing.assert_allclose(kin.T_pelvis_sole(h, q), sim_sole, atol=1e-9)
 
 
@@ -66,10 +66,10 @@ def test_com_matches_the_simulator(kin: Kinematics, plant: Plant) -> None:
     q = _random_q(kin, rng)
     T_wp = _random_pelvis(rng)
     _place(plant, q, T_wp)
-    com_world = plant.data.subtree_com[plant.robot.pelvis_body]
-    T_pw = inverse(plant.true_pelvis_pose())
+    com_world = plant.privileged.data.subtree_com[plant.privileged.robot.pelvis_body]
+    T_pw = inverse(plant.privileged.pelvis_pose())
     np.testing.assert_allclose(kin.com_in_pelvis(q), T_pw[:3, :3] @ com_world + T_pw[:3, 3], atol=1e-9)
-    assert kin.total_mass == pytest.approx(plant.model.body_subtreemass[plant.robot.pelvis_body])
+    assert kin.total_mass == pytest.approx(plant.privileged.model.body_subtreemass[plant.privileged.robot.pelvis_body])
 
 
 def test_whole_body_pose_in_heading_frame(kin: Kinematics, plant: Plant) -> None:
@@ -77,19 +77,25 @@ def test_whole_body_pose_in_heading_frame(kin: Kinematics, plant: Plant) -> None
     q = _random_q(kin, rng)
     T_wp = _random_pelvis(rng)
     _place(plant, q, T_wp)
-    wb = kin.whole_body_pose(q, plant.true_pelvis_pose())
+    wb = kin.whole_body_pose(q, plant.privileged.pelvis_pose())
     for h in Hand:
-        np.testing.assert_allclose(wb.palms[h], plant.true_palm_pose(h), atol=1e-9)
-        np.testing.assert_allclose(wb.soles[h], plant.true_site_pose(plant.robot.sole_site[h]), atol=1e-9)
-    np.testing.assert_allclose(wb.com, plant.data.subtree_com[plant.robot.pelvis_body], atol=1e-9)
+        np.testing.assert_allclose(wb.palms[h], plant.privileged.palm_pose(h), atol=1e-9)
+        np.testing.assert_allclose(wb.soles[h], plant.privileged.site_pose(plant.privileged.robot.sole_site[h]), atol=1e-9)
+    np.testing.assert_allclose(wb.com, plant.privileged.data.subtree_com[plant.privileged.robot.pelvis_body], atol=1e-9)
 
 
 def test_standing_pelvis_pose_matches_the_plant_reset(kin: Kinematics, plant: Plant) -> None:
     plant.reset()
-    np.testing.assert_allclose(kin.standing_pelvis_pose(), plant.true_pelvis_pose(), atol=1e-9)
-    wb = kin.whole_body_pose(g1.default_body_pose(), kin.standing_pelvis_pose())
-    mid = 0.5 * (wb.soles[Hand.LEFT][:3, 3] + wb.soles[Hand.RIGHT][:3, 3])
-    np.testing.assert_allclose(mid, 0.0, atol=1e-12)
+    np.testing.assert_allclose(kin.standing_pelvis_pose(), plant.privileged.pelvis_pose(), atol=1e-9)
+    q = g1.default_body_pose()
+    T0 = kin.standing_pelvis_pose()
+    wb = kin.whole_body_pose(q, T0)
+    for h in Hand:  # both soles flat on the floor
+        np.testing.assert_allclose(wb.soles[h][2, 3], 0.0, atol=1e-12)
+        np.testing.assert_allclose(wb.soles[h][:3, 2], [0.0, 0.0, 1.0], atol=1e-9)
+    # the heading origin lies midway between the ankles
+    ankles = [(T0 @ kin.T_pelvis_body(g1.FOOT_BODY[h], q))[:2, 3] for h in Hand]
+    np.testing.assert_allclose(np.mean(ankles, axis=0), 0.0, atol=1e-12)
 
 
 def _rotvec(R: np.ndarray) -> np.ndarray:

@@ -8,7 +8,7 @@ from hero.sim.hand_probe import probe_grasp
 def test_the_retargeted_grasp_lifts_the_can_and_a_misplaced_one_does_not():
     setup, plant, frame = rendered("standard")
     res = pipeline_for("standard").run(frame, setup.query)
-    T_wb = plant.true_pelvis_pose()
+    T_wb = plant.privileged.pelvis_pose()
     T_palm, T_pre = T_wb @ res.dex3.T_base_palm, T_wb @ res.dex3.T_base_pregrasp
     target = setup.placement(setup.target)
     ok = probe_grasp(res.dex3.hand, target, setup.table.height, T_palm, T_pre, res.dex3.closure)

@@ -259,7 +259,9 @@ def test_holding_the_goal_removes_the_offset_the_paper_loop_leaves_in_simulation
     for hold in (True, False):
         cfg = ReachConfig(seconds=14.0, loop=LoopConfig(hold_goal_after_reach=hold))
         err[hold] = summarise_episode(ReachEpisode(cfg).run())["translation_error_cm"]
-    assert err[True] < 0.03 < err[False] < 1.0, err  # cm
+    # with the default, honest leg odometry; what is left of the held error is the soles' 0.3 mm sinkage into
+    # the floor contact, which leg odometry cannot see
+    assert err[True] < 0.05 and err[True] < 0.6 * err[False] and err[False] < 1.0, err  # cm
 
 
 @pytest.mark.parametrize("error,expected", [((0.01, 0.0, 0.0), []), ((0.03, 0.0, 0.0), [50, 80, 110])])

@@ -18,7 +18,7 @@ def plant():
 def test_noise_free_mocap_recovers_relative_poses_exactly(plant):
     m = Mocap(plant, MocapConfig(noise_std=0.0))
     T, rmse = m.palm_in_pelvis(Hand.LEFT)
-    T_true = inverse(plant.true_pelvis_pose()) @ plant.true_palm_pose(Hand.LEFT)
+    T_true = inverse(plant.privileged.pelvis_pose()) @ plant.privileged.palm_pose(Hand.LEFT)
     te, re = pose_error(T, T_true)
     assert te < 1e-9 and re < 1e-9 and rmse < 1e-9
 
@@ -29,7 +29,7 @@ def test_noisy_markers_give_submillimetre_poses(plant):
     for _ in range(50):
         T, rmse = m.palm_in_pelvis(Hand.RIGHT)
         assert rmse < KABSCH_RMSE_LIMIT
-        errs.append(pose_error(T, inverse(plant.true_pelvis_pose()) @ plant.true_palm_pose(Hand.RIGHT)))
+        errs.append(pose_error(T, inverse(plant.privileged.pelvis_pose()) @ plant.privileged.palm_pose(Hand.RIGHT)))
     errs = np.array(errs)
     assert errs[:, 0].mean() < 0.001 and np.rad2deg(errs[:, 1].mean()) < 1.0
     assert errs[:, 0].mean() > 0  # the noise is really there
@@ -41,7 +41,7 @@ def test_board_pose_and_room_frame(plant):
     T_room_board = m.board_pose(T_world_board).T_room_link
     T_room_pelvis = m.link_pose("pelvis").T_room_link
     np.testing.assert_allclose(inverse(T_room_pelvis) @ T_room_board,
-                               inverse(plant.true_pelvis_pose()) @ T_world_board, atol=1e-9)
+                               inverse(plant.privileged.pelvis_pose()) @ T_world_board, atol=1e-9)
     assert not np.allclose(T_room_board, T_world_board)  # the room frame is not the world
     assert MARKER_SETS["palm_right"][:, 1].tolist() == (-MARKER_SETS["palm_left"][:, 1]).tolist()
 

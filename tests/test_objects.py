@@ -83,10 +83,10 @@ def test_plant_with_objects_keeps_the_robot_and_places_the_objects():
     places = (ObjectPlacement("coke_can", 0.45, -0.1, 0.74), ObjectPlacement("red_apple", 0.45, 0.1, 0.74, 1.0))
     plant = Plant(PlantConfig(scene=SceneConfig(tables=(TableConfig(),), builders=(ObjectsBuilder(places),))))
     plant.reset()
-    b = plant.model.body(body_name("coke_can")).id
-    assert np.allclose(plant.data.xpos[b], [0.45, -0.1, 0.74], atol=1e-3)
-    assert object_of_body(plant.model, b) == "coke_can" and object_of_body(plant.model, plant.robot.pelvis_body) is None
-    assert plant.data.qpos[plant.robot.free_qpos + 2] == pytest.approx(0.756, abs=0.01)  # the robot stands as before
+    b = plant.privileged.model.body(body_name("coke_can")).id
+    assert np.allclose(plant.privileged.data.xpos[b], [0.45, -0.1, 0.74], atol=1e-3)
+    assert object_of_body(plant.privileged.model, b) == "coke_can" and object_of_body(plant.privileged.model, plant.privileged.robot.pelvis_body) is None
+    assert plant.privileged.data.qpos[plant.privileged.robot.free_qpos + 2] == pytest.approx(0.756, abs=0.01)  # the robot stands as before
 
 
 def test_bad_names_and_duplicates_are_refused():

@@ -38,7 +38,7 @@ def test_mocap_end_effector_measures_the_twins_true_palm(twin_plant):
     est = MocapEndEffector(Mocap(plant))
     kin = Kinematics()
     for h in Hand:
-        T_true = inverse(plant.true_pelvis_pose()) @ plant.true_palm_pose(h)
+        T_true = inverse(plant.privileged.pelvis_pose()) @ plant.privileged.palm_pose(h)
         te, re = pose_error(est.T_pelvis_palm(h, obs), T_true)
         assert te < 0.0015 and re < np.deg2rad(0.5)
         # analytical FK on the twin's encoders misses the true palm by millimetres (the gap the oracle closes)
@@ -48,12 +48,12 @@ def test_mocap_end_effector_measures_the_twins_true_palm(twin_plant):
 def test_mocap_odometry_follows_the_pelvis_and_keeps_its_estimate_across_resets(twin_plant):
     plant = twin_plant
     plant.reset()
-    odo = MocapOdometry(Mocap(plant), plant.true_pelvis_pose())
+    odo = MocapOdometry(Mocap(plant), Kinematics(), plant.privileged.pelvis_pose())
     odo.reset(plant.read())
     _sink(plant)
     obs = plant.read()
     moved = odo.T_heading_pelvis(obs)
-    assert pose_error(moved, plant.true_pelvis_pose())[0] < 0.0015
+    assert pose_error(moved, plant.privileged.pelvis_pose())[0] < 0.0015
     assert np.linalg.norm(moved[:3, 3] - odo._T_heading_pelvis0[:3, 3]) > 0.01  # it did move
     odo.reset(obs)  # a new goal: the estimate must not jump back to the start pose
     assert pose_error(odo.T_heading_pelvis(obs), moved)[0] < 0.0015
@@ -62,12 +62,15 @@ def test_mocap_odometry_follows_the_pelvis_and_keeps_its_estimate_across_resets(
 def test_leg_odometry_reset_keeps_the_current_estimate():
     plant = Plant()
     kin = Kinematics()
-    odo = LegOdometry(kin, plant.true_pelvis_pose())
+    odo = LegOdometry(kin, plant.privileged.pelvis_pose())
     odo.reset(plant.read())
     _sink(plant)
     obs = plant.read()
     moved = odo.T_heading_pelvis(obs)
-    assert pose_error(moved, plant.true_pelvis_pose())[0] < 0.01  # a PD-only sink rocks the feet a little
-    assert np.linalg.norm(moved[:3, 3] - plant.true_pelvis_pose()[:3, 3]) < np.linalg.norm(moved[:3, 3] - odo._T_heading_pelvis0[:3, 3])
-    odo.reset(obs)
-    np.testing.assert_allclose(odo.T_heading_pelvis(obs), moved, atol=1e-9)
+    # a PD-only sink, with no balance controller, rocks the feet by degrees: the soles are no longer where leg
+    # odometry holds them, so only centimetre accuracy can be asked of it here
+    T0 = odo._anchor.T_heading_pelvis0
+    assert pose_error(moved, plant.privileged.pelvis_pose())[0] < 0.015
+    assert np.linalg.norm(moved[:3, 3] - plant.privileged.pelvis_pose()[:3, 3]) < np.linalg.norm(moved[:3, 3] - T0[:3, 3])
+    odo.reset(obs)  # re-anchored with the soles levelled onto the floor: the estimate moves by micrometres at most
+    np.testing.assert_allclose(odo.T_heading_pelvis(obs), moved, atol=1e-5)

@@ -35,11 +35,11 @@ def test_pd_sends_the_reference_joints_with_no_upper_feed_forward(robot, stance,
     plant = Plant()
     pd = PDTracker(robot=robot)
     obs = plant.read()
-    pd.reset(obs, plant.true_pelvis_pose())
+    pd.reset(obs, plant.privileged.pelvis_pose())
     ref = reach_ref.at(120)
     stance.set_configuration(np.eye(4), obs.q, obs.q_hands)
     delta = {h: inverse_compose(stance.palm_pose_in_pelvis(h), ref.T_pelvis_palm[h]) for h in Hand}
-    cmd = pd.step(TrackerInput(obs, ref, delta, plant.true_pelvis_pose()))
+    cmd = pd.step(TrackerInput(obs, ref, delta, plant.privileged.pelvis_pose()))
     assert np.allclose(cmd.q_target[12:], ref.q_upper)
     assert np.all(cmd.tau_ff[12:] == 0.0) and np.all(cmd.dq_target[12:] == 0.0)
     assert np.any(np.abs(cmd.tau_ff[:12]) > 1.0)  # the legs do get the contact-aware feed-forward
@@ -49,9 +49,9 @@ def test_pd_refuses_nan_inputs(robot, reach_ref):
     plant = Plant()
     pd = PDTracker(robot=robot)
     obs = plant.read()
-    pd.reset(obs, plant.true_pelvis_pose())
+    pd.reset(obs, plant.privileged.pelvis_pose())
     import dataclasses
 
     bad = dataclasses.replace(reach_ref.at(0), base_height=float("nan"))
     with pytest.raises(InvalidInputError, match="base_height"):
-        pd.step(TrackerInput(obs, bad, {h: np.eye(4) for h in Hand}, plant.true_pelvis_pose()))
+        pd.step(TrackerInput(obs, bad, {h: np.eye(4) for h in Hand}, plant.privileged.pelvis_pose()))

@@ -20,12 +20,12 @@ R_SHOULDER_PITCH, R_SHOULDER_ROLL, R_ELBOW = 22, 23, 25
 @pytest.fixture(scope="module")
 def far_table() -> ReferencePlanner:
     """A table far enough that typical right-arm reaches have a free straight segment."""
-    return ReferencePlanner(CollisionWorld([TableConfig(height=0.74, edge_x=0.45)]))
+    return ReferencePlanner(CollisionWorld([TableConfig(height=0.74, edge_x=0.49)]))
 
 
 @pytest.fixture(scope="module")
 def near_table() -> ReferencePlanner:
-    return ReferencePlanner(CollisionWorld([TableConfig(height=0.74, edge_x=0.30)]))
+    return ReferencePlanner(CollisionWorld([TableConfig(height=0.74, edge_x=0.34)]))
 
 
 @pytest.fixture(scope="module")
@@ -130,7 +130,7 @@ def test_goal_with_palm_inside_table_raises(near_table, start):
     T1[0, 3] += 0.1
     T1[2, 3] -= 0.1
     palm = (T1 @ Kinematics().T_pelvis_palm(Hand.RIGHT, q1))[:3, 3]
-    center, half = table_box(TableConfig(height=0.74, edge_x=0.30))
+    center, half = table_box(TableConfig(height=0.74, edge_x=0.34))
     assert np.all(np.abs(palm - center) < half), "precondition: the palm lies inside the table"
     with pytest.raises(PlanningError, match="goal configuration in collision"):
         near_table.plan(q0, T0, q1, T1, Hand.RIGHT)
@@ -230,7 +230,7 @@ def test_bad_inputs_raise(far_table, start):
 @pytest.mark.parametrize(
     "field, value",
     [("dt", 0.0), ("max_velocity", 7.0), ("max_acceleration", 100.0), ("collision_check_resolution", 0.0),
-     ("ompl_time_budget", 0.0), ("duration_floor_max", 1.0)],
+     ("ompl_max_checks", 10), ("duration_floor_max", 1.0)],
 )
 def test_config_validation(field, value):
     with pytest.raises(InvalidInputError, match=field):
@@ -283,7 +283,7 @@ def test_palm_line_passes_where_the_joint_space_segment_collides():
     q0 = g1.default_body_pose()
     T0 = Kinematics().standing_pelvis_pose(q0)
     q1 = reach_goal()
-    world = CollisionWorld(boxes=[((0.42, -0.19, 0.80), (0.02, 0.05, 0.02))])
+    world = CollisionWorld(boxes=[((0.46, -0.19, 0.80), (0.02, 0.05, 0.02))])
     assert not world.in_collision(q0, T0) and not world.in_collision(q1, T0), "precondition: free ends"
     assert any(world.in_collision(q0 + f * (q1 - q0), T0) for f in np.linspace(0, 1, 21)), "precondition"
     planner = ReferencePlanner(world, PlannerConfig(palm_line_steps=8))

@@ -9,6 +9,7 @@ import pytest
 from hero.errors import InvalidInputError
 from hero.robot import g1
 from hero.robot.interface import JointCommand
+from hero.sim.imu import ImuConfig
 from hero.sim import Plant, PlantConfig, PushConfig, SceneConfig, TableConfig
 
 STIFF = SceneConfig(gains="stiff")
@@ -22,7 +23,7 @@ def _run(plant: Plant, commands: list[JointCommand]) -> np.ndarray:
     qs = []
     for cmd in commands:
         plant.send(cmd)
-        qs.append(plant.true_qpos())
+        qs.append(plant.privileged.qpos())
     return np.array(qs)
 
 
@@ -48,18 +49,17 @@ def test_deterministic_under_seed():
 
 def test_reset_restores_initial_state():
     p = Plant(PlantConfig(scene=STIFF))
-    q0 = p.true_qpos()
+    q0 = p.privileged.qpos()
     _run(p, _arm_commands(10))
     assert p.time > 0
     p.reset()
     assert p.time == 0.0
-    np.testing.assert_array_equal(p.true_qpos(), q0)
+    np.testing.assert_array_equal(p.privileged.qpos(), q0)
 
 
 def test_noise_changes_read_but_not_physics():
     clean = Plant(PlantConfig(scene=STIFF))
-    noisy = Plant(PlantConfig(scene=STIFF, joint_pos_noise=0.02, joint_vel_noise=0.1, gyro_noise=0.05,
-                              imu_tilt_noise=0.02, seed=3))
+    noisy = Plant(PlantConfig(scene=STIFF, joint_pos_noise=0.02, joint_vel_noise=0.1, imu=ImuConfig(), seed=3))
     cmds = _arm_commands(15)
     for cmd in cmds:
         clean.send(cmd)
@@ -69,9 +69,9 @@ def test_noise_changes_read_but_not_physics():
         assert not np.allclose(rc.dq, rn.dq)
         assert not np.allclose(rc.gyro, rn.gyro)
         assert not np.allclose(rc.quat_imu, rn.quat_imu)
-    np.testing.assert_array_equal(clean.true_qpos(), noisy.true_qpos())
+    np.testing.assert_array_equal(clean.privileged.qpos(), noisy.privileged.qpos())
     # the encoder noise has about the configured size
-    err = noisy.read().q - noisy.true_qpos()[noisy.robot.body.qpos]
+    err = noisy.read().q - noisy.privileged.qpos()[noisy.privileged.robot.body.qpos]
     assert 0.005 < np.std(err) < 0.05
 
 
@@ -97,34 +97,34 @@ def test_control_delay_shifts_effect_by_k_steps(delay):
 def test_table_exists_at_configured_height():
     t = TableConfig(height=0.62, edge_x=0.35)
     p = Plant(PlantConfig(scene=SceneConfig(tables=(t,), gains="stiff")))
-    gid = p.model.geom("table_0").id
-    top = p.data.geom_xpos[gid][2] + p.model.geom_size[gid][2]
+    gid = p.privileged.model.geom("table_0").id
+    top = p.privileged.data.geom_xpos[gid][2] + p.privileged.model.geom_size[gid][2]
     assert top == pytest.approx(0.62, abs=1e-9)
-    near_edge = p.data.geom_xpos[gid][0] - p.model.geom_size[gid][0]
+    near_edge = p.privileged.data.geom_xpos[gid][0] - p.privileged.model.geom_size[gid][0]
     assert near_edge == pytest.approx(0.35, abs=1e-9)
-    assert 2 * p.model.geom_size[gid][0] == pytest.approx(t.depth)
-    assert 2 * p.model.geom_size[gid][1] == pytest.approx(t.width)
+    assert 2 * p.privileged.model.geom_size[gid][0] == pytest.approx(t.depth)
+    assert 2 * p.privileged.model.geom_size[gid][1] == pytest.approx(t.width)
 
 
 def test_push_applies_force_only_in_window():
     push = PushConfig(force=(80.0, 0.0, 0.0), start=0.1, duration=0.1)
     p = Plant(PlantConfig(scene=STIFF, push=push))
-    pelvis = p.robot.pelvis_body
+    pelvis = p.privileged.robot.pelvis_body
     seen = []
     for cmd in [_hold(p)] * 15:
         before = p.time
         p.send(cmd)
-        seen.append((before, p.time, p.data.xfrc_applied[pelvis, :3].copy()))
+        seen.append((before, p.time, p.privileged.data.xfrc_applied[pelvis, :3].copy()))
     for t0, t1, f in seen:
         # the force left in xfrc_applied is the one set for the last substep of this control period
-        last_substep = t1 - p.model.opt.timestep
+        last_substep = t1 - p.privileged.model.opt.timestep
         active = push.start <= last_substep + 1e-12 < push.start + push.duration
         np.testing.assert_allclose(f, push.force if active else 0.0)
     # and it moves the robot compared with an unpushed twin
     q = Plant(PlantConfig(scene=STIFF))
     for cmd in [_hold(q)] * 15:
         q.send(cmd)
-    dx = p.true_pelvis_pose()[0, 3] - q.true_pelvis_pose()[0, 3]
+    dx = p.privileged.pelvis_pose()[0, 3] - q.privileged.pelvis_pose()[0, 3]
     assert dx > 1e-3
 
 
@@ -134,7 +134,7 @@ def test_push_before_window_matches_unpushed_plant():
     for _ in range(10):  # 0.2 s: the window has not opened yet
         a.send(_hold(a))
         b.send(_hold(b))
-    np.testing.assert_array_equal(a.true_qpos(), b.true_qpos())
+    np.testing.assert_array_equal(a.privileged.qpos(), b.privileged.qpos())
 
 
 @pytest.mark.parametrize(
@@ -143,7 +143,7 @@ def test_push_before_window_matches_unpushed_plant():
         {"control_delay_steps": 3},
         {"control_delay_steps": -1},
         {"joint_pos_noise": -0.1},
-        {"gyro_noise": float("nan")},
+        {"joint_vel_noise": float("nan")},
         {"control_decimation": 0},
     ],
 )
@@ -173,15 +173,15 @@ def test_read_returns_body_joints_in_g1_order():
     r = p.read()
     assert r.q.shape == (g1.NUM_BODY_JOINTS,)
     for k, name in enumerate(g1.BODY_JOINTS):
-        jid = mujoco.mj_name2id(p.model, mujoco.mjtObj.mjOBJ_JOINT, name)
-        assert r.q[k] == p.data.qpos[p.model.jnt_qposadr[jid]]
-        assert r.dq[k] == p.data.qvel[p.model.jnt_dofadr[jid]]
+        jid = mujoco.mj_name2id(p.privileged.model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        assert r.q[k] == p.privileged.data.qpos[p.privileged.model.jnt_qposadr[jid]]
+        assert r.dq[k] == p.privileged.data.qvel[p.privileged.model.jnt_dofadr[jid]]
 
 
 def test_stands_for_one_second_with_stiff_gains():
     p = Plant(PlantConfig(scene=STIFF))
     for _ in range(int(round(1.0 / p.control_dt))):
         p.send(_hold(p))
-    assert not p.fell()
-    assert p.true_pelvis_pose()[2, 3] > 0.6
+    assert not p.privileged.fell()
+    assert p.privileged.pelvis_pose()[2, 3] > 0.6
     assert p.control_dt == pytest.approx(0.02)  # 500 Hz / decimation 10 (facts §1)

@@ -20,14 +20,14 @@ def kin():
 
 def _fk_gap(plant: Plant, kin: Kinematics, hand: Hand) -> tuple[float, float]:
     """Analytical FK of the encoders against the simulator's true palm, both in the pelvis frame."""
-    T_true = inverse(plant.true_pelvis_pose()) @ plant.true_palm_pose(hand)
+    T_true = inverse(plant.privileged.pelvis_pose()) @ plant.privileged.palm_pose(hand)
     return pose_error(kin.T_pelvis_palm(hand, plant.read().q), T_true)
 
 
 def test_nominal_profile_is_the_nominal_robot(kin):
     assert DigitalTwin("nominal").profile == TwinProfile.nominal()
     plant = Plant(PlantConfig(twin=DigitalTwin("twin-a", TwinProfile.nominal())))
-    np.testing.assert_allclose(plant.read().q, plant.data.qpos[plant.robot.body.qpos], atol=1e-12)
+    np.testing.assert_allclose(plant.read().q, plant.privileged.data.qpos[plant.privileged.robot.body.qpos], atol=1e-12)
     te, re = _fk_gap(plant, kin, Hand.RIGHT)
     assert te < 1e-9 and re < 1e-9
 
@@ -35,7 +35,7 @@ def test_nominal_profile_is_the_nominal_robot(kin):
 def test_default_twin_moves_the_palm_away_from_analytical_fk(kin):
     plant = Plant(PlantConfig(twin=DigitalTwin("twin-a")))
     q_enc = plant.read().q
-    q_link = plant.data.qpos[plant.robot.body.qpos]
+    q_link = plant.privileged.data.qpos[plant.privileged.robot.body.qpos]
     assert np.abs(q_enc - q_link).max() > np.deg2rad(0.5)  # encoders differ from the links
     for hand in Hand:
         te, re = _fk_gap(plant, kin, hand)

@@ -64,10 +64,10 @@ def test_rejects_a_wrongly_shaped_observation(robot, reach_ref):
     plant = Plant()
     wbc = WholeBodyController(robot=robot)
     obs = plant.read()
-    wbc.reset(obs, plant.true_pelvis_pose())
+    wbc.reset(obs, plant.privileged.pelvis_pose())
     bad = dataclasses.replace(obs, dq=np.zeros(28))
     with pytest.raises(InvalidInputError, match="obs.dq must have shape"):
-        wbc.step(TrackerInput(bad, reach_ref.at(0), {h: np.eye(4) for h in Hand}, plant.true_pelvis_pose()))
+        wbc.step(TrackerInput(bad, reach_ref.at(0), {h: np.eye(4) for h in Hand}, plant.privileged.pelvis_pose()))
 
 
 def test_whole_body_reach_tracks_the_palm_in_pelvis_and_world(reach_log, reach_ref):
@@ -88,14 +88,14 @@ def test_commands_stay_within_limits_and_pass_the_hand_closure(robot, stance, re
     plant = Plant()
     wbc = WholeBodyController(robot=robot)
     obs = plant.read()
-    wbc.reset(obs, plant.true_pelvis_pose())
+    wbc.reset(obs, plant.privileged.pelvis_pose())
     ref = reach_ref.at(0)
     q_wild = ref.q_body.copy()
     q_wild[12:] += 5.0  # far beyond every joint limit
     ref = dataclasses.replace(ref, q_body=q_wild)
     stance.set_configuration(np.eye(4), obs.q, obs.q_hands)
     delta = {h: inverse_compose(stance.palm_pose_in_pelvis(h), ref.T_pelvis_palm[h]) for h in Hand}
-    cmd = wbc.step(TrackerInput(obs, ref, delta, plant.true_pelvis_pose(), hand_closure={Hand.RIGHT: 0.7}))
+    cmd = wbc.step(TrackerInput(obs, ref, delta, plant.privileged.pelvis_pose(), hand_closure={Hand.RIGHT: 0.7}))
     assert np.all(cmd.q_target <= robot.body_upper_limits + 1e-12)
     assert np.all(cmd.q_target >= robot.body_lower_limits - 1e-12)
     effort = np.array([m.effort for m in g1.BODY_MOTORS])
@@ -107,15 +107,15 @@ def test_refuses_nan_inputs(robot, reach_ref):
     plant = Plant()
     wbc = WholeBodyController(robot=robot)
     obs = plant.read()
-    wbc.reset(obs, plant.true_pelvis_pose())
+    wbc.reset(obs, plant.privileged.pelvis_pose())
     ref = reach_ref.at(0)
     delta = {h: np.eye(4) for h in Hand}
     bad_obs = dataclasses.replace(obs, q=np.full(29, np.nan))
     with pytest.raises(InvalidInputError, match="obs.q"):
-        wbc.step(TrackerInput(bad_obs, ref, delta, plant.true_pelvis_pose()))
+        wbc.step(TrackerInput(bad_obs, ref, delta, plant.privileged.pelvis_pose()))
     bad_delta = {Hand.LEFT: np.eye(4), Hand.RIGHT: np.full((4, 4), np.nan)}
     with pytest.raises(InvalidInputError, match="delta_ee"):
-        wbc.step(TrackerInput(obs, ref, bad_delta, plant.true_pelvis_pose()))
+        wbc.step(TrackerInput(obs, ref, bad_delta, plant.privileged.pelvis_pose()))
     with pytest.raises(InvalidInputError, match="T_heading_pelvis"):
         wbc.step(TrackerInput(obs, ref, delta, np.full((4, 4), np.inf)))
 
@@ -131,7 +131,7 @@ def test_limit_aware_correction_gives_a_blocked_waist_share_to_the_other_joints(
 
     plant = Plant()
     obs = plant.read()
-    T = plant.true_pelvis_pose()
+    T = plant.privileged.pelvis_pose()
     ref0 = reach_ref.at(0)
     delta = {Hand.RIGHT: make_pose(np.eye(3), [0.03, 0.0, -0.03])}  # the palm should move forward and down
     plain = WholeBodyController(robot=robot)

@@ -69,10 +69,10 @@ class GraspBenchConfig:
     camera_calibration: str | None = None
 
     @property
-    def privileged(self) -> list[str]:
+    def oracles(self) -> list[str]:
         from hero.tasks.grasp import GraspConfig
 
-        return GraspConfig(perception=self.perception, odometry=self.odometry, ee=self.ee, models=self.models).privileged
+        return GraspConfig(perception=self.perception, odometry=self.odometry, ee=self.ee, models=self.models).oracles
 
     def __post_init__(self) -> None:
         for c in self.controllers:
@@ -211,12 +211,12 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
 
     ctrls = [c for c in CONTROLLERS if c in summary]
     first = records[0] if records else {}
-    privileged = first.get("privileged") or []
+    oracles = first.get("oracles") or []
     lines = ["# Grasp benchmark", "", f"Command: `{command}`", "",
              f"Simulated G1 + Dex-3 ({first.get('setup', {}).get('robot') or 'nominal robot'}), head-camera RGB-D, "
              f"perception `{first.get('perception', '?')}`, odometry `{first.get('odometry', '?')}`, palm estimate "
              f"`{first.get('ee', '?')}`"
-             + (f" — **privileged: {', '.join(privileged)}**" if privileged else " — what a real G1 has, nothing more")
+             + (f" — **privileged: {', '.join(oracles)}**" if oracles else " — what a real G1 has, nothing more")
              + "; HERO loop; success = the object ends ≥ 5 cm above its start and touches the hand at every step of "
                "a 2.5 s hold. The paper's numbers are real-robot trials.", ""]
     if any(r["suite"] == "objects" for r in records):
@@ -298,7 +298,7 @@ def write_outputs(cfg: GraspBenchConfig, out: Path, records: list[dict[str, Any]
         "controllers": cfg.controllers, "suites": cfg.suites, "trials": cfg.trials, "first_seed": cfg.first_seed,
         "quick": cfg.quick, "perception": cfg.perception.label, "odometry": cfg.odometry, "ee": cfg.ee,
         "robot": cfg.robot, "models": cfg.models, "camera_calibration": cfg.camera_calibration,
-        "privileged": cfg.privileged}, "summary": summary})
+        "oracles": cfg.oracles}, "summary": summary})
     _plot(out / "success_rates.png", summary)
     return summary
 
@@ -312,7 +312,8 @@ def _plot(path: Path, summary: dict[str, Any]) -> None:
     paper = {"objects": sum(sum(v["HERO"]) for v in PAPER_TABLE1_GRASP.values()) / 60,
              "scenes": PAPER_GRASP_SCENES[0] / PAPER_GRASP_SCENES[1],
              "clutter": PAPER_GRASP_CLUTTER[0] / PAPER_GRASP_CLUTTER[1],
-             "language": PAPER_GRASP_LANGUAGE[0] / PAPER_GRASP_LANGUAGE[1]}
+             "language": PAPER_GRASP_LANGUAGE[0] / PAPER_GRASP_LANGUAGE[1],
+             "moving": PAPER_GRASP_MOVING[0] / PAPER_GRASP_MOVING[1]}
     fig, ax = plt.subplots(figsize=(7, 3.5))
     x = np.arange(len(SUITES))
     ctrls = [c for c in CONTROLLERS if c in summary]
@@ -323,7 +324,7 @@ def _plot(path: Path, summary: dict[str, Any]) -> None:
         err = np.array([[r - st[s]["wilson95"][0], st[s]["wilson95"][1] - r] if s in st else [0, 0]
                         for s, r in zip(SUITES, rates)]).T
         ax.bar(x + i * w, rates, w, yerr=err, capsize=3, label=f"ours ({c})")
-    ax.bar(x + len(ctrls) * w, [paper[s] for s in SUITES], w, color="0.7", label="paper HERO (real G1)")
+    ax.bar(x + len(ctrls) * w, [paper.get(s, np.nan) for s in SUITES], w, color="0.7", label="paper HERO (real G1)")
     ax.set_xticks(x + w * len(ctrls) / 2, SUITES)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate")

@@ -65,7 +65,7 @@ def add_parser(sub) -> None:
 
 
 def list_scenes(args: argparse.Namespace) -> int:
-    from hero.sim.grasp_scenes import CLUTTER_LAYOUTS, LANGUAGE_PAIRS, TABLE_SETUPS, TESTING_SCENES
+    from hero.sim.grasp_scenes import CLUTTER_LAYOUTS, LANGUAGE_PAIRS, MOVING_SCENES, TABLE_SETUPS, TESTING_SCENES
     from hero.sim.objects import OBJECTS
 
     print("table setups (paper Table 1; --object picks the object):")
@@ -80,6 +80,9 @@ def list_scenes(args: argparse.Namespace) -> int:
     print("language pairs:")
     for name, (query, _, others) in LANGUAGE_PAIRS.items():
         print(f"  {name:20s} query {query!r}  with {', '.join(others)}")
+    print("moving objects (slid along the table during the reach):")
+    for name, (obj, h) in MOVING_SCENES.items():
+        print(f"  {name:20s} table {h:.2f} m  object {obj}")
     print("objects:")
     for o in OBJECTS:
         print(f"  {o.name:20s} {o.query!r}")
@@ -101,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"scene {setup.name}: table {setup.table.height:.2f} m, objects {', '.join(p.name for p in setup.placements)}; "
           f"query {episode.query!r}; controller {cfg.controller}; perception {cfg.perception.label}; "
           f"odometry {cfg.odometry}; palm estimate {cfg.ee}"
-          + (f"; privileged: {', '.join(cfg.privileged)}" if cfg.privileged else ""))
+          + (f"; privileged: {', '.join(cfg.oracles)}" if cfg.oracles else ""))
     out.mkdir(parents=True, exist_ok=True)
     recorder = None
     if args.video:

@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     for stage, secs in result.timings.items():
         print(f"  {stage:13s} {secs * 1000:7.1f} ms")
     s = result.summary()
-    judge = GraspJudge(plant.privileged, setup)  # the scene's truth, for the record only
+    judge = GraspJudge(plant, setup)  # the scene's truth, for the record only
     record.update({"success": True, **s, "true_target": setup.target,
                    "detected_target": judge.chose_target(result.selection.grasp.T_base_grasp, T_heading_pelvis,
                                                          judge.heading_frame()),

@@ -135,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
                          "frame": cfg.frame, "table_height": cfg.table_height, "controller": cfg.controller,
                          "seconds": cfg.seconds, "replan": cfg.loop.replan, "goal_adjust": cfg.loop.goal_adjust,
                          "odometry": cfg.odometry, "ee": cfg.ee, "robot": cfg.robot,
-                         "privileged": [x for x in (cfg.odometry, cfg.ee) if x in ORACLE_ESTIMATORS],
+                         "oracles": [x for x in (cfg.odometry, cfg.ee) if x in ORACLE_ESTIMATORS],
                          "hold_goal_after_reach": cfg.loop.hold_goal_after_reach, "seed": cfg.seed}
     write_json(out / "summary.json", summary)
     plot_episode(log.time, log.translation_error, log.rotation_error, out / "error_vs_time.png",

@@ -135,6 +135,8 @@ class HeroLoop:
         self._steps_since_plan = 0
         self._steps_since_replan_attempt = 0
         self._plans = 1
+        self._looked_at_end = False  # the goal source has seen the end of the current reference
+        self._retargeted = False  # a new goal waits for its replan
         self._goal_adjust_done = False
         return solution
 
@@ -152,6 +154,7 @@ class HeroLoop:
             return None
         self.trajectory = traj
         self._steps_since_plan = 0
+        self._looked_at_end = False
         return sol
 
     # ------------------------------------------------------------------ 50 Hz
@@ -166,13 +169,15 @@ class HeroLoop:
 
         replanned = adjusted = triggered = False
         settled = self._steps_since_plan >= len(self.trajectory) - 1 + self.cfg.goal_adjust_settle_steps
-        if self.cfg.replan and self._replan_due() and self.goal_source is not None:
+        if self.goal_source is not None and self.cfg.replan and (self._replan_due() or self._at_end_unseen()):
+            self._looked_at_end = True
             new_goal = self.goal_source(obs)
             if new_goal is not None:
                 self.retarget(new_goal, obs.time)
                 goal_error = float(np.linalg.norm(T_heading_palm[:3, 3] - self.T_heading_target[:3, 3]))
                 settled = False
-        if self.cfg.replan and self._replan_due() and not self._settled_on_goal(goal_error):
+        if self.cfg.replan and (self._replan_due() or self._retargeted) and not self._settled_on_goal(goal_error):
+            self._retargeted = False
             self._plans += 1
             self._steps_since_replan_attempt = 0
             command = self.T_heading_command
@@ -223,12 +228,18 @@ class HeroLoop:
         self.T_heading_target = T.copy()
         self.T_heading_command = T.copy()
         self._goal_adjust_done = False
+        self._retargeted = True
         self.events.retargets.append(float(time))
 
     @property
     def reference_ended(self) -> bool:
         """Whether the current reference has been played to its end (the loop now holds its goal)."""
         return self._steps_since_plan >= len(self.trajectory)
+
+    def _at_end_unseen(self) -> bool:
+        """The current reference is at its last sample and the goal source has not looked since it was planned
+        (it looks before the grasp trigger can fire on a goal the object has left)."""
+        return not self._looked_at_end and self._steps_since_plan >= len(self.trajectory) - 1
 
     def _replan_due(self) -> bool:
         """Replan when the first reach ends (the authors' replan.py, facts §7), then every k steps; a failed

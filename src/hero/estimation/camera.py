@@ -15,6 +15,7 @@ import numpy as np
 
 from hero.errors import InvalidInputError, ModelNotFoundError
 from hero.geometry import matrix_from_quat
+from hero.estimation.self_filter import SelfFilter
 from hero.kinematics.fk import Kinematics
 from hero.robot import g1
 from hero.robot.camera import RGBDFrame, RGBDImage, d435i_mount
@@ -25,7 +26,7 @@ class CameraExtrinsicBelief:
     """The camera's pose in the base frame as the robot computes it (see the module docstring)."""
 
     def __init__(self, kinematics: Kinematics, T_parent_camera: np.ndarray | None = None,
-                 parent_body: str = g1.TORSO_BODY, source: str = "nominal"):
+                 parent_body: str = g1.TORSO_BODY, source: str = "nominal", mask_robot: bool = True):
         T = d435i_mount() if T_parent_camera is None else np.asarray(T_parent_camera, dtype=float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)) or not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3),
                                                                                atol=1e-6):
@@ -34,6 +35,8 @@ class CameraExtrinsicBelief:
         self.T_parent_camera = T
         self.parent_body = parent_body
         self.source = source  # "nominal" or the calibration file it came from
+        self.mask_robot = mask_robot  # frames mark the pixels on the robot's own arms and hands
+        self._self_filter: SelfFilter | None = None
 
     @classmethod
     def from_calibration(cls, kinematics: Kinematics, path: str | os.PathLike) -> "CameraExtrinsicBelief":
@@ -58,5 +61,12 @@ class CameraExtrinsicBelief:
         return matrix_from_quat(obs.quat_imu).T @ np.array([0.0, 0.0, 1.0])
 
     def frame(self, image: RGBDImage, obs: Proprioception) -> RGBDFrame:
-        """The image with the robot's belief of where it was taken (``obs`` read at the capture)."""
-        return RGBDFrame.from_image(image, self.T_base_camera(obs), self.up_base(obs))
+        """The image with the robot's belief of where it was taken (``obs`` read at the capture) and, with
+        ``mask_robot``, of which pixels show its own body."""
+        T = self.T_base_camera(obs)
+        mask = None
+        if self.mask_robot:
+            if self._self_filter is None:
+                self._self_filter = SelfFilter(self.kinematics)
+            mask = self._self_filter.pixel_mask(image.depth, image.intrinsics.K, T, obs.q)
+        return RGBDFrame.from_image(image, T, self.up_base(obs), mask)

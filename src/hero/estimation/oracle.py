@@ -17,7 +17,8 @@ from hero.geometry import compose, inverse
 from hero.kinematics.fk import Kinematics
 from hero.robot.g1 import Hand
 from hero.robot.interface import Proprioception
-from hero.sim.mocap import Mocap
+from hero.errors import InvalidInputError
+from hero.sim.mocap import Mocap, MocapConfig
 from hero.sim.privileged import PrivilegedState
 
 
@@ -87,3 +88,30 @@ class MocapOdometry:
             T_pelvis0_pelvis = self._T_pelvis0_room @ self.mocap.link_pose("pelvis").T_room_link
             self._cache = (obs.time, compose(self._T_heading_pelvis0, T_pelvis0_pelvis))
         return self._cache[1]
+
+
+ORACLES = ("mocap", "ground_truth")
+
+
+def oracle_end_effector(name: str, plant, mocap_seed: int = 0) -> MocapEndEffector:
+    """The palm-estimate oracle ``name`` on a simulated plant."""
+    if name != "mocap":
+        raise InvalidInputError(f"the only palm-estimate oracle is 'mocap', got {name!r}")
+    return MocapEndEffector(Mocap(_simulated(plant, name), MocapConfig(seed=mocap_seed)))
+
+
+def oracle_odometry(name: str, plant, kinematics: Kinematics, T_heading_pelvis0: np.ndarray,
+                    mocap_seed: int = 0) -> MocapOdometry | GroundTruthOdometry:
+    """The odometry oracle ``name`` (``mocap``, ``ground_truth``) on a simulated plant."""
+    plant = _simulated(plant, name)
+    if name == "mocap":
+        return MocapOdometry(Mocap(plant, MocapConfig(seed=mocap_seed)), kinematics, T_heading_pelvis0)
+    if name == "ground_truth":
+        return GroundTruthOdometry(plant.privileged)
+    raise InvalidInputError(f"the odometry oracles are {ORACLES}, got {name!r}")
+
+
+def _simulated(plant, name: str):
+    if not hasattr(plant, "privileged"):
+        raise InvalidInputError(f"the {name} oracle exists in simulation only")
+    return plant

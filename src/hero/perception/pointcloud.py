@@ -44,8 +44,8 @@ def backproject(depth: NDArray, intr: CameraIntrinsics) -> NDArray[np.float64]:
 
 
 def cloud_from_frame(frame: RGBDFrame, mask: NDArray[np.bool_] | None = None, stride: int = 1) -> PointCloud:
-    """The frame's valid depth pixels (inside ``mask`` if given, every ``stride``-th row and column) as
-    points in the base frame."""
+    """The frame's valid depth pixels (inside ``mask`` if given, every ``stride``-th row and column, never on the
+    robot's own body when the frame marks it) as points in the base frame."""
     if stride < 1:
         raise InvalidInputError(f"stride must be at least 1, got {stride}")
     intr = frame.intrinsics
@@ -57,6 +57,8 @@ def cloud_from_frame(frame: RGBDFrame, mask: NDArray[np.bool_] | None = None, st
         sel &= mask.astype(bool)
     d = frame.depth
     sel &= np.isfinite(d) & (d > 0)
+    if frame.robot_mask is not None:
+        sel &= ~frame.robot_mask
     rows, cols = np.nonzero(sel)
     z = d[rows, cols].astype(float)
     p_cam = np.stack([(cols - intr.cx) / intr.fx * z, (rows - intr.cy) / intr.fy * z, z], axis=1)

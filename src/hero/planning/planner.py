@@ -23,7 +23,6 @@ The paper plans with cuRobo on the GPU; on the CPU we plan the path with OMPL an
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,7 +98,9 @@ class PlannerConfig:
     duration_floor_max: float = 6.0
     time_scale: float = 1.0
     collision_check_resolution: float = 0.05  # rad: largest joint step between two checked configurations
-    ompl_time_budget: float = 1.0  # s for RRTConnect, all attempts together
+    # RRTConnect's budget, all attempts together, in collision checks rather than seconds, so that a seeded plan
+    # is the same on a busy machine as on an idle one (20 000 checks take about 1 s on one idle laptop core)
+    ompl_max_checks: int = 20_000
     start_limit_tolerance: float = 0.05  # rad a start joint may lie outside its limits (it is clipped in)
     # A start inside a clearance (tracking error) is planned away from; its offending pairs may come this much
     # (m) nearer on the way out. A start that touches or penetrates up to ``start_max_penetration`` (fingers
@@ -139,7 +140,9 @@ class PlannerConfig:
         check("duration_floor_max", self.duration_floor_min, 60.0)
         check("time_scale", 0.1, 10.0)
         check("collision_check_resolution", 1e-3, 0.5)
-        check("ompl_time_budget", 0.01, 60.0)
+        if int(self.ompl_max_checks) != self.ompl_max_checks or not 100 <= self.ompl_max_checks <= 10_000_000:
+            raise InvalidInputError(f"PlannerConfig.ompl_max_checks must be an integer in [100, 1e7], got "
+                                    f"{self.ompl_max_checks}")
         check("start_limit_tolerance", 0.0, 0.5)
         check("lift_orientation_weight", 0.0, 10.0)
         check("idle_arm_abduction", 0.0, 1.0)
@@ -375,7 +378,6 @@ class ReferencePlanner:
                       ) -> ReferenceTrajectory:
         cfg = self.config
         path = _WholeBodyPath(q0, T0, q1, T1, cfg)
-        t_start = time.perf_counter()
         a, b = np.append(q0[_UPPER], 0.0), np.append(q1[_UPPER], 1.0)  # (upper joints, progress s)
         reasons = []
         candidates = [("straight", lambda: np.stack([a, b]))]
@@ -393,9 +395,9 @@ class ReferencePlanner:
             reasons.append(f"{strategy}: {reason}")
         # OMPL fallback, retried while the budget lasts (a found path can still fail verification).
         attempt = 0
-        while time.perf_counter() - t_start < cfg.ompl_time_budget:
-            remaining = cfg.ompl_time_budget - (time.perf_counter() - t_start)
-            waypoints = self._ompl_path(path, a, b, remaining, cfg.seed + attempt)
+        self._ompl_checks = 0
+        while self._ompl_checks < cfg.ompl_max_checks:
+            waypoints = self._ompl_path(path, a, b, cfg.seed + attempt)
             attempt += 1
             if waypoints is None:
                 reasons.append("RRTConnect found no collision-free path")
@@ -405,7 +407,8 @@ class ReferencePlanner:
                 return self._done(traj, "ompl")
             reasons.append(f"ompl: {reason}")
         raise PlanningError(
-            f"no verified reference within the OMPL time budget ({cfg.ompl_time_budget:.2f} s): {_summarise(reasons)}"
+            f"no verified reference within the OMPL budget ({cfg.ompl_max_checks} collision checks): "
+            f"{_summarise(reasons)}"
         )
 
     def _done(self, traj: tuple[ReferenceTrajectory, bool], strategy: str) -> ReferenceTrajectory:
@@ -547,9 +550,10 @@ class ReferencePlanner:
         step = np.linalg.solve(J.T @ J + 1e-2 * np.eye(7), J.T @ e)
         return step * min(1.0, 0.3 / max(float(np.abs(step).max()), 1e-12))  # ≤ 0.3 rad per step
 
-    def _ompl_path(self, path: _WholeBodyPath, a: NDArray, b: NDArray, budget: float, seed: int) -> NDArray | None:
-        """RRTConnect in (17 upper joints × progress), then shortcutting; None when no exact path in time.
-        OMPL's generator is reseeded first, so the same inputs give the same path."""
+    def _ompl_path(self, path: _WholeBodyPath, a: NDArray, b: NDArray, seed: int) -> NDArray | None:
+        """RRTConnect in (17 upper joints × progress), then shortcutting; None when no exact path within what is
+        left of the collision-check budget. OMPL's generator is reseeded first, so the same inputs give the same
+        path."""
         cfg = self.config
         dim = _N_UPPER + 1
         # The progress axis is scaled like a joint moving the legs/pelvis the same amount.
@@ -572,7 +576,11 @@ class ReferencePlanner:
             x[_N_UPPER] /= s_scale
             return x
 
-        ss.setStateValidityChecker(lambda state: self._valid(path, to_x(state)))
+        def valid(state) -> bool:
+            self._ompl_checks += 1
+            return self._valid(path, to_x(state))
+
+        ss.setStateValidityChecker(valid)
         si = ss.getSpaceInformation()
         si.setStateValidityCheckingResolution(cfg.collision_check_resolution / space.getMaximumExtent())
         start, goal = space.allocState(), space.allocState()
@@ -581,7 +589,8 @@ class ReferencePlanner:
             start[i], goal[i] = float(a[i] * scale), float(b[i] * scale)
         ss.setStartAndGoalStates(start, goal)
         ss.setPlanner(og.RRTConnect(si))
-        solved = ss.solve(budget)
+        limit = self.config.ompl_max_checks
+        solved = ss.solve(ob.PlannerTerminationCondition(lambda: self._ompl_checks >= limit))
         if not solved or not ss.haveExactSolutionPath():
             return None
         sol = ss.getSolutionPath()

@@ -118,9 +118,12 @@ class RGBDFrame:
     T_base_camera: np.ndarray
     up_base: np.ndarray
     time: float = 0.0
+    robot_mask: np.ndarray | None = None  # H×W bool: pixels on the robot's own body (from encoder FK), or unknown
 
     def __post_init__(self) -> None:
         h, w = self.intrinsics.height, self.intrinsics.width
+        if self.robot_mask is not None and np.shape(self.robot_mask) != (h, w):
+            raise InvalidInputError(f"robot_mask must be {h}×{w}, got {np.shape(self.robot_mask)}")
         if np.shape(self.rgb) != (h, w, 3) or np.shape(self.depth) != (h, w):
             raise InvalidInputError(f"frame arrays must be {h}×{w}: rgb {np.shape(self.rgb)}, depth {np.shape(self.depth)}")
         T = np.asarray(self.T_base_camera, dtype=float)
@@ -132,8 +135,9 @@ class RGBDFrame:
         self.T_base_camera, self.up_base = T, up / np.linalg.norm(up)
 
     @classmethod
-    def from_image(cls, image: RGBDImage, T_base_camera: np.ndarray, up_base: np.ndarray) -> "RGBDFrame":
-        return cls(image.rgb, image.depth, image.intrinsics, T_base_camera, up_base, image.time)
+    def from_image(cls, image: RGBDImage, T_base_camera: np.ndarray, up_base: np.ndarray,
+                   robot_mask: np.ndarray | None = None) -> "RGBDFrame":
+        return cls(image.rgb, image.depth, image.intrinsics, T_base_camera, up_base, image.time, robot_mask)
 
 
 class Camera(Protocol):

@@ -101,15 +101,15 @@ LANGUAGE_PAIRS: dict[str, tuple[str, str, tuple[str, ...]]] = {
 TABLE_SETUPS: dict[str, float] = {"standard": TABLE_STANDARD, "short": TABLE_SHORT}
 
 # Moving-object scenes (paper appendix "Moving Object Grasping"): a person slides the object 10–20 cm along the
-# table while the robot reaches (ours: placed near the midline and slid outwards along the table, so it stays in
-# reach of the same hand and in the camera's view).
+# table while the robot reaches (ours: placed to one side and slid towards the midline, so it stays in reach of the
+# same hand and in the head camera's view; slid outwards it leaves the view, as the paper notes of its field of view).
 MOVING_SCENES: dict[str, tuple[str, float]] = {
     "moving_coke_can": ("coke_can", TABLE_STANDARD), "moving_chip_can": ("chip_can", TABLE_STANDARD),
     "moving_orange_cube": ("orange_cube", TABLE_STANDARD), "moving_hand_soap": ("hand_soap", TABLE_STANDARD),
     "moving_water_bottle": ("water_bottle", TABLE_SHORT),
 }
-MOVING_SIDE_RANGE = (0.06, 0.12)  # m, |y| of the object before it slides
-MOVING_DISTANCE = (0.10, 0.15)  # m, along the table (paper: 10–20 cm; kept where the head camera still sees it)
+MOVING_SIDE_RANGE = (0.18, 0.24)  # m, |y| of the object before it slides
+MOVING_DISTANCE = (0.10, 0.14)  # m, along the table towards the midline (paper: 10–20 cm)
 MOVING_START = (0.5, 1.5)  # s after the robot starts moving
 MOVING_DURATION = 1.0  # s
 
@@ -244,5 +244,5 @@ def make_setup(scene: str, seed: int = 0, target: str | None = None, table_heigh
     if scene in MOVING_SCENES:
         distance = float(rng.uniform(*MOVING_DISTANCE))
         motion = ObjectSlide(target, float(rng.uniform(*MOVING_START)), MOVING_DURATION,
-                             (0.0, float(np.sign(placements[0].y)) * distance))
+                             (0.0, -float(np.sign(placements[0].y)) * distance))
     return GraspSetup(scene, query, target, table, tuple(placements), seed, motion)

@@ -45,13 +45,13 @@ class ObjectMover:
         jnt = self._model.joint(body_name(slide.name) + "_free")
         self._qpos = int(self._model.jnt_qposadr[jnt.id])
         self._dof = int(self._model.jnt_dofadr[jnt.id])
-        self._xy0: np.ndarray | None = None
+        self._pose0: np.ndarray | None = None
         self._t0: float | None = None
 
     def start(self) -> None:
         """The robot starts moving now; the slide's clock starts."""
         self._t0 = float(self._data.time)
-        self._xy0 = self._data.qpos[self._qpos : self._qpos + 2].copy()
+        self._pose0 = self._data.qpos[self._qpos : self._qpos + 7].copy()
 
     def step(self) -> None:
         if self._t0 is None:
@@ -60,7 +60,10 @@ class ObjectMover:
         s = self.slide
         if not s.start <= t <= s.start + s.duration + 0.1:
             return
+        # held upright by the person: position along the slide, orientation and height as at the start
         dt = self._model.opt.timestep
-        xy = self._xy0 + s.offset(t)
-        self._data.qpos[self._qpos : self._qpos + 2] = xy
+        pose = self._pose0.copy()
+        pose[:2] += s.offset(t)
+        self._data.qpos[self._qpos : self._qpos + 7] = pose
+        self._data.qvel[self._dof : self._dof + 6] = 0.0
         self._data.qvel[self._dof : self._dof + 2] = (s.offset(t + dt) - s.offset(t)) / dt

@@ -30,8 +30,11 @@ if TYPE_CHECKING:
 # Modules (prefixes) that may read privileged state; everything else is robot-side.
 ALLOWED_READERS: tuple[str, ...] = (
     "hero.sim", "hero.tasks.judging", "hero.bench", "hero.train", "hero.estimation.oracle",
-    "hero.perception.oracle", "hero.deploy.sim_server",
+    "hero.perception.oracle", "hero.deploy.sim_server", "hero.deploy.viewer",
 )
+# The robot side: code that runs on a robot as well and must never read the simulator's truth.
+ROBOT_SIDE: tuple[str, ...] = ("hero.robot", "hero.kinematics", "hero.planning", "hero.estimation", "hero.control",
+                               "hero.perception", "hero.tasks")
 
 _audit_log: list[tuple[str, str]] | None = None
 

@@ -160,7 +160,7 @@ def collect_chunk(cfg: CollectConfig, index: int) -> dict[str, np.ndarray]:
     noise = {k: SENSOR_NOISE[k] for k in ("joint_pos_noise", "joint_vel_noise")} if cfg.sensor_noise else {}
     plant = Plant(PlantConfig(twin=DigitalTwin(cfg.robot), seed=int(rng.integers(1 << 31)), **noise))
     mocap = Mocap(plant, MocapConfig(noise_std=cfg.mocap_noise, seed=int(rng.integers(1 << 31))))
-    truth = TruthRecorder(plant.privileged)
+    truth = TruthRecorder(plant)
     kin = Kinematics()
     mocap_seed = int(rng.integers(1 << 31))
 

@@ -176,7 +176,7 @@ class GraspConfig:
             resolve_seed(self.robot)
 
     @property
-    def privileged(self) -> list[str]:
+    def oracles(self) -> list[str]:
         """The oracle options this trial uses (each result that used one says so)."""
         out = [f"odometry={self.odometry}"] if self.odometry in ORACLE_ESTIMATORS else []
         out += [f"ee={self.ee}"] if self.ee in ORACLE_ESTIMATORS else []
@@ -196,7 +196,7 @@ class GraspResult:
     perception: str = ""  # which chain ran ('embedded', 'oracle', 'grounding-dino + sam', …)
     odometry: str = ""
     ee: str = ""
-    privileged: list[str] = field(default_factory=list)  # the oracle options used, if any
+    oracles: list[str] = field(default_factory=list)  # the privileged (oracle) options used, if any
     detected: str | None = None  # the label perception gave the chosen object
     detected_target: bool | None = None  # judge: the chosen object is the queried one
     hand: str | None = None
@@ -306,7 +306,7 @@ class GraspEpisode:
         twin = None if cfg.robot is None else DigitalTwin(cfg.robot)
         self.plant = Plant(PlantConfig(scene=self.setup.scene_config(HeadCameraConfig()), seed=cfg.seed, twin=twin,
                                        control_delay_steps=cfg.control_delay_steps, **noise))
-        self.judge = GraspJudge(self.plant.privileged, self.setup)
+        self.judge = GraspJudge(self.plant, self.setup)
         self.T_world_heading = self.judge.heading_frame()  # the judge's frame for the robot's goals
         self.mover = ObjectMover(self.plant, self.setup.motion) if self.setup.motion is not None else None
         # the robot side
@@ -346,7 +346,7 @@ class GraspEpisode:
         wall0 = time.perf_counter()
         res = GraspResult(scene=self.setup.name, query=self.query, target=self.setup.target, setup=self.setup.describe(),
                           perception=cfg.perception.label, odometry=cfg.odometry, ee=cfg.ee,
-                          privileged=cfg.privileged)
+                          oracles=cfg.oracles)
         res.timings_s["model_load"] = self.model_load_seconds
         perceived = None
         try:
@@ -360,6 +360,7 @@ class GraspEpisode:
             if plan.dex3.pregrasp_required:
                 self.pregrasp(plan)
                 note("pregrasp", {"seconds": self.plant.time})
+                self.look_again()
             approach = self.approach(res)
             res.grasp_trigger = approach.trigger
             res.translation_error_cm, res.rotation_error_deg = approach.translation_error_cm, approach.rotation_error_deg
@@ -445,6 +446,13 @@ class GraspEpisode:
         finally:
             self.loop.planner = self.reach_planner
             self.loop.goal_source = None
+
+    def look_again(self) -> None:
+        """At the pre-grasp, before the final approach: perceive again and choose the grasp anew if the object moved
+        (visual replanning; the approach's own replans look again too)."""
+        source = self._goal_source("approach")
+        if source is not None:
+            source(self.plant.read())
 
     def approach(self, res: GraspResult) -> ApproachResult:
         """From the pre-grasp (or from where the hand is) to the grasp, until the grasp trigger: |ΔE| ≤ δ at the end

@@ -14,7 +14,6 @@ import numpy as np
 from hero.geometry import pose_error
 from hero.robot.g1 import Hand
 from hero.sim.objects import BODY_PREFIX, get_object
-from hero.sim.privileged import PrivilegedState
 
 
 @dataclass(frozen=True)
@@ -34,8 +33,8 @@ class ReachJudge:
     """The goal of a reach in the world, from where it was given (see :meth:`world_goal`), and the true palm's
     error against it."""
 
-    def __init__(self, truth: PrivilegedState, hand: Hand):
-        self.truth = truth
+    def __init__(self, plant, hand: Hand):
+        self.truth = truth = plant.privileged
         self.hand = hand
         self.T_world_heading0 = truth.heading_frame()
         self.T_world_pelvis0 = truth.pelvis_pose()
@@ -69,8 +68,8 @@ class GraspJudge:
     """The target object's truth during a grasp: its pose, whether it is in the hand, knocked over, the robot fell;
     and how perception's choices compare with the scene (``setup``: the ``hero.sim.grasp_scenes.GraspSetup``)."""
 
-    def __init__(self, truth: PrivilegedState, setup):
-        self.truth = truth
+    def __init__(self, plant, setup):
+        self.truth = truth = plant.privileged
         self.setup = setup
         target = setup.target
         model = truth.model
@@ -127,8 +126,8 @@ class GraspJudge:
 class TruthRecorder:
     """The true pelvis and palm poses, for diagnostics beside recorded data (a real robot has no such record)."""
 
-    def __init__(self, truth: PrivilegedState):
-        self.truth = truth
+    def __init__(self, plant):
+        self.truth = plant.privileged
 
     def poses(self) -> tuple[np.ndarray, np.ndarray]:
         """(T_world_pelvis, (2, 4, 4) left and right T_world_palm)."""

@@ -19,7 +19,7 @@ from hero.errors import InvalidInputError
 from hero.estimation import AnalyticalEndEffector, BaseOdometry, EndEffectorEstimator, LegOdometry
 from hero.estimation.learned import load_learned_end_effector, load_learned_odometry
 from hero.estimation.odometry import standing_pelvis_estimate
-from hero.estimation.oracle import GroundTruthOdometry, MocapEndEffector, MocapOdometry
+from hero.estimation.oracle import ORACLES, oracle_end_effector, oracle_odometry
 from hero.geometry import make_pose
 from hero.kinematics.fk import Kinematics
 from hero.kinematics.ik import IkConfig, ReachIK, target_rotation
@@ -27,7 +27,6 @@ from hero.planning.collision import CollisionConfig, CollisionWorld
 from hero.planning.planner import PlannerConfig, ReferencePlanner
 from hero.robot.g1 import Hand, UPPER_BODY_SLICE
 from hero.sim import Plant, PlantConfig, PushConfig, SceneConfig, TableConfig
-from hero.sim.mocap import Mocap, MocapConfig
 from hero.sim.imu import ImuConfig
 from hero.sim.twin import DigitalTwin, resolve_seed
 from hero.tasks.judging import ReachJudge
@@ -39,7 +38,7 @@ EE_ESTIMATORS = ("analytical", "learned", "mocap")
 # Where its base odometry comes from: analytical leg odometry, learned ξ (paper; ours with the IMU's gravity
 # direction, with both legs, or with both), or an oracle: the MOCAP system or the simulator's true pelvis.
 ODOMETRIES = ("leg_fk", "learned", "learned_imu", "learned_legs", "learned_legs_imu", "mocap", "ground_truth")
-ORACLE_ESTIMATORS = ("mocap", "ground_truth")  # privileged: every result that uses one says so
+ORACLE_ESTIMATORS = ORACLES  # privileged: every result that uses one says so
 # the learned odometries and the ξ variant each loads (estimation.learned.load_learned_odometry keywords)
 LEARNED_ODOMETRY_VARIANTS: dict[str, dict[str, bool]] = {
     "learned": {}, "learned_imu": {"imu": True}, "learned_legs": {"both_legs": True},
@@ -153,16 +152,16 @@ SENSOR_NOISE = dict(joint_pos_noise=0.002, joint_vel_noise=0.02, imu=ImuConfig()
 
 
 def make_estimators(robot, ee: str, odometry: str, kinematics: Kinematics, models: str | None = None,
-                    mocap: Mocap | None = None, truth=None) -> tuple[EndEffectorEstimator, BaseOdometry]:
+                    mocap_seed: int = 0) -> tuple[EndEffectorEstimator, BaseOdometry]:
     """The loop's palm estimate and base odometry by name (EE_ESTIMATORS, ODOMETRIES). Every odometry is anchored
-    at the standing estimate from the encoders now. The oracles need the simulator: ``mocap`` (a ``Mocap``) and
-    ``truth`` (the plant's ``privileged`` state) for ``ground_truth``."""
+    at the standing estimate from the encoders now; the oracles (``mocap``, ``ground_truth``) need a simulated
+    plant (``estimation.oracle``)."""
     if ee == "analytical":
         ee_est: EndEffectorEstimator = AnalyticalEndEffector(kinematics)
     elif ee == "learned":
         ee_est = load_learned_end_effector(_models(models), kinematics)
-    elif ee == "mocap":
-        ee_est = MocapEndEffector(_oracle(mocap, "mocap"))
+    elif ee in ORACLE_ESTIMATORS:
+        ee_est = oracle_end_effector(ee, robot, mocap_seed)
     else:
         raise InvalidInputError(f"the EE estimator must be one of {EE_ESTIMATORS}, got {ee!r}")
     T0 = standing_pelvis_estimate(kinematics, robot.read())
@@ -171,19 +170,11 @@ def make_estimators(robot, ee: str, odometry: str, kinematics: Kinematics, model
     elif odometry in LEARNED_ODOMETRY_VARIANTS:
         odo = load_learned_odometry(_models(models), kinematics, T_heading_pelvis0=T0,
                                     **LEARNED_ODOMETRY_VARIANTS[odometry])
-    elif odometry == "mocap":
-        odo = MocapOdometry(_oracle(mocap, "mocap"), kinematics, T0)
-    elif odometry == "ground_truth":
-        odo = GroundTruthOdometry(_oracle(truth, "ground_truth"))
+    elif odometry in ORACLE_ESTIMATORS:
+        odo = oracle_odometry(odometry, robot, kinematics, T0, mocap_seed)
     else:
         raise InvalidInputError(f"odometry must be one of {ODOMETRIES}, got {odometry!r}")
     return ee_est, odo
-
-
-def _oracle(source, name: str):
-    if source is None:
-        raise InvalidInputError(f"the {name} oracle exists in simulation only")
-    return source
 
 
 def _models(models: str | None) -> str:
@@ -202,9 +193,7 @@ def make_hero_loop(robot, controller: str, tables: tuple[TableConfig, ...], loop
     kinematics = kinematics or Kinematics()
     ik = ReachIK(kinematics, ik or IkConfig())
     planner = ReferencePlanner(CollisionWorld(tables=tables, config=collision), planner or PlannerConfig())
-    truth = getattr(robot, "privileged", None) if (ee in ORACLE_ESTIMATORS or odometry in ORACLE_ESTIMATORS) else None
-    mocap = Mocap(robot, MocapConfig(seed=mocap_seed)) if "mocap" in (ee, odometry) and truth is not None else None
-    ee_est, odo = make_estimators(robot, ee, odometry, kinematics, models, mocap=mocap, truth=truth)
+    ee_est, odo = make_estimators(robot, ee, odometry, kinematics, models, mocap_seed)
     return HeroLoop(robot, make_tracker(controller), ee_est, odo, ik, planner, loop)
 
 
@@ -220,7 +209,7 @@ class ReachEpisode:
             scene=SceneConfig(tables=tables, model_file=cfg.model_file),
             control_delay_steps=cfg.control_delay_steps, push=cfg.push, seed=cfg.seed, twin=twin, **noise,
         ))
-        self.judge = ReachJudge(self.plant.privileged, cfg.hand)
+        self.judge = ReachJudge(self.plant, cfg.hand)
         self.loop = make_hero_loop(self.plant, cfg.controller, tables, cfg.loop, cfg.odometry, kinematics,
                                    ee=cfg.ee, models=cfg.models, mocap_seed=cfg.seed)
         self.kinematics = self.loop.ik.kin
