@@ -1,4 +1,4 @@
-"""`hero bench reach|speed|fk|perception|workspace`."""
+"""`hero bench reach|speed|fk|perception|workspace|view`."""
 
 from __future__ import annotations
 
@@ -83,6 +83,12 @@ def add_parser(sub) -> None:
     w.add_argument("--seed", type=int, default=0)
     w.add_argument("--out", default="runs/bench_workspace")
     w.set_defaults(func=run_workspace)
+
+    v = bsub.add_parser("view", help="the web viewer's scene-update rate while a reach runs (headless browser)")
+    v.add_argument("--seconds", type=finite_float, default=8.0, help="simulated seconds per reach (default 8)")
+    v.add_argument("--no-browser", action="store_true", help="measure without a headless Chromium connected")
+    v.add_argument("--out", default="runs/bench_view")
+    v.set_defaults(func=run_view)
 
 
 def _command() -> str:
@@ -196,4 +202,15 @@ def run_perception(args: argparse.Namespace) -> int:
     run_perception_bench(cfg, out, command=_command())
     print((out / "report.md").read_text())
     print(f"wrote {out}/report.md, results.json, trials.jsonl")
+    return 0
+
+
+def run_view(args: argparse.Namespace) -> int:
+    from hero.deploy.viewer_bench import ViewBenchConfig, run_view_bench
+
+    cfg = ViewBenchConfig(seconds=args.seconds, browser=not args.no_browser)
+    out = Path(args.out)
+    run_view_bench(cfg, out, command=_command())
+    print((out / "report.md").read_text())
+    print(f"wrote {out}/report.md, results.json" + (", viewer.png" if cfg.browser else ""))
     return 0

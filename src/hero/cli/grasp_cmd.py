@@ -7,6 +7,8 @@ import shlex
 import sys
 from pathlib import Path
 
+from hero.cli import view_cmd
+
 EXIT_NOT_FEASIBLE = 3  # as hero.cli.main: nothing matched, no grasp, out of reach — the robot did not move
 EXIT_GRASP_FAILED = 4  # the trial ran and failed (the reason is printed and in summary.json)
 BEFORE_MOTION = ("no_match", "no_grasp", "unreachable")
@@ -26,6 +28,7 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="placement and simulation seed")
     p.add_argument("--out", default="runs/grasp", help="output folder (default: runs/grasp)")
     p.add_argument("--video", action="store_true", help="also render an MP4 offscreen")
+    view_cmd.add_view_options(p)
     p.set_defaults(func=run)
 
     s = sub.add_parser("scenes", help="list the grasping scenes and objects")
@@ -55,12 +58,23 @@ def list_scenes(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hero.bench.report import write_json
-    from hero.tasks.grasp import GraspConfig, GraspEpisode
+    from hero.tasks.grasp import GraspConfig
 
     cfg = GraspConfig(scene=args.scene, query=args.query, object=args.object, table_height=args.table_height,
                       controller=args.controller, seed=args.seed)  # validates before anything runs
     out = Path(args.out)
+    viewer = view_cmd.open_task_viewer(args)
+    try:
+        return _run(args, cfg, out, viewer)
+    finally:
+        if viewer is not None:
+            viewer.close()
+
+
+def _run(args: argparse.Namespace, cfg, out: Path, viewer) -> int:
+    from hero.bench.report import write_json
+    from hero.tasks.grasp import GraspEpisode
+
     print(f"setting up {cfg.scene} (loading the perception models) …", file=sys.stderr)
     episode = GraspEpisode(cfg)
     setup = episode.setup
@@ -89,11 +103,21 @@ def run(args: argparse.Namespace) -> int:
             print(f"  lifted and held to t = {info['seconds']:.1f} s; object "
                   f"{'?' if lift is None else f'{100 * lift:.1f} cm'} above its start")
 
+    hooks = None
+    if viewer is not None:
+        from hero.deploy.viewer import GraspViewerHooks, simulator_truth
+
+        hooks = GraspViewerHooks(viewer, episode.loop, args.view_speed,
+                                 truth=(lambda: simulator_truth(episode.plant)) if args.view_truth else None)
     try:
-        result, log, perception, frame = episode.run(on_step=recorder, on_phase=on_phase)
+        result, log, perception, frame = episode.run(
+            on_step=view_cmd.chain(recorder, hooks and hooks.on_step),
+            on_phase=view_cmd.chain(on_phase, hooks and hooks.on_phase))
     finally:
         if recorder is not None:
             recorder.close()
+    if hooks is not None:
+        hooks.finish(result.failure_reason or "success", frame, perception)
     summary = result.to_dict()
     summary["command"] = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     summary["controller"] = cfg.controller
@@ -114,6 +138,10 @@ def run(args: argparse.Namespace) -> int:
     if result.success:
         print(f"success: picked up {result.target} ({100 * result.object_lift_m:.1f} cm up after the hold); "
               f"wrote {out}/{{{files}}}")
+    else:
+        print(f"failed ({result.failure_reason}): {result.failure_detail}; wrote {out}/{{{files}}}", file=sys.stderr)
+    if viewer is not None:
+        view_cmd.hold(viewer, args.view_hold)
+    if result.success:
         return 0
-    print(f"failed ({result.failure_reason}): {result.failure_detail}; wrote {out}/{{{files}}}", file=sys.stderr)
     return EXIT_NOT_FEASIBLE if result.failure_reason in BEFORE_MOTION else EXIT_GRASP_FAILED

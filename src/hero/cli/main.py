@@ -30,7 +30,8 @@ def finite_float(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hero.cli import bench_cmd, calibrate_cmd, collect_cmd, grasp_cmd, perceive_cmd, reach_cmd, train_cmd, workspace_cmd
+    from hero.cli import (bench_cmd, calibrate_cmd, collect_cmd, grasp_cmd, perceive_cmd, reach_cmd, train_cmd, view_cmd,
+                          workspace_cmd)
 
     parser = _Parser(prog="hero", description="HERO: whole-body end-effector control for the Unitree G1 (simulation).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -42,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     calibrate_cmd.add_parser(sub)
     perceive_cmd.add_parser(sub)
     workspace_cmd.add_parser(sub)
+    view_cmd.add_parser(sub)
     return parser
 
 

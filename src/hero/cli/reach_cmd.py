@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hero.cli import view_cmd
 from hero.control.loop import LoopConfig
 from hero.robot.g1 import Hand
 from hero.sim import PushConfig
@@ -56,6 +57,7 @@ def add_parser(sub) -> None:
     p.add_argument("--model", default=None, help="robot model file (default: $HERO_G1_MODEL or Menagerie's g1_with_hands.xml)")
     p.add_argument("--out", default="runs/reach", help="output folder (default: runs/reach)")
     p.add_argument("--video", action="store_true", help="also render an MP4 offscreen")
+    view_cmd.add_view_options(p)
     p.set_defaults(func=run)
 
 
@@ -99,36 +101,57 @@ def screen_target(cfg) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from hero.bench.reach import summarise_episode as episode_summary
-    from hero.bench.plots import plot_episode
-    from hero.bench.report import write_json
     from hero.tasks.reach import ReachEpisode
 
     cfg = config_from_args(args)  # validates everything before anything runs
     screen_target(cfg)  # an unreachable target is refused in milliseconds, before the plant is built
     out = Path(args.out)
-    episode = ReachEpisode(cfg)
-    recorder = None
-    if args.video:
-        from hero.tasks.video import VideoRecorder
+    viewer = view_cmd.open_task_viewer(args, cfg.model_file)
+    try:
+        episode = ReachEpisode(cfg)
+        recorder = follower = None
+        if args.video:
+            from hero.tasks.video import VideoRecorder
 
-        recorder = VideoRecorder(episode.plant, out / "reach.mp4")
-    out.mkdir(parents=True, exist_ok=True)
-    with tqdm(total=100, desc=f"reach ({cfg.controller}, {cfg.hand.value} hand)", unit="%", file=sys.stderr,
-              bar_format="{l_bar}{bar}| {elapsed}<{remaining}", mininterval=0.5) as bar:
-        def progress(frac: float) -> None:
-            pct = int(frac * 100)
-            if pct > bar.n:
-                bar.update(pct - bar.n)
+            recorder = VideoRecorder(episode.plant, out / "reach.mp4")
+        if viewer is not None:
+            from hero.deploy.viewer import LoopFollower, simulator_truth
 
-        log = episode.run(progress=progress, frame_callback=recorder)
-    if recorder is not None:
-        recorder.close()
+            follower = LoopFollower(viewer, episode.loop, args.view_speed,
+                                    truth=(lambda: simulator_truth(episode.plant)) if args.view_truth else None)
+        out.mkdir(parents=True, exist_ok=True)
+        with tqdm(total=100, desc=f"reach ({cfg.controller}, {cfg.hand.value} hand)", unit="%", file=sys.stderr,
+                  bar_format="{l_bar}{bar}| {elapsed}<{remaining}", mininterval=0.5) as bar:
+            def progress(frac: float) -> None:
+                pct = int(frac * 100)
+                if pct > bar.n:
+                    bar.update(pct - bar.n)
+
+            log = episode.run(progress=progress, frame_callback=view_cmd.chain(recorder, follower))
+        if recorder is not None:
+            recorder.close()
+        if follower is not None:
+            follower.draw()
+        _write_outputs(args, cfg, out, log)
+        if viewer is not None:
+            view_cmd.hold(viewer, args.view_hold)
+    finally:
+        if viewer is not None:
+            viewer.close()
+    return 0
+
+
+def _write_outputs(args: argparse.Namespace, cfg, out: Path, log) -> None:
+    from hero.bench.reach import summarise_episode as episode_summary
+    from hero.bench.plots import plot_episode
+    from hero.bench.report import write_json
+
     log.save_npz(out / "log.npz")
     summary = episode_summary(log)
     summary["command"] = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     summary["config"] = {"hand": cfg.hand.value, "target": list(cfg.position), "rpy_deg": list(np.rad2deg(cfg.rpy)),
-                         "frame": cfg.frame, "table_height": cfg.table_height, "controller": cfg.controller,
+                         "frame": cfg.frame, "table_height": cfg.table_height, "table_distance": cfg.table_edge_x,
+                         "controller": cfg.controller,
                          "seconds": cfg.seconds, "replan": cfg.loop.replan, "goal_adjust": cfg.loop.goal_adjust,
                          "odometry": cfg.odometry, "ee": cfg.ee, "robot": cfg.robot,
                          "hold_goal_after_reach": cfg.loop.hold_goal_after_reach, "seed": cfg.seed}
@@ -140,4 +163,3 @@ def run(args: argparse.Namespace) -> int:
           f"joint error {summary['joint_error_rad']:.3f} rad (final-second means); fell: {summary['fell']}; "
           f"reached: {summary['reached']}")
     print(f"wrote {out}/summary.json, log.npz, error_vs_time.png" + (", reach.mp4" if args.video else ""))
-    return 0

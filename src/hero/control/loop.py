@@ -108,6 +108,7 @@ class HeroLoop:
         self.events = LoopEvents()
         self.trajectory: ReferenceTrajectory | None = None
         self.hand_closure = {Hand.LEFT: 0.0, Hand.RIGHT: 0.0}
+        self.last_step: LoopStep | None = None  # what the latest step() did (viewers, per-step callbacks)
 
     # ------------------------------------------------------------------ setup
     def start(self, T_heading_goal: np.ndarray, hand: Hand) -> IkSolution:
@@ -197,11 +198,12 @@ class HeroLoop:
         self.history.push(obs, cmd)
         self._steps_since_plan += 1
         self._steps_since_replan_attempt += 1
-        return LoopStep(
+        self.last_step = LoopStep(
             time=obs.time, ref=ref, command=cmd, obs=obs,
             T_heading_pelvis_est=T_heading_pelvis, T_heading_palm_est=T_heading_palm,
             goal_error_est=goal_error, replanned=replanned, goal_adjusted=adjusted, grasp_triggered=triggered,
         )
+        return self.last_step
 
     @property
     def reference_ended(self) -> bool:

@@ -237,8 +237,9 @@ class GraspEpisode:
     # ------------------------------------------------------------------ episode
     def run(self, on_step: Callable[[Plant], None] | None = None,
             on_phase: Callable[[str, dict], None] | None = None) -> tuple[GraspResult, GraspLog, PerceptionResult | None, RGBDFrame]:
-        """The whole trial. ``on_step`` is called after every control step (video), ``on_phase`` when a phase
-        ends with what it measured (the CLI prints it)."""
+        """The whole trial. ``on_step`` is called after every control step (video, viewer), ``on_phase`` when a
+        phase ends with what it measured (the CLI prints it; "perceive" also hands over the perception result,
+        the frame it came from and the pelvis pose in the heading frame, for the viewer)."""
         cfg, plant, loop = self.cfg, self.plant, self.loop
         wall0 = time.perf_counter()
         res = GraspResult(scene=self.setup.name, query=self.query, target=self.setup.target,
@@ -264,8 +265,6 @@ class GraspEpisode:
         dex3 = perception.dex3
         hand = dex3.hand
         res.detected, res.hand = perception.detection.label, hand.value
-        note("perceive", {"object": res.detected, "hand": hand.value, "seconds": perception.perception_time,
-                          "timings": perception.timings})
 
         # goals in the heading frame (fixed in the world while the robot balances); the selected grasp is
         # checked before anything moves, and the next-best one is taken when its grasp or pre-grasp has no
@@ -273,6 +272,9 @@ class GraspEpisode:
         obs = plant.read()
         loop.odometry.reset(obs)
         T_heading_pelvis = loop.odometry.T_heading_pelvis(obs)
+        note("perceive", {"object": res.detected, "hand": hand.value, "seconds": perception.perception_time,
+                          "timings": perception.timings, "perception": perception, "frame": frame,
+                          "T_heading_pelvis": T_heading_pelvis})
         t = time.perf_counter()
         if PREGRASP_AVOIDS_OBJECT:
             self.pregrasp_planner = self._object_aware_planner(perception, T_heading_pelvis)

@@ -117,6 +117,11 @@ class ReachLog:
     ik_translation_residual: float
     ik_rotation_residual: float
     max_velocity_ratio: float
+    # what the robot measured and believed, for replays (`hero view`): encoder readings, finger angles
+    # (left 7, right 7) and the loop's odometry estimate T_heading_pelvis (== world at the start)
+    q_measured: np.ndarray | None = None  # (T, 29)
+    q_hands: np.ndarray | None = None  # (T, 14)
+    pelvis_estimated: np.ndarray | None = None  # (T, 4, 4)
 
     def save_npz(self, path) -> None:
         arrays = {k: np.asarray(v) for k, v in asdict(self).items() if v is not None}
@@ -209,7 +214,8 @@ class ReachEpisode:
         if cfg.pad_horizon:
             seconds = max(seconds, reach_end + HOLD_SECONDS + HORIZON_PADDING_SECONDS)
         n_steps = int(round(seconds / plant.control_dt))
-        rec: dict[str, list] = {k: [] for k in ("time", "te", "re", "je", "palm", "pelvis", "ge", "q", "qref", "tau", "fell")}
+        rec: dict[str, list] = {k: [] for k in ("time", "te", "re", "je", "palm", "pelvis", "ge", "q", "qref", "tau", "fell",
+                                                "qm", "qh", "pelvis_est")}
         fell_latched = False
         for i in range(n_steps):
             st = self.loop.step()
@@ -229,6 +235,9 @@ class ReachEpisode:
             rec["qref"].append(ref.q_body.copy())
             rec["tau"].append(st.command.tau_ff.copy())
             rec["fell"].append(fell_latched)
+            rec["qm"].append(st.obs.q.copy())
+            rec["qh"].append(np.concatenate([st.obs.q_hands[Hand.LEFT], st.obs.q_hands[Hand.RIGHT]]))
+            rec["pelvis_est"].append(st.T_heading_pelvis_est.copy())
             if frame_callback is not None:
                 frame_callback(plant)
             if progress is not None:
@@ -246,4 +255,5 @@ class ReachEpisode:
             grasp_trigger_time=ev.grasp_trigger, T_world_goal=self.T_world_goal,
             ik_translation_residual=sol.translation_residual, ik_rotation_residual=sol.rotation_residual,
             max_velocity_ratio=plant.max_velocity_ratio,
+            q_measured=np.array(rec["qm"]), q_hands=np.array(rec["qh"]), pelvis_estimated=np.array(rec["pelvis_est"]),
         )
