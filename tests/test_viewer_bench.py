@@ -36,11 +36,17 @@ def test_find_chromium_prefers_the_environment_and_skips_what_cannot_run(monkeyp
     assert find_chromium() == str(fake)
 
 
-def test_no_chromium_is_a_clear_error(monkeypatch):
+def test_no_chromium_is_a_clear_error(monkeypatch, tmp_path, capsys):
     pytest.importorskip("playwright.sync_api")
+    from hero.cli.main import EXIT_BAD_INPUT, main
+
     monkeypatch.setattr("hero.deploy.viewer_bench.find_chromium", lambda: None)
     with pytest.raises(HeroError, match="apt-get install chromium"):
         HeadlessClient("http://127.0.0.1:1")
+    assert main(["bench", "view", "--out", str(tmp_path / "b")]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "no Chromium found" in err and "--no-browser" in err and "Traceback" not in err
+    assert not (tmp_path / "b").exists()  # refused before any reach ran
 
 
 @pytest.mark.slow

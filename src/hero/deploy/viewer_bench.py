@@ -40,6 +40,18 @@ def find_chromium() -> str | None:
     return None
 
 
+def check_browser() -> None:
+    """Raise InvalidInputError unless Playwright and a Chromium are installed."""
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError as exc:
+        raise InvalidInputError("the headless browser needs Playwright (pip install 'hero[test]'); or measure "
+                                "without a browser: --no-browser") from exc
+    if find_chromium() is None:
+        raise InvalidInputError("no Chromium found: install Debian's chromium (scripts/system-deps.sh, or apt-get "
+                                "install chromium), set HERO_CHROMIUM to a Chromium binary, or pass --no-browser")
+
+
 class HeadlessClient:
     """A headless Chromium page on the viewer's URL; the constructor returns once the page is connected
     (viser's status no longer reads "Connecting...")."""
@@ -151,6 +163,8 @@ def run_view_bench(cfg: ViewBenchConfig, out: str | Path, command: str = "") -> 
     from hero.deploy.viewer import LoopFollower, Viewer, ViewerConfig
     from hero.kinematics.fk import Kinematics
 
+    if cfg.browser:
+        check_browser()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     kinematics = Kinematics()
