@@ -352,7 +352,8 @@ class GraspEpisode:
         try:
             perceived = self.perceive(res)
             note("perceive", {"object": res.detected, "hand": res.hand, "seconds": perceived.result.perception_time,
-                              "timings": perceived.result.timings})
+                              "timings": perceived.result.timings, "perception": perceived.result,
+                              "frame": perceived.frame, "T_heading_pelvis": perceived.T_heading_pelvis})
             plan = self.choose(perceived, res)
             object0 = self.judge.object_pose()
             if self.mover is not None:
