@@ -45,3 +45,7 @@ class NoMatchError(PerceptionError):
 
 class NoGraspError(PerceptionError):
     """No grasp survived proposal and selection for the detected object."""
+
+
+class MissingEnvironmentError(HeroError):
+    """An optional software environment a command needs (e.g. the mjlab one for PPO) is not installed."""

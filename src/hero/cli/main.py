@@ -6,7 +6,7 @@ import argparse
 import math
 import sys
 
-from hero.errors import HeroError, InvalidInputError, ModelNotFoundError
+from hero.errors import HeroError, InvalidInputError, MissingEnvironmentError, ModelNotFoundError
 
 EXIT_BAD_INPUT = 2  # malformed or out-of-range input (argparse uses 2 as well)
 EXIT_NOT_FEASIBLE = 3  # a valid request the robot cannot do: unreachable target, no collision-free plan
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (InvalidInputError, ModelNotFoundError) as exc:
+    except (InvalidInputError, ModelNotFoundError, MissingEnvironmentError) as exc:
         print(f"hero: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except HeroError as exc:

@@ -1,4 +1,5 @@
-"""`hero train fk|odometry`: train η (residual FK) or ξ (residual leg odometry) on a MOCAP collection."""
+"""`hero train fk|odometry|policy|references`: η (residual FK) or ξ (residual leg odometry) on a MOCAP collection;
+the tracking policy π_t; the reference-clip library its training reads."""
 
 from __future__ import annotations
 
@@ -34,6 +35,37 @@ def add_parser(sub) -> None:
         t.add_argument("--seed", type=int, default=0)
         t.add_argument("--quick", action="store_true", help="3 epochs of small batches (for tests)")
         t.set_defaults(func=run, kind=kind)
+    from hero.train.ppo import add_ppo_arguments
+    from hero.train.reference_library import add_library_arguments
+
+    pol = tsub.add_parser("policy", help="the tracking policy π_t (paper §3.1): PPO on mjlab (needs `make mjlab-env`)")
+    add_ppo_arguments(pol)
+    pol.set_defaults(func=run_policy)
+    ref = tsub.add_parser("references", help="reach reference clips from HERO's IK and planner, for policy training")
+    add_library_arguments(ref)
+    ref.set_defaults(func=run_references)
+
+
+def run_policy(args: argparse.Namespace) -> int:
+    from hero.train.ppo import config_from_args, run_ppo
+
+    return run_ppo(config_from_args(args))
+
+
+def run_references(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from hero.train.reference_library import build_library, library_config_from_args, save_library
+
+    cfg = library_config_from_args(args)
+    command = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    with tqdm(total=cfg.clips, desc="reference clips", unit="clip", file=sys.stderr) as bar:
+        arrays = build_library(cfg, progress=lambda done, total: bar.update(done - bar.n))
+    path = save_library(arrays, args.out, command)
+    frames = int(arrays["clip_length"].sum())
+    print(f"wrote {path}: {cfg.clips} clips, {frames} frames ({frames * float(arrays['dt']):.0f} s of reference), "
+          f"{int(arrays['rejected_targets'])} targets redrawn, {float(arrays['build_seconds']):.1f} s")
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:

@@ -18,9 +18,9 @@ waist at zero (the arm reference while walking, facts §8 "zero-waist FK while w
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -220,3 +220,14 @@ def load_library(path: str | Path) -> ReferenceLibrary:
     if not all(np.all(np.isfinite(getattr(lib, k))) for k in shapes):
         raise InvalidInputError(f"{p}: non-finite values in the clips")
     return lib
+
+
+def add_library_arguments(parser) -> None:
+    """The options of ``hero train references``."""
+    parser.add_argument("--clips", type=int, default=2000, help="number of reference clips (default: 2000)")
+    parser.add_argument("--out", default="runs/ppo/references.npz", help="library NPZ to write")
+    parser.add_argument("--seed", type=int, default=0)
+
+
+def library_config_from_args(args) -> LibraryConfig:
+    return LibraryConfig(clips=args.clips, seed=args.seed)

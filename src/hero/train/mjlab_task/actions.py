@@ -28,8 +28,10 @@ class ResidualArmAction(JointPositionAction):
     def __init__(self, cfg: ResidualArmActionCfg, env: ManagerBasedRlEnv):
         super().__init__(cfg, env)
         self._arms = torch.tensor(layout.RESIDUAL_JOINTS, dtype=torch.long, device=self.device)
+        self.reference_arms = torch.zeros(self.num_envs, len(layout.RESIDUAL_JOINTS), device=self.device)
 
     def process_actions(self, actions: torch.Tensor) -> None:
         super().process_actions(actions)
         ref = command(self._env).ref_arms
+        self.reference_arms = ref.clone()  # the reference these targets were formed on
         self._processed_actions[:, self._arms] += ref - self._offset[:, self._arms]

@@ -14,7 +14,6 @@ import copy
 from itertools import chain
 
 import torch
-import torch.nn as nn
 from rsl_rl.algorithms import PPO
 from rsl_rl.models import MLPModel
 from rsl_rl.modules import MLP
@@ -22,6 +21,7 @@ from rsl_rl.modules.distribution import GaussianDistribution
 from rsl_rl.storage import RolloutStorage
 from rsl_rl.utils import resolve_callable, resolve_obs_groups, resolve_optimizer
 from tensordict import TensorDict
+from torch import nn
 from torch.distributions import Normal
 
 NUM_GROUPS = 2  # (upper, lower)
@@ -81,7 +81,7 @@ class DualActorModel(MLPModel):
         super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims, activation, obs_normalization,
                          distribution_cfg)
         if not isinstance(self.distribution, GroupGaussianDistribution):
-            raise ValueError("DualActorModel needs distribution_cfg class_name GroupGaussianDistribution")
+            raise TypeError("DualActorModel needs distribution_cfg class_name GroupGaussianDistribution")
         k = self.distribution.lower_dim
         self.mlp = TwoHeadMLP(self._get_latent_dim(), k, output_dim - k, hidden_dims, activation)
 
@@ -255,8 +255,6 @@ class DualCriticPPO(PPO):
         for k, v in stats.items():
             for g, name in enumerate(("upper", "lower")):
                 out[f"{k}_{name}"] = float(v[g] / max(n, 1))
-        for g, name in enumerate(("upper", "lower")):
-            out[f"learning_rate_{name}"] = self.learning_rates[g]
         return out
 
     # ------------------------------------------------------------------ persistence
@@ -283,7 +281,7 @@ class DualCriticPPO(PPO):
         return bool(load_cfg.get("iteration", False))
 
     @staticmethod
-    def construct_algorithm(obs: TensorDict, env, cfg: dict, device: str) -> "DualCriticPPO":
+    def construct_algorithm(obs: TensorDict, env, cfg: dict, device: str) -> DualCriticPPO:
         """Build actor, critic, storage and algorithm from the runner's config dict (rsl-rl's factory hook)."""
         alg_cfg = dict(cfg["algorithm"])
         alg_class = resolve_callable(alg_cfg.pop("class_name"))

@@ -23,7 +23,9 @@ from mjlab.viewer import ViewerConfig
 
 from hero.robot import g1
 from hero.robot.g1 import Hand
-from hero.train.mjlab_task import events, layout, observations as obs, rewards as rw
+from hero.train.mjlab_task import events, layout
+from hero.train.mjlab_task import observations as obs
+from hero.train.mjlab_task import rewards as rw
 from hero.train.mjlab_task.actions import ResidualArmActionCfg
 from hero.train.mjlab_task.commands import HeroCommandCfg
 from hero.train.mjlab_task.robot_cfg import hero_g1_entity_cfg
@@ -218,4 +220,4 @@ def hero_env_cfg(play: bool = False, library_file: str = "runs/ppo/references.np
     return cfg
 
 
-__all__ = ["hero_env_cfg", "reward_group", "REWARD_GROUPS"]
+__all__ = ["REWARD_GROUPS", "hero_env_cfg", "reward_group"]

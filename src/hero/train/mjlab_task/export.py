@@ -13,7 +13,7 @@ from pathlib import Path
 
 import onnx
 import torch
-import torch.nn as nn
+from torch import nn
 
 from hero.robot import g1
 from hero.train.mjlab_task import layout

@@ -10,16 +10,18 @@ a ``torch.save`` dict
 "obs_mean": (675,) optional, "obs_std": (675,) optional}``
 
 where ``lower.<i>`` / ``upper.<i>`` are the Linear layers of two ``nn.Sequential`` MLPs (ELU between) and the
-normaliser statistics, if present, are in the same input layout as the weights.
+student normalises its input as (x − obs_mean) / obs_std when the statistics are present (same input layout as
+the weights); without them it reads x as it is.
 """
 
 from __future__ import annotations
 
+import pickle
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-import torch.nn as nn
+from torch import nn
 
 from hero.errors import InvalidInputError, ModelNotFoundError
 from hero.train.mjlab_task import layout
@@ -54,7 +56,7 @@ def read_student_checkpoint(path: str | Path) -> StudentWeights:
         raise ModelNotFoundError(f"student checkpoint not found: {p}")
     try:
         ckpt = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises several types for a corrupt file
+    except (RuntimeError, OSError, EOFError, ValueError, pickle.UnpicklingError) as exc:
         raise InvalidInputError(f"{p} is not a readable torch checkpoint: {exc}") from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != STUDENT_FORMAT:
         raise InvalidInputError(f"{p} is not a {STUDENT_FORMAT} checkpoint")
@@ -99,9 +101,16 @@ def apply_student(actor: nn.Module, weights: StudentWeights) -> None:
                 lin.weight.copy_(w)
                 lin.bias.copy_(b)
     norm = getattr(actor, "obs_normalizer", None)
-    if weights.obs_mean is not None and weights.obs_std is not None and hasattr(norm, "_mean"):
-        with torch.no_grad():
-            norm._mean.copy_(weights.obs_mean.reshape(norm._mean.shape))
-            norm._std.copy_(weights.obs_std.reshape(norm._std.shape))
-            norm._var.copy_(weights.obs_std.reshape(norm._var.shape).square())
-            norm.count.fill_(STUDENT_NORMALIZER_COUNT)
+    if not hasattr(norm, "_mean"):
+        return
+    with torch.no_grad():
+        if weights.obs_mean is None or weights.obs_std is None:  # identity: mean 0, (std + eps) = 1
+            mean, std = torch.zeros_like(norm._mean), torch.ones_like(norm._std)
+        else:
+            mean, std = weights.obs_mean.reshape(norm._mean.shape), weights.obs_std.reshape(norm._std.shape)
+        # rsl-rl normalises as (x − mean) / (std + eps): store std − eps so the student's scaling is kept
+        s = (std - norm.eps).clamp(min=1e-6)
+        norm._mean.copy_(mean)
+        norm._std.copy_(s)
+        norm._var.copy_(s.square())
+        norm.count.fill_(STUDENT_NORMALIZER_COUNT)
