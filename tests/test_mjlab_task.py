@@ -66,18 +66,25 @@ def test_history_pads_with_the_first_frame_and_keeps_the_newest():
 # ---------------------------------------------------------------------- inside the mjlab environment
 @pytest.fixture(scope="module")
 def mjlab_results(tmp_path_factory):
+    """Run tests/_mjlab_checks.py once per test session (one run shared by pytest-xdist workers)."""
     if not MJLAB_PYTHON.is_file():
         if os.environ.get("CI"):
             pytest.fail(f"the mjlab environment is missing in CI ({MJLAB_PYTHON}); .ci/run runs `make mjlab-env`")
         pytest.skip(f"the optional mjlab environment is not installed ({MJLAB_PYTHON}); run `make mjlab-env`")
+    import fcntl
+
     from hero.train.reference_library import LibraryConfig, build_library, save_library
 
-    out = tmp_path_factory.mktemp("mjlab")
-    library = save_library(build_library(LibraryConfig(clips=3, seed=1)), out / "references.npz")
-    env = dict(os.environ, MJLAB_WARP_QUIET="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    proc = subprocess.run([str(MJLAB_PYTHON), str(ROOT / "tests" / "_mjlab_checks.py"), str(library), str(out)],
-                          capture_output=True, text=True, timeout=900, env=env, check=False)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
+    out = tmp_path_factory.getbasetemp().parent / "mjlab_checks"
+    out.mkdir(exist_ok=True)
+    with open(out / "lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (out / "results.json").is_file():
+            library = save_library(build_library(LibraryConfig(clips=3, seed=1)), out / "references.npz")
+            env = dict(os.environ, MJLAB_WARP_QUIET="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+            proc = subprocess.run([str(MJLAB_PYTHON), str(ROOT / "tests" / "_mjlab_checks.py"), str(library),
+                                   str(out)], capture_output=True, text=True, timeout=900, env=env, check=False)
+            assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
     return json.loads((out / "results.json").read_text()), out
 
 
