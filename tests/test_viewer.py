@@ -238,7 +238,7 @@ def test_truth_is_drawn_only_when_asked_and_labelled(viewer, reach_run):
     follower = LoopFollower(viewer, episode.loop, speed=0.0, truth=lambda: simulator_truth(episode.plant))
     follower.draw()
     assert viewer.has_node("/simulator_truth/pelvis") and viewer.has_node("/simulator_truth/pelvis/label")
-    assert np.allclose(viewer._handles["/simulator_truth/pelvis"].position, episode.plant.true_pelvis_pose()[:3, 3])
+    assert np.allclose(viewer._handles["/simulator_truth/pelvis"].position, episode.plant.privileged.pelvis_pose()[:3, 3])
     assert "simulator truth" in viewer._handles["/simulator_truth/palm_right/label"].text
     viewer.remove("/simulator_truth")
 
@@ -289,10 +289,10 @@ def test_proprioception_source_follows_a_robot_interface(viewer, kinematics):
     from hero.sim import Plant
 
     plant = Plant()
-    src = ProprioceptionSource(plant, LegOdometry(kinematics, plant.true_pelvis_pose()))
+    src = ProprioceptionSource(plant, LegOdometry(kinematics, plant.privileged.pelvis_pose()))
     s = src()
     assert s is not None and np.array_equal(s.q, plant.read().q)
-    assert np.allclose(s.T_world_pelvis[:3, 3], plant.true_pelvis_pose()[:3, 3], atol=0.01)
+    assert np.allclose(s.T_world_pelvis[:3, 3], plant.privileged.pelvis_pose()[:3, 3], atol=0.01)
     assert src() is None  # nothing new until the robot has moved on
     plant.send(JointCommand(q_target=plant.read().q))
     assert src() is not None
