@@ -45,3 +45,19 @@ class NoMatchError(PerceptionError):
 
 class NoGraspError(PerceptionError):
     """No grasp survived proposal and selection for the detected object."""
+
+
+class RobotConnectionError(HeroError):
+    """The robot (or the simulator server) does not answer: no state on its topics, no reply to a request."""
+
+
+class BringUpError(HeroError):
+    """The robot's state does not allow a safe start (stale, not finite, far from standing, not released)."""
+
+
+class SafetyTripError(HeroError):
+    """The safety supervisor tripped and put the robot in damping; carries the trip."""
+
+    def __init__(self, message: str, trip=None):
+        super().__init__(message)
+        self.trip = trip

@@ -6,10 +6,12 @@ import argparse
 import math
 import sys
 
-from hero.errors import HeroError, InvalidInputError, ModelNotFoundError
+from hero.errors import (BringUpError, HeroError, InvalidInputError, ModelNotFoundError, RobotConnectionError,
+                         SafetyTripError)
 
 EXIT_BAD_INPUT = 2  # malformed or out-of-range input (argparse uses 2 as well)
 EXIT_NOT_FEASIBLE = 3  # a valid request the robot cannot do: unreachable target, no collision-free plan
+EXIT_ROBOT = 4  # the robot over DDS: no answer, a refused bring-up, a safety trip (the robot is then damping)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -30,7 +32,8 @@ def finite_float(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hero.cli import bench_cmd, calibrate_cmd, collect_cmd, grasp_cmd, perceive_cmd, reach_cmd, train_cmd, workspace_cmd
+    from hero.cli import (bench_cmd, calibrate_cmd, collect_cmd, grasp_cmd, perceive_cmd, reach_cmd, robot_cmd,
+                          sim_server_cmd, train_cmd, workspace_cmd)
 
     parser = _Parser(prog="hero", description="HERO: whole-body end-effector control for the Unitree G1 (simulation).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -42,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     calibrate_cmd.add_parser(sub)
     perceive_cmd.add_parser(sub)
     workspace_cmd.add_parser(sub)
+    robot_cmd.add_parser(sub)
+    sim_server_cmd.add_parser(sub)
     return parser
 
 
@@ -53,6 +58,14 @@ def main(argv: list[str] | None = None) -> int:
     except (InvalidInputError, ModelNotFoundError) as exc:
         print(f"hero: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except SafetyTripError as exc:
+        print(f"hero: {exc}", file=sys.stderr)
+        return EXIT_ROBOT
+    except (RobotConnectionError, BringUpError) as exc:
+        what = "robot" if isinstance(exc, RobotConnectionError) else "bring-up refused"
+        print(f"hero: {what}: {exc} (nothing was commanded)" if isinstance(exc, BringUpError)
+              else f"hero: {what}: {exc}", file=sys.stderr)
+        return EXIT_ROBOT
     except HeroError as exc:
         print(f"hero: {type(exc).__name__.removesuffix('Error').lower()}: {exc} (the robot did not move)", file=sys.stderr)
         return EXIT_NOT_FEASIBLE

@@ -41,13 +41,14 @@ def add_parser(sub) -> None:
                    help="the paper's loop exactly: ΔE against the plan until the next replan (default: after the "
                         "reach, hold the goal as seen from the current odometry)")
     p.add_argument("--odometry", choices=list(ODOMETRIES),
-                   default="ground_truth", help="base odometry: the simulator's pose (default), analytical leg "
+                   default=None, help="base odometry: the simulator's pose (default; leg_fk with --robot dds), analytical leg "
                    "odometry, learned ξ (paper, with the IMU, with both legs, or with both), or the MOCAP oracle (with --robot)")
     p.add_argument("--ee", choices=["analytical", "learned", "mocap"], default="analytical",
                    help="palm estimate f_EE: analytical FK (default), learned η, or the MOCAP oracle")
     p.add_argument("--models", default=None, help="`hero train` folder with the learned checkpoints")
     p.add_argument("--robot", default=None,
-                   help="the digital twin to drive (twin-a | twin-b | twin-c | twin:<seed>); default: the nominal model")
+                   help="the digital twin to drive (twin-a | twin-b | twin-c | twin:<seed>), or dds: a G1 over DDS "
+                        "(the real robot or `hero sim-server`); default: the nominal model")
     p.add_argument("--delay", type=int, default=0, help="control delay in control steps (0–2)")
     p.add_argument("--noise", action="store_true", help="add encoder and IMU noise")
     p.add_argument("--push", nargs=3, type=finite_float, metavar=("FX", "FY", "FZ"), default=None,
@@ -56,6 +57,9 @@ def add_parser(sub) -> None:
     p.add_argument("--model", default=None, help="robot model file (default: $HERO_G1_MODEL or Menagerie's g1_with_hands.xml)")
     p.add_argument("--out", default="runs/reach", help="output folder (default: runs/reach)")
     p.add_argument("--video", action="store_true", help="also render an MP4 offscreen")
+    from hero.cli import reach_dds
+
+    reach_dds.add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -73,7 +77,7 @@ def config_from_args(args: argparse.Namespace):
         seconds=args.seconds,
         loop=LoopConfig(replan=not args.no_replan, goal_adjust=not args.no_goal_adjust, replan_every_steps=args.replan_every,
                         hold_goal_after_reach=not (args.paper_loop or args.no_replan)),
-        odometry=args.odometry, ee=args.ee, models=args.models, robot=args.robot,
+        odometry=args.odometry or ("leg_fk" if args.robot == "dds" else "ground_truth"), ee=args.ee, models=args.models, robot=args.robot,
         control_delay_steps=args.delay,
         sensor_noise=args.noise,
         push=None if args.push is None else PushConfig(force=tuple(args.push), start=2.0, duration=0.2),
@@ -106,6 +110,10 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = config_from_args(args)  # validates everything before anything runs
     screen_target(cfg)  # an unreachable target is refused in milliseconds, before the plant is built
+    if cfg.robot == "dds":
+        from hero.cli import reach_dds
+
+        return reach_dds.run(args, cfg)
     out = Path(args.out)
     episode = ReachEpisode(cfg)
     recorder = None

@@ -39,6 +39,7 @@ LEARNED_ODOMETRY_VARIANTS: dict[str, dict[str, bool]] = {
     "learned_legs_imu": {"both_legs": True, "imu": True},
 }
 HOLD_SECONDS = 3.0  # facts §5/§7: hold window of 3 s after the reach
+DDS_ROBOT = "dds"  # ReachConfig.robot: a G1 over DDS; hero.deploy.reach runs that episode, not ReachEpisode
 HORIZON_PADDING_SECONDS = 6.0  # facts §7: horizon max(14 s, clip + 6 s)
 
 
@@ -87,7 +88,7 @@ class ReachConfig:
             raise InvalidInputError(f"the EE estimator must be one of {EE_ESTIMATORS}, got {self.ee!r}")
         if self.models is None and (self.ee == "learned" or self.odometry.startswith("learned")):
             raise InvalidInputError("learned estimators need a models folder (`hero train` output)")
-        if self.robot is not None:
+        if self.robot is not None and self.robot != DDS_ROBOT:
             resolve_seed(self.robot)  # an unknown name is refused here
         if self.table_height is not None:
             TableConfig(height=self.table_height, edge_x=self.table_edge_x)  # validates ranges
@@ -186,6 +187,8 @@ class ReachEpisode:
     """Builds plant, estimators, IK, planner, tracker and the HERO loop for one ReachConfig."""
 
     def __init__(self, cfg: ReachConfig, kinematics: Kinematics | None = None):
+        if cfg.robot == DDS_ROBOT:
+            raise InvalidInputError("a reach on a G1 over DDS runs in hero.deploy.reach (hero reach --robot dds)")
         self.cfg = cfg
         tables = () if cfg.table_height is None else (TableConfig(height=cfg.table_height, edge_x=cfg.table_edge_x),)
         noise = SENSOR_NOISE if cfg.sensor_noise else {}
