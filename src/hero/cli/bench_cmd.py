@@ -1,4 +1,4 @@
-"""`hero bench reach|speed|fk|perception|workspace`."""
+"""`hero bench reach|grasp|speed|fk|perception|workspace|dds`."""
 
 from __future__ import annotations
 
@@ -76,6 +76,15 @@ def add_parser(sub) -> None:
     pe.add_argument("--out", default="runs/bench_perception")
     pe.set_defaults(func=run_perception)
 
+    d = bsub.add_parser("dds", help="the G1's DDS link over loopback, a reach over DDS vs in process, the fault suite")
+    d.add_argument("--minutes", type=finite_float, default=10.0, help="length of the link test (default 10)")
+    d.add_argument("--quick", action="store_true", help="a few seconds of link, a 4 s reach, one injection per fault")
+    d.add_argument("--reach-seconds", type=finite_float, default=8.0, help="reach episode length (s)")
+    d.add_argument("--fault-repeats", type=int, default=10, help="injections per fault (default 10: 50 in all)")
+    d.add_argument("--domain", type=int, default=None, help="DDS domain on loopback (default: derived from the pid)")
+    d.add_argument("--out", default=None, help="output folder (default: runs/bench_dds[_quick])")
+    d.set_defaults(func=run_dds)
+
     w = bsub.add_parser("workspace", help="batched reachability vs a per-point mink reference; table wall time")
     w.add_argument("--points", type=int, default=2000, help="random grid points checked against the reference")
     w.add_argument("--resolution", type=finite_float, default=0.02, help="grid step (m) of the points and the table")
@@ -145,6 +154,20 @@ def run_speed(args: argparse.Namespace) -> int:
     out = Path(args.out)
     report = run_speed_bench(out, repeats=args.repeats, command=_command())
     print(report)
+    return 0
+
+
+def run_dds(args: argparse.Namespace) -> int:
+    from hero.bench.dds import DdsBenchConfig, run_dds_bench
+
+    out = args.out or ("runs/bench_dds_quick" if args.quick else "runs/bench_dds")
+    cfg = DdsBenchConfig(minutes=args.minutes, quick=args.quick, reach_seconds=args.reach_seconds,
+                         fault_repeats=args.fault_repeats, domain=args.domain, out=out)
+    command = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    res = run_dds_bench(cfg, command, log=lambda m: print(f"bench dds: {m}", file=sys.stderr, flush=True))
+    for name, t in res["targets"].items():
+        print(f"{name}: {t['value']} (target {t['target']}) {'met' if t['met'] else 'NOT met'}")
+    print(f"wrote {out}/report.md, results.json")
     return 0
 
 

@@ -137,7 +137,10 @@ class ReferenceFollower:
         self.odometry = LegOdometry(kinematics, heading_from_stance(kinematics, obs.q, obs.quat_imu))
         self.odometry.reset(obs)
 
-    def follow(self, q_goal: np.ndarray, seconds: float, hold_seconds: float = 0.0) -> None:
+    def follow(self, q_goal: np.ndarray, seconds: float, hold_seconds: float = 0.0,
+               on_step: Callable[[int, JointCommand], JointCommand] | None = None) -> None:
+        """Ramp to ``q_goal`` over ``seconds`` and hold it ``hold_seconds`` (``on_step(k, command)`` may replace
+        each command before it is sent: fault injection)."""
         from hero.control.rollout import interpolated_reference
         from hero.control.stance import StanceModel
         from hero.control.tracker import History, TrackerInput
@@ -157,6 +160,8 @@ class ReferenceFollower:
             delta = {h: inverse_compose(self.kin.T_pelvis_palm(h, obs.q), r.T_pelvis_palm[h]) for h in Hand}
             cmd = self.tracker.step(TrackerInput(obs=obs, ref=r, delta_ee=delta, T_heading_pelvis=T_hp,
                                                  obs_history=tuple(hist.obs), action_history=tuple(hist.actions)))
+            if on_step is not None:
+                cmd = on_step(k, cmd)
             self.robot.send(cmd)
             hist.push(obs, cmd)
 

@@ -30,7 +30,7 @@ from hero.deploy.dds import ROBOT_DOMAIN, TOPIC_HAND_STATE, TOPIC_LOWSTATE, DdsC
 from hero.deploy.messages import NUM_HAND_MOTORS, HandState_, LowState_
 from hero.deploy.remote import RemoteState, decode_remote
 from hero.deploy.safety import MotorLimits, SafeCommand, SafetyConfig, SafetySupervisor, Trip, TripReason
-from hero.deploy.wire import ACTIVE_COMMAND, ACTIVE_DAMPING
+from hero.deploy.wire import ACTIVE_COMMAND, ACTIVE_DAMPING, ACTIVE_NONE
 from hero.errors import InvalidInputError, RobotConnectionError, SafetyTripError
 from hero.robot import g1
 from hero.robot.g1 import Hand
@@ -58,6 +58,7 @@ class RealG1Config:
     verify_crc: bool = True  # drop LowState_ frames whose CRC does not match (Unitree's C++ examples do)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     model_file: str | None = None
+    record_arrivals: bool = False  # keep (arrival time, reserve[1]) of every LowState_ (the DDS benchmark)
 
     def __post_init__(self) -> None:
         if not 0.004 <= self.control_dt <= 0.1:
@@ -154,6 +155,7 @@ class RealG1:
         self._deadline: float | None = None
         self._stop = threading.Event()
         self._closed = False
+        self.arrivals: list[tuple[float, int]] | None = [] if self.cfg.record_arrivals else None
         ctx = mp.get_context("spawn")
         self.link = SharedLink(ctx)
         self._wire = ctx.Process(target=run_wire, args=(self.link, self.cfg, os.getpid()), name="hero-wire",
@@ -237,6 +239,23 @@ class RealG1:
         self._report_main_trip()
         return t
 
+    def rearm(self, timeout: float = 5.0) -> None:
+        """Clear a trip in both processes — for fault-injection runs against the simulator server only; on a robot a
+        trip ends the session. Nothing is published again until the next ``send``."""
+        with self._lock:
+            self._seq += 1
+            self.link.put_command(ACTIVE_NONE, self._seq)  # first: no command out, no watchdog to re-trip
+        self.supervisor.clear()
+        self.link.set_trip(False, 0, "")
+        self.link.request_rearm()
+        target = self.link.rearms
+        end = time.monotonic() + timeout
+        while self.link.rearms_done < target and time.monotonic() < end:
+            time.sleep(0.001)
+        self._deadline = None
+        if self.link.rearms_done < target or self.link.get_trip(True) is not None:
+            raise RobotConnectionError("the wire process did not clear its trip")
+
     def damp(self) -> None:
         """Switch to damping without a fault (the end of a run)."""
         self._put(ACTIVE_DAMPING, self.supervisor.damping())
@@ -246,7 +265,8 @@ class RealG1:
         if self.cfg.lockstep:
             active = self.link.active
             for _ in range(round(seconds / self.control_dt)):
-                self._step_lockstep(active)
+                if not self._step_lockstep(active):
+                    break  # no acknowledgement: the server is gone or paused; the command stays on the wire
         else:
             time.sleep(max(0.0, seconds))
 
@@ -286,22 +306,31 @@ class RealG1:
             self.link.kick.set()
             self._await_ack(seq)
 
-    def _step_lockstep(self, active: int) -> None:
+    def _step_lockstep(self, active: int) -> bool:
         with self._lock:
             self._seq += 1
             seq = self._seq
         self.link.put_command(active, seq)
         self.link.kick.set()
-        self._await_ack(seq, stop_on_trip=False)
+        return self._await_ack(seq, stop_on_trip=False)
 
-    def _await_ack(self, seq: int, stop_on_trip: bool = True) -> None:
+    def _await_ack(self, seq: int, stop_on_trip: bool = True) -> bool:
+        """Wait until a LowState_ acknowledges lock-step command ``seq`` and the wire process has checked it (so a
+        trip it causes is seen before the next command). False on a timeout (a stale trip unless tripped)."""
+        end = time.monotonic() + self.cfg.lockstep_timeout
         with self._state_cv:
             ok = self._state_cv.wait_for(
                 lambda: (self._state is not None and self._state.reserve[0] >= seq)
                 or (stop_on_trip and self.tripped is not None), self.cfg.lockstep_timeout)
+        while ok and self.link.state_seq < seq and not (stop_on_trip and self.tripped is not None):
+            if time.monotonic() > end:
+                ok = False
+                break
+            time.sleep(0.0001)
         if not ok and self.tripped is None:
             self.trip(TripReason.STALE_STATE, f"no LowState acknowledged lock-step command {seq} within "
                       f"{self.cfg.lockstep_timeout:.1f} s")
+        return ok
 
     def _report_main_trip(self) -> None:
         t = self.supervisor.tripped
@@ -351,6 +380,8 @@ class RealG1:
                     self.stats.crc_failures += 1
                     continue
                 sample = parse_low_state(msg, now)
+                if self.arrivals is not None:
+                    self.arrivals.append((now, sample.reserve[1]))
                 with self._state_cv:
                     self._state = sample
                     self.stats.states += 1

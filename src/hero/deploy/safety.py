@@ -250,6 +250,13 @@ class SafetySupervisor:
         return SafeCommand(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n),
                            self.cfg.damping_kd_scale * self.limits.kd, {h: 0.0 for h in Hand}, damping=True)
 
+    def clear(self) -> None:
+        """Forget the trip, the rate limit's memory and the clip counts (fault benchmarks re-arm between faults)."""
+        with self._lock:
+            self._trip = None
+        self._last_q_target = None
+        self.clip_counts = {}
+
     def reset_rate_limit(self) -> None:
         """The next command's rate limit starts from the measured joints (after a pause in commanding)."""
         self._last_q_target = None

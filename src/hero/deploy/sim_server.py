@@ -139,12 +139,15 @@ class SimulatorTruth:
             p.parent.mkdir(parents=True, exist_ok=True)
             self._file = p.open("w", buffering=1)
 
-    def record(self, tick: int, seq: int, kind: str) -> None:
+    def record(self, tick: int, seq: int, kind: str, faults: list[str] | None = None) -> None:
+        """One control period: ``kind`` is the command applied during it, ``faults`` those the published state shows."""
         if self._file is None:
             return
         pl = self.plant
         line = {"t": round(pl.time, 6), "tick": tick, "seq": seq, "command": kind, "fell": pl.fell(),
                 "pelvis": _pose_list(pl.true_pelvis_pose())}
+        if faults:
+            line["faults"] = faults
         for h in Hand:
             line[f"palm_{h.value}"] = _pose_list(pl.true_palm_pose(h))
         self._file.write(json.dumps(line) + "\n")
@@ -176,6 +179,10 @@ class _Faults:
     imu_tilt: float = 0.0  # rad about the pelvis x axis, added to the published IMU orientation
     corrupt_crc: int = 0  # the next n LowState_ go out with a wrong CRC
     armed: str | None = None  # a fault whose first effect is still to be reported
+
+    def active(self) -> list[str]:
+        out = ["pause_state"] if time.monotonic() < self.pause_until else []
+        return out + ["stop_button"] * self.stop_button + ["imu_tilt"] * bool(self.imu_tilt)
 
 
 class SimServer:
@@ -229,6 +236,7 @@ class SimServer:
         self.counts = {"lowcmd": 0, "crc_dropped": 0, "wrong_mode_machine": 0, "lost": 0, "states": 0,
                        "overruns": 0, "ignored": 0}
         self._event_seq = 0
+        self._last_publish = 0.0
         self._camera = None
         self._stopped = False
         self.reset()
@@ -285,7 +293,7 @@ class SimServer:
             self._physics_step()
             self._publish()
             if stepped and self._physics_steps % self.steps_per_control == 0:
-                self.truth.record(self._tick(), self._stepped_seq, self._kind)
+                self.truth.record(self._tick(), self._stepped_seq, self._kind, self._faults.active())
             if camera_every is not None and time.monotonic() >= next_frame and self._camera.idle():
                 self._camera.request(*self.truth.snapshot(), wait=False)
                 next_frame += camera_every
@@ -313,7 +321,7 @@ class SimServer:
                     self._physics_step()
                 self._stepped_seq = seq
                 controls += 1
-                self.truth.record(self._tick(), seq, self._kind)
+                self.truth.record(self._tick(), seq, self._kind, self._faults.active())
                 if camera_every is not None and controls % camera_every == 0:
                     self._camera.request(*self.truth.snapshot(), wait=True)
                 self._publish(hands=True)
@@ -419,7 +427,7 @@ class SimServer:
             self._event("reset")
         elif command == "pause_state":
             f.pause_until = time.monotonic() + max(0.0, value)
-            self._event("pause_state", value=value)  # its monotonic: the moment states stopped
+            self._event("pause_state", value=self._last_publish)  # value: when the last state went out
         elif command == "stop_button":
             f.stop_button, f.armed = value > 0, ("stop_button" if value > 0 else None)
         elif command == "imu_tilt":
@@ -507,6 +515,7 @@ class SimServer:
             data = data[:-4] + bytes(b ^ 0xFF for b in data[-4:])
             f.corrupt_crc -= 1
         write_bytes(self._lowstate, data)
+        self._last_publish = time.monotonic()
         write_bytes(self._imu2, imu.serialize())
         self.counts["states"] += 1
         if f.armed is not None:

@@ -31,7 +31,7 @@ DETAIL_BYTES = 300
 RING = 1 << 19  # write times kept: 17 min at 500 Hz
 # header slots (int64)
 (_VERSION, _SEQ, _ACTIVE, _TRIP_MAIN, _TRIP_WIRE, _WRITES, _OVERRUNS, _RING_POS, _STATES, _CRC_FAIL, _STOP,
- _KICKS, _HEADER) = range(13)
+ _KICKS, _REARM, _STATE_SEQ, _REARM_ACK, _HEADER) = range(16)
 # float slots
 _Q, _DQ, _TAU, _KP, _KD = (slice(i * N, (i + 1) * N) for i in range(5))
 _HANDS = slice(5 * N, 5 * N + 2)
@@ -150,6 +150,22 @@ class SharedLink:
     def request_stop(self) -> None:
         self.h[_STOP] = 1
 
+    def request_rearm(self) -> None:
+        self.h[_REARM] += 1
+
+    @property
+    def state_seq(self) -> int:
+        """reserve[0] of the last LowState_ the watchdog has checked (lock-step: the last acknowledged step)."""
+        return int(self.h[_STATE_SEQ])
+
+    @property
+    def rearms(self) -> int:
+        return int(self.h[_REARM])
+
+    @property
+    def rearms_done(self) -> int:
+        return int(self.h[_REARM_ACK])
+
 
 def run_wire(link: SharedLink, cfg, parent_pid: int) -> None:
     """The wire process's main (spawned by RealG1). ``cfg``: the RealG1Config."""
@@ -190,6 +206,7 @@ def run_wire(link: SharedLink, cfg, parent_pid: int) -> None:
     counter = 0
     reported = False
     composed_version = -1
+    rearmed = link.rearms
     while True:
         # ---- wait for the next tick (a lock-step kick publishes at once)
         nxt += period
@@ -207,8 +224,16 @@ def run_wire(link: SharedLink, cfg, parent_pid: int) -> None:
         now = time.monotonic()
         if h[_STOP]:
             return
-        # ---- states: watchdog checks on every sample (not once damping: the robot is meant to sink then)
-        watch = link.active != ACTIVE_DAMPING
+        if link.rearms != rearmed:  # simulator fault benchmarks only (RealG1.rearm)
+            rearmed = link.rearms
+            sup.clear()
+            link.set_trip(True, 0, "")
+            reported = False
+            composed_version = -1
+            h[_REARM_ACK] = rearmed
+        # ---- states: watchdog checks on every sample while a command is out (not when damping: the robot is meant
+        # to sink then; not before the first command: the bring-up checks the start)
+        watch = link.active == ACTIVE_COMMAND
         for s in reader.take(N=16):
             if not isinstance(s, LowState_):
                 continue
@@ -224,6 +249,10 @@ def run_wire(link: SharedLink, cfg, parent_pid: int) -> None:
                                 decode_remote(s.wireless_remote).buttons, t)
             mode_machine, last_state = int(s.mode_machine), t
             h[_STATES] += 1
+            if sup.tripped is not None and not reported:
+                link.set_trip(True, reasons.index(sup.tripped.reason) + 1, sup.tripped.detail)
+                reported = True
+            h[_STATE_SEQ] = int(s.reserve[0])  # after the trip is visible: lock-step sends wait for this
         cmd = link.get_command()
         if last_state is not None and cmd.active != ACTIVE_NONE and not cfg.lockstep:
             sup.check_age(now - last_state, now)
