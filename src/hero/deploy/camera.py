@@ -54,11 +54,11 @@ class DdsCamera:
         from cyclonedds.sub import DataReader
         from cyclonedds.topic import Topic
 
-        from hero.deploy.dds import TOPIC_SIM_CAMERA, participant, qos_reliable
+        from hero.deploy.dds import TOPIC_SIM_CAMERA, participant, qos_latest_frame
         from hero.deploy.messages import RGBDImage_
 
         dp = participant(dds)
-        self._reader = DataReader(dp, Topic(dp, TOPIC_SIM_CAMERA, RGBDImage_), qos=qos_reliable(1))
+        self._reader = DataReader(dp, Topic(dp, TOPIC_SIM_CAMERA, RGBDImage_), qos=qos_latest_frame())
         self.timeout = timeout
         self._latest: RGBDImage | None = None
         self.intrinsics = CameraIntrinsics()

@@ -105,6 +105,16 @@ def qos_reliable(depth: int = 1):
     return Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(depth))
 
 
+def qos_latest_frame():
+    """Reliable, transient-local, keep-last 1: a reader that joins late still gets the latest camera frame."""
+    from cyclonedds.core import Policy
+    from cyclonedds.qos import Qos
+    from cyclonedds.util import duration
+
+    return Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(1),
+               Policy.Durability.TransientLocal)
+
+
 def qos_history(depth: int):
     """Best-effort with ``depth`` samples of history: a reader that must see every sample between two takes."""
     from cyclonedds.core import Policy

@@ -42,8 +42,9 @@ KNEE = g1.BODY_JOINTS.index("left_knee_joint")
 class FaultResult:
     fault: str
     reason: str | None  # the trip's reason (None: no trip)
-    latency: float | None  # s from onset to the first damping LowCmd_ at the server
+    latency: float | None  # s from onset to the first damping LowCmd_ at the server (meaningful in real time)
     control_dt: float
+    injected_seq: int = 0  # the robot's last command number when the fault came (lock-step: the step before it)
 
     @property
     def caught(self) -> bool:
@@ -139,6 +140,7 @@ class FaultInjector:
             if "injected" in onset or k < self.lead_steps or not self._running(t_start):
                 return cmd
             onset["injected"] = time.monotonic()
+            onset["seq"] = robot.last_seq
             if fault in ("nan_command", "limit_violation"):
                 bad = JointCommand(q_target=cmd.q_target.copy(), dq_target=cmd.dq_target, tau_ff=cmd.tau_ff)
                 if fault == "nan_command":
@@ -147,7 +149,8 @@ class FaultInjector:
                     bad.q_target[KNEE] = robot.limits.upper[KNEE] + 0.5
                 onset["t"] = time.monotonic()
                 return bad
-            control.send(*{"stale_state": ("pause_state", 0.5), "stop_button": ("stop_button", 1.0),
+            pause = robot.cfg.lockstep_timeout + 1.0 if robot.cfg.lockstep else 0.5  # longer than the staleness limit
+            control.send(*{"stale_state": ("pause_state", pause), "stop_button": ("stop_button", 1.0),
                            "fall": ("imu_tilt", FALL_TILT)}[fault])
             return cmd
 
@@ -156,6 +159,7 @@ class FaultInjector:
                 g1.default_body_pose(), dt, hold_seconds=(self.lead_steps + 100) * dt, on_step=on_step)
         except SafetyTripError:
             pass
+        robot.hold(5 * dt)  # lock-step: the server steps on, with the damping command the wire process now sends
         trip = robot.tripped
         latency = None
         try:
@@ -170,7 +174,7 @@ class FaultInjector:
             latency = None
         for command in ("stop_button", "imu_tilt"):
             control.send(command, 0.0)
-        return FaultResult(fault, None if trip is None else trip.reason.value, latency, dt)
+        return FaultResult(fault, None if trip is None else trip.reason.value, latency, dt, int(onset.get("seq", 0)))
 
 
 def run_suite(robot, control: SimControl, repeats: int, progress=None) -> list[FaultResult]:

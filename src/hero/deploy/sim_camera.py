@@ -59,7 +59,7 @@ def _camera_main(conn, server_cfg) -> None:
     from cyclonedds.topic import Topic
 
     from hero.deploy.camera import image_to_msg
-    from hero.deploy.dds import TOPIC_SIM_CAMERA, participant, qos_reliable
+    from hero.deploy.dds import TOPIC_SIM_CAMERA, participant, qos_latest_frame
     from hero.deploy.messages import RGBDImage_
     from hero.robot.camera import CameraIntrinsics, RGBDImage
     from hero.sim import Plant
@@ -74,7 +74,7 @@ def _camera_main(conn, server_cfg) -> None:
     renderer = mujoco.Renderer(model, height=intr.height, width=intr.width)
     cam = model.camera(CAMERA_NAME).id
     dp = participant(server_cfg.dds)
-    writer = DataWriter(dp, Topic(dp, TOPIC_SIM_CAMERA, RGBDImage_), qos=qos_reliable(1))
+    writer = DataWriter(dp, Topic(dp, TOPIC_SIM_CAMERA, RGBDImage_), qos=qos_latest_frame())
     conn.send("ready")
     while True:
         job = conn.recv()

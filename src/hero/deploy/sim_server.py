@@ -436,6 +436,9 @@ class SimServer:
             f.corrupt_crc = max(0, int(value))
         elif command == "motion_mode":
             self.motion.mode = "ai" if value > 0 else ""
+            self._event("motion_mode", value=0.0 if self.motion.released else 1.0)
+        elif command == "counts":  # how many LowCmd_ arrived so far (a read-only client must not add any)
+            self._event("counts", value=float(self.counts["lowcmd"]))
         else:
             log.warning("sim server: unknown control command %r", command)
             self._event("unknown_control")
