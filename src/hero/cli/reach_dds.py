@@ -85,8 +85,8 @@ def run(args: argparse.Namespace, cfg) -> int:
     write_json(out / "summary.json", summary)
     plot_episode(log.time, log.translation_error, log.rotation_error, out / "error_vs_time.png",
                  events=[(t, "replan") for t in log.replan_times])
-    print(f"translation error {summary['translation_error_cm']:.2f} cm, rotation error {summary['rotation_error_deg']:.2f}°, "
-          f"joint error {summary['joint_error_rad']:.3f} rad (final-second means, simulator truth); fell: "
+    print(f"translation error {summary['translation_error_cm']:.2f} cm, rotation error "
+          f"{summary['rotation_error_deg']:.2f}°, joint error {summary['joint_error_rad']:.3f} rad (final-second means, simulator truth); fell: "
           f"{summary['fell']}; reached: {summary['reached']}")
     print(f"wrote {out}/summary.json, log.npz, error_vs_time.png")
     return 0

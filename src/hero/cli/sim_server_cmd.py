@@ -18,7 +18,8 @@ def add_parser(sub) -> None:
                    help="reach (default: the reach task's table), empty (floor only), or a grasp scene "
                         "(`hero perceive --list-scenes`)")
     p.add_argument("--table-height", type=finite_float, default=0.74, help="reach scene: table top (m); 0: no table")
-    p.add_argument("--table-distance", type=finite_float, default=0.30, help="reach scene: table edge from the feet (m)")
+    p.add_argument("--table-distance", type=finite_float, default=0.30,
+                   help="reach scene: table edge from the feet (m)")
     p.add_argument("--scene-seed", type=int, default=0, help="grasp scenes: object placement seed")
     p.add_argument("--domain", type=int, default=SIM_DOMAIN, help=f"DDS domain (default {SIM_DOMAIN})")
     p.add_argument("--network-interface", default=LOOPBACK,

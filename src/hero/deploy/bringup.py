@@ -94,8 +94,9 @@ def check_start_state(s: LowStateSample, lower: np.ndarray, upper: np.ndarray, c
     R = matrix_from_quat(s.quat / n)
     tilt = math.acos(min(1.0, max(-1.0, R[2, 2])))
     if tilt > cfg.max_start_tilt:
-        raise BringUpError(f"the pelvis is tilted {math.degrees(tilt):.0f}° (at most {math.degrees(cfg.max_start_tilt):.0f}° "
-                           "to start); stand the robot up or hang it straight on its hoist")
+        raise BringUpError(f"the pelvis is tilted {math.degrees(tilt):.0f}° (at most "
+                           f"{math.degrees(cfg.max_start_tilt):.0f}° to start); stand the robot up or hang it straight "
+                           "on its hoist")
     tol = 0.05
     out = np.flatnonzero((s.q < lower - tol) | (s.q > upper + tol))
     if out.size:

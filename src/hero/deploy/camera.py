@@ -41,8 +41,8 @@ def msg_to_image(msg) -> RGBDImage:
                                 f"got {len(msg.rgb)} and {len(msg.depth)}")
     intr = CameraIntrinsics(width=w, height=h, fy=float(msg.fy), fx_=float(msg.fx), cx_=float(msg.cx),
                             cy_=float(msg.cy))
-    rgb = np.frombuffer(msg.rgb, np.uint8).reshape(h, w, 3)
-    depth = np.frombuffer(msg.depth, "<f4").reshape(h, w).astype(np.float32)
+    rgb = np.frombuffer(bytes(msg.rgb), np.uint8).reshape(h, w, 3)
+    depth = np.frombuffer(bytes(msg.depth), "<f4").reshape(h, w).astype(np.float32)
     return RGBDImage(rgb, depth, intr, float(msg.stamp))
 
 

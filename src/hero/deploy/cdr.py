@@ -38,8 +38,9 @@ class Layout:
         self.fields: list[tuple[str, str, Any, int]] = []  # name, kind, struct code or sub-layout, count
         for name, hint in get_type_hints(cls, include_extras=True).items():
             self.fields.append((name, *_kind(hint)))
-        self.fixed = all(k != "seq" and (not isinstance(s, Layout) or s.fixed) for _, k, s, _ in self.fields)
-        self.c_align = max(s.c_align if isinstance(s, Layout) else (4 if k == "seq" else _SIZE[s])
+        self.fixed = all(k not in ("seq", "octseq") and (not isinstance(s, Layout) or s.fixed)
+                         for _, k, s, _ in self.fields)
+        self.c_align = max(s.c_align if isinstance(s, Layout) else (4 if k in ("seq", "octseq") else _SIZE[s])
                            for _, k, s, _ in self.fields)
 
     def format(self, pos: int, c: bool, shape: list[int]) -> tuple[str, int]:
@@ -49,6 +50,11 @@ class Layout:
             out.append("x" * (-pos % self.c_align))
             pos += -pos % self.c_align
         for _, kind, sub, n in self.fields:
+            if kind == "octseq":
+                n = shape.pop(0)
+                out.append("x" * (-pos % 4) + f"I{n}s")
+                pos += -pos % 4 + 4 + n
+                continue
             if kind == "seq":
                 n = shape.pop(0)
                 out.append("x" * (-pos % 4) + "I")
@@ -71,7 +77,7 @@ class Layout:
     @property
     def leaf(self) -> bool:
         """Only primitives and primitive arrays: flattened and built by one expression each."""
-        return all(k in ("prim", "prims", "octets") for _, k, _, _ in self.fields)
+        return all(k in ("prim", "prims", "octets") for _, k, _, _ in self.fields)  # (no octseq: it has a shape)
 
     @property
     def width(self) -> int:
@@ -110,6 +116,11 @@ class Layout:
             elif kind == "prims":
                 fl.append(f"    out.extend(o.{name})")
                 bd.append(f"    {a} = list(v[i:i+{n}]); i += {n}")
+            elif kind == "octseq":
+                fl.append(f"    shape.append(len(o.{name})); out.append(len(o.{name})); out.append(bytes(o.{name}))")
+                bd.append("    n = shape.pop(0)")
+                bd.append("    if v[i] != n: raise _ShapeMismatch")
+                bd.append(f"    {a} = v[i + 1]; i += 2")
             elif kind == "struct":
                 ns[f"F{j}"], ns[f"B{j}"] = sub.flatten, sub.build
                 fl.append(f"    F{j}(o.{name}, out, shape)")
@@ -148,6 +159,8 @@ def _kind(hint) -> tuple[str, Any, int]:
         if isinstance(meta, types.sequence):
             if k == "struct" and meta.max_length is None:
                 return "seq", sub, 0
+            if k == "prim" and get_origin(meta.subtype) is Annotated and get_args(meta.subtype)[1] in ("byte", "uint8"):
+                return "octseq", "B", 0
         elif k == "prim":
             octet = get_origin(meta.subtype) is Annotated and get_args(meta.subtype)[1] in ("byte", "uint8")
             return ("octets" if octet else "prims"), sub, meta.length

@@ -209,6 +209,7 @@ class Response_(IdlStruct, typename="unitree_api.msg.dds_.Response_"):
 # ---------------------------------------------------------------------------------------------- the simulator server's own
 
 
+@compiled(default_shape=(640 * 480 * 3, 640 * 480 * 4))
 @dataclass
 @annotate.final
 class RGBDImage_(IdlStruct, typename="hero.msg.dds_.RGBDImage_"):
@@ -223,8 +224,8 @@ class RGBDImage_(IdlStruct, typename="hero.msg.dds_.RGBDImage_"):
     fy: types.float64 = 0.0
     cx: types.float64 = 0.0
     cy: types.float64 = 0.0
-    rgb: bytes = b""
-    depth: bytes = b""
+    rgb: types.sequence[types.byte] = b""  # held as bytes (hero.deploy.cdr)
+    depth: types.sequence[types.byte] = b""
 
 
 @dataclass

@@ -399,15 +399,11 @@ class SimServer:
             self._pending_seq = cmd["seq"]
 
     def _hand_command(self, hand: Hand, m) -> None:
-        from hero.deploy.real_g1 import HAND_OURS_FROM_WIRE
-
         kp = np.array([x.kp for x in m.motor_cmd])
         self._hand_seq[hand] = max(self._hand_seq[hand], int(m.reserve[0]))
         if not np.all(kp > 0):
             return  # relaxed fingers: the plant's hands keep their last closure target
-        q = np.array([x.q for x in m.motor_cmd])[HAND_OURS_FROM_WIRE]
-        preset = g1.hand_pose(hand, 1.0)
-        self._hand_closure[hand] = float(np.clip(q @ preset / (preset @ preset), 0.0, 1.0))
+        self._hand_closure[hand] = closure_from_targets(hand, np.array([x.q for x in m.motor_cmd]))
 
     def _await_hands(self, seq: int, timeout: float = 0.05) -> None:
         """Lock-step: the hand commands of this step come on their own topics; wait briefly for them."""
@@ -456,18 +452,14 @@ class SimServer:
     # ------------------------------------------------------------------ physics
     def _joint_command(self) -> JointCommand:
         """This physics step's command for the plant's PD actuators (module docstring)."""
-        hands = dict(self._hand_closure)
         c = self._cmd
-        kp = np.where(c["enabled"], c["kp"], 0.0)
-        kd = np.where(c["enabled"], c["kd"], 0.0)
-        tau = np.where(c["enabled"], c["tau"], 0.0)
         if c.get("exact"):
             self._tau_est = None
-            return JointCommand(q_target=c["q"], dq_target=c["dq"], tau_ff=tau, hand_closure=hands)
+            return JointCommand(q_target=c["q"], dq_target=c["dq"], tau_ff=c["tau"], hand_closure=dict(self._hand_closure))
         obs = self.plant.read()
-        torque = np.clip(kp * (c["q"] - obs.q) + kd * (c["dq"] - obs.dq) + tau, -self._effort, self._effort)
-        self._tau_est = torque
-        return JointCommand(q_target=obs.q, dq_target=obs.dq, tau_ff=torque, hand_closure=hands)
+        cmd = motor_law_command(c, obs.q, obs.dq, self._effort, self._hand_closure)
+        self._tau_est = cmd.tau_ff
+        return cmd
 
     @property
     def running(self) -> bool:
@@ -551,6 +543,26 @@ class SimServer:
     def _event(self, name: str, value: float = 0.0) -> None:
         self._event_seq += 1
         self._events.write(self._SimEvent(seq=self._event_seq, name=name, monotonic=time.monotonic(), value=value))
+
+
+def motor_law_command(c: dict, q: np.ndarray, dq: np.ndarray, effort: np.ndarray,
+                      hand_closure: dict[Hand, float]) -> JointCommand:
+    """A LowCmd_ whose gains are not the plant's as a command the plant's PD applies: the torque of the motor law
+    τ = kp(q* − q) + kd(q̇* − q̇) + τ_ff at the encoders (0 for a disabled motor), clipped to the effort limit, as
+    feed-forward around the measured state (exact at the start of the physics step)."""
+    en = c["enabled"]
+    torque = np.where(en, c["kp"] * (c["q"] - q) + c["kd"] * (c["dq"] - dq) + c["tau"], 0.0)
+    return JointCommand(q_target=q, dq_target=dq, tau_ff=np.clip(torque, -effort, effort),
+                        hand_closure=dict(hand_closure))
+
+
+def closure_from_targets(hand: Hand, q_wire: np.ndarray) -> float:
+    """The closure in [0, 1] whose preset (robot.g1.hand_pose) is nearest to Dex-3 targets in wire order."""
+    from hero.deploy.real_g1 import HAND_OURS_FROM_WIRE
+
+    q = np.asarray(q_wire, float)[HAND_OURS_FROM_WIRE]
+    preset = g1.hand_pose(hand, 1.0)
+    return float(np.clip(q @ preset / (preset @ preset), 0.0, 1.0))
 
 
 def _classify(cmd: dict) -> str:
