@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import os
 import signal
 import subprocess
@@ -10,12 +9,12 @@ import sys
 import time
 from pathlib import Path
 
-_offsets = itertools.count()
-
 
 def private_domain() -> int:
-    """A domain no other test process on this machine is likely to use (derived from the pid)."""
-    return 10 + (os.getpid() * 7 + next(_offsets) * 13) % 200
+    """A loopback domain no other process on this machine uses (hero.deploy.dds.claim_loopback_domain)."""
+    from hero.deploy.dds import claim_loopback_domain
+
+    return claim_loopback_domain()
 
 
 class SimServer:

@@ -3,8 +3,14 @@
 import numpy as np
 import pytest
 
-from hero.deploy.camera import (RealSenseCamera, RecordedCamera, frames_to_image, image_to_msg, msg_to_image,
-                                record_frames)
+from hero.deploy.camera import (
+    RealSenseCamera,
+    RecordedCamera,
+    frames_to_image,
+    image_to_msg,
+    msg_to_image,
+    record_frames,
+)
 from hero.errors import HeroError, InvalidInputError
 from hero.robot.camera import CameraIntrinsics, RGBDImage
 

@@ -3,9 +3,8 @@
 from dataclasses import dataclass, field
 
 import pytest
-from cyclonedds.idl import IdlStruct
+from cyclonedds.idl import IdlStruct, types
 from cyclonedds.idl import annotations as annotate
-from cyclonedds.idl import types
 
 from hero.deploy import cdr
 

@@ -1,11 +1,11 @@
 """DDS configuration: loopback is unicast on 127.0.0.1 only; one participant per process; raw writes."""
 
-import os
+import socket
 import time
 
 import pytest
 
-from hero.deploy.dds import DdsConfig, participant, qos_history, write_bytes
+from hero.deploy.dds import DdsConfig, claim_loopback_domain, participant, qos_history, write_bytes
 from hero.errors import InvalidInputError
 
 
@@ -37,7 +37,7 @@ def test_raw_write_round_trip_and_one_participant_per_domain():
     from hero.deploy.cdr import encode_signed
     from hero.deploy.messages import LowCmd_
 
-    cfg = DdsConfig(domain=150 + os.getpid() % 60, interface="lo")
+    cfg = DdsConfig(domain=claim_loopback_domain(), interface="lo")
     dp = participant(cfg)
     assert participant(cfg) is dp
     with pytest.raises(InvalidInputError, match="another interface"):
@@ -53,3 +53,14 @@ def test_raw_write_round_trip_and_one_participant_per_domain():
         time.sleep(0.05)
         got = [s for s in reader.take(N=8) if isinstance(s, LowCmd_)]
     assert got and got[0] == sent and got[0].wire_crc_ok
+
+
+def test_claimed_domains_are_not_handed_out_twice():
+    a, b = claim_loopback_domain(), claim_loopback_domain()
+    assert a != b
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        with pytest.raises(OSError):
+            s.bind(("127.0.0.1", 7400 + 250 * a + 240))  # another process would skip it
+    finally:
+        s.close()

@@ -89,9 +89,8 @@ def test_octets_are_bytes_on_the_wire():
     """The octet fields carry TK_BYTE: a LowState_ declared with types.uint8 would have another identifier."""
     from dataclasses import dataclass
 
-    from cyclonedds.idl import IdlStruct
+    from cyclonedds.idl import IdlStruct, types
     from cyclonedds.idl import annotations as annotate
-    from cyclonedds.idl import types
 
     @dataclass
     @annotate.final

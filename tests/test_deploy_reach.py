@@ -11,8 +11,8 @@ import time
 from pathlib import Path
 
 import pytest
-
 from _dds_server import SimServer
+
 from hero.deploy.reach import read_truth_log
 
 pytestmark = pytest.mark.slow

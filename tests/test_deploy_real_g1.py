@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from _dds_server import SimServer
+
 from hero.deploy.dds import DdsConfig
 
 pytestmark = pytest.mark.slow

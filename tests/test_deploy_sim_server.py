@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from _dds_server import SimServer
+
 from hero.deploy.dds import DdsConfig
 from hero.deploy.sim_server import SimServerConfig, closure_from_targets, motor_law_command
 from hero.errors import InvalidInputError
@@ -102,8 +102,10 @@ def test_robot_check_reports_and_commands_nothing(server, control):
 
 @pytest.mark.slow
 def test_robot_check_without_a_robot(tmp_path):
+    from _dds_server import private_domain
+
     env = dict(os.environ, PYTHONPATH=SRC)
-    r = subprocess.run([sys.executable, "-m", "hero.cli.main", "robot", "check", "--domain", "229",
+    r = subprocess.run([sys.executable, "-m", "hero.cli.main", "robot", "check", "--domain", str(private_domain()),
                         "--network-interface", "lo", "--seconds", "0.5"], capture_output=True, text=True, env=env,
                        timeout=120)
     assert r.returncode == 4 and "NO STATE" in r.stdout

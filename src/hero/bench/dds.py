@@ -3,8 +3,8 @@ fault suite (hero.deploy.faults).
 
 1. Link (``--minutes``): a :class:`RealG1` — its wire process publishing LowCmd_ at 500 Hz, its controller sending
    at 50 Hz — against an echo process that answers every LowCmd_ with a LowState_ carrying the command's counter
-   (``reserve[1]``). Measured: the publisher's period jitter (its own write times), the LowCmd_ → LowState_ round
-   trip (write → arrival of the first state echoing it), and lost commands (gaps in the counter at the echo).
+   (``reserve[1]``). Measured in the wire process: the publisher's period jitter (its write times) and the
+   LowCmd_ → LowState_ round trip (write → arrival of the first state echoing it); lost commands at the echo.
 2. Reach: ``hero sim-server --lockstep`` and the HERO loop over DDS (``wbc``, leg odometry, the bring-up without
    ramps so both start from the plant's reset) against ``ReachEpisode`` in process with the same target, seconds
    and seed; also the lock-step round trip per control step (send → acknowledged state, one control period of
@@ -44,8 +44,9 @@ class DdsBenchConfig:
     quick: bool = False
     reach_seconds: float = 8.0
     fault_repeats: int = 10
-    domain: int | None = None  # None: one derived from the process id (keeps concurrent runs apart)
+    domain: int | None = None  # None: a free loopback domain (hero.deploy.dds.claim_loopback_domain)
     out: str = "runs/bench_dds"
+    rt_priority: int | None = None  # SCHED_FIFO for the wire and echo processes in the link test (None: normal)
 
     def __post_init__(self) -> None:
         if not 0.02 <= self.minutes <= 120:
@@ -56,14 +57,12 @@ class DdsBenchConfig:
             raise InvalidInputError(f"fault repeats must lie in [0, 100], got {self.fault_repeats}")
         if self.domain is not None and not 2 <= self.domain <= 230:
             raise InvalidInputError(f"domain must lie in [2, 230], got {self.domain}")
+        if self.rt_priority is not None and not 1 <= self.rt_priority <= 99:
+            raise InvalidInputError(f"rt_priority must lie in [1, 99], got {self.rt_priority}")
 
     @property
     def link_seconds(self) -> float:
         return 5.0 if self.quick else 60.0 * self.minutes
-
-
-def bench_domain() -> int:
-    return 100 + os.getpid() % 120
 
 
 def _percentiles(x: np.ndarray) -> dict:
@@ -74,7 +73,7 @@ def _percentiles(x: np.ndarray) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------- 1. link
-def _echo_main(dds, conn) -> None:
+def _echo_main(dds, conn, rt_priority: int | None = None) -> None:
     """Answer every LowCmd_ with a LowState_ echoing its counter (and a keep-alive state every 10 ms)."""
     from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
     from cyclonedds.pub import DataWriter
@@ -85,9 +84,11 @@ def _echo_main(dds, conn) -> None:
     from hero.deploy.cdr import encode_signed, received_crc_ok
     from hero.deploy.dds import TOPIC_LOWCMD, TOPIC_LOWSTATE, participant, qos_history, write_bytes
     from hero.deploy.messages import LowCmd_, LowState_
+    from hero.deploy.wire import set_realtime_priority
     from hero.robot import g1
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    set_realtime_priority(rt_priority)
     dp = participant(dds)
     reader = DataReader(dp, Topic(dp, TOPIC_LOWCMD, LowCmd_), qos=qos_history(64))
     writer = DataWriter(dp, Topic(dp, TOPIC_LOWSTATE, LowState_))
@@ -127,18 +128,18 @@ def _echo_main(dds, conn) -> None:
     conn.send({"received": received, "gaps": lost, "crc_bad": bad})
 
 
-def run_link(dds, seconds: float, progress=None) -> dict:
+def run_link(dds, seconds: float, progress=None, rt_priority: int | None = None) -> dict:
     from hero.deploy.real_g1 import RealG1, RealG1Config
     from hero.robot import g1
     from hero.robot.interface import JointCommand
 
     ctx = mp.get_context("spawn")
     conn, child = ctx.Pipe()
-    echo = ctx.Process(target=_echo_main, args=(dds, child), name="hero-bench-echo", daemon=True)
+    echo = ctx.Process(target=_echo_main, args=(dds, child, rt_priority), name="hero-bench-echo", daemon=True)
     echo.start()
     if not conn.poll(60) or conn.recv() != "ready":
         raise RobotConnectionError("the echo process did not start")
-    robot = RealG1(RealG1Config(dds=dds, record_arrivals=True))
+    robot = RealG1(RealG1Config(dds=dds, rt_priority=rt_priority))
     try:
         robot.wait_for_state(10.0)
         hold = JointCommand(q_target=g1.default_body_pose())
@@ -146,12 +147,12 @@ def run_link(dds, seconds: float, progress=None) -> dict:
         t_start = time.monotonic()
         for k in range(n):
             robot.send(hold)
-            if progress is not None and k % 500 == 0:
+            if progress is not None and k % 50 == 0:
                 progress(k / n)
         wall = time.monotonic() - t_start
         time.sleep(0.1)
         writes = robot.link.write_times()
-        arrivals = list(robot.arrivals)
+        arrivals = list(zip(*robot.link.arrivals(), strict=True))
         overruns, control_overruns = robot.link.overruns, robot.stats.control_overruns
         trip = robot.tripped
     finally:
@@ -175,7 +176,7 @@ def run_link(dds, seconds: float, progress=None) -> dict:
         "round_trip_ms": _percentiles(rtt * 1e3), "publisher_overruns": overruns,
         "control_overruns": control_overruns, "echo": echo_counts,
         "lost": max(0, len(writes) - int(echo_counts.get("received", 0))) if echo_counts else None,
-        "trip": None if trip is None else str(trip),
+        "trip": None if trip is None else str(trip), "rt_priority": rt_priority,
     }
 
 
@@ -286,12 +287,16 @@ def run_dds_bench(cfg: DdsBenchConfig, command: str, log=print) -> dict:
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    dds = DdsConfig(domain=cfg.domain or bench_domain(), interface="lo")
+    from hero.deploy.dds import claim_loopback_domain
+
+    dds = DdsConfig(domain=cfg.domain or claim_loopback_domain(), interface="lo")
     res: dict = {"command": command, "quick": cfg.quick, "domain": dds.domain, "interface": dds.interface,
                  "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
                              "python": platform.python_version(), "load_average_start": list(os.getloadavg())}}
     log(f"link: {cfg.link_seconds:.0f} s of 500 Hz LowCmd against the echo process")
-    res["link"] = run_link(dds, cfg.link_seconds)
+    with _bar(cfg.link_seconds, "link", "s") as bar:
+        res["link"] = run_link(dds, cfg.link_seconds, lambda f: bar.update(f * cfg.link_seconds - bar.n),
+                               rt_priority=cfg.rt_priority)
     log("lock-step round trip")
     res["lockstep"] = run_lockstep_round_trip(dds, 100 if cfg.quick else 500, out)
     seconds = 4.0 if cfg.quick else cfg.reach_seconds
@@ -300,7 +305,8 @@ def run_dds_bench(cfg: DdsBenchConfig, command: str, log=print) -> dict:
     repeats = 1 if cfg.quick else cfg.fault_repeats
     if repeats:
         log(f"fault suite: {repeats} × 5 injections")
-        res["faults"] = run_faults(dds, repeats, out)
+        with _bar(5 * repeats, "faults", "injections") as bar:
+            res["faults"] = run_faults(dds, repeats, out, lambda k, n: bar.update(k - bar.n))
     res["machine"]["load_average_end"] = list(os.getloadavg())
     res["targets"] = targets(res)
     from hero.bench.report import write_json
@@ -308,6 +314,13 @@ def run_dds_bench(cfg: DdsBenchConfig, command: str, log=print) -> dict:
     write_json(out / "results.json", res)
     (out / "report.md").write_text(report_markdown(res))
     return res
+
+
+def _bar(total: float, desc: str, unit: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=f"bench dds: {desc}", unit=unit, file=sys.stderr, mininterval=1.0,
+                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} {unit} {elapsed}<{remaining}")
 
 
 def targets(res: dict) -> dict:
@@ -331,7 +344,9 @@ def report_markdown(res: dict) -> str:
     lines = ["# DDS benchmark", "", f"Command: `{res['command']}`", "",
              f"Machine: {m['cpus']} CPUs, {m['platform']}, Python {m['python']}; load average "
              f"{m['load_average_start'][0]:.1f} at the start, {m['load_average_end'][0]:.1f} at the end. Loopback only "
-             f"(domain {res['domain']}, interface {res['interface']}).", "",
+             f"(domain {res['domain']}, interface {res['interface']}). Wire and echo processes "
+             + (f"at SCHED_FIFO priority {res['link'].get('rt_priority')}." if res["link"].get("rt_priority")
+                else "at normal priority."), "",
              "| measure | value | target | met |", "|---|---|---|---|"]
     names = {"round_trip_p99_ms": "LowCmd → LowState round trip p99 (ms)",
              "jitter_p99_ms": "500 Hz publisher period jitter p99 (ms)", "lost_commands": "lost LowCmd",

@@ -81,7 +81,9 @@ def add_parser(sub) -> None:
     d.add_argument("--quick", action="store_true", help="a few seconds of link, a 4 s reach, one injection per fault")
     d.add_argument("--reach-seconds", type=finite_float, default=8.0, help="reach episode length (s)")
     d.add_argument("--fault-repeats", type=int, default=10, help="injections per fault (default 10: 50 in all)")
-    d.add_argument("--domain", type=int, default=None, help="DDS domain on loopback (default: derived from the pid)")
+    d.add_argument("--domain", type=int, default=None, help="DDS domain on loopback (default: a free one)")
+    d.add_argument("--rt-priority", type=int, default=None,
+                   help="run the link test's wire and echo processes under SCHED_FIFO at this priority (1–99)")
     d.add_argument("--out", default=None, help="output folder (default: runs/bench_dds[_quick])")
     d.set_defaults(func=run_dds)
 
@@ -162,7 +164,7 @@ def run_dds(args: argparse.Namespace) -> int:
 
     out = args.out or ("runs/bench_dds_quick" if args.quick else "runs/bench_dds")
     cfg = DdsBenchConfig(minutes=args.minutes, quick=args.quick, reach_seconds=args.reach_seconds,
-                         fault_repeats=args.fault_repeats, domain=args.domain, out=out)
+                         fault_repeats=args.fault_repeats, domain=args.domain, out=out, rt_priority=args.rt_priority)
     command = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     res = run_dds_bench(cfg, command, log=lambda m: print(f"bench dds: {m}", file=sys.stderr, flush=True))
     for name, t in res["targets"].items():

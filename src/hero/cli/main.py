@@ -6,8 +6,14 @@ import argparse
 import math
 import sys
 
-from hero.errors import (BringUpError, HeroError, InvalidInputError, ModelNotFoundError, RobotConnectionError,
-                         SafetyTripError)
+from hero.errors import (
+    BringUpError,
+    HeroError,
+    InvalidInputError,
+    ModelNotFoundError,
+    RobotConnectionError,
+    SafetyTripError,
+)
 
 EXIT_BAD_INPUT = 2  # malformed or out-of-range input (argparse uses 2 as well)
 EXIT_NOT_FEASIBLE = 3  # a valid request the robot cannot do: unreachable target, no collision-free plan
@@ -32,8 +38,18 @@ def finite_float(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hero.cli import (bench_cmd, calibrate_cmd, collect_cmd, grasp_cmd, perceive_cmd, reach_cmd, robot_cmd,
-                          sim_server_cmd, train_cmd, workspace_cmd)
+    from hero.cli import (
+        bench_cmd,
+        calibrate_cmd,
+        collect_cmd,
+        grasp_cmd,
+        perceive_cmd,
+        reach_cmd,
+        robot_cmd,
+        sim_server_cmd,
+        train_cmd,
+        workspace_cmd,
+    )
 
     parser = _Parser(prog="hero", description="HERO: whole-body end-effector control for the Unitree G1 (simulation).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)

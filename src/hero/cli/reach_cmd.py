@@ -41,8 +41,8 @@ def add_parser(sub) -> None:
                    help="the paper's loop exactly: ΔE against the plan until the next replan (default: after the "
                         "reach, hold the goal as seen from the current odometry)")
     p.add_argument("--odometry", choices=list(ODOMETRIES),
-                   default=None, help="base odometry: the simulator's pose (default; leg_fk with --robot dds), analytical leg "
-                   "odometry, learned ξ (paper, with the IMU, with both legs, or with both), or the MOCAP oracle (with --robot)")
+                   default=None, help="base odometry: the simulator's pose (default; leg_fk with --robot dds), "
+                   "analytical leg odometry, learned ξ (paper, with the IMU, with both legs, or with both), or the MOCAP oracle (with --robot)")
     p.add_argument("--ee", choices=["analytical", "learned", "mocap"], default="analytical",
                    help="palm estimate f_EE: analytical FK (default), learned η, or the MOCAP oracle")
     p.add_argument("--models", default=None, help="`hero train` folder with the learned checkpoints")
@@ -77,7 +77,8 @@ def config_from_args(args: argparse.Namespace):
         seconds=args.seconds,
         loop=LoopConfig(replan=not args.no_replan, goal_adjust=not args.no_goal_adjust, replan_every_steps=args.replan_every,
                         hold_goal_after_reach=not (args.paper_loop or args.no_replan)),
-        odometry=args.odometry or ("leg_fk" if args.robot == "dds" else "ground_truth"), ee=args.ee, models=args.models, robot=args.robot,
+        odometry=args.odometry or ("leg_fk" if args.robot == "dds" else "ground_truth"), ee=args.ee,
+        models=args.models, robot=args.robot,
         control_delay_steps=args.delay,
         sensor_noise=args.noise,
         push=None if args.push is None else PushConfig(force=tuple(args.push), start=2.0, duration=0.2),
@@ -103,8 +104,8 @@ def screen_target(cfg) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from hero.bench.reach import summarise_episode as episode_summary
     from hero.bench.plots import plot_episode
+    from hero.bench.reach import summarise_episode as episode_summary
     from hero.bench.report import write_json
     from hero.tasks.reach import ReachEpisode
 

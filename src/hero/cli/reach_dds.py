@@ -34,6 +34,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "hangs on its hoist")
     g.add_argument("--debug-mode", action="store_true",
                    help="the robot is in debug mode (L2+R2 on the remote): do not ask the motion switcher")
+    g.add_argument("--rt-priority", type=int, default=None,
+                   help="run the LowCmd publisher (the wire process) under SCHED_FIFO at this priority (1–99)")
 
 
 def run(args: argparse.Namespace, cfg) -> int:
@@ -46,10 +48,16 @@ def run(args: argparse.Namespace, cfg) -> int:
     from hero.deploy.dds import DdsConfig
     from hero.deploy.reach import check_robot_estimators, judge_reach, run_reach
     from hero.deploy.real_g1 import RealG1Config
+    from hero.errors import InvalidInputError
 
     check_robot_estimators(cfg.ee, cfg.odometry)
+    sim_only = [flag for flag, on in (("--video", args.video), ("--delay", args.delay), ("--noise", args.noise),
+                                      ("--push", args.push is not None)) if on]
+    if sim_only:
+        raise InvalidInputError(f"{', '.join(sim_only)} act on the in-process simulator; with --robot dds they have "
+                                "no meaning (start `hero sim-server` with what it offers)")
     robot_cfg = RealG1Config(dds=DdsConfig(domain=args.domain, interface=args.network_interface),
-                             lockstep=args.lockstep, model_file=cfg.model_file)
+                             lockstep=args.lockstep, model_file=cfg.model_file, rt_priority=args.rt_priority)
     bring = BringUpConfig(ramp_seconds=args.ramp_seconds, hold_seconds=args.hold_seconds,
                           return_seconds=args.return_seconds, ramp=args.ramp,
                           motion_switcher="skip" if args.debug_mode else "release")
@@ -86,7 +94,7 @@ def run(args: argparse.Namespace, cfg) -> int:
     plot_episode(log.time, log.translation_error, log.rotation_error, out / "error_vs_time.png",
                  events=[(t, "replan") for t in log.replan_times])
     print(f"translation error {summary['translation_error_cm']:.2f} cm, rotation error "
-          f"{summary['rotation_error_deg']:.2f}°, joint error {summary['joint_error_rad']:.3f} rad (final-second means, simulator truth); fell: "
-          f"{summary['fell']}; reached: {summary['reached']}")
+          f"{summary['rotation_error_deg']:.2f}°, joint error {summary['joint_error_rad']:.3f} rad (final-second "
+          f"means, simulator truth); fell: {summary['fell']}; reached: {summary['reached']}")
     print(f"wrote {out}/summary.json, log.npz, error_vs_time.png")
     return 0

@@ -229,8 +229,8 @@ class BringUp:
         if self.cfg.ramp_seconds == 0:
             dev = float(np.max(np.abs(s.q - g1.default_body_pose())))
             if dev > self.cfg.no_ramp_tolerance:
-                raise BringUpError(f"the robot is {dev:.3f} rad from the default pose; a ramp of at least 1 s is needed "
-                                   f"(ramp 0 only within {self.cfg.no_ramp_tolerance} rad)")
+                raise BringUpError(f"the robot is {dev:.3f} rad from the default pose; a ramp of at least 1 s is "
+                                   f"needed (ramp 0 only within {self.cfg.no_ramp_tolerance} rad)")
 
     def _release(self) -> None:
         if self.cfg.motion_switcher == "skip":

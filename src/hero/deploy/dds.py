@@ -74,6 +74,28 @@ class DdsConfig:
 
 _lock = threading.Lock()
 _participants: dict[DdsConfig, Any] = {}
+_reserved: list = []  # sockets that hold the loopback domains this process claimed
+
+
+def claim_loopback_domain(first: int = 10, last: int = MAX_DOMAIN) -> int:
+    """A domain for a loopback run that no other process on this machine has claimed: a claim is a UDP socket on
+    127.0.0.1 at 7400 + 250·domain + 240, above the ports Cyclone uses for up to 100 participants of that domain,
+    held until this process exits. The search starts at a place derived from the process id."""
+    import os
+    import socket
+
+    span = last - first + 1
+    for k in range(span):
+        domain = first + (os.getpid() * 7 + k) % span
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.bind(("127.0.0.1", 7400 + 250 * domain + 240))
+        except OSError:
+            sock.close()
+            continue
+        _reserved.append(sock)
+        return domain
+    raise InvalidInputError(f"no free loopback DDS domain in [{first}, {last}]")
 
 
 def participant(cfg: DdsConfig):

@@ -58,7 +58,7 @@ class RealG1Config:
     verify_crc: bool = True  # drop LowState_ frames whose CRC does not match (Unitree's C++ examples do)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     model_file: str | None = None
-    record_arrivals: bool = False  # keep (arrival time, reserve[1]) of every LowState_ (the DDS benchmark)
+    rt_priority: int | None = None  # SCHED_FIFO priority of the wire process (needs CAP_SYS_NICE); None: normal
 
     def __post_init__(self) -> None:
         if not 0.004 <= self.control_dt <= 0.1:
@@ -67,6 +67,8 @@ class RealG1Config:
             raise InvalidInputError(f"publish_dt must lie in [0.0005, control_dt] s, got {self.publish_dt}")
         if not 1 <= self.hand_publish_every <= 100:
             raise InvalidInputError(f"hand_publish_every must lie in [1, 100], got {self.hand_publish_every}")
+        if self.rt_priority is not None and not (isinstance(self.rt_priority, int) and 1 <= self.rt_priority <= 99):
+            raise InvalidInputError(f"rt_priority must be an integer in [1, 99], got {self.rt_priority!r}")
         if not 0.1 <= self.lockstep_timeout <= 120:
             raise InvalidInputError(f"lockstep_timeout must lie in [0.1, 120] s, got {self.lockstep_timeout}")
 
@@ -155,7 +157,7 @@ class RealG1:
         self._deadline: float | None = None
         self._stop = threading.Event()
         self._closed = False
-        self.arrivals: list[tuple[float, int]] | None = [] if self.cfg.record_arrivals else None
+
         ctx = mp.get_context("spawn")
         self.link = SharedLink(ctx)
         self._wire = ctx.Process(target=run_wire, args=(self.link, self.cfg, os.getpid()), name="hero-wire",
@@ -303,7 +305,7 @@ class RealG1:
             seq = self._seq
         self.link.put_command(active, seq, safe.q, safe.dq, safe.tau, safe.kp, safe.kd, safe.hand_closure)
         if self.cfg.lockstep:
-            self.link.kick.set()
+            self.link.request_kick()
             self._await_ack(seq)
 
     def _step_lockstep(self, active: int) -> bool:
@@ -311,7 +313,7 @@ class RealG1:
             self._seq += 1
             seq = self._seq
         self.link.put_command(active, seq)
-        self.link.kick.set()
+        self.link.request_kick()
         return self._await_ack(seq, stop_on_trip=False)
 
     def _await_ack(self, seq: int, stop_on_trip: bool = True) -> bool:
@@ -336,8 +338,7 @@ class RealG1:
         t = self.supervisor.tripped
         if t is not None and self.link.get_trip(False) is None:
             self.link.set_trip(False, self._reasons.index(t.reason) + 1, t.detail)
-            if self.cfg.lockstep:  # the damping command goes out now, not at the next tick
-                self.link.kick.set()
+            self.link.request_kick()  # the damping command goes out now, not at the next tick
 
     def _check_tripped(self) -> None:
         if self.tripped is not None:
@@ -380,8 +381,6 @@ class RealG1:
                     self.stats.crc_failures += 1
                     continue
                 sample = parse_low_state(msg, now)
-                if self.arrivals is not None:
-                    self.arrivals.append((now, sample.reserve[1]))
                 with self._state_cv:
                     self._state = sample
                     self.stats.states += 1

@@ -35,9 +35,23 @@ from pathlib import Path
 import numpy as np
 
 from hero.deploy.cdr import encode_signed, received_crc_ok
-from hero.deploy.dds import (LOOPBACK, SIM_DOMAIN, TOPIC_HAND_CMD, TOPIC_HAND_STATE, TOPIC_LOWCMD, TOPIC_LOWSTATE,
-                             TOPIC_SECONDARY_IMU, TOPIC_SIM_CONTROL, TOPIC_SIM_EVENT, DdsConfig, participant,
-                             qos_history, qos_reliable, rpc_topics, write_bytes)
+from hero.deploy.dds import (
+    LOOPBACK,
+    SIM_DOMAIN,
+    TOPIC_HAND_CMD,
+    TOPIC_HAND_STATE,
+    TOPIC_LOWCMD,
+    TOPIC_LOWSTATE,
+    TOPIC_SECONDARY_IMU,
+    TOPIC_SIM_CONTROL,
+    TOPIC_SIM_EVENT,
+    DdsConfig,
+    participant,
+    qos_history,
+    qos_reliable,
+    rpc_topics,
+    write_bytes,
+)
 from hero.deploy.remote import encode_remote
 from hero.errors import InvalidInputError
 from hero.robot import g1

@@ -31,7 +31,7 @@ DETAIL_BYTES = 300
 RING = 1 << 19  # write times kept: 17 min at 500 Hz
 # header slots (int64)
 (_VERSION, _SEQ, _ACTIVE, _TRIP_MAIN, _TRIP_WIRE, _WRITES, _OVERRUNS, _RING_POS, _STATES, _CRC_FAIL, _STOP,
- _KICKS, _REARM, _STATE_SEQ, _REARM_ACK, _HEADER) = range(16)
+ _KICKS, _REARM, _STATE_SEQ, _REARM_ACK, _KICK_REQ, _ARR_POS, _HEADER) = range(18)
 # float slots
 _Q, _DQ, _TAU, _KP, _KD = (slice(i * N, (i + 1) * N) for i in range(5))
 _HANDS = slice(5 * N, 5 * N + 2)
@@ -59,7 +59,8 @@ class SharedLink:
         self._f = ctx.RawArray("d", _FLOATS)
         self._detail = ctx.RawArray("c", 2 * DETAIL_BYTES)
         self._ring = ctx.RawArray("d", RING)
-        self.kick = ctx.Event()  # lock-step: publish the new command now
+        self._arr_t = ctx.RawArray("d", RING)  # arrival time of each LowState_ at the wire process
+        self._arr_c = ctx.RawArray("q", RING)  # its reserve[1]: the last LowCmd_ counter its sender had received
         self.ready = ctx.Event()
         self._views()
 
@@ -67,9 +68,15 @@ class SharedLink:
         self.h = np.frombuffer(self._h, dtype=np.int64)
         self.f = np.frombuffer(self._f, dtype=np.float64)
         self.ring = np.frombuffer(self._ring, dtype=np.float64)
+        self.arr_t = np.frombuffer(self._arr_t, dtype=np.float64)
+        self.arr_c = np.frombuffer(self._arr_c, dtype=np.int64)
 
     def __getstate__(self):
-        return {k: v for k, v in self.__dict__.items() if k not in ("h", "f", "ring")}
+        return {k: v for k, v in self.__dict__.items() if k not in ("h", "f", "ring", "arr_t", "arr_c")}
+
+    def request_kick(self) -> None:
+        """Publish the current command now, not at the next tick (lock-step steps, trips)."""
+        self.h[_KICK_REQ] += 1
 
     def __setstate__(self, state):
         self.__dict__.update(state)
@@ -141,11 +148,12 @@ class SharedLink:
 
     def write_times(self) -> np.ndarray:
         """Monotonic times of the LowCmd_ writes, oldest first (the last RING of them)."""
-        n = int(self.h[_RING_POS])
-        if n <= RING:
-            return self.ring[:n].copy()
-        k = n % RING
-        return np.concatenate([self.ring[k:], self.ring[:k]])
+        return _unroll(self.ring, int(self.h[_RING_POS]))
+
+    def arrivals(self) -> tuple[np.ndarray, np.ndarray]:
+        """(arrival time, reserve[1]) of every LowState_ the wire process took, oldest first (the last RING)."""
+        n = int(self.h[_ARR_POS])
+        return _unroll(self.arr_t, n), _unroll(self.arr_c, n)
 
     def request_stop(self) -> None:
         self.h[_STOP] = 1
@@ -167,6 +175,13 @@ class SharedLink:
         return int(self.h[_REARM_ACK])
 
 
+def _unroll(ring: np.ndarray, n: int) -> np.ndarray:
+    if n <= RING:
+        return ring[:n].copy()
+    k = n % RING
+    return np.concatenate([ring[k:], ring[:k]])
+
+
 def run_wire(link: SharedLink, cfg, parent_pid: int) -> None:
     """The wire process's main (spawned by RealG1). ``cfg``: the RealG1Config."""
     from cyclonedds.pub import DataWriter
@@ -184,6 +199,7 @@ def run_wire(link: SharedLink, cfg, parent_pid: int) -> None:
     terminated = {"at": None}
     signal.signal(signal.SIGTERM, lambda *_: terminated.__setitem__("at", terminated["at"] or time.monotonic()))
     logging.basicConfig(level=logging.WARNING, format="hero wire: %(message)s")
+    set_realtime_priority(cfg.rt_priority)
 
     limits = MotorLimits.from_model(cfg.model_file)
     sup = SafetySupervisor(cfg.safety, limits, cfg.control_dt, Kinematics())
@@ -197,8 +213,11 @@ def run_wire(link: SharedLink, cfg, parent_pid: int) -> None:
     h = link.h
     link.ready.set()
 
-    mode_machine: int | None = None
-    last_state = None
+    from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+
+    waitset = WaitSet(dp)
+    waitset.attach(ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any))
+    st = {"mode_machine": None, "last": None}
     damping = sup.damping()
     period = cfg.publish_dt
     nxt = time.monotonic()
@@ -207,21 +226,56 @@ def run_wire(link: SharedLink, cfg, parent_pid: int) -> None:
     reported = False
     composed_version = -1
     rearmed = link.rearms
+    kicks_seen = int(h[_KICK_REQ])
+
+    def take_states() -> None:
+        """Every LowState_ as it arrives: CRC, the watchdog (while a command is out: not when damping, the robot
+        is meant to sink then; not before the first command, the bring-up checks the start), its arrival."""
+        nonlocal reported
+        watch = link.active == ACTIVE_COMMAND
+        for s in reader.take(N=16):
+            if not isinstance(s, LowState_):
+                continue
+            t = time.monotonic()
+            if cfg.verify_crc and not received_crc_ok(s):
+                h[_CRC_FAIL] += 1
+                continue
+            k = int(h[_ARR_POS])
+            link.arr_t[k % RING], link.arr_c[k % RING] = t, int(s.reserve[1])
+            h[_ARR_POS] = k + 1
+            if watch:
+                m = s.motor_state[:N]
+                sup.check_state(np.array([x.q for x in m]), np.array([x.dq for x in m]),
+                                np.array(s.imu_state.quaternion, float), decode_remote(s.wireless_remote).buttons, t)
+            st["mode_machine"], st["last"] = int(s.mode_machine), t
+            h[_STATES] += 1
+            if sup.tripped is not None and not reported:
+                link.set_trip(True, reasons.index(sup.tripped.reason) + 1, sup.tripped.detail)
+                reported = True
+            h[_STATE_SEQ] = int(s.reserve[0])  # after the trip is visible: lock-step sends wait for this
+
     while True:
-        # ---- wait for the next tick (a lock-step kick publishes at once)
+        # ---- until the next tick: states as they arrive; a kick (lock-step step, trip) publishes at once
         nxt += period
-        delay = nxt - time.monotonic()
         kicked = False
-        if delay > 0:
-            kicked = link.kick.wait(delay)
-            if kicked:
-                link.kick.clear()
+        while True:
+            was_tripped = sup.tripped is not None
+            take_states()
+            if int(h[_KICK_REQ]) != kicks_seen or (sup.tripped is not None and not was_tripped):
+                kicks_seen = int(h[_KICK_REQ])
+                kicked = True
                 h[_KICKS] += 1
-                nxt -= period  # an extra write; the schedule stays
-        elif delay < -period:
-            h[_OVERRUNS] += 1
-            nxt = time.monotonic()
+                break
+            remaining = nxt - time.monotonic()
+            if remaining <= 0:
+                break
+            waitset.wait(int(min(remaining, 0.0005) * 1e9))
         now = time.monotonic()
+        if kicked:
+            nxt -= period  # an extra write; the schedule stays
+        elif now - nxt > period:
+            h[_OVERRUNS] += 1
+            nxt = now
         if h[_STOP]:
             return
         if link.rearms != rearmed:  # simulator fault benchmarks only (RealG1.rearm)
@@ -231,28 +285,7 @@ def run_wire(link: SharedLink, cfg, parent_pid: int) -> None:
             reported = False
             composed_version = -1
             h[_REARM_ACK] = rearmed
-        # ---- states: watchdog checks on every sample while a command is out (not when damping: the robot is meant
-        # to sink then; not before the first command: the bring-up checks the start)
-        watch = link.active == ACTIVE_COMMAND
-        for s in reader.take(N=16):
-            if not isinstance(s, LowState_):
-                continue
-            if cfg.verify_crc and not received_crc_ok(s):
-                h[_CRC_FAIL] += 1
-                continue
-            t = time.monotonic()
-            m = s.motor_state[:N]
-            q = np.array([x.q for x in m])
-            dq = np.array([x.dq for x in m])
-            if watch:
-                sup.check_state(q, dq, np.array(s.imu_state.quaternion, float),
-                                decode_remote(s.wireless_remote).buttons, t)
-            mode_machine, last_state = int(s.mode_machine), t
-            h[_STATES] += 1
-            if sup.tripped is not None and not reported:
-                link.set_trip(True, reasons.index(sup.tripped.reason) + 1, sup.tripped.detail)
-                reported = True
-            h[_STATE_SEQ] = int(s.reserve[0])  # after the trip is visible: lock-step sends wait for this
+        mode_machine, last_state = st["mode_machine"], st["last"]
         cmd = link.get_command()
         if last_state is not None and cmd.active != ACTIVE_NONE and not cfg.lockstep:
             sup.check_age(now - last_state, now)
@@ -289,6 +322,19 @@ def run_wire(link: SharedLink, cfg, parent_pid: int) -> None:
         h[_WRITES] += 1
         if terminated["at"] is not None and now - terminated["at"] > cfg.safety.damping_seconds:
             return
+
+
+def set_realtime_priority(priority: int | None) -> bool:
+    """Run this process under SCHED_FIFO at ``priority`` (a real-time control PC's setting); False, with a warning,
+    where the system does not allow it."""
+    if priority is None:
+        return False
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, PermissionError, OSError) as exc:
+        log.warning("real-time priority %d refused (%s); running at normal priority", priority, exc)
+        return False
+    return True
 
 
 def _compose(msg, hand_msgs, q, dq, tau, kp, kd, closure: dict[Hand, float], damping: bool) -> None:
