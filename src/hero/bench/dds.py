@@ -46,7 +46,7 @@ class DdsBenchConfig:
     fault_repeats: int = 10
     domain: int | None = None  # None: a free loopback domain (hero.deploy.dds.claim_loopback_domain)
     out: str = "runs/bench_dds"
-    rt_priority: int | None = None  # SCHED_FIFO for the wire and echo processes in the link test (None: normal)
+    rt_priority: int | None = None  # SCHED_FIFO for the wire processes and the echo (None: normal priority)
 
     def __post_init__(self) -> None:
         if not 0.02 <= self.minutes <= 120:
@@ -261,14 +261,14 @@ def run_lockstep_round_trip(dds, steps: int, out: Path) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------- 3. faults
-def run_faults(dds, repeats: int, out: Path, progress=None) -> dict:
+def run_faults(dds, repeats: int, out: Path, progress=None, rt_priority: int | None = None) -> dict:
     from hero.deploy.faults import SimControl, run_suite, summarise
     from hero.deploy.real_g1 import RealG1, RealG1Config
 
     with ServerProcess(["--scene", "empty", "--domain", str(dds.domain), "--network-interface", dds.interface],
                        out / "faults_server.log"):
         control = SimControl(dds)
-        robot = RealG1(RealG1Config(dds=dds))
+        robot = RealG1(RealG1Config(dds=dds, rt_priority=rt_priority))
         try:
             robot.wait_for_state(120.0)
             control.wait_matched()
@@ -306,7 +306,7 @@ def run_dds_bench(cfg: DdsBenchConfig, command: str, log=print) -> dict:
     if repeats:
         log(f"fault suite: {repeats} × 5 injections")
         with _bar(5 * repeats, "faults", "injections") as bar:
-            res["faults"] = run_faults(dds, repeats, out, lambda k, n: bar.update(k - bar.n))
+            res["faults"] = run_faults(dds, repeats, out, lambda k, n: bar.update(k - bar.n), cfg.rt_priority)
     res["machine"]["load_average_end"] = list(os.getloadavg())
     res["targets"] = targets(res)
     from hero.bench.report import write_json

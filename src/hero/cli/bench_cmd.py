@@ -83,7 +83,7 @@ def add_parser(sub) -> None:
     d.add_argument("--fault-repeats", type=int, default=10, help="injections per fault (default 10: 50 in all)")
     d.add_argument("--domain", type=int, default=None, help="DDS domain on loopback (default: a free one)")
     d.add_argument("--rt-priority", type=int, default=None,
-                   help="run the link test's wire and echo processes under SCHED_FIFO at this priority (1–99)")
+                   help="run the wire processes (and the link test's echo) under SCHED_FIFO at this priority (1–99)")
     d.add_argument("--out", default=None, help="output folder (default: runs/bench_dds[_quick])")
     d.set_defaults(func=run_dds)
 

@@ -74,8 +74,8 @@ class DdsCamera:
             if self._latest is not None and (newer_than is None or self._latest.time > newer_than):
                 return self._latest
             if time.monotonic() > end:
-                raise RobotConnectionError(f"no head-camera frame from the simulator server within {self.timeout:.0f} s "
-                                           "(is it running with --camera-hz > 0?)")
+                raise RobotConnectionError(f"no head-camera frame from the simulator server within "
+                                           f"{self.timeout:.0f} s (is it running with --camera-hz > 0?)")
             time.sleep(0.01)
 
     def close(self) -> None:
@@ -96,7 +96,8 @@ class RecordedCamera:
                 intr = np.asarray(z["intrinsics"], float)
                 stamps = np.asarray(z["time"], float) if "time" in z else np.arange(len(rgb)) / FPS
         except (KeyError, ValueError, OSError) as exc:
-            raise InvalidInputError(f"{p} is not an RGB-D recording (needs rgb, depth, intrinsics, time): {exc}") from None
+            raise InvalidInputError(f"{p} is not an RGB-D recording (needs rgb, depth, intrinsics, time): "
+                                    f"{exc}") from None
         if rgb.ndim != 4 or rgb.shape[-1] != 3 or rgb.dtype != np.uint8:
             raise InvalidInputError(f"{p}: rgb must be (N, H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
         n, h, w = rgb.shape[:3]
