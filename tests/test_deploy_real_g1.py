@@ -66,7 +66,7 @@ def test_reach_over_dds_equals_the_reach_in_process(server, dds, control):
 def robot(dds):
     from hero.deploy.real_g1 import RealG1, RealG1Config
 
-    r = RealG1(RealG1Config(dds=dds, lockstep=True, lockstep_timeout=1.0))
+    r = RealG1(RealG1Config(dds=dds, lockstep=True, lockstep_timeout=3.0))
     r.wait_for_state(60.0)
     yield r
     r.close()

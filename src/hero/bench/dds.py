@@ -175,7 +175,9 @@ def run_link(dds, seconds: float, progress=None, rt_priority: int | None = None)
         "period_ms": _percentiles(periods * 1e3), "jitter_ms": _percentiles(jitter * 1e3),
         "round_trip_ms": _percentiles(rtt * 1e3), "publisher_overruns": overruns,
         "control_overruns": control_overruns, "echo": echo_counts,
-        "lost": max(0, len(writes) - int(echo_counts.get("received", 0))) if echo_counts else None,
+        # holes in the counter sequence at the echo, and commands written but never received at all
+        "lost": (int(echo_counts.get("gaps", 0)) + max(0, len(writes) - int(echo_counts.get("received", 0)))
+                 if echo_counts else None),
         "trip": None if trip is None else str(trip), "rt_priority": rt_priority,
     }
 

@@ -54,8 +54,8 @@ def run(args: argparse.Namespace, cfg) -> int:
     sim_only = [flag for flag, on in (("--video", args.video), ("--delay", args.delay), ("--noise", args.noise),
                                       ("--push", args.push is not None)) if on]
     if sim_only:
-        raise InvalidInputError(f"{', '.join(sim_only)} act on the in-process simulator; with --robot dds they have "
-                                "no meaning (start `hero sim-server` with what it offers)")
+        raise InvalidInputError(f"{', '.join(sim_only)}: for the in-process simulator only; a robot over DDS has no "
+                                "such option (`hero sim-server` has its own)")
     robot_cfg = RealG1Config(dds=DdsConfig(domain=args.domain, interface=args.network_interface),
                              lockstep=args.lockstep, model_file=cfg.model_file, rt_priority=args.rt_priority)
     bring = BringUpConfig(ramp_seconds=args.ramp_seconds, hold_seconds=args.hold_seconds,

@@ -32,6 +32,7 @@ def add_parser(sub) -> None:
                    help="'ai': the built-in controller is active until a motion-switcher ReleaseMode")
     p.add_argument("--command-timeout", type=finite_float, default=None,
                    help="damp when no LowCmd arrives for this many seconds (default: keep the last command)")
+    p.add_argument("--hand-state-hz", type=finite_float, default=500.0, help="Dex-3 state rate (default 500 Hz)")
     p.add_argument("--seconds", type=finite_float, default=None, help="stop after this much simulated time")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--model", default=None, help="robot model file")
@@ -47,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
         robot=None if args.robot == "nominal" else args.robot, scene=args.scene,
         table_height=None if args.table_height == 0 else args.table_height, table_edge_x=args.table_distance,
         scene_seed=args.scene_seed, lockstep=args.lockstep, truth_log=args.truth_log, camera_hz=args.camera_hz,
-        motion_mode=args.motion_mode, command_timeout=args.command_timeout, seconds=args.seconds, seed=args.seed,
+        motion_mode=args.motion_mode, command_timeout=args.command_timeout, hand_state_hz=args.hand_state_hz,
+        seconds=args.seconds, seed=args.seed,
         model_file=args.model,
     )
     server = SimServer(cfg)

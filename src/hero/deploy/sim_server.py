@@ -1,7 +1,7 @@
 """``hero sim-server``: the project's simulated G1 served over DDS as the robot serves itself (unitree_mujoco style).
 
-* ``rt/lowstate`` (LowState_, CRC signed, ``tick`` in ms of simulated time) and ``rt/secondary_imu`` after every
-  500 Hz physics step, the Dex-3 states (``rt/lf/dex3/*/state``) at 100 Hz;
+* ``rt/lowstate`` (LowState_, CRC signed, ``tick`` in ms of simulated time), ``rt/secondary_imu`` and the Dex-3
+  states (``rt/lf/dex3/*/state``, ``--hand-state-hz``) after every 500 Hz physics step;
 * ``rt/lowcmd`` through the real motor law τ = kp(q* − q) + kd(q̇* − q̇) + τ_ff with the gains each LowCmd_ carries
   (the plant's own PD when they are the configured gains; otherwise the torque of that law, re-evaluated at every
   physics step from the encoders). A LowCmd_ with a bad CRC or the wrong ``mode_machine`` is dropped and counted,
@@ -82,7 +82,7 @@ class SimServerConfig:
     mode_machine: int = MODE_MACHINE_G1_29DOF
     motion_mode: str = ""  # "" released; "ai": the built-in controller holds the robot until ReleaseMode
     command_timeout: float | None = None  # s without LowCmd_ before damping; None: keep the last command
-    hand_state_hz: float = 100.0
+    hand_state_hz: float = 500.0  # with LowState (unitree_mujoco publishes both per step)
     seed: int = 0
     model_file: str | None = None
     seconds: float | None = None  # stop after this much simulated time (None: until stopped)
