@@ -109,16 +109,21 @@ class FaultInjector:
         self.kinematics = Kinematics()
 
     def _fresh_start(self) -> float:
+        """Re-arm the robot, reset the server, and wait for the reset state (simulated time stands at 0 until the
+        first command). A damping command still in flight from before the re-arm would start the server again:
+        the reset is repeated then."""
         robot, control = self.robot, self.control
         robot.rearm()  # the wire process stops publishing (damping after the last fault) before the reset
-        t_reset = time.monotonic()
-        control.send("reset")
-        control.wait("reset", t_reset)
-        end = time.monotonic() + 10.0
-        while robot.wait_for_state(5.0).tick != 0:  # states from before the reset may still be in flight
-            if time.monotonic() > end:
-                raise RobotConnectionError("the simulator server did not come back to its reset state")
-        return time.monotonic()
+        time.sleep(0.1)
+        for _ in range(5):
+            t_reset = time.monotonic()
+            control.send("reset")
+            control.wait("reset", t_reset)
+            end = time.monotonic() + 3.0
+            while time.monotonic() < end:
+                if robot.wait_for_state(5.0).tick == 0:  # states from before the reset may still be in flight
+                    return time.monotonic()
+        raise RobotConnectionError("the simulator server did not come back to its reset state")
 
     def _running(self, since: float) -> bool:
         """Whether the server has taken a command since ``since`` (its time runs again after the reset)."""
