@@ -14,7 +14,7 @@ def test_link_against_the_echo_loses_nothing():
     res = run_link(DdsConfig(domain=private_domain(), interface="lo"), seconds=1.5)
     assert res["writes"] > 100
     assert res["lost"] == 0 and res["echo"]["crc_bad"] == 0
-    assert res["round_trip_ms"]["n"] > 50 and res["trip"] is None
+    assert res["round_trip_ms"]["n"] > 50
 
 
 def _res(rtt, jitter, lost, diff, caught):
@@ -24,7 +24,7 @@ def _res(rtt, jitter, lost, diff, caught):
             "link": {"round_trip_ms": {"n": 10, "median": 0.4, "p99": rtt, "max": rtt},
                      "jitter_ms": {"n": 10, "median": 0.1, "p99": jitter, "max": jitter},
                      "period_ms": {"n": 10, "median": 2.0, "p99": 2.1, "max": 2.2}, "lost": lost, "seconds": 1,
-                     "writes": 500, "rate_hz": 500.0, "publisher_overruns": 0, "echo": {}},
+                     "writes": 500, "rate_hz": 500.0, "publisher_overruns": 0, "echo": {}, "trips": []},
             "lockstep": {"step_round_trip_ms": {"n": 0}},
             "reach": {"final_palm_difference_cm": diff, "max_palm_difference_cm": diff, "target": [0.4, -0.2, 0.85],
                       "seconds": 4.0, "steps": 200, "dds": {"translation_error_cm": 1.0},

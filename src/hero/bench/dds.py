@@ -4,7 +4,8 @@ fault suite (hero.deploy.faults).
 1. Link (``--minutes``): a :class:`RealG1` — its wire process publishing LowCmd_ at 500 Hz, its controller sending
    at 50 Hz — against an echo process that answers every LowCmd_ with a LowState_ carrying the command's counter
    (``reserve[1]``). Measured in the wire process: the publisher's period jitter (its write times) and the
-   LowCmd_ → LowState_ round trip (write → arrival of the first state echoing it); lost commands at the echo.
+   LowCmd_ → LowState_ round trip (write → arrival of the first state echoing it); lost commands at the echo. A
+   stale-state trip (the echo silent for three control periods) is recorded, re-armed, and the test goes on.
 2. Reach: ``hero sim-server --lockstep`` and the HERO loop over DDS (``wbc``, leg odometry, the bring-up without
    ramps so both start from the plant's reset) against ``ReachEpisode`` in process with the same target, seconds
    and seed; also the lock-step round trip per control step (send → acknowledged state, one control period of
@@ -29,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hero.errors import InvalidInputError, RobotConnectionError
+from hero.errors import InvalidInputError, RobotConnectionError, SafetyTripError
 
 TARGET_RTT_P99_MS = 2.0
 TARGET_JITTER_P99_MS = 0.5
@@ -145,8 +146,13 @@ def run_link(dds, seconds: float, progress=None, rt_priority: int | None = None)
         hold = JointCommand(q_target=g1.default_body_pose())
         n = round(seconds / robot.control_dt)
         t_start = time.monotonic()
+        trips = []
         for k in range(n):
-            robot.send(hold)
+            try:
+                robot.send(hold)
+            except SafetyTripError as exc:  # the echo fell silent for 3 control periods: noted, re-armed, on
+                trips.append({"at_s": round(time.monotonic() - t_start, 3), "trip": str(exc.trip)})
+                robot.rearm()
             if progress is not None and k % 50 == 0:
                 progress(k / n)
         wall = time.monotonic() - t_start
@@ -154,7 +160,6 @@ def run_link(dds, seconds: float, progress=None, rt_priority: int | None = None)
         writes = robot.link.write_times()
         arrivals = list(zip(*robot.link.arrivals(), strict=True))
         overruns, control_overruns = robot.link.overruns, robot.stats.control_overruns
-        trip = robot.tripped
     finally:
         robot.close()
         conn.send("stop")
@@ -178,7 +183,7 @@ def run_link(dds, seconds: float, progress=None, rt_priority: int | None = None)
         # holes in the counter sequence at the echo, and commands written but never received at all
         "lost": (int(echo_counts.get("gaps", 0)) + max(0, len(writes) - int(echo_counts.get("received", 0)))
                  if echo_counts else None),
-        "trip": None if trip is None else str(trip), "rt_priority": rt_priority,
+        "trips": trips, "rt_priority": rt_priority,
     }
 
 
@@ -366,7 +371,9 @@ def report_markdown(res: dict) -> str:
               f"{jt.get('median', float('nan')):.3f} ms, p99 {jt.get('p99', float('nan')):.3f} ms; round trip median "
               f"{rt.get('median', float('nan')):.3f} ms, p99 {rt.get('p99', float('nan')):.3f} ms, max "
               f"{rt.get('max', float('nan')):.2f} ms; publisher overruns {link['publisher_overruns']}; echo "
-              f"{link['echo']}.", ""]
+              f"{link['echo']}; {len(link['trips'])} safety trips (the echo silent for 3 control periods; re-armed)"
+              + (": " + "; ".join(f"{t['at_s']:.0f} s {t['trip']}" for t in link["trips"][:5]) if link["trips"] else "")
+              + ".", ""]
     ls = res["lockstep"]["step_round_trip_ms"]
     if ls.get("n"):
         lines += [f"Lock-step control step (send → acknowledged state, 10 physics steps included): median "
