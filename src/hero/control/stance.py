@@ -7,14 +7,13 @@ is kept at zero, so ``mj_rne`` without accelerations returns the pure gravity to
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from hero.errors import InvalidInputError
-from hero.geometry.rotations import floor_pose, matrix_from_quat, quat_from_matrix, rotvec_from_matrix, yaw_of, yaw_rotation
+from hero.geometry.rotations import floor_pose, matrix_from_quat, quat_from_matrix, rotvec_from_matrix
 from hero.geometry.se3 import make_pose
 from hero.robot import g1
 from hero.robot.g1 import Hand

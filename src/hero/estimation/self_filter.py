@@ -43,31 +43,6 @@ class SelfFilter:
         hit = np.zeros(len(pts), dtype=bool)
         if not len(pts):
             return hit
-
-    def pixel_mask(self, depth: NDArray, K: NDArray, T_base_camera: NDArray, q_body: NDArray) -> NDArray[np.bool_]:
-        """H×W: the depth pixels whose back-projected point lies on the robot (0 depth: never)."""
-        d = np.asarray(depth, float)
-        h, w = d.shape
-        mask = np.zeros((h, w), dtype=bool)
-        valid = np.isfinite(d) & (d > 0)
-        if not valid.any():
-            return mask
-        centres = self.sphere_centres(q_body)
-        reach = self._spheres.radius.max() + self.margin
-        lo, hi = centres.min(axis=0) - reach, centres.max(axis=0) + reach
-        rows, cols = np.nonzero(valid)
-        z = d[rows, cols]
-        p_cam = np.stack([(cols - K[0, 2]) / K[0, 0] * z, (rows - K[1, 2]) / K[1, 1] * z, z], axis=1)
-        p = p_cam @ T_base_camera[:3, :3].T + T_base_camera[:3, 3]
-        near = np.all((p >= lo) & (p <= hi), axis=1)  # only points near the robot's body are tested
-        if near.any():
-            tree = cKDTree(centres)
-            dist, idx = tree.query(p[near], k=min(4, len(centres)))
-            dist, idx = np.atleast_2d(dist), np.atleast_2d(idx)
-            on = np.any(dist <= self._spheres.radius[idx] + self.margin, axis=1)
-            sel = np.flatnonzero(near)[on]
-            mask[rows[sel], cols[sel]] = True
-        return mask
         tree = cKDTree(pts)
         for c, r in zip(self.sphere_centres(q_body), self._spheres.radius):
             idx = tree.query_ball_point(c, r + self.margin)

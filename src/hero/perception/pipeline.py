@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from hero.errors import NoGraspError, NoMatchError, PerceptionError
 from hero.perception.detector import Detection, Detector, check_query
-from hero.perception.grasp_proposer import AntipodalGraspProposer, Grasp, GraspContext, GraspProposer
+from hero.perception.grasp_proposer import Grasp, GraspContext, GraspProposer
 from hero.perception.pointcloud import PointCloud, cloud_from_frame, support_height
 from hero.perception.retarget import Dex3Grasp, RetargetConfig, retarget_to_dex3
 from hero.perception.segmenter import Segmenter

@@ -13,7 +13,6 @@ Depth is what the D435i gives once aligned to its colour stream: z-depth in metr
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import mujoco
