@@ -60,7 +60,7 @@ twin: setup  ## the sim-to-real study on the digital twin: 3 h of MOCAP data, η
 	$(BIN)/hero train odometry --both-legs --imu --data runs/collect --out runs/train
 	$(BIN)/hero bench fk --data runs/collect --models runs/train --out runs/bench_fk
 	$(BIN)/hero bench reach --robot twin --models runs/train --estimators fk/fk learned/fk fk/learned learned/learned \
-		mocap/mocap learned/learned_imu learned/learned_legs learned/learned_legs_imu --out runs/bench_reach_twin
+		mocap/mocap learned/learned_paper learned/learned_imu learned/learned_legs --out runs/bench_reach_twin
 
 clean:
 	rm -rf runs .pytest_cache

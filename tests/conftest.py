@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hero.bench.rollout import interpolated_reference
+from hero.control.ramp import interpolated_reference
 from hero.control.stance import StanceModel
 from hero.robot import g1
 from hero.robot.g1 import Hand

@@ -117,8 +117,8 @@ def test_twin_estimator_sets_pair_any_ee_estimate_with_any_odometry(tmp_path):
     assert all(ee in EE_ESTIMATORS and odo in ODOMETRIES for ee, odo in ESTIMATOR_SETS.values())
     # the mixed pairs that split a set's error between its palm estimate and its odometry
     assert ESTIMATOR_SETS["learned/mocap"] == ("learned", "mocap")
-    assert ESTIMATOR_SETS["mocap/learned_legs_imu"] == ("mocap", "learned_legs_imu")
+    assert ESTIMATOR_SETS["mocap/learned_legs"] == ("mocap", "learned_legs")
     with pytest.raises(InvalidInputError, match="odometry_legs_imu_left.pt"):
-        ReachBenchConfig(robot="twin-a", estimators=("mocap/learned_legs_imu",), models=str(tmp_path))
+        ReachBenchConfig(robot="twin-a", estimators=("mocap/learned_legs",), models=str(tmp_path))
     with pytest.raises(InvalidInputError, match="estimators must be among"):
         ReachBenchConfig(robot="twin-a", estimators=("mocap/imu",))

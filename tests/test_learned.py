@@ -158,4 +158,5 @@ def test_each_learned_odometry_of_the_reach_task_loads_the_xi_variant_it_names(d
         odo = load_learned_odometry(tmp_path, Kinematics(), **variant)
         assert (odo.model.config.imu, odo.model.config.both_legs) == (variant.get("imu", False),
                                                                       variant.get("both_legs", False)), name
-    assert LEARNED_ODOMETRY_VARIANTS["learned_legs_imu"] == {"both_legs": True, "imu": True}
+    assert LEARNED_ODOMETRY_VARIANTS["learned"] == {"both_legs": True, "imu": True}  # ours is the default ξ
+    assert LEARNED_ODOMETRY_VARIANTS["learned_paper"] == {}

@@ -7,7 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hero.bench.rollout import interpolated_reference, rollout
+from hero.bench.rollout import rollout
+from hero.control.ramp import interpolated_reference
 from hero.control.tracker import TrackerInput
 from hero.control.wbc import WBCConfig, WholeBodyController, residual_twist
 from hero.errors import InvalidInputError
@@ -134,7 +135,7 @@ def test_limit_aware_correction_gives_a_blocked_waist_share_to_the_other_joints(
     T = plant.privileged.pelvis_pose()
     ref0 = reach_ref.at(0)
     delta = {Hand.RIGHT: make_pose(np.eye(3), [0.03, 0.0, -0.03])}  # the palm should move forward and down
-    plain = WholeBodyController(robot=robot)
+    plain = WholeBodyController(WBCConfig(limit_aware_correction=False), robot=robot)
     plain.reset(obs, T)
     plain.balance.measure(obs, T)
     pitch = g1.BODY_JOINTS.index("waist_pitch_joint") - 12
@@ -148,7 +149,7 @@ def test_limit_aware_correction_gives_a_blocked_waist_share_to_the_other_joints(
     aware.reset(obs, T)
     aware.balance.measure(obs, T)
     dq_plain, dq_aware = plain._ee_correction_step(inp), aware._ee_correction_step(inp)
-    np.testing.assert_allclose(dq_plain, dq_free)  # off (the default), the limit is not looked at
+    np.testing.assert_allclose(dq_plain, dq_free)  # off (`wbc_plain`), the limit is not looked at
     assert dq_aware[pitch] == 0.0
     # what the anti-windup leaves of the plain step reduces the residual less than the limit-aware step
     J = plain.stance.palm_jacobian(Hand.RIGHT)
@@ -158,4 +159,4 @@ def test_limit_aware_correction_gives_a_blocked_waist_share_to_the_other_joints(
     clipped = dq_plain.copy()
     clipped[pitch] = 0.0
     assert np.linalg.norm(e + J @ dq_aware) < np.linalg.norm(e + J @ clipped)
-    assert make_tracker("wbc_limits").cfg.limit_aware_correction and not make_tracker("wbc").cfg.limit_aware_correction
+    assert make_tracker("wbc").cfg.limit_aware_correction and not make_tracker("wbc_plain").cfg.limit_aware_correction

@@ -24,6 +24,7 @@ from hero.bench.plots import plot_cdf, plot_error_vs_time
 from hero.bench.report import reach_table_markdown, read_episode_records, write_json
 from hero.bench.targets import PAPER_TABLE_HEIGHTS, ReachTarget, select_reach_benchmark
 from hero.control.loop import LoopConfig
+from hero.control.registry import TRACKERS
 from hero.errors import HeroError, InvalidInputError
 from hero.kinematics.ik import neutral_palm_rotation
 from hero.sim.twin import resolve_seed
@@ -44,14 +45,14 @@ ABLATIONS: dict[str, LoopConfig] = {
     "quiet_replan": LoopConfig(replan_only_beyond=LoopConfig.grasp_threshold),
 }
 DEFAULT_ABLATIONS = ("full", "no_replan", "no_goal_adjust", "paper_loop")
-CONTROLLERS = ("wbc", "pd", "wbc_limits")  # wbc_limits: ours, the WBC with limit-aware ΔE steps (not yet default)
+CONTROLLERS = TRACKERS
 DEFAULT_CONTROLLERS = ("wbc", "pd")
 # The loop's (EE estimate, base odometry) per estimator set "EE/odometry" (tasks.reach EE_ESTIMATORS / ODOMETRIES):
 # "fk/fk" — analytical FK and analytical leg odometry, what the robot computes itself — is the nominal robot's
 # default; "fk/truth" is the paper's simulation protocol for Table 2 ("in simulation, analytical FK and odometry
 # are exact"), the simulator's true pelvis, and its rows are labelled privileged. On the twin: paper Table 4's rows
-# (fk/fk … mocap/mocap), ours with the ξ variants (learned/learned_imu: ξ with the IMU's gravity direction,
-# learned_legs: with both legs' encoders, learned_legs_imu: with both), and mixed pairs such as learned/mocap that
+# (fk/fk … mocap/mocap; "learned" is ours, ξ with both legs and the IMU's gravity direction; learned_paper is the
+# paper's ξ, learned_imu / learned_legs the halves of ours), and mixed pairs such as learned/mocap that
 # split a set's error between its two estimates.
 _EE_SHORT = {"fk" if e == "analytical" else e: e for e in EE_ESTIMATORS}
 _ODOMETRY_SHORT = {{"leg_fk": "fk", "ground_truth": "truth"}.get(o, o): o for o in ODOMETRIES}
@@ -360,9 +361,10 @@ def _twin_tables(cfg: ReachBenchConfig, results: dict[str, dict[str, Any]]) -> t
         oracle = results.get(_group_name(cfg, c, "full", "mocap/mocap"))
         mean = lambda r: (r or {}).get("translation_cm", {}).get("mean")  # noqa: E731
         # the paper's η / ξ, then ours with the ξ variants (not in the paper's Table 4)
-        for e, label in (("learned/learned", "learned/learned"), ("learned/learned_legs", "learned/ξ both legs (ours)"),
-                         ("learned/learned_imu", "learned/ξ+IMU (ours)"),
-                         ("learned/learned_legs_imu", "learned/ξ both legs + IMU (ours)")):
+        for e, label in (("learned/learned", "learned/ξ both legs + IMU (ours)"),
+                         ("learned/learned_paper", "learned/the paper's ξ"),
+                         ("learned/learned_legs", "learned/ξ both legs (ours)"),
+                         ("learned/learned_imu", "learned/ξ+IMU (ours)")):
             learned = results.get(_group_name(cfg, c, "full", e))
             if mean(learned) is None:
                 continue

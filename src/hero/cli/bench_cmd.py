@@ -10,6 +10,7 @@ from pathlib import Path
 
 def add_parser(sub) -> None:
     from hero.bench.reach import ESTIMATOR_SETS
+    from hero.control.registry import TRACKERS
     from hero.cli.main import finite_float
 
     sets = list(ESTIMATOR_SETS)
@@ -19,8 +20,8 @@ def add_parser(sub) -> None:
 
     r = bsub.add_parser("reach", help="the paper's 180-target reach benchmark (Tables 2, 3, 5; CDF figure)")
     r.add_argument("--quick", action="store_true", help="2 targets per table height, full loop only (for CI)")
-    r.add_argument("--controllers", nargs="+", default=None, choices=["wbc", "pd", "wbc_limits"],
-                   help="trackers (default: wbc pd; wbc_limits: ours, the WBC with limit-aware ΔE steps)")
+    r.add_argument("--controllers", nargs="+", default=None, choices=list(TRACKERS),
+                   help="trackers (default: wbc pd; wbc_plain: the WBC without limit-aware ΔE steps)")
     r.add_argument("--ablations", nargs="+", default=None, choices=["full", "no_replan", "no_goal_adjust", "paper_loop", "quiet_replan"],
                    help="loop ablations, run for the first controller (and on the twin the learned estimators); "
                         "paper_loop: the paper's ΔE against the plan until the next replan; quiet_replan (ours): "

@@ -33,7 +33,8 @@ def add_parser(sub) -> None:
     p.add_argument("--table-height", type=finite_float, default=0.74, help="table top height (m); 0 for no table")
     p.add_argument("--table-distance", type=finite_float, default=0.30, help="table edge distance from the feet centre (m)")
     p.add_argument("--controller", choices=list(TRACKERS), default="wbc",
-                   help="tracker: wbc (default), pd (the paper's baseline), wbc_limits (ours: limit-aware ΔE steps)")
+                   help="tracker: wbc (default), pd (the paper's baseline), wbc_plain (the WBC without limit-aware ΔE "
+                        "steps)")
     p.add_argument("--seconds", type=finite_float, default=14.0, help="episode length (s), 1–600")
     p.add_argument("--no-replan", action="store_true", help="ablation: never replan")
     p.add_argument("--no-goal-adjust", action="store_true", help="ablation: no goal adjustment")

@@ -38,10 +38,10 @@ class WBCConfig:
     waist_damping: float = 3.0  # N·m·s/rad
     arm_damping: float = 0.0  # N·m·s/rad, shoulder pitch/roll/yaw and elbow; off: measured to leave joint offsets
     inertia_feedforward: bool = True  # add M(q)·q̈_ref (upper body, finite-differenced q̇_ref) to the feed-forward
-    # Ours, off by default until the benchmarks are rerun with it: the ΔE step leaves out the joints that sit at a
-    # limit in the direction it asks, so the others take their share instead of the anti-windup clipping it away
-    # (on the twins' deep squats the waist pitch sits at its limit; tracker `wbc_limits` in the reach benchmark).
-    limit_aware_correction: bool = False
+    # Ours: the ΔE step leaves out the joints that sit at a limit in the direction it asks, so the others take their
+    # share instead of the anti-windup clipping it away (on the twins' deep squats the waist pitch sits at its limit;
+    # docs/decisions.md). False: the plain step, tracker `wbc_plain`.
+    limit_aware_correction: bool = True
     balance: BalanceConfig = field(default_factory=BalanceConfig)
 
     def __post_init__(self) -> None:

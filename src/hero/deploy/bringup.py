@@ -125,7 +125,7 @@ class ReferenceFollower:
                on_step: Callable[[int, JointCommand], JointCommand] | None = None) -> None:
         """Ramp to ``q_goal`` over ``seconds`` and hold it ``hold_seconds`` (``on_step(k, command)`` may replace
         each command before it is sent: fault injection)."""
-        from hero.control.rollout import interpolated_reference
+        from hero.control.ramp import interpolated_reference
         from hero.control.stance import StanceModel
         from hero.control.tracker import History, TrackerInput
         from hero.geometry import inverse_compose

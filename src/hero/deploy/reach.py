@@ -21,7 +21,7 @@ import numpy as np
 from hero.errors import InvalidInputError
 from hero.robot.g1 import UPPER_BODY_SLICE
 
-ROBOT_ODOMETRIES = ("leg_fk", "learned", "learned_imu", "learned_legs", "learned_legs_imu")
+ROBOT_ODOMETRIES = ("leg_fk", "learned", "learned_paper", "learned_imu", "learned_legs")
 ROBOT_EE_ESTIMATORS = ("analytical", "learned")
 
 

@@ -35,14 +35,15 @@ FRAMES = ("heading", "pelvis", "world")
 # Where the loop's palm estimate f_EE comes from: analytical FK, learned η (a `hero train` folder), or the
 # MOCAP oracle (paper Table 4).
 EE_ESTIMATORS = ("analytical", "learned", "mocap")
-# Where its base odometry comes from: analytical leg odometry, learned ξ (paper; ours with the IMU's gravity
-# direction, with both legs, or with both), or an oracle: the MOCAP system or the simulator's true pelvis.
-ODOMETRIES = ("leg_fk", "learned", "learned_imu", "learned_legs", "learned_legs_imu", "mocap", "ground_truth")
+# Where its base odometry comes from: analytical leg odometry; learned ξ — by default ours, with both legs' encoders
+# and the IMU's gravity direction, the most accurate on the twins (docs/twin.md); the paper's ξ (one leg, no IMU)
+# and the two halves of ours for the ablation rows —; or an oracle: the MOCAP system or the simulator's true pelvis.
+ODOMETRIES = ("leg_fk", "learned", "learned_paper", "learned_imu", "learned_legs", "mocap", "ground_truth")
 ORACLE_ESTIMATORS = ORACLES  # privileged: every result that uses one says so
 # the learned odometries and the ξ variant each loads (estimation.learned.load_learned_odometry keywords)
 LEARNED_ODOMETRY_VARIANTS: dict[str, dict[str, bool]] = {
-    "learned": {}, "learned_imu": {"imu": True}, "learned_legs": {"both_legs": True},
-    "learned_legs_imu": {"both_legs": True, "imu": True},
+    "learned": {"both_legs": True, "imu": True}, "learned_paper": {}, "learned_imu": {"imu": True},
+    "learned_legs": {"both_legs": True},
 }
 HOLD_SECONDS = 3.0  # facts §5/§7: hold window of 3 s after the reach
 DDS_ROBOT = "dds"  # ReachConfig.robot: a G1 over DDS; hero.deploy.reach runs that episode, not ReachEpisode
