@@ -13,13 +13,11 @@ from dataclasses import dataclass
 import daqp
 import numpy as np
 
+from hero.geometry import skew
+
 from hero.errors import InvalidInputError
 from hero.robot import g1
 from hero.robot.g1 import Hand
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 @dataclass(frozen=True)

@@ -54,6 +54,7 @@ from hero.deploy.dds import (
 )
 from hero.deploy.remote import encode_remote
 from hero.errors import InvalidInputError
+from hero.geometry import matrix_from_quat, quat_multiply, rpy_from_matrix
 from hero.robot import g1
 from hero.robot.g1 import Hand
 from hero.robot.interface import JointCommand
@@ -509,7 +510,7 @@ class SimServer:
         quat = obs.quat_imu
         if f.imu_tilt:
             half = 0.5 * f.imu_tilt
-            quat = _quat_mul(quat, np.array([math.cos(half), math.sin(half), 0.0, 0.0]))
+            quat = quat_multiply(quat, np.array([math.cos(half), math.sin(half), 0.0, 0.0]))
         imu = msg.imu_state
         imu.quaternion = [float(v) for v in quat]
         imu.gyroscope = [float(v) for v in obs.gyro]
@@ -588,15 +589,6 @@ def _classify(cmd: dict) -> str:
     return "position"
 
 
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-
-
 def _rpy(quat) -> tuple[float, float, float]:
     """Roll, pitch, yaw (rad, ZYX) of a w, x, y, z quaternion."""
-    w, x, y, z = (float(v) for v in quat)
-    return (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)), math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
-            math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    return tuple(float(v) for v in rpy_from_matrix(matrix_from_quat(np.asarray(quat, float))))

@@ -99,13 +99,6 @@ def save_calibration(result: CalibrationResult, path: str | os.PathLike) -> None
     Path(path).write_text(json.dumps(result.to_json(), indent=2))
 
 
-def load_calibration(path: str | os.PathLike, chain: CalibratedChain) -> ChainParameters:
-    d = json.loads(Path(path).read_text())
-    if tuple(d["joints"]) != chain.joints:
-        raise InvalidInputError(f"{path} calibrates joints {d['joints']}, not {list(chain.joints)}")
-    return ChainParameters(np.array(d["joint_offset_rad"]), np.array(d["body_offset_m"]), np.array(d["site_offset_m"]))
-
-
 class CalibratedEndEffector:
     """FK of the calibrated arm chains (``EndEffectorEstimator``)."""
 

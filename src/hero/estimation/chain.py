@@ -1,11 +1,9 @@
-"""Batched forward kinematics of one serial chain of the G1 (pelvis → … → a site), with geometric
-parameters that a kinematic calibration can change: joint offsets, body (link) offsets, the site offset.
+"""The serial chains of the paper's learned models and of kinematic calibration, with the geometric parameters a
+calibration may change: joint offsets, body (link) offsets, the site offset.
 
-With all parameters zero it equals :class:`hero.kinematics.fk.Kinematics` (MuJoCo's FK of the nominal
-model) to numerical precision; a test checks that. It exists because a least-squares calibration evaluates
-FK over thousands of samples for every parameter perturbation, which MuJoCo's one-pose-at-a-time
-``mj_kinematics`` makes slow. :class:`hero.kinematics.serial_chain.SerialChain` is the general batched FK
-(with Jacobians, fixed joints and virtual base joints) of the IK; this one adds the calibration parameters.
+The forward kinematics is :class:`hero.kinematics.serial_chain.SerialChain` (batched, in NumPy); this module names
+the chains (pelvis → waist → arm → palm, pelvis → leg → sole) and maps a calibration's parameter vector onto them.
+With all parameters zero a chain equals :class:`hero.kinematics.fk.Kinematics` to numerical precision.
 """
 
 from __future__ import annotations
@@ -17,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hero.errors import InvalidInputError
-from hero.geometry import matrix_from_quat
+from hero.kinematics.serial_chain import SerialChain
 from hero.robot import g1
 from hero.robot.model import RobotModel
 
@@ -25,14 +23,6 @@ from hero.robot.model import RobotModel
 @lru_cache(maxsize=1)
 def _nominal_robot() -> RobotModel:
     return RobotModel.load()
-
-
-def axis_rotations(axis: NDArray, angle: NDArray) -> NDArray:
-    """(N, 3, 3) rotations by ``angle`` (N,) about a unit ``axis`` (3,), Rodrigues' formula."""
-    k = np.asarray(axis, float)
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3) + s * K + (1 - c) * (K @ K)
 
 
 @dataclass(frozen=True)
@@ -52,11 +42,12 @@ class CalibratedChain:
     """The chain from the pelvis through ``joints`` (in order, each moving the next body) to ``site``."""
 
     def __init__(self, joints: tuple[str, ...], site: str, robot: RobotModel | None = None):
-        robot = robot or _nominal_robot()
-        m = robot.model
+        self.robot = robot or _nominal_robot()
+        m = self.robot.model
         self.joints = tuple(joints)
-        self.body_pos, self.body_R, self.axis = [], [], []
+        self.site = site
         parent = m.body(g1.PELVIS_BODY).id
+        self.bodies: list[str] = []
         for name in joints:
             j = m.joint(name)
             b = int(m.jnt_bodyid[j.id])
@@ -64,17 +55,13 @@ class CalibratedChain:
                 raise InvalidInputError(f"joint {name!r} does not continue the chain at body {m.body(parent).name!r}")
             if np.any(m.jnt_pos[j.id] != 0):
                 raise InvalidInputError(f"joint {name!r} is not at its body's origin; the chain assumes it is")
-            self.body_pos.append(m.body_pos[b].copy())
-            self.body_R.append(matrix_from_quat(m.body_quat[b]))
-            self.axis.append(m.jnt_axis[j.id].copy())
+            self.bodies.append(m.body(b).name)
             parent = b
-        s = m.site(site)
-        if int(m.site_bodyid[s.id]) != parent:
+        if int(m.site_bodyid[m.site(site).id]) != parent:
             raise InvalidInputError(f"site {site!r} is not on the chain's last body")
-        self.site_pos = m.site_pos[s.id].copy()
-        self.site_R = matrix_from_quat(m.site_quat[s.id])
         self.n = len(joints)
         self.n_params = self.n + 3 * self.n + 3
+        self._nominal = SerialChain(self.robot, site, self.joints)
 
     def zero(self) -> ChainParameters:
         return ChainParameters(np.zeros(self.n), np.zeros((self.n, 3)), np.zeros(3))
@@ -91,17 +78,16 @@ class CalibratedChain:
         q = np.atleast_2d(np.asarray(q, float))
         if q.shape[1] != self.n:
             raise InvalidInputError(f"expected joint angles of shape (N, {self.n}), got {q.shape}")
-        p = params or self.zero()
-        N = q.shape[0]
-        R = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
-        t = np.zeros((N, 3))
-        for i in range(self.n):
-            t = t + R @ (self.body_pos[i] + p.body_offset[i])
-            R = R @ self.body_R[i] @ axis_rotations(self.axis[i], q[:, i] + p.joint_offset[i])
-        T = np.zeros((N, 4, 4))
-        T[:, :3, 3] = t + R @ (self.site_pos + p.site_offset)
-        T[:, :3, :3] = R @ self.site_R
-        T[:, 3, 3] = 1.0
+        chain = self._nominal
+        if params is not None:
+            q = q + params.joint_offset
+            if np.any(params.body_offset) or np.any(params.site_offset):
+                chain = SerialChain(self.robot, self.site, self.joints,
+                                    body_offsets=dict(zip(self.bodies, params.body_offset)),
+                                    site_offset=params.site_offset)
+        fk = chain.fk(q)
+        T = np.zeros((len(q), 4, 4))
+        T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = fk.R, fk.p, 1.0
         return T
 
 

@@ -13,6 +13,8 @@ from hero.geometry.rotations import (
     rotation_angle,
     rotvec_from_matrix,
     rpy_from_matrix,
+    quat_multiply,
+    skew,
     yaw_of,
     yaw_rotation,
 )
@@ -45,6 +47,8 @@ __all__ = [
     "rotation_of",
     "rotvec_from_matrix",
     "rpy_from_matrix",
+    "quat_multiply",
+    "skew",
     "translation_of",
     "yaw_of",
     "yaw_rotation",

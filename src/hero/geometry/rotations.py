@@ -198,3 +198,17 @@ def remove_yaw(R: ArrayLike) -> NDArray[np.float64]:
     """The tilt of a rotation: R_z(−yaw(R)) · R, which has zero heading and the same gravity direction."""
     R = _as_matrix(R)
     return yaw_rotation(-yaw_of(R)) @ R
+
+
+def skew(v: ArrayLike) -> NDArray[np.float64]:
+    """The cross-product matrix [v]×, so that skew(v) @ u = v × u."""
+    v = np.asarray(v, dtype=float)
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def quat_multiply(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    """The Hamilton product a ⊗ b of two (w, x, y, z) quaternions (the rotation b, then a)."""
+    w1, x1, y1, z1 = np.asarray(a, dtype=float)
+    w2, x2, y2, z2 = np.asarray(b, dtype=float)
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])

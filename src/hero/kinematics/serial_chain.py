@@ -12,28 +12,24 @@ Tests compare positions and Jacobians with :class:`hero.kinematics.fk.Kinematics
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hero.errors import InvalidInputError
-from hero.geometry import matrix_from_quat
+from hero.geometry import matrix_from_quat, skew
 from hero.robot import g1
 from hero.robot.model import RobotModel
 
 HINGE, SLIDE = "hinge", "slide"
 
 
-def _skew(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
 def axis_rotation(axis: ArrayLike, angle: float) -> NDArray[np.float64]:
     """Rotation by ``angle`` about the unit ``axis`` (Rodrigues)."""
     a = np.asarray(axis, dtype=float)
-    K = _skew(a / np.linalg.norm(a))
+    K = skew(a / np.linalg.norm(a))
     return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * K @ K
 
 
@@ -85,7 +81,9 @@ class SerialChain:
 
     ``variables`` names model joints (hinges) that become the chain's variables, in that order, after any
     ``virtual`` joints; every other joint on the path is held at its value in ``q_body_fixed`` (29-vector,
-    BODY_JOINTS order; default pose when omitted). Frames are the pelvis frame.
+    BODY_JOINTS order; default pose when omitted). Frames are the pelvis frame. ``body_offsets`` (body name →
+    added position in its parent, m) and ``site_offset`` change the chain's geometry, as a kinematic calibration
+    does (``estimation.chain``).
     """
 
     def __init__(
@@ -95,6 +93,8 @@ class SerialChain:
         variables: Sequence[str],
         q_body_fixed: ArrayLike | None = None,
         virtual: Sequence[VirtualJoint] = (),
+        body_offsets: Mapping[str, ArrayLike] | None = None,
+        site_offset: ArrayLike | None = None,
     ):
         m = robot.model
         self.robot = robot
@@ -124,8 +124,9 @@ class SerialChain:
             path.append(b)
             b = int(m.body_parentid[b])
         found: set[str] = set()
+        offsets = {m.body(name).id: np.asarray(v, float) for name, v in (body_offsets or {}).items()}
         for b in reversed(path):
-            steps.append(_Step(R=matrix_from_quat(m.body_quat[b]), p=m.body_pos[b].copy()))
+            steps.append(_Step(R=matrix_from_quat(m.body_quat[b]), p=m.body_pos[b] + offsets.get(b, 0.0)))
             joints = [j for j in range(m.njnt) if m.jnt_bodyid[j] == b]
             for j in joints:
                 name = m.joint(j).name
@@ -148,7 +149,8 @@ class SerialChain:
         missing = set(names) - found
         if missing:
             raise InvalidInputError(f"joints {sorted(missing)} are not on the path from the pelvis to {site!r}")
-        steps.append(_Step(R=matrix_from_quat(m.site_quat[site_id]), p=m.site_pos[site_id].copy()))
+        d_site = np.zeros(3) if site_offset is None else np.asarray(site_offset, float)
+        steps.append(_Step(R=matrix_from_quat(m.site_quat[site_id]), p=m.site_pos[site_id] + d_site))
         self._steps = self._merge(steps)
         self.path_bodies: tuple[int, ...] = tuple(reversed(path))
         self.n = len(self.names)
@@ -158,7 +160,7 @@ class SerialChain:
         self.lower = np.array(lo, dtype=float)
         self.upper = np.array(hi, dtype=float)
         self._identity = [s.var < 0 and not np.any(s.p) and np.allclose(s.R, np.eye(3)) for s in self._steps]
-        self._K = {i: _skew(s.axis) for i, s in enumerate(self._steps) if s.var >= 0 and s.kind == HINGE}
+        self._K = {i: skew(s.axis) for i, s in enumerate(self._steps) if s.var >= 0 and s.kind == HINGE}
         self._K2 = {i: K @ K for i, K in self._K.items()}
 
     @staticmethod

@@ -35,7 +35,7 @@ from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 from scipy.spatial.transform import Rotation
 
 from hero.errors import InvalidInputError, PlanningError
-from hero.geometry import matrix_from_rotvec, rotvec_from_matrix
+from hero.geometry import matrix_from_rotvec, rotvec_from_matrix, skew
 from hero.kinematics.fk import Kinematics
 from hero.planning.collision import CollisionWorld
 from hero.planning.trajectory import ReferenceTrajectory
@@ -177,7 +177,7 @@ class _WholeBodyPath:
         self._R0m = T_start[:3, :3].copy()
         self._angle = float(np.linalg.norm(self.rotvec))
         axis = self.rotvec / self._angle if self._angle > 0.0 else np.zeros(3)
-        self._K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+        self._K = skew(axis)
         self._K2 = self._K @ self._K
         self._I3 = np.eye(3)
         # Pelvis progress as a joint-like coordinate λ ∈ [0, pelvis_range]: moving λ at the joint velocity

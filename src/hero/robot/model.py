@@ -14,7 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from hero.errors import ModelNotFoundError
+from hero.errors import InvalidInputError, ModelNotFoundError
 from hero.robot import g1
 from hero.robot.g1 import Hand
 
@@ -56,7 +56,12 @@ def locate_model_file(path: str | os.PathLike | None = None) -> Path:
 def build_robot_spec(model_file: str | os.PathLike | None = None, self_collision: bool = False) -> mujoco.MjSpec:
     """The robot as an MjSpec: real motor armature, no joint friction, benchmark box feet, palm and sole
     sites, Menagerie's stiff position actuators removed (the plant adds its own PD)."""
-    spec = mujoco.MjSpec.from_file(str(locate_model_file(model_file)))
+    path = locate_model_file(model_file)
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except (ValueError, RuntimeError, UnicodeDecodeError) as exc:
+        raise InvalidInputError(f"{path} is not a MuJoCo model file (MJCF or URDF) MuJoCo can load: "
+                                f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
     for act in list(spec.actuators):
         spec.delete(act)
     for key in list(spec.keys):

@@ -93,10 +93,9 @@ class ReferenceLibrary:
 
 
 def _quat_wxyz(R: NDArray) -> NDArray:
-    from scipy.spatial.transform import Rotation
+    from hero.geometry import quat_from_matrix
 
-    q = Rotation.from_matrix(R).as_quat()  # x y z w
-    return np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
+    return quat_from_matrix(R)
 
 
 def sample_target(cfg: LibraryConfig, rng: np.random.Generator) -> tuple[Hand, NDArray[np.float64]]:
