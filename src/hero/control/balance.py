@@ -28,7 +28,7 @@ from hero.errors import InvalidInputError
 from hero.geometry.rotations import matrix_from_quat, quat_from_matrix, yaw_of, yaw_rotation
 from hero.planning.trajectory import ReferencePoint
 from hero.robot import g1
-from hero.robot.g1 import Hand
+from hero.robot.g1 import Side
 from hero.robot.interface import Proprioception
 from hero.robot.model import RobotModel
 from hero.control.contact import ContactConfig, ContactWrenchSolver
@@ -90,7 +90,7 @@ class BalanceOutput:
     com_velocity: np.ndarray  # (3,)
     com_target: np.ndarray  # (3,) the CoM goal
     T_heading_pelvis_estimate: np.ndarray  # (4, 4) planted-feet estimate of the pelvis pose
-    foot_wrenches: dict[Hand, np.ndarray]  # [f; m] per foot, heading-frame axes
+    foot_wrenches: dict[Side, np.ndarray]  # [f; m] per foot, heading-frame axes
     pelvis_shift: np.ndarray  # (2,) horizontal shift of the pelvis target away from the reference
 
 
@@ -103,7 +103,7 @@ class MeasuredState:
     com: np.ndarray  # (3,)
     com_velocity: np.ndarray  # (3,)
     gravity: np.ndarray  # (nv,) generalised gravity forces
-    sole_jacobians: dict[Hand, np.ndarray]  # 6×nv each
+    sole_jacobians: dict[Side, np.ndarray]  # 6×nv each
 
 
 class BalanceLayer:
@@ -121,8 +121,8 @@ class BalanceLayer:
         r = self.robot
         self._body_dof = r.body.dof
         self._free = r.free_dof
-        self._sole_sites = {h: r.sole_site[h] for h in Hand}
-        self.soles: dict[Hand, np.ndarray] | None = None
+        self._sole_sites = {h: r.sole_site[h] for h in Side}
+        self.soles: dict[Side, np.ndarray] | None = None
         self._box: tuple[np.ndarray, np.ndarray] | None = None
         self._q_desired = g1.default_body_pose()
         self._q_legs_prev: np.ndarray | None = None
@@ -163,7 +163,7 @@ class BalanceLayer:
 
     def support_center(self) -> np.ndarray:
         self._require_reset()
-        return np.mean([self.soles[h][:3, 3] for h in Hand], axis=0)
+        return np.mean([self.soles[h][:3, 3] for h in Side], axis=0)
 
     def _require_reset(self) -> None:
         if self.soles is None:
@@ -205,7 +205,7 @@ class BalanceLayer:
         qvel[self._body_dof] = obs.dq
         J = {h: st.site_jacobian(s) for h, s in self._sole_sites.items()}
         # sole velocity = v_base + J_rest·qvel_rest = 0 for both feet (free-joint translation columns are I)
-        qvel[f : f + 3] = -0.5 * ((J[Hand.LEFT][:3] + J[Hand.RIGHT][:3]) @ qvel)
+        qvel[f : f + 3] = -0.5 * ((J[Side.LEFT][:3] + J[Side.RIGHT][:3]) @ qvel)
         m = MeasuredState(
             T_heading_pelvis=T, qvel=qvel, com=st.com() + offset, com_velocity=st.com_jacobian() @ qvel,
             gravity=st.gravity(), sole_jacobians=J,
@@ -265,8 +265,8 @@ class BalanceLayer:
         # 3. measured-CoM PD → desired net wrench about the CoM → foot wrenches
         wrenches = self.contacts.solve(self._desired_wrench(m, goal, obs.gyro), m.com, self.soles)
         # 4. contact-aware gravity compensation at the measured configuration
-        tau = m.gravity - m.sole_jacobians[Hand.LEFT].T @ wrenches[Hand.LEFT]
-        tau -= m.sole_jacobians[Hand.RIGHT].T @ wrenches[Hand.RIGHT]
+        tau = m.gravity - m.sole_jacobians[Side.LEFT].T @ wrenches[Side.LEFT]
+        tau -= m.sole_jacobians[Side.RIGHT].T @ wrenches[Side.RIGHT]
         tau_body = np.clip(tau[self._body_dof], -self._effort, self._effort)
         return BalanceOutput(
             q_legs=q_legs, dq_legs=dq_legs, tau_gravity=tau_body, com=m.com, com_velocity=m.com_velocity,
@@ -294,14 +294,14 @@ class BalanceLayer:
         margin (exact for feet facing +x, conservative otherwise), intersected with the box around its centre."""
         c = self.cfg.contact
         corners = []
-        for h in Hand:
+        for h in Side:
             T = self.soles[h]
             for sx in (-1, 1):
                 for sy in (-1, 1):
                     corners.append(T[:2, 3] + T[:2, :2] @ np.array([sx * c.half_length, sy * c.half_width]))
         corners = np.array(corners)
         m = self.cfg.support_margin
-        centre = np.mean([self.soles[h][:2, 3] for h in Hand], axis=0)
+        centre = np.mean([self.soles[h][:2, 3] for h in Side], axis=0)
         half = np.array([self.cfg.com_box_x, self.cfg.com_box_y])
         lo = np.maximum(corners.min(axis=0) + m, centre - half)
         hi = np.minimum(corners.max(axis=0) - m, centre + half)

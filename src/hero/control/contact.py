@@ -17,7 +17,7 @@ from hero.geometry import skew
 
 from hero.errors import InvalidInputError
 from hero.robot import g1
-from hero.robot.g1 import Hand
+from hero.robot.g1 import Side
 
 
 @dataclass(frozen=True)
@@ -96,8 +96,8 @@ class ContactWrenchSolver:
         self.last_exitflag = 1
 
     def solve(
-        self, desired: np.ndarray, point: np.ndarray, soles: dict[Hand, np.ndarray]
-    ) -> dict[Hand, np.ndarray]:
+        self, desired: np.ndarray, point: np.ndarray, soles: dict[Side, np.ndarray]
+    ) -> dict[Side, np.ndarray]:
         """Foot wrenches [f; m] (heading-frame axes, moment about each sole centre) whose sum about ``point``
         best matches ``desired`` = [F; M] within the contact constraints."""
         G = self._wrench_map(point, soles)
@@ -111,15 +111,15 @@ class ContactWrenchSolver:
         if exitflag < 1 or not np.all(np.isfinite(x)):
             x = self._fallback(desired)
         out = {}
-        for k, h in enumerate(Hand):
+        for k, h in enumerate(Side):
             R = soles[h][:3, :3]
             out[h] = np.concatenate([R @ x[6 * k : 6 * k + 3], R @ x[6 * k + 3 : 6 * k + 6]])
         return out
 
-    def _wrench_map(self, point: np.ndarray, soles: dict[Hand, np.ndarray]) -> np.ndarray:
+    def _wrench_map(self, point: np.ndarray, soles: dict[Side, np.ndarray]) -> np.ndarray:
         """6×12 map from the two local foot wrenches to the net wrench about ``point``."""
         G = np.zeros((6, 12))
-        for k, h in enumerate(Hand):
+        for k, h in enumerate(Side):
             R = soles[h][:3, :3]
             c = 6 * k
             G[:3, c : c + 3] = R

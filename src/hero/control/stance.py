@@ -16,7 +16,7 @@ from hero.errors import InvalidInputError
 from hero.geometry.rotations import floor_pose, matrix_from_quat, quat_from_matrix, rotvec_from_matrix
 from hero.geometry.se3 import make_pose
 from hero.robot import g1
-from hero.robot.g1 import Hand
+from hero.robot.g1 import Hand, Side
 from hero.robot.model import RobotModel
 
 
@@ -57,9 +57,9 @@ class StanceModel:
         self.leg_ik_cfg = leg_ik or LegIKConfig()
         self.mass = float(self.model.body_subtreemass[self.robot.pelvis_body])
         r = self.robot
-        self._leg_dof = {h: r.legs[h].dof for h in Hand}
-        self._leg_qpos = {h: r.legs[h].qpos for h in Hand}
-        self._leg_cols = {h: np.arange(6) + (0 if h is Hand.LEFT else 6) for h in Hand}  # within BODY_JOINTS
+        self._leg_dof = {h: r.legs[h].dof for h in Side}
+        self._leg_qpos = {h: r.legs[h].qpos for h in Side}
+        self._leg_cols = {h: np.arange(6) + (0 if h is Side.LEFT else 6) for h in Side}  # within BODY_JOINTS
         self._body_qpos = r.body.qpos
         self._hand_qpos = {h: r.hands[h].qpos for h in Hand}
         self._jacp = np.zeros((3, self.model.nv))
@@ -72,7 +72,7 @@ class StanceModel:
         in_robot = self.model.body_rootid == root
         self._mass_share = np.where(in_robot, self.model.body_mass, 0.0) / self.mass
         self.lower = self.robot.body_lower_limits
-        self._knees = [g1.BODY_JOINTS.index(f"{h.value}_knee_joint") for h in Hand]
+        self._knees = [g1.BODY_JOINTS.index(f"{h.value}_knee_joint") for h in Side]
         self.upper = self.robot.body_upper_limits
         self.set_configuration(np.eye(4), g1.default_body_pose())
 
@@ -124,7 +124,7 @@ class StanceModel:
     def site_pose(self, site_id: int) -> np.ndarray:
         return make_pose(self.data.site_xmat[site_id].reshape(3, 3), self.data.site_xpos[site_id])
 
-    def sole_pose(self, hand: Hand) -> np.ndarray:
+    def sole_pose(self, hand: Side) -> np.ndarray:
         """T_heading_sole of the foot on ``hand``'s side."""
         return self.site_pose(self.robot.sole_site[hand])
 
@@ -177,7 +177,7 @@ class StanceModel:
 
     # ------------------------------------------------------------------ leg IK
     def solve_legs(
-        self, T_heading_pelvis: np.ndarray, soles: dict[Hand, np.ndarray], q_body: np.ndarray
+        self, T_heading_pelvis: np.ndarray, soles: dict[Side, np.ndarray], q_body: np.ndarray
     ) -> tuple[np.ndarray, float]:
         """Leg joints that put the pelvis at ``T_heading_pelvis`` with each sole at ``soles[h]``.
 
@@ -220,7 +220,7 @@ class StanceModel:
         self,
         q_body: np.ndarray,
         base_height: float,
-        soles: dict[Hand, np.ndarray],
+        soles: dict[Side, np.ndarray],
         R_heading_pelvis: np.ndarray | None = None,
         com_target_xy: np.ndarray | None = None,
         iterations: int = 30,
@@ -234,7 +234,7 @@ class StanceModel:
         """
         R = np.eye(3) if R_heading_pelvis is None else np.asarray(R_heading_pelvis, float)
         target = (
-            np.mean([soles[h][:2, 3] for h in Hand], axis=0) if com_target_xy is None else np.asarray(com_target_xy)
+            np.mean([soles[h][:2, 3] for h in Side], axis=0) if com_target_xy is None else np.asarray(com_target_xy)
         )
         xy = target.astype(float).copy()
         q = np.array(q_body, dtype=float)
@@ -248,6 +248,6 @@ class StanceModel:
         return make_pose(R, [xy[0], xy[1], base_height]), q
 
 
-def flat_sole_poses(stance: StanceModel) -> dict[Hand, np.ndarray]:
+def flat_sole_poses(stance: StanceModel) -> dict[Side, np.ndarray]:
     """The current soles projected flat onto the floor z = 0 (yaw and xy kept): the planted-feet model."""
-    return {h: floor_pose(stance.sole_pose(h)) for h in Hand}
+    return {h: floor_pose(stance.sole_pose(h)) for h in Side}

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from hero.errors import InvalidInputError
 from hero.estimation.chain import CalibratedChain, ChainParameters, arm_chain, arm_state, leg_chain, leg_state
 from hero.geometry import compose, inverse
-from hero.robot.g1 import Hand
+from hero.robot.g1 import Hand, Side
 from hero.robot.interface import Proprioception
 
 ROTATION_WEIGHT = 0.1  # m per rad in the residual: 1 cm of translation weighs like 5.7° of rotation
@@ -82,7 +82,7 @@ def calibrate_arm(x: NDArray, T_true: NDArray, hand: Hand, max_iterations: int =
     return _solve(chain, lambda p: pose_residuals(chain.forward(x, p), T_true), max_iterations)
 
 
-def calibrate_leg(y_t: NDArray, y_0: NDArray, O_true: NDArray, leg: Hand, max_iterations: int = 50) -> CalibrationResult:
+def calibrate_leg(y_t: NDArray, y_0: NDArray, O_true: NDArray, leg: Side, max_iterations: int = 50) -> CalibrationResult:
     """Fit the leg chain to MOCAP pelvis motion over pairs: y_t, y_0 (N, 6), O_true = T_pelvis0_pelvist."""
     y_t, y_0, O_true = (np.asarray(a, float) for a in (y_t, y_0, O_true))
     if y_t.shape != y_0.shape or y_t.ndim != 2 or y_t.shape[1] != 6 or O_true.shape != (len(y_t), 4, 4) or len(y_t) < 20:
@@ -119,7 +119,7 @@ class CalibratedLegOdometry:
 
     name = "calibrated"
 
-    def __init__(self, params: ChainParameters, leg: Hand = Hand.LEFT, T_heading_pelvis0: NDArray | None = None):
+    def __init__(self, params: ChainParameters, leg: Side = Side.LEFT, T_heading_pelvis0: NDArray | None = None):
         self.params, self.leg = params, leg
         self._chain = leg_chain(leg)
         self._T0 = np.eye(4) if T_heading_pelvis0 is None else np.asarray(T_heading_pelvis0, float)

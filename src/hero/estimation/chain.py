@@ -97,10 +97,10 @@ def arm_state(q_body: NDArray, hand: g1.Hand) -> NDArray:
     return np.concatenate([q[..., g1.WAIST_SLICE], q[..., g1.ARM_SLICE[hand]]], axis=-1)
 
 
-def leg_state(q_body: NDArray, leg: g1.Hand) -> NDArray:
+def leg_state(q_body: NDArray, leg: g1.Side) -> NDArray:
     """y ∈ R⁶: the leg's six joints."""
     q = np.asarray(q_body, float)
-    return q[..., 0:6] if leg is g1.Hand.LEFT else q[..., 6:12]
+    return q[..., 0:6] if leg is g1.Side.LEFT else q[..., 6:12]
 
 
 def arm_chain(hand: g1.Hand, robot: RobotModel | None = None) -> CalibratedChain:
@@ -108,6 +108,6 @@ def arm_chain(hand: g1.Hand, robot: RobotModel | None = None) -> CalibratedChain
     return CalibratedChain(g1.WAIST_JOINTS + g1.ARM_JOINTS[hand], g1.PALM_SITE[hand], robot)
 
 
-def leg_chain(leg: g1.Hand, robot: RobotModel | None = None) -> CalibratedChain:
+def leg_chain(leg: g1.Side, robot: RobotModel | None = None) -> CalibratedChain:
     """Pelvis → leg (6) → sole site: the paper's leg state y ∈ R⁶ (§3.2)."""
     return CalibratedChain(g1.LEG_JOINTS[leg], g1.FOOT_SITE[leg], robot)

@@ -33,7 +33,7 @@ from hero.estimation.chain import arm_chain, arm_state, leg_chain, leg_state
 from hero.estimation.odometry import OdometryAnchor
 from hero.geometry import compose, inverse, matrix_from_rot6d, rot6d_from_matrix
 from hero.kinematics.fk import Kinematics
-from hero.robot.g1 import Hand
+from hero.robot.g1 import Hand, Side
 from hero.robot.interface import Proprioception
 
 KINDS = ("fk", "odometry")
@@ -539,7 +539,7 @@ def end_effector_checkpoints(models: str | os.PathLike) -> dict[Hand, Path]:
     return {h: Path(models) / f"{checkpoint_name('fk', h.value, True)}.pt" for h in Hand}
 
 
-def odometry_checkpoint(models: str | os.PathLike, leg: Hand = Hand.LEFT, imu: bool = False,
+def odometry_checkpoint(models: str | os.PathLike, leg: Side = Side.LEFT, imu: bool = False,
                         both_legs: bool = False) -> Path:
     """Where ξ for one leg lies in a `hero train` folder (odometry_left.pt; odometry_imu_left.pt with ``imu``,
     odometry_legs_left.pt with ``both_legs``)."""
@@ -551,7 +551,7 @@ def load_learned_end_effector(models: str | os.PathLike, kinematics: Kinematics)
     return LearnedEndEffector.load(kinematics, end_effector_checkpoints(models))
 
 
-def load_learned_odometry(models: str | os.PathLike, kinematics: Kinematics, leg: Hand = Hand.LEFT,
+def load_learned_odometry(models: str | os.PathLike, kinematics: Kinematics, leg: Side = Side.LEFT,
                           T_heading_pelvis0: NDArray | None = None, imu: bool = False, both_legs: bool = False
                           ) -> LearnedLegOdometry:
     """ξ for one leg from a `hero train` folder."""

@@ -13,7 +13,7 @@ import numpy as np
 
 from hero.geometry import compose, floor_pose, inverse, make_pose, matrix_from_quat, remove_yaw, yaw_of, yaw_rotation
 from hero.kinematics.fk import Kinematics
-from hero.robot.g1 import Hand
+from hero.robot.g1 import Side
 from hero.robot.interface import Proprioception
 
 
@@ -66,26 +66,25 @@ class LegOdometry:
     def __init__(self, kinematics: Kinematics, T_heading_pelvis0: np.ndarray | None = None):
         self.kinematics = kinematics
         self._anchor = OdometryAnchor(kinematics, T_heading_pelvis0)
-        self._T_heading_sole: dict[Hand, np.ndarray] = {}
+        self._T_heading_sole: dict[Side, np.ndarray] = {}
 
     def reset(self, obs: Proprioception, T_heading_pelvis0: np.ndarray | None = None) -> None:
         """Anchor the soles, flat on the floor, at the start pose (:class:`OdometryAnchor`)."""
         T0 = self._anchor.reset(obs, T_heading_pelvis0, self.T_heading_pelvis)
-        for h in Hand:
-            T = compose(T0, self.kinematics.T_pelvis_sole(h, obs.q))
-            self._T_heading_sole[h] = floor_pose(T)
+        for s in Side:
+            self._T_heading_sole[s] = floor_pose(compose(T0, self.kinematics.T_pelvis_sole(s, obs.q)))
 
     def T_heading_pelvis(self, obs: Proprioception) -> np.ndarray:
         if not self._T_heading_sole:
             raise RuntimeError("LegOdometry.reset() must be called before use")
-        T_pelvis_sole = {h: self.kinematics.T_pelvis_sole(h, obs.q) for h in Hand}
-        yaws = [yaw_of(self._T_heading_sole[h][:3, :3] @ T_pelvis_sole[h][:3, :3].T) for h in Hand]
+        T_pelvis_sole = {s: self.kinematics.T_pelvis_sole(s, obs.q) for s in Side}
+        yaws = [yaw_of(self._T_heading_sole[s][:3, :3] @ T_pelvis_sole[s][:3, :3].T) for s in Side]
         yaw = float(np.arctan2(np.mean(np.sin(yaws)), np.mean(np.cos(yaws))))
         R = yaw_rotation(yaw) @ remove_yaw(matrix_from_quat(obs.quat_imu))
-        p = np.mean([self._T_heading_sole[h][:3, 3] - R @ T_pelvis_sole[h][:3, 3] for h in Hand], axis=0)
+        p = np.mean([self._T_heading_sole[s][:3, 3] - R @ T_pelvis_sole[s][:3, 3] for s in Side], axis=0)
         return make_pose(R, p)
 
 
-def leg_fk_pelvis_motion(kinematics: Kinematics, q0: np.ndarray, q: np.ndarray, hand: Hand = Hand.LEFT) -> np.ndarray:
+def leg_fk_pelvis_motion(kinematics: Kinematics, q0: np.ndarray, q: np.ndarray, leg: Side = Side.LEFT) -> np.ndarray:
     """O_FK(y_t, y_0): the pelvis motion between two configurations with one sole fixed (paper eq. 4)."""
-    return compose(kinematics.T_pelvis_sole(hand, q0), inverse(kinematics.T_pelvis_sole(hand, q)))
+    return compose(kinematics.T_pelvis_sole(leg, q0), inverse(kinematics.T_pelvis_sole(leg, q)))

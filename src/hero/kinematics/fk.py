@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from hero.errors import InvalidInputError
 from hero.kinematics.serial_chain import SerialChain
 from hero.robot import g1
-from hero.robot.g1 import Hand
+from hero.robot.g1 import Hand, Side
 from hero.geometry import make_pose, matrix_from_quat
 from hero.robot.model import RobotModel, standing_base_pose
 
@@ -43,7 +43,7 @@ class WholeBodyPose:
     """Palms, soles (4×4) and the centre of mass (3,) of one configuration, all in one frame."""
 
     palms: dict[Hand, NDArray[np.float64]]
-    soles: dict[Hand, NDArray[np.float64]]
+    soles: dict[Side, NDArray[np.float64]]
     com: NDArray[np.float64]
     pelvis: NDArray[np.float64]
 
@@ -135,10 +135,10 @@ class Kinematics:
         T[:3, 3] = self._data.xpos[b]
         return T
 
-    def T_pelvis_sole(self, hand: Hand, q_body: ArrayLike) -> NDArray[np.float64]:
+    def T_pelvis_sole(self, side: Side, q_body: ArrayLike) -> NDArray[np.float64]:
         """The sole site's pose (bottom centre of the box foot) in the pelvis frame."""
         self._update(q_body)
-        return self._site_pose(self.robot.sole_site[hand])
+        return self._site_pose(self.robot.sole_site[side])
 
     def com_in_pelvis(self, q_body: ArrayLike) -> NDArray[np.float64]:
         """Whole-robot centre of mass in the pelvis frame."""
@@ -170,7 +170,7 @@ class Kinematics:
         T_hp = _check_pose(T_heading_pelvis, "T_heading_pelvis")
         self._update(q_body)
         palms = {h: T_hp @ self._site_pose(self.robot.palm_site[h]) for h in Hand}
-        soles = {h: T_hp @ self._site_pose(self.robot.sole_site[h]) for h in Hand}
+        soles = {s: T_hp @ self._site_pose(self.robot.sole_site[s]) for s in Side}
         com = T_hp[:3, :3] @ self.com_in_pelvis(q_body) + T_hp[:3, 3]
         return WholeBodyPose(palms=palms, soles=soles, com=com, pelvis=T_hp.copy())
 

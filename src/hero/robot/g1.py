@@ -11,7 +11,9 @@ from enum import Enum
 import numpy as np
 
 
-class Hand(str, Enum):
+class Side(str, Enum):
+    """Left or right: of a hand, a leg, a foot, a sole."""
+
     LEFT = "left"
     RIGHT = "right"
 
@@ -21,18 +23,19 @@ class Hand(str, Enum):
         return 1.0 if self is Hand.LEFT else -1.0
 
     @property
-    def other(self) -> "Hand":
-        """The other hand."""
-        return Hand.RIGHT if self is Hand.LEFT else Hand.LEFT
+    def other(self) -> "Side":
+        """The other side."""
+        return Side.RIGHT if self is Side.LEFT else Side.LEFT
+
+
+Hand = Side  # the hands are named by their side
 
 
 _LEG = ["hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll"]
 _ARM = ["shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw"]
 _HAND = ["thumb_0", "thumb_1", "thumb_2", "middle_0", "middle_1", "index_0", "index_1"]
 
-LEG_JOINTS: dict[Hand, tuple[str, ...]] = {
-    h: tuple(f"{h.value}_{j}_joint" for j in _LEG) for h in Hand
-}
+LEG_JOINTS: dict[Side, tuple[str, ...]] = {s: tuple(f"{s.value}_{j}_joint" for j in _LEG) for s in Side}
 WAIST_JOINTS: tuple[str, ...] = ("waist_yaw_joint", "waist_roll_joint", "waist_pitch_joint")
 ARM_JOINTS: dict[Hand, tuple[str, ...]] = {h: tuple(f"{h.value}_{j}_joint" for j in _ARM) for h in Hand}
 HAND_JOINTS: dict[Hand, tuple[str, ...]] = {h: tuple(f"{h.value}_hand_{j}_joint" for j in _HAND) for h in Hand}
@@ -131,8 +134,8 @@ PALM_OFFSET_IN_WRIST_YAW: dict[Hand, tuple[float, float, float]] = {
 }
 PALM_SITE: dict[Hand, str] = {h: f"{h.value}_palm" for h in Hand}
 WRIST_YAW_BODY: dict[Hand, str] = {h: f"{h.value}_wrist_yaw_link" for h in Hand}
-FOOT_BODY: dict[Hand, str] = {h: f"{h.value}_ankle_roll_link" for h in Hand}
-FOOT_SITE: dict[Hand, str] = {h: f"{h.value}_sole" for h in Hand}
+FOOT_BODY: dict[Side, str] = {s: f"{s.value}_ankle_roll_link" for s in Side}
+FOOT_SITE: dict[Side, str] = {s: f"{s.value}_sole" for s in Side}
 PELVIS_BODY = "pelvis"
 TORSO_BODY = "torso_link"
 

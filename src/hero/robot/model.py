@@ -16,7 +16,7 @@ import numpy as np
 
 from hero.errors import InvalidInputError, ModelNotFoundError
 from hero.robot import g1
-from hero.robot.g1 import Hand
+from hero.robot.g1 import Hand, Side
 
 MODEL_ENV_VAR = "HERO_G1_MODEL"
 _MENAGERIE_REL = Path("mujoco/playground/assets/mujoco_menagerie/unitree_g1/g1_with_hands.xml")
@@ -72,13 +72,13 @@ def build_robot_spec(model_file: str | os.PathLike | None = None, self_collision
             continue
         j.frictionloss = 0.0  # facts §1: no joint damping or friction
         j.armature = motors[j.name].armature if j.name in motors else g1.HAND_ARMATURE
-    for hand in Hand:
-        foot = spec.body(g1.FOOT_BODY[hand])
+    for side in Side:
+        foot = spec.body(g1.FOOT_BODY[side])
         for geom in list(foot.geoms):
             if geom.type == mujoco.mjtGeom.mjGEOM_SPHERE:
                 spec.delete(geom)
         foot.add_geom(
-            name=f"{hand.value}_foot_box",
+            name=f"{side.value}_foot_box",
             type=mujoco.mjtGeom.mjGEOM_BOX,
             size=g1.FOOT_BOX_HALF_SIZE,
             pos=g1.FOOT_BOX_POS,
@@ -90,9 +90,9 @@ def build_robot_spec(model_file: str | os.PathLike | None = None, self_collision
         )
         sole = list(g1.FOOT_BOX_POS)
         sole[2] -= g1.FOOT_BOX_HALF_SIZE[2]
-        foot.add_site(name=g1.FOOT_SITE[hand], pos=sole, size=[0.01, 0.01, 0.01], group=5)
-        spec.body(g1.WRIST_YAW_BODY[hand]).add_site(
-            name=g1.PALM_SITE[hand], pos=g1.PALM_OFFSET_IN_WRIST_YAW[hand], size=[0.01, 0.01, 0.01], group=5
+        foot.add_site(name=g1.FOOT_SITE[side], pos=sole, size=[0.01, 0.01, 0.01], group=5)
+        spec.body(g1.WRIST_YAW_BODY[side]).add_site(
+            name=g1.PALM_SITE[side], pos=g1.PALM_OFFSET_IN_WRIST_YAW[side], size=[0.01, 0.01, 0.01], group=5
         )
     for geom in spec.geoms:
         if geom.contype == 0 and geom.conaffinity == 0:
@@ -128,7 +128,7 @@ class RobotModel:
         self.upper = self._index(g1.UPPER_BODY_JOINTS)
         self.hands = {h: self._index(g1.HAND_JOINTS[h]) for h in Hand}
         self.arms = {h: self._index(g1.ARM_JOINTS[h]) for h in Hand}
-        self.legs = {h: self._index(g1.LEG_JOINTS[h]) for h in Hand}
+        self.legs = {s: self._index(g1.LEG_JOINTS[s]) for s in Side}
         self.waist = self._index(g1.WAIST_JOINTS)
         pelvis = model.body(g1.PELVIS_BODY).id  # scenes may add free-floating objects; the robot's is the pelvis's
         free = [j for j in range(model.njnt)
@@ -138,8 +138,8 @@ class RobotModel:
         self.free_qpos = int(model.jnt_qposadr[free[0]])
         self.free_dof = int(model.jnt_dofadr[free[0]])
         self.palm_site = {h: model.site(g1.PALM_SITE[h]).id for h in Hand}
-        self.sole_site = {h: model.site(g1.FOOT_SITE[h]).id for h in Hand}
-        self.foot_body = {h: model.body(g1.FOOT_BODY[h]).id for h in Hand}
+        self.sole_site = {s: model.site(g1.FOOT_SITE[s]).id for s in Side}
+        self.foot_body = {s: model.body(g1.FOOT_BODY[s]).id for s in Side}
         self.pelvis_body = model.body(g1.PELVIS_BODY).id
         self.torso_body = model.body(g1.TORSO_BODY).id
         self.joint_range = model.jnt_range[[model.joint(n).id for n in g1.BODY_JOINTS]].copy()
@@ -195,13 +195,13 @@ def standing_base_pose(robot: RobotModel, data: mujoco.MjData, q_body: np.ndarra
     data.qpos[a : a + 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
     data.qpos[robot.body.qpos] = q_body
     mujoco.mj_kinematics(m, data)
-    normal = np.mean([data.site_xmat[robot.sole_site[h]].reshape(3, 3)[:, 2] for h in Hand], axis=0)
+    normal = np.mean([data.site_xmat[robot.sole_site[s]].reshape(3, 3)[:, 2] for s in Side], axis=0)
     normal /= np.linalg.norm(normal)
     quat = np.empty(4)
     mujoco.mju_quatZ2Vec(quat, normal)  # rotates z onto the sole normal (no yaw for a normal in the xz-plane)
     quat[1:] *= -1.0  # its inverse levels the soles
     data.qpos[a + 3 : a + 7] = quat
     mujoco.mj_kinematics(m, data)
-    ankles = np.array([data.xpos[robot.foot_body[h]] for h in Hand])
-    soles = np.array([data.site_xpos[robot.sole_site[h]] for h in Hand])
+    ankles = np.array([data.xpos[robot.foot_body[s]] for s in Side])
+    soles = np.array([data.site_xpos[robot.sole_site[s]] for s in Side])
     return quat, np.array([-ankles[:, 0].mean(), -ankles[:, 1].mean(), -soles[:, 2].mean()])

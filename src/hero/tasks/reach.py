@@ -237,8 +237,9 @@ class ReachEpisode:
         if cfg.pad_horizon:
             seconds = max(seconds, reach_end + HOLD_SECONDS + HORIZON_PADDING_SECONDS)
         n_steps = int(round(seconds / plant.control_dt))
-        rec: dict[str, list] = {k: [] for k in ("time", "te", "re", "je", "palm", "pelvis", "ge", "q", "qref", "tau", "fell",
-                                                "qm", "qh", "pelvis_est")}
+        per_step = ("time", "translation_error", "rotation_error", "joint_error", "palm_world", "pelvis_world",
+                    "goal_error_estimated", "q", "q_ref", "tau_ff", "fell", "q_measured", "q_hands", "pelvis_estimated")
+        rec: dict[str, list] = {k: [] for k in per_step}  # ReachLog's per-step fields
         fell_latched = False
         for i in range(n_steps):
             st = self.loop.step()
@@ -246,19 +247,19 @@ class ReachEpisode:
             ref = st.ref
             fell_latched = fell_latched or truth.fell
             rec["time"].append(plant.time)
-            rec["te"].append(truth.translation_error)
-            rec["re"].append(truth.rotation_error)
-            rec["je"].append(float(np.mean(np.abs(ref.q_body[UPPER_BODY_SLICE] - truth.q[UPPER_BODY_SLICE]))))
-            rec["palm"].append(truth.palm_world)
-            rec["pelvis"].append(truth.pelvis_world)
-            rec["ge"].append(st.goal_error_est)
+            rec["translation_error"].append(truth.translation_error)
+            rec["rotation_error"].append(truth.rotation_error)
+            rec["joint_error"].append(float(np.mean(np.abs(ref.q_body[UPPER_BODY_SLICE] - truth.q[UPPER_BODY_SLICE]))))
+            rec["palm_world"].append(truth.palm_world)
+            rec["pelvis_world"].append(truth.pelvis_world)
+            rec["goal_error_estimated"].append(st.goal_error_est)
             rec["q"].append(truth.q)
-            rec["qref"].append(ref.q_body.copy())
-            rec["tau"].append(st.command.tau_ff.copy())
+            rec["q_ref"].append(ref.q_body.copy())
+            rec["tau_ff"].append(st.command.tau_ff.copy())
             rec["fell"].append(fell_latched)
-            rec["qm"].append(st.obs.q.copy())
-            rec["qh"].append(np.concatenate([st.obs.q_hands[Hand.LEFT], st.obs.q_hands[Hand.RIGHT]]))
-            rec["pelvis_est"].append(st.T_heading_pelvis_est.copy())
+            rec["q_measured"].append(st.obs.q.copy())
+            rec["q_hands"].append(np.concatenate([st.obs.q_hands[Hand.LEFT], st.obs.q_hands[Hand.RIGHT]]))
+            rec["pelvis_estimated"].append(st.T_heading_pelvis_est.copy())
             if frame_callback is not None:
                 frame_callback(plant)
             if progress is not None:
@@ -267,14 +268,10 @@ class ReachEpisode:
                 break
         ev = self.loop.events
         return ReachLog(
-            time=np.array(rec["time"]), translation_error=np.array(rec["te"]), rotation_error=np.array(rec["re"]),
-            joint_error=np.array(rec["je"]), palm_world=np.array(rec["palm"]), pelvis_world=np.array(rec["pelvis"]),
-            goal_error_estimated=np.array(rec["ge"]), q=np.array(rec["q"]), q_ref=np.array(rec["qref"]),
-            tau_ff=np.array(rec["tau"]), fell=np.array(rec["fell"]), reach_end_time=float(reach_end),
+            **{k: np.array(v) for k, v in rec.items()}, reach_end_time=float(reach_end),
             replan_times=list(ev.replans), failed_replans=[f"t={t:.2f} s: {why}" for t, why in ev.failed_replans],
             goal_adjust_times=[t for t, _ in ev.goal_adjustments],
             grasp_trigger_time=ev.grasp_trigger, T_world_goal=self.T_world_goal,
             ik_translation_residual=sol.translation_residual, ik_rotation_residual=sol.rotation_residual,
             max_velocity_ratio=judge.max_velocity_ratio(),
-            q_measured=np.array(rec["qm"]), q_hands=np.array(rec["qh"]), pelvis_estimated=np.array(rec["pelvis_est"]),
         )
