@@ -336,3 +336,46 @@ def test_a_start_resting_on_an_obstacle_is_planned_away_from_without_pressing_de
     strict = ReferencePlanner(CollisionWorld(boxes=[box(lo)]), PlannerConfig(start_max_penetration=0.001))
     with pytest.raises(PlanningError, match="start configuration in collision"):
         strict.plan(q0, T0, reach_goal(), T0, Hand.RIGHT)
+
+
+def test_a_loaded_machine_plans_the_same_path():
+    """The OMPL budget is counted in collision checks, not seconds: with every core busy (and the planner's own
+    process slowed by a thread that holds the interpreter) the seeded plan is the one an idle machine makes."""
+    import multiprocessing as mp
+    import threading
+
+    q0 = g1.default_body_pose()
+    T0 = Kinematics().standing_pelvis_pose(q0)
+    qa = q0.copy()
+    qa[R_SHOULDER_PITCH], qa[R_SHOULDER_ROLL], qa[R_ELBOW] = -1.3, -1.0, 0.2
+    qb = qa.copy()
+    qb[R_SHOULDER_ROLL] = 0.1
+    box = ((0.267, -0.10, 1.227), (0.12, 0.01, 0.04))
+
+    def plan():
+        planner = ReferencePlanner(CollisionWorld(boxes=[box]), PlannerConfig(seed=3))
+        traj = planner.plan(qa, T0, qb, T0, Hand.RIGHT)
+        assert planner.last_strategy == "ompl"
+        return traj.q_body
+
+    idle = plan()
+    stop = mp.Event()
+    hogs = [mp.Process(target=_burn, args=(stop,), daemon=True) for _ in range(2)]
+    for h in hogs:
+        h.start()
+    spin = threading.Event()
+    thread = threading.Thread(target=lambda: [None for _ in iter(lambda: spin.is_set(), True)], daemon=True)
+    thread.start()
+    try:
+        busy = plan()
+    finally:
+        stop.set()
+        spin.set()
+        for h in hogs:
+            h.join(timeout=5)
+    assert np.array_equal(idle, busy)
+
+
+def _burn(stop) -> None:
+    while not stop.is_set():
+        sum(i * i for i in range(10_000))

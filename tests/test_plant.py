@@ -185,3 +185,24 @@ def test_stands_for_one_second_with_stiff_gains():
     assert not p.privileged.fell()
     assert p.privileged.pelvis_pose()[2, 3] > 0.6
     assert p.control_dt == pytest.approx(0.02)  # 500 Hz / decimation 10 (facts §1)
+
+
+def test_renderers_left_open_close_quietly_at_exit(tmp_path):
+    """A head camera and a video renderer nobody closed are closed before the interpreter tears EGL down: the
+    process ends without a traceback on stderr."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "leave_open.py"
+    script.write_text(
+        "from hero.sim import Plant, PlantConfig, SceneConfig\n"
+        "from hero.sim.camera import HeadCameraMount\n"
+        "from hero.sim.video import VideoRecorder\n"
+        "p = Plant(PlantConfig(scene=SceneConfig(builders=(HeadCameraMount(),))))\n"
+        "p.head_camera.capture()\n"
+        f"v = VideoRecorder(p, {str(tmp_path / 'v.mp4')!r}, width=64, height=48)\n"
+        "v(p); v(p)\n"
+    )
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr, done.stderr

@@ -63,6 +63,7 @@ def _camera_main(conn, server_cfg) -> None:
     from hero.deploy.messages import RGBDImage_
     from hero.robot.camera import CameraIntrinsics, RGBDImage
     from hero.sim import Plant
+    from hero.sim.rendering import offscreen_renderer
     from hero.sim.camera import CAMERA_NAME, HeadCameraConfig
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server stops this process
@@ -71,7 +72,7 @@ def _camera_main(conn, server_cfg) -> None:
     cam_cfg = HeadCameraConfig()
     sim_intr = cam_cfg.intrinsics
     intr = CameraIntrinsics(width=sim_intr.width, height=sim_intr.height, fy=sim_intr.fy)
-    renderer = mujoco.Renderer(model, height=intr.height, width=intr.width)
+    renderer = offscreen_renderer(model, intr.height, intr.width)
     cam = model.camera(CAMERA_NAME).id
     dp = participant(server_cfg.dds)
     writer = DataWriter(dp, Topic(dp, TOPIC_SIM_CAMERA, RGBDImage_), qos=qos_latest_frame())

@@ -18,11 +18,12 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from hero.errors import HeroError, InvalidInputError
+from hero.errors import InvalidInputError
 from hero.geometry import inverse, make_pose, quat_from_matrix
 from hero.robot import g1
 from hero.robot.camera import CameraIntrinsics, RGBDImage, d435i_mount
 from hero.sim.privileged import record_read
+from hero.sim.rendering import offscreen_renderer
 
 CAMERA_NAME = "head_camera"
 _R_MJCAM_OPTICAL = np.diag([1.0, -1.0, -1.0])  # optical (x right, y down, z fwd) in MuJoCo's (x right, y up, −z fwd)
@@ -94,13 +95,7 @@ class HeadCamera:
         if abs(model.cam_fovy[self.cam_id] - self.cfg.intrinsics.fovy_deg) > 1e-6:
             raise InvalidInputError("the scene's head camera was built with other intrinsics than this config")
         intr = self.cfg.intrinsics
-        try:
-            self._renderer = mujoco.Renderer(model, height=intr.height, width=intr.width)
-        except Exception as exc:  # no EGL / OSMesa: say how to fix it
-            raise HeroError(
-                f"offscreen rendering is unavailable ({exc}); install libegl1 and libgl1-mesa-dri "
-                "(MUJOCO_GL=egl) or libosmesa6 (MUJOCO_GL=osmesa)"
-            ) from exc
+        self._renderer = offscreen_renderer(model, intr.height, intr.width)
         self._pelvis = model.body(g1.PELVIS_BODY).id
         self._last_time: float | None = None
         self._segmentation: np.ndarray | None = None

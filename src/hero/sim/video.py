@@ -5,9 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import mujoco
-
-from hero.errors import HeroError
+from hero.sim.rendering import offscreen_renderer
 
 
 class VideoRecorder:
@@ -20,13 +18,7 @@ class VideoRecorder:
         self._model, self._data = plant.privileged.model, plant.privileged.data
         self.every = every
         self._count = 0
-        try:
-            self.renderer = mujoco.Renderer(self._model, height=height, width=width)
-        except Exception as exc:  # no EGL/OSMesa: say how to fix it
-            raise HeroError(
-                f"offscreen rendering is unavailable ({exc}); install libegl1 and libgl1-mesa-dri "
-                "(MUJOCO_GL=egl) or libosmesa6 (MUJOCO_GL=osmesa)"
-            ) from exc
+        self.renderer = offscreen_renderer(self._model, height, width)
         self.camera = camera
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         fps = round(1.0 / (plant.control_dt * every))
