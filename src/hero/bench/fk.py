@@ -221,7 +221,7 @@ def run_fk_bench(data: Path, models: Path, out: Path, cfg: FkBenchConfig | None 
 
 
 def _targets(rows: dict, timing: dict) -> list[dict]:
-    """Issue 5's targets: the paper's learned-FK row, ≥ 40 % better than analytical, ≤ 0.2 ms a call."""
+    """The targets: the paper's learned-FK row, ≥ 40 % better than analytical, ≤ 0.2 ms a call."""
     paper = PAPER_TABLE6_FK["learned_residual"]
     out = []
     for key in ("ee_cm", "ee_deg", "odom_cm", "odom_deg"):

@@ -1,6 +1,6 @@
 """`hero bench reach --stress N`: N random reachable targets in a row on one standing robot.
 
-Checks the robustness claim of issue 2: no fall and no NaN over a long sequence of whole-body reaches
+Checks robustness: no fall and no NaN over a long sequence of whole-body reaches
 without resetting the simulation. Progress is appended to ``stress.jsonl`` as it goes.
 """
 

@@ -58,7 +58,7 @@ def add_parser(sub) -> None:
     add_robot_options(g, controller=False)
     g.add_argument("--trials", type=int, default=3, help="trials per object / scene / layout (paper: 3)")
     g.add_argument("--first-seed", type=int, default=0,
-                   help="seed of the first trial; trial k uses first seed + k (default 0; 3 gives held-out seeds 3-5)")
+                   help="seed of the first trial; trial k uses first seed + k (default 0: the tuning seeds; 100: the report seeds)")
     g.add_argument("--workers", type=int, default=2, help="worker processes (default: 2, one per core)")
     g.add_argument("--out", default=None, help="output folder (default: runs/bench_grasp[_quick])")
     g.set_defaults(func=run_grasp)

@@ -22,9 +22,9 @@ from hero.robot.g1 import Side
 
 @dataclass(frozen=True)
 class ContactConfig:
-    """Foot contact model. Foot size and friction from the benchmark box foot (facts §1)."""
+    """Foot contact model. Foot size and friction from the benchmark box foot (the authors' sim2sim physics_profiles.py "sonic_box")."""
 
-    friction: float = 0.7  # used μ: below the box's 1.0 (facts §1) for a safety margin, pyramid inscribed
+    friction: float = 0.7  # used μ: below the box's 1.0 (the authors' box foot) for a safety margin, pyramid inscribed
     half_length: float = g1.FOOT_BOX_HALF_SIZE[0]  # m, CoP range along the foot (x)
     half_width: float = g1.FOOT_BOX_HALF_SIZE[1]  # m, CoP range across the foot (y)
     cop_margin: float = 0.08  # fraction of the half-sizes kept free of the CoP (toe/heel/edge)

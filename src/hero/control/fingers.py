@@ -26,15 +26,13 @@ class FingerCloseConfig:
     # as blocked; free fingers trail by < 0.02 on the ramp (HAND_KP 3, HAND_KD 0.08)
     contact_lag: float = 0.08
     # closure held past the stopping point: ≈ HAND_KP · 0.35 · |preset| ≈ 1 N·m per finger joint, below the
-    # 1.4 N·m limit (ours, measured on the wbc grasp bench with the grasp contact model, sim.objects: 0.2 let
-    # the toy dog turn out of the hand, 0.5 pressed a kettle and a cartridge out; with MuJoCo's default soft
-    # friction, 0.2 let a 0.39 kg bottle slide and ≥ 0.6 pressed an apple out)
+    # 1.4 N·m limit (ours: less lets a plush toy turn out of the hand, more presses a kettle or a cartridge out;
+    # docs/decisions.md)
     squeeze: float = 0.35
     # once the hand holds the object (lift, hold), a grip whose fingers stopped early — before ``follow_below``,
     # a wide object met near the fingertips — keeps its command at least ``follow_lag`` past the measured
     # closure: under the lift's load such objects creep out of the hand while the fingers close on, and a
-    # command they have caught up with squeezes nothing (ours, on the bench with squeeze 0.2: without following 6 of
-    # 93 trials slipped against 3; follow_below 0.6 held the orange mug by its handle, which 0.48 lost).
+    # command they have caught up with squeezes nothing (ours; follow_below 0.6 holds a mug by its handle).
     # None: the command stays where contact set it.
     follow_lag: float | None = 0.2
     follow_below: float = 0.6

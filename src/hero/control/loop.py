@@ -27,7 +27,7 @@ class LoopConfig:
     goal_adjust: bool = True
     goal_adjust_gain: float = 0.6  # paper §3.3: β = 0.6
     goal_adjust_radius: float = 0.15  # paper §3.3: active only when |e| ≤ 15 cm
-    goal_adjust_max_step: float = 0.005  # paper §3.3: clipped to 5 mm per step (the authors' code: 1 cm, facts §10)
+    goal_adjust_max_step: float = 0.005  # paper §3.3: clipped to 5 mm per step (the authors' sim2sim/bench/replan.py: 1 cm)
     goal_adjust_stop: float = 0.015  # paper §3.3: stopped once |e| < 1.5 cm
     grasp_threshold: float = 0.015  # appendix "Grasping Threshold": δ = 1.5 cm
     # Goal adjustment corrects a steady-state offset, so it waits until the reference has ended and the
@@ -244,7 +244,7 @@ class HeroLoop:
         return not self._looked_at_end and self._steps_since_plan >= len(self.trajectory) - 1
 
     def _replan_due(self) -> bool:
-        """Replan when the first reach ends (the authors' replan.py, facts §7), then every k steps; a failed
+        """Replan when the first reach ends (the authors' sim2sim/bench/replan.py), then every k steps; a failed
         attempt (the current plan is kept) waits k steps before the next one."""
         if self._plans == 1:
             return self.reference_ended

@@ -27,14 +27,14 @@ from hero.robot.model import RobotModel
 class WBCConfig:
     """Gains of the task-space correction; the balance layer has its own config."""
 
-    ee_integral_gain: float = 0.025  # per 50 Hz step (≈1.25/s): kept well below the lightly damped arm modes (kd 0.9, facts §1), measured unstable at 0.08
+    ee_integral_gain: float = 0.025  # per 50 Hz step (≈1.25/s): kept well below the lightly damped arm modes (kd 0.9, sim2sim/plant_params.py), measured unstable at 0.08
     ee_rotation_weight: float = 0.3  # m per rad: weight of the palm rotation residual against translation
     damping: float = 0.02  # damped least squares λ
     waist_cost: float = 10.0  # relative cost of moving the waist (corrections go to the arms first)
     max_correction: float = 0.3  # rad, bound on each joint's accumulated correction
     max_residual: float = 0.10  # m (and rad after weighting), residuals beyond this are clipped per step
     # Active damping τ = −D(q̇ − q̇_ref) added to the feed-forward torque of the heavy upper-body joints: the
-    # G1's own kd (0.9–2.6 N·m·s/rad, facts §1) leaves the waist and shoulders ringing for seconds after a reach.
+    # G1's own kd (0.9–2.6 N·m·s/rad, the authors' sim2sim/plant_params.py) leaves the waist and shoulders ringing for seconds after a reach.
     waist_damping: float = 3.0  # N·m·s/rad
     arm_damping: float = 0.0  # N·m·s/rad, shoulder pitch/roll/yaw and elbow; off: measured to leave joint offsets
     inertia_feedforward: bool = True  # add M(q)·q̈_ref (upper body, finite-differenced q̇_ref) to the feed-forward

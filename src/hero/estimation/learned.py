@@ -60,7 +60,7 @@ class ModelConfig:
     rotation_weight: float = 1.0
     max_pair_gap_s: float = MAX_PAIR_GAP_S
     # ξ only: also feed the IMU's gravity direction at t and at 0 (6 inputs). Not in the paper, whose ξ sees
-    # the legs alone; here the box feet rock on the floor, which leg encoders cannot see (issue 5 note).
+    # the legs alone; here the box feet rock on the floor, which leg encoders cannot see (docs/twin.md).
     imu: bool = False
     # ξ only: also feed the other leg's encoders at t and 0 (12 inputs). Not in the paper, whose ξ sees one leg;
     # with both soles planted, the two legs together constrain the stance foot's tilt that one leg cannot see.

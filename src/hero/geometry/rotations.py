@@ -75,7 +75,7 @@ def quat_from_matrix(R: ArrayLike) -> NDArray[np.float64]:
 def rot6d_from_matrix(R: ArrayLike) -> NDArray[np.float64]:
     """6-D representation (Zhou et al. 2019): the first two columns, flattened row by row.
 
-    Order [R00, R01, R10, R11, R20, R21], as the authors' h08 observation term (facts §8).
+    Order [R00, R01, R10, R11, R20, R21], as the authors' h08 observation term (hero_isaacsim/utils/ee_residual.py).
     """
     R = _as_matrix(R)
     return R[..., :, :2].reshape(R.shape[:-2] + (6,))

@@ -35,7 +35,7 @@ _EZ = np.array([0.0, 0.0, 1.0])
 
 
 def neutral_palm_rotation(hand: Hand) -> NDArray[np.float64]:
-    """R_heading_palm for "fingers along +x, palm facing the midline" (facts §8, yaw 0 of a target).
+    """R_heading_palm for "fingers along +x, palm facing the midline" (the authors' data_tools/reach_specs.py, yaw 0 of a target).
 
     The palm site frame is the wrist_yaw frame: fingers along its +x. The Dex-3 fingers curl (and the
     thumb sits) towards local −y on the left hand and +y on the right, so the palm normal is −y (left) and
@@ -47,7 +47,7 @@ def neutral_palm_rotation(hand: Hand) -> NDArray[np.float64]:
 
 
 def target_rotation(hand: Hand, roll: float, pitch: float, yaw: float) -> NDArray[np.float64]:
-    """Target palm rotation Rz(yaw)·Ry(−pitch)·Rx(roll) applied to the neutral palm (facts §8).
+    """Target palm rotation Rz(yaw)·Ry(−pitch)·Rx(roll) applied to the neutral palm (the authors' data_tools/reach_specs.py).
 
     Negative pitch = fingers down; yaw 0 = fingers along +x with the palm facing the midline.
     """
@@ -58,7 +58,7 @@ def target_rotation(hand: Hand, roll: float, pitch: float, yaw: float) -> NDArra
 
 
 def target_pose(hand: Hand, position: ArrayLike, roll: float = 0.0, pitch: float = 0.0, yaw: float = 0.0):
-    """T_heading_palm target from a position (3,) and the facts §8 roll / pitch / yaw convention."""
+    """T_heading_palm target from a position (3,) and the authors' roll / pitch / yaw convention (reach_specs.py)."""
     p = np.asarray(position, dtype=float)
     if p.shape != (3,) or not np.all(np.isfinite(p)):
         raise InvalidInputError(f"target position must be 3 finite values, got shape {p.shape}")
@@ -87,19 +87,19 @@ class IkConfig:
     rotation_tolerance: float = float(np.deg2rad(2.0))  # rad, success threshold on the palm rotation
     stop_fraction: float = 0.5  # iterate until residuals ≤ this fraction of the tolerances (margin)
     max_iterations: int = 60
-    joint_limit_fraction: float = 0.98  # facts §5 "IK generator": joint limits at 98 %
+    joint_limit_fraction: float = 0.98  # the authors' data_tools/hero_reach_generator.py: joint limits at 98 %
     base_height_range: tuple[float, float] = (0.45, 0.80)  # m, pelvis z above the floor
     # rad, knees at least this bent (our choice): a straight knee is the legs' singularity, where the
     # balance layer's leg IK cannot move the pelvis; 0.2 rad costs the pelvis ~3 mm of height
     min_knee_flexion: float = 0.2
     com_margin: float = 0.008  # m, |CoM_xy − sole midpoint| bound per axis, enforced in each QP
     com_tolerance: float = 0.01  # m, the same bound accepted at the end ("within a cm")
-    # rad, forward lean positive; facts §7 "Base": lean ≤ 55°, 40 % of it in the pelvis ≈ 22° ≈ 0.38 rad
+    # rad, forward lean positive; the authors' data_tools/reach_specs.py: lean ≤ 55°, 40 % of it in the pelvis ≈ 22° ≈ 0.38 rad
     pelvis_pitch_range: tuple[float, float] = (-0.15, 0.40)
     pelvis_roll_max: float = 0.05  # rad, |pelvis roll| bound ("roll ≈ 0")
     pelvis_yaw_max: float = 0.10  # rad, |pelvis yaw − start yaw| bound ("yaw ≈ start")
     sole_tolerance: float = 5e-4  # m (and rad) sole drift accepted at the end
-    # Task weights: facts §5 "IK generator" (mink tasks): palm 20 / 8, CoM xy 20, pelvis orientation 6,
+    # Task weights: the authors' data_tools/hero_reach_generator.py (mink tasks): palm 20 / 8, CoM xy 20, pelvis orientation 6,
     # posture legs 0.5, waist 0.8, active arm 0.3, idle arm 3. The facts' pelvis position weight
     # (0.5, 0.5, 20) tracks a sampled height reference; here the height is an output, so z is light.
     palm_position_weight: float = 20.0
@@ -118,7 +118,7 @@ class IkConfig:
     idle_arm_pose: tuple[float, ...] | None = (0.2, 0.5, 0.0, 0.9, 0.0, 0.0, 0.0)
     # rad: each shoulder's roll kept at least this far outwards (left positive, right negative); None = the
     # joint's own limit. The solver does not model self-collision, and a roll near 0 puts the upper arm within
-    # 1 cm of the torso (ours: the grasp task uses a bound; the reach benchmarks were recorded without one)
+    # 1 cm of the torso (ours: the grasp task uses a bound; the reach benchmark none)
     min_shoulder_abduction: float | None = None
     polish_after: int = 6  # iterations of the weighted problem before the posture pull is dropped
     max_joint_step: float = 0.25  # rad per iteration

@@ -1,7 +1,7 @@
 """Reachable-workspace analysis on the paper's grid (appendix "Whole-Body Reaching Workspace Analysis").
 
 Frame: the robot base frame = the pelvis (base link) frame, the pelvis fixed upright as in the authors'
-fixed-base IK scene (facts §1 "scene_g1_29dof_freebase_fixed_dex3.xml"); x forward, y left, z up. A grid
+fixed-base IK scene (the authors' assets/robots/g1_modified/scene_g1_29dof_freebase_fixed_dex3.xml); x forward, y left, z up. A grid
 point is reachable by one palm if the batched IK (:mod:`hero.kinematics.batched_ik`) brings the palm
 within the position tolerance inside the iteration budget from one of its starts, with joint limits as
 constraints and a collision-free solution. Volume = reachable count × resolution³ (the paper's voxel

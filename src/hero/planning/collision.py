@@ -34,9 +34,9 @@ _UPPER_ARM_LINKS = ("shoulder_roll_link", "shoulder_yaw_link")
 class CollisionConfig:
     """Clearances (m) a configuration must keep, and how pairs are chosen."""
 
-    clearance: float = 0.02  # facts §5 (IK generator): collision min distance 0.02 m
-    upper_arm_clearance: float = 0.01  # facts §5: 0.01 m for the upper arm
-    detection_distance: float = 0.12  # facts §5: collision detection distance 0.12 m
+    clearance: float = 0.02  # the authors' data_tools/hero_reach_generator.py: collision min distance 0.02 m
+    upper_arm_clearance: float = 0.01  # hero_reach_generator.py: 0.01 m for the upper arm
+    detection_distance: float = 0.12  # hero_reach_generator.py: collision detection distance 0.12 m
     # Clearance of the hand (wrist and fingers) from obstacles; None: ``clearance``. A grasp brings the
     # fingers within a centimetre of the table top, so grasping plans with a smaller one (ours).
     hand_obstacle_clearance: float | None = None

@@ -13,7 +13,7 @@ The paper plans with cuRobo on the GPU; on the CPU we plan the path with OMPL an
 2. Time. A C¹ piecewise-cubic path through the waypoints (shape-preserving tangents, so no coordinate
    overshoots its neighbouring waypoints; the start tangent continues the measured joint velocity) is
    timed by one scalar Ruckig profile under velocity / acceleration / jerk limits bounded through the
-   path's derivatives, stretched to at least the reference implementation's T_reach (facts §5): the arm
+   path's derivatives, stretched to at least the authors' T_reach (data_tools/hero_reach_generator.py): the arm
    does not stop at interior waypoints. If that smooth path fails verification, the same waypoints are
    retried with zero tangents at interior waypoints, which traces the checked polyline exactly (stopping
    at each waypoint).
@@ -82,14 +82,14 @@ class PlannerConfig:
     """Limits and budgets of the reference planner (SI units)."""
 
     dt: float = 0.02  # paper §3: references at 50 Hz
-    # Planning limits, well under facts §5's re-time thresholds (6 rad/s, 60 rad/s²) and the motors'
-    # velocity limits (facts §1, ≥ 20 rad/s).
+    # Planning limits, well under the authors' re-time thresholds (hero_reach_generator.py: 6 rad/s, 60 rad/s²) and the motors'
+    # velocity limits (the authors' sim2sim/plant_params.py, ≥ 20 rad/s).
     max_velocity: float = 1.5  # rad/s
     max_acceleration: float = 6.0  # rad/s²
     max_jerk: float = 30.0  # rad/s³
     max_pelvis_speed: float = 0.3  # m/s, pelvis translation in the heading frame
     max_pelvis_angular_speed: float = 1.0  # rad/s
-    # Duration floor, facts §5 (IK generator): T_reach = clip(0.8 + 1.6·path + 0.35·base_travel, 1.5, 6.0)·scale,
+    # Duration floor, the authors' data_tools/hero_reach_generator.py: T_reach = clip(0.8 + 1.6·path + 0.35·base_travel, 1.5, 6.0)·scale,
     # path = palm path length (m) of the active hand, base_travel = pelvis translation (m).
     duration_base: float = 0.8
     duration_per_palm_metre: float = 1.6
@@ -126,8 +126,8 @@ class PlannerConfig:
                 raise InvalidInputError(f"PlannerConfig.{name} must lie in [{lo}, {hi}], got {v}")
 
         check("dt", 1e-3, 0.1)
-        check("max_velocity", 0.05, 6.0)  # facts §5: re-time above 6 rad/s
-        check("max_acceleration", 0.1, 60.0)  # facts §5: re-time above 60 rad/s²
+        check("max_velocity", 0.05, 6.0)  # hero_reach_generator.py: re-time above 6 rad/s
+        check("max_acceleration", 0.1, 60.0)  # hero_reach_generator.py: re-time above 60 rad/s²
         check("max_jerk", 0.5, 1e4)
         check("max_pelvis_speed", 0.01, 2.0)
         check("max_pelvis_angular_speed", 0.01, 6.0)
@@ -157,7 +157,7 @@ class PlannerConfig:
             raise InvalidInputError("PlannerConfig.lift_detours must hold LiftDetour values")
 
     def duration_floor(self, palm_path: float, base_travel: float) -> float:
-        """facts §5: T_reach = clip(0.8 + 1.6·path + 0.35·base_travel, 1.5, 6.0)·time_scale."""
+        """hero_reach_generator.py: T_reach = clip(0.8 + 1.6·path + 0.35·base_travel, 1.5, 6.0)·time_scale."""
         raw = self.duration_base + self.duration_per_palm_metre * palm_path + self.duration_per_base_metre * base_travel
         return float(np.clip(raw, self.duration_floor_min, self.duration_floor_max) * self.time_scale)
 
@@ -635,7 +635,7 @@ class ReferencePlanner:
         self, path: _WholeBodyPath, xs: NDArray, dq0: NDArray, hand: Hand, smooth: bool
     ) -> tuple[NDArray, NDArray]:
         """(T, 18) positions and velocities every dt along the spline through xs, from the start velocity to
-        rest, lasting at least the facts §5 floor."""
+        rest, lasting at least the authors' duration floor."""
         cfg = self.config
         if len(xs) < 2:  # start == goal: hold for the floor
             n = int(np.ceil(cfg.duration_floor(0.0, 0.0) / cfg.dt - 1e-9)) + 1

@@ -1,6 +1,7 @@
 """Joint names, groups, order, motor parameters and presets of the Unitree G1 (29 DoF) with Dex-3 hands.
 
-Numbers come from the authors' public implementation (shared/docs/reference-implementation-facts.md §1).
+Numbers come from the authors' public implementation (RunpeiDong/HERO: hero_isaacsim/constants.py,
+sim2sim/plant_params.py, checkpoints/example/model_hero.json).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ WAIST_JOINTS: tuple[str, ...] = ("waist_yaw_joint", "waist_roll_joint", "waist_p
 ARM_JOINTS: dict[Hand, tuple[str, ...]] = {h: tuple(f"{h.value}_{j}_joint" for j in _ARM) for h in Hand}
 HAND_JOINTS: dict[Hand, tuple[str, ...]] = {h: tuple(f"{h.value}_hand_{j}_joint" for j in _HAND) for h in Hand}
 
-# The G1's own order (facts §1): L leg 0–5, R leg 6–11, waist 12–14, L arm 15–21, R arm 22–28.
+# The G1's own order (the authors' hero_isaacsim/constants.py; Unitree's g1_joint_index_dds.md): L leg 0–5, R leg 6–11, waist 12–14, L arm 15–21, R arm 22–28.
 BODY_JOINTS: tuple[str, ...] = (
     LEG_JOINTS[Hand.LEFT] + LEG_JOINTS[Hand.RIGHT] + WAIST_JOINTS + ARM_JOINTS[Hand.LEFT] + ARM_JOINTS[Hand.RIGHT]
 )
@@ -55,7 +56,7 @@ ARM_SLICE: dict[Hand, slice] = {Hand.LEFT: slice(15, 22), Hand.RIGHT: slice(22, 
 
 @dataclass(frozen=True)
 class MotorParams:
-    """Per-joint PD gains and motor limits of the real G1 (facts §1)."""
+    """Per-joint PD gains and motor limits of the real G1 (the authors' sim2sim/plant_params.py)."""
 
     kp: float  # N·m/rad
     kd: float  # N·m·s/rad
@@ -65,7 +66,7 @@ class MotorParams:
 
 
 def _motor(name: str) -> MotorParams:
-    # facts §1: gains from plant_params.py / model_hero.json (hip_pitch uses HERO's 7520_22 override),
+    # the authors' gains from sim2sim/plant_params.py / model_hero.json (hip_pitch uses HERO's 7520_22 override),
     # effort, velocity and armature limits per joint family.
     if "hip_pitch" in name or "hip_roll" in name or "knee" in name:
         return MotorParams(99.098, 6.309, 139.0, 20.0, 0.0251)
@@ -94,7 +95,7 @@ HAND_ARMATURE = 0.001
 
 
 def default_body_pose() -> np.ndarray:
-    """Default standing pose in BODY_JOINTS order (facts §1, constants.py)."""
+    """Default standing pose in BODY_JOINTS order (the authors' hero_isaacsim/constants.py)."""
     q = np.zeros(NUM_BODY_JOINTS)
     values = {
         "hip_pitch_joint": -0.312,
@@ -127,7 +128,7 @@ def hand_pose(hand: Hand, closed: float) -> np.ndarray:
     return q
 
 
-# Palm point = wrist_yaw origin + R_wrist · (0.0415, ±0.003, 0), + for the left hand (facts §8).
+# Palm point = wrist_yaw origin + R_wrist · (0.0415, ±0.003, 0), + for the left hand (the authors' hero_isaacsim/constants.py PALM_OFFSET).
 PALM_OFFSET_IN_WRIST_YAW: dict[Hand, tuple[float, float, float]] = {
     Hand.LEFT: (0.0415, 0.003, 0.0),
     Hand.RIGHT: (0.0415, -0.003, 0.0),
@@ -139,7 +140,7 @@ FOOT_SITE: dict[Side, str] = {s: f"{s.value}_sole" for s in Side}
 PELVIS_BODY = "pelvis"
 TORSO_BODY = "torso_link"
 
-# Benchmark foot ("sonic_box", facts §1): box half-size and centre in the ankle_roll frame.
+# Benchmark foot ("sonic_box", the authors' sim2sim physics_profiles.py): box half-size and centre in the ankle_roll frame.
 FOOT_BOX_HALF_SIZE = (0.085, 0.03, 0.005)
 FOOT_BOX_POS = (0.035, 0.0, -0.03)
 FOOT_FRICTION = (1.0, 0.005, 0.0001)

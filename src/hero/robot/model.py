@@ -70,7 +70,7 @@ def build_robot_spec(model_file: str | os.PathLike | None = None, self_collision
     for j in spec.joints:
         if j.type == mujoco.mjtJoint.mjJNT_FREE:
             continue
-        j.frictionloss = 0.0  # facts §1: no joint damping or friction
+        j.frictionloss = 0.0  # the authors' sim2sim/plant_params.py: no joint damping or friction
         j.armature = motors[j.name].armature if j.name in motors else g1.HAND_ARMATURE
     for side in Side:
         foot = spec.body(g1.FOOT_BODY[side])

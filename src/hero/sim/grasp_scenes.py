@@ -31,7 +31,8 @@ ROBOT_TABLE_GAP = (0.10, 0.20)  # m from the toes to the table edge (paper §5.1
 HANDS_FRONT = 0.29
 HANDS_TABLE_GAP = 0.03
 # Object centres: this far behind the table edge (m) and this far to the side (|y|, m) — inside the
-# reach benchmark's workspace (facts §7: x 0.30–0.50, |y| 0.10–0.35 in the heading frame).
+# reach benchmark's workspace (the authors' data_tools/reach_specs.py: x 0.30–0.50, |y| 0.10–0.35 in the heading
+# frame).
 DEPTH_RANGE = (0.08, 0.16)
 SIDE_RANGE = (0.06, 0.24)
 MIN_GAP = 0.03  # m between the footprints of two objects

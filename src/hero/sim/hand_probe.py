@@ -4,7 +4,7 @@ perception says, holds the object — without the arm, the balance or the tracki
 
 The hand is the robot model's wrist-yaw subtree (palm, thumb, two fingers, the same finger PD as the plant)
 on a free base welded to a mocap body that follows the commanded palm pose. Not the execution stage: the
-whole-body grasp episode is ``tasks``' job; this is a probe of items 1 and 4 of issue 3.
+whole-body grasp episode is ``tasks``' job; this is a probe of perception's palm targets alone.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ class ProbeConfig:
     lift: float = 0.10  # m, lifted over lift_s
     lift_s: float = 0.8
     hold_s: float = 2.0  # paper §5.1: lifted "for more than 2 seconds"
-    success_height: float = 0.05  # m above its start at the end of the hold (issue 3, item 5)
+    success_height: float = 0.05  # m above its start at the end of the hold
     timestep: float = 0.002
 
     def __post_init__(self) -> None:

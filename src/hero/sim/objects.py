@@ -45,8 +45,8 @@ _FRICTION = {
 CONDIM = 4
 # The contact model scenes with objects to grasp use (SceneConfig.friction_cone and .impratio; ours, after
 # MuJoCo's documentation, which recommends both for grasping). With the default pyramidal cone and impratio 1
-# the friction constraint is as soft as the normal one and a held object creeps out of the fingers: on the
-# grasp bench 24 of 111 wbc trials slipped, against 6 with these (the same code otherwise).
+# the friction constraint is as soft as the normal one and a held object creeps out of the fingers
+# (docs/decisions.md).
 GRASP_FRICTION_CONE = "elliptic"
 GRASP_IMPRATIO = 10.0
 

@@ -45,7 +45,7 @@ class PushConfig:
 @dataclass(frozen=True)
 class PlantConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
-    control_decimation: int = 10  # 500 Hz physics / 50 Hz control (paper appendix, facts §1)
+    control_decimation: int = 10  # 500 Hz physics / 50 Hz control (paper appendix "Policy Training")
     control_delay_steps: int = 0  # commands reach the motors this many control steps late (0–2)
     joint_pos_noise: float = 0.0  # rad, std of encoder noise
     joint_vel_noise: float = 0.0  # rad/s

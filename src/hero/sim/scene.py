@@ -18,8 +18,8 @@ class TableConfig:
 
     height: float = 0.74
     edge_x: float = 0.30
-    depth: float = 0.6  # facts §7: table depth 0.6 m
-    width: float = 1.4  # facts §7: table width 1.4 m
+    depth: float = 0.6  # the authors' data_tools/reach_specs.py: table depth 0.6 m
+    width: float = 1.4  # reach_specs.py: table width 1.4 m
     center_y: float = 0.0
 
     def __post_init__(self) -> None:
@@ -38,7 +38,7 @@ _CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCo
 class SceneConfig:
     tables: tuple[TableConfig, ...] = ()
     boxes: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = ()  # (center, half)
-    gains: str = "real"  # "real" (facts §1) or "stiff" (Menagerie-like kp = 500, for debugging only)
+    gains: str = "real"  # "real" (the authors' sim2sim/plant_params.py) or "stiff" (Menagerie-like kp = 500, for debugging only)
     model_file: str | None = None
     timestep: float = 0.002  # 500 Hz physics (paper appendix "Policy Training")
     # friction cone and impratio (MuJoCo's ratio of frictional to normal constraint impedance). The defaults,

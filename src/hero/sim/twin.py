@@ -22,7 +22,7 @@ import numpy as np
 from hero.errors import InvalidInputError
 from hero.robot import g1
 
-# Named "robots": each is the default deviation profile drawn with its own seed (issue 5 item 1).
+# Named "robots": each is the default deviation profile drawn with its own seed.
 TWIN_ROBOTS: dict[str, int] = {"twin-a": 11, "twin-b": 22, "twin-c": 33}
 NOMINAL = "nominal"  # the twin with no deviations at all (a reference: what the simulation alone gets wrong)
 DEFAULT_TWIN = "twin-a"
@@ -54,7 +54,7 @@ class TwinProfile:
         "leg": np.deg2rad(0.3), "waist": np.deg2rad(0.5), "arm": np.deg2rad(0.5), "wrist": np.deg2rad(3.0)})
     # m per axis, on the body each joint moves. None on the legs: our model-based balance controller does
     # not survive mismatched leg lengths (3 mm per axis on the legs, stiffer legs: 21 falls in 10 simulated
-    # minutes of `hero collect`; issue 5 note); the legs get encoder, axis and elastic errors.
+    # minutes of `hero collect`, docs/decisions.md); the legs get encoder, axis and elastic errors.
     link_offset: dict[str, float] = field(default_factory=lambda: {
         "leg": 0.0, "waist": 0.001, "arm": 0.001, "wrist": 0.001})
     palm_offset: float = 0.0015  # m per axis, the true palm point against the nominal one

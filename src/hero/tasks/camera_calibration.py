@@ -19,8 +19,8 @@ from hero.errors import InvalidInputError
 from hero.geometry import inverse, make_pose, matrix_from_rpy, pose_error
 
 PAPER_POSES = (60, 70)  # paper appendix: "60-70 diverse poses"
-TARGET_TRANSLATION_M = 0.003  # issue 5: within 3 mm
-TARGET_ROTATION_RAD = np.deg2rad(0.5)  # issue 5: within 0.5°
+TARGET_TRANSLATION_M = 0.003  # the project's target: within 3 mm
+TARGET_ROTATION_RAD = np.deg2rad(0.5)  # and 0.5°
 
 
 @dataclass(frozen=True)

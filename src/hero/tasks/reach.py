@@ -45,9 +45,9 @@ LEARNED_ODOMETRY_VARIANTS: dict[str, dict[str, bool]] = {
     "learned": {"both_legs": True, "imu": True}, "learned_paper": {}, "learned_imu": {"imu": True},
     "learned_legs": {"both_legs": True},
 }
-HOLD_SECONDS = 3.0  # facts §5/§7: hold window of 3 s after the reach
+HOLD_SECONDS = 3.0  # the authors' docs/benchmark.md: a hold window of 3 s after the reach
 DDS_ROBOT = "dds"  # ReachConfig.robot: a G1 over DDS; hero.deploy.reach runs that episode, not ReachEpisode
-HORIZON_PADDING_SECONDS = 6.0  # facts §7: horizon max(14 s, clip + 6 s)
+HORIZON_PADDING_SECONDS = 6.0  # the authors' sim2sim/bench/replan.py: horizon max(14 s, clip + 6 s)
 
 
 @dataclass(frozen=True)
@@ -56,13 +56,13 @@ class ReachConfig:
 
     hand: Hand = Hand.RIGHT
     position: tuple[float, float, float] = (0.40, -0.20, 0.85)
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)  # roll, pitch, yaw (rad), facts §8 convention
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)  # roll, pitch, yaw (rad), the authors' convention (data_tools/reach_specs.py)
     frame: str = "heading"
     table_height: float | None = 0.74
     table_edge_x: float = 0.30
     controller: str = "wbc"
     seconds: float = 14.0
-    pad_horizon: bool = False  # benchmark horizon: max(seconds, reach + hold + 6 s) (facts §7 "Closed loop")
+    pad_horizon: bool = False  # benchmark horizon: max(seconds, reach + hold + 6 s) (the authors' sim2sim/bench/replan.py)
     loop: LoopConfig = field(default_factory=LoopConfig)
     odometry: str = "leg_fk"  # one of ODOMETRIES
     ee: str = "analytical"  # one of EE_ESTIMATORS
