@@ -87,6 +87,9 @@ class GraspBenchConfig:
             raise InvalidInputError(f"first seed must lie in [0, 10000], got {self.first_seed}")
         if not 1 <= self.workers <= 64:
             raise InvalidInputError(f"workers must lie in [1, 64], got {self.workers}")
+        from hero.tasks.reach import check_models
+
+        check_models(self.ee, self.odometry, self.models)
 
 
 def grasp_trials(cfg: GraspBenchConfig) -> list[GraspTrial]:

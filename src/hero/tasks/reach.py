@@ -8,7 +8,9 @@ true palm against it.
 
 from __future__ import annotations
 
+import os
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -182,6 +184,28 @@ def make_estimators(robot, ee: str, odometry: str, kinematics: Kinematics, model
     else:
         raise InvalidInputError(f"odometry must be one of {ODOMETRIES}, got {odometry!r}")
     return ee_est, odo
+
+
+def required_checkpoints(ee: str, odometry: str, models: str | os.PathLike) -> list[Path]:
+    """The checkpoint files a `hero train` folder must hold for these estimators."""
+    from hero.estimation.learned import end_effector_checkpoints, odometry_checkpoint
+
+    need = list(end_effector_checkpoints(models).values()) if ee == "learned" else []
+    if odometry in LEARNED_ODOMETRY_VARIANTS:
+        need.append(odometry_checkpoint(models, **LEARNED_ODOMETRY_VARIANTS[odometry]))
+    return need
+
+
+def check_models(ee: str, odometry: str, models: str | os.PathLike | None) -> None:
+    """Refuse, before anything runs, learned estimators whose checkpoints are not in ``models``."""
+    if ee != "learned" and odometry not in LEARNED_ODOMETRY_VARIANTS:
+        return
+    if models is None:
+        raise InvalidInputError("learned estimators need a models folder (`hero train` output): --models DIR")
+    missing = sorted(p.name for p in required_checkpoints(ee, odometry, models) if not p.is_file())
+    if missing:
+        raise InvalidInputError(f"{models} lacks {', '.join(missing)}; train them with `hero train fk` and "
+                                "`hero train odometry` (--both-legs --imu for the default ξ)")
 
 
 def _models(models: str | None) -> str:
