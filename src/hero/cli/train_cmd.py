@@ -34,6 +34,9 @@ def add_parser(sub) -> None:
         t.add_argument("--seed", type=int, default=0)
         t.add_argument("--quick", action="store_true", help="3 epochs of small batches (for tests)")
         t.set_defaults(func=run, kind=kind)
+    from hero.cli import train_recognizer_cmd
+
+    train_recognizer_cmd.add_parser(tsub)
 
 
 def run(args: argparse.Namespace) -> int:

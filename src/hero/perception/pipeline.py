@@ -91,13 +91,23 @@ class PerceptionPipeline:
         if warm is not None:
             warm()
 
-    def perceive(self, frame: RGBDFrame, query: str, timings: dict[str, float] | None = None
+    def perceive(self, frame: RGBDFrame, query: str, timings: dict[str, float] | None = None,
+                 table: TableEstimate | None = None, floor_height: float | None = None
                  ) -> tuple[list[Detection], Detection, NDArray[np.bool_]]:
-        """Detection and mask of the queried object; NoMatchError when nothing in view matches."""
+        """Detection and mask of the queried object; NoMatchError when nothing in view matches.
+
+        Stages that work on the table (the embedded detector, the box segmenter from depth: ``uses_table``) get
+        ``table``, fitted here when not given."""
         timings = {} if timings is None else timings
         q = check_query(query)
+        needs_table = getattr(self.detector, "uses_table", False) or getattr(self.segmenter, "uses_table", False)
+        if table is None and needs_table:
+            t = time.perf_counter()
+            table = fit_table(frame, self.table, floor_height)
+            timings["table"] = time.perf_counter() - t
+        on_table = {"table": table} if getattr(self.detector, "uses_table", False) else {}
         t = time.perf_counter()
-        dets = self.detector.detect(frame, q)
+        dets = self.detector.detect(frame, q, **on_table)
         timings["detect"] = time.perf_counter() - t
         if not dets:
             best = None
@@ -105,7 +115,7 @@ class PerceptionPipeline:
             if scores is not None:
                 ranked = scores(frame, q)
                 best = ranked[0] if ranked else None
-            hint = f" (best candidate: {best[0]}, similarity {best[1]:.2f})" if best else " (no object in view)"
+            hint = f" (best candidate: {best[0]}, score {best[1]:.2f})" if best else " (no object in view)"
             raise NoMatchError(f"no object in view matches {q!r}{hint}",
                                best_score=best[1] if best else None, best_label=best[0] if best else None)
         det = dets[0]
@@ -114,6 +124,8 @@ class PerceptionPipeline:
             if det.mask is None:
                 raise PerceptionError(f"the detector gave no mask for {det.label!r} and the pipeline has no segmenter")
             mask = det.mask
+        elif getattr(self.segmenter, "uses_table", False):
+            mask = self.segmenter.segment(frame, det.box, table=table)
         else:
             mask = self.segmenter.segment(frame, det.box)
         timings["segment"] = time.perf_counter() - t
@@ -125,7 +137,10 @@ class PerceptionPipeline:
         filter and the pre-grasp; without it a palm 0.25 m to the hand's side of the base is assumed.
         ``floor_height``: the floor along up in the base frame, when the robot knows it (the table fit)."""
         timings: dict[str, float] = {}
-        dets, det, mask = self.perceive(frame, query, timings)
+        t = time.perf_counter()
+        table = fit_table(frame, self.table, floor_height)
+        timings["table"] = time.perf_counter() - t
+        dets, det, mask = self.perceive(frame, query, timings, table)
         t = time.perf_counter()
         obj = cloud_from_frame(frame, mask)
         if len(obj) < 10:
@@ -134,9 +149,6 @@ class PerceptionPipeline:
         h_support = support_height(rest.points, obj.points, frame.up_base)
         geometry = ObjectGeometry.from_points(obj.points, frame.up_base, h_support)
         timings["cloud"] = time.perf_counter() - t
-        t = time.perf_counter()
-        table = fit_table(frame, self.table, floor_height)
-        timings["table"] = time.perf_counter() - t
         t = time.perf_counter()
         ctx = GraspContext(obj.points, rest.points, frame.T_base_camera[:3, 3], frame.up_base, h_support)
         grasps = self.proposer.propose(ctx)

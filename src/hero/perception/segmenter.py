@@ -1,6 +1,8 @@
 """Box-prompted segmentation: a detection box → the object's pixel mask (paper appendix: the box prompts
 SAM-3).
 
+- :class:`BoxSegmenter`: no model, from depth: the class-agnostic proposal (``perception.proposals``) that best
+  fills the box — the default beside Grounding DINO / OWLv2.
 - :class:`SamSegmenter`: SAM through ``transformers``, from weights in a local directory; the mask with the
   best predicted IoU wins. (SAM-3, the paper's segmenter, is in ``transformers`` too, but its image
   processor needs torchvision, which this CPU-only install leaves out; see docs/decisions.md.)
@@ -8,7 +10,7 @@ SAM-3).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
@@ -16,7 +18,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hero.errors import InvalidInputError, PerceptionError
-from hero.perception.detector import _local_model_dir
+from hero.perception.detector import _local_model_dir, box_mask
+from hero.perception.proposals import Proposal, ProposalConfig, propose_objects
+from hero.perception.table import TableEstimate, TableFitConfig, fit_table
 from hero.robot.camera import RGBDFrame
 
 
@@ -26,6 +30,48 @@ class Segmenter(Protocol):
     the box holds no object."""
 
     def segment(self, frame: RGBDFrame, box: tuple[float, float, float, float]) -> NDArray[np.bool_]: ...
+
+
+@dataclass
+class BoxSegmenter:
+    """The proposal from depth that best fills the box: the most pixels inside it, as a share of the box and of the
+    proposal (their product), kept within the box grown by ``margin_px``. Proposals are kept for the last frame."""
+
+    proposals: ProposalConfig = field(default_factory=ProposalConfig)
+    table_fit: TableFitConfig = field(default_factory=TableFitConfig)
+    margin_px: int = 6
+    min_fill: float = 0.05  # below this product the box holds no proposal
+    uses_table = True
+
+    def __post_init__(self) -> None:
+        if self.margin_px < 0 or not 0.0 < self.min_fill <= 1.0:
+            raise InvalidInputError(f"margin_px must be ≥ 0 and min_fill in (0, 1], got {self.margin_px}, {self.min_fill}")
+        self._last: tuple[object, list[Proposal]] | None = None
+
+    def segment(self, frame: RGBDFrame, box: tuple[float, float, float, float],
+                table: TableEstimate | None = None) -> NDArray[np.bool_]:
+        x0, y0, x1, y1 = (float(v) for v in box)
+        if not (x1 > x0 and y1 > y0):
+            raise InvalidInputError(f"the box needs x1 > x0 and y1 > y0, got {box}")
+        if self._last is not None and self._last[0] is frame.depth:
+            props = self._last[1]
+        else:
+            props = propose_objects(frame, table if table is not None else fit_table(frame, self.table_fit),
+                                    self.proposals)
+            self._last = (frame.depth, props)
+        h, w = frame.depth.shape
+        inside = box_mask(box, w, h)
+        area = max(1, int(inside.sum()))
+        best, best_fill = None, self.min_fill
+        for p in props:
+            k = int((p.mask & inside).sum())
+            fill = (k / area) * (k / p.pixels)
+            if fill > best_fill:
+                best, best_fill = p, fill
+        if best is None:
+            raise PerceptionError(f"no object from depth fills the box {tuple(round(v) for v in box)}")
+        m = self.margin_px
+        return best.mask & box_mask((x0 - m, y0 - m, x1 + m, y1 + m), w, h)
 
 
 @dataclass

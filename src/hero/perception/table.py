@@ -27,15 +27,21 @@ class TableFitConfig:
     inlier_distance: float = 0.008  # m from the plane
     max_tilt_deg: float = 8.0  # plane normal within this of the up direction
     min_points: int = 400  # a plane needs this many inliers (at the stride) to count
+    score_sample: int = 4000  # points each hypothesis is scored on
     max_planes: int = 3
     grid: float = 0.02  # m, cell of the patch's connectivity grid
     min_height_above_floor: float = 0.15  # m: a plane this close to the lowest one is the floor, not a table
+    # m²: a table's visible top is at least this large; an object's top is smaller (the largest in the catalogue, a
+    # kettle's lid or a book's top, is below 0.01 m²) but, near the camera, carries as many points at the stride
+    min_area: float = 0.03
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.stride < 1 or self.iterations < 1 or self.min_points < 3 or not 1 <= self.max_planes <= 10:
-            raise InvalidInputError("table fit: stride, iterations ≥ 1, min_points ≥ 3, max_planes in [1, 10]")
-        for name in ("inlier_distance", "grid", "min_height_above_floor"):
+        if (self.stride < 1 or self.iterations < 1 or self.min_points < 3 or not 1 <= self.max_planes <= 10
+                or self.score_sample < 100):
+            raise InvalidInputError("table fit: stride, iterations ≥ 1, min_points ≥ 3, max_planes in [1, 10], "
+                                    "score_sample ≥ 100")
+        for name in ("inlier_distance", "grid", "min_height_above_floor", "min_area"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise InvalidInputError(f"table fit {name} must lie in (0, 1) m, got {getattr(self, name)}")
         if not 0.0 < self.max_tilt_deg < 45.0:
@@ -113,7 +119,9 @@ def horizontal_planes(points: NDArray, up: NDArray, cfg: TableFitConfig) -> list
             break
         n, a = n[ok], a[ok]
         d = np.einsum("ij,ij->i", n, a)
-        counts = (np.abs(pool @ n.T - d) < cfg.inlier_distance).sum(axis=0)
+        # hypotheses are scored on a random sample of the pool (the winner is refitted on all of it)
+        sample = pool if len(pool) <= cfg.score_sample else pool[rng.choice(len(pool), cfg.score_sample, replace=False)]
+        counts = (np.abs(sample @ n.T - d) < cfg.inlier_distance).sum(axis=0) * (len(pool) / len(sample))
         best = int(np.argmax(counts))
         if counts[best] < cfg.min_points:
             break
@@ -148,6 +156,16 @@ def largest_patch(points: NDArray, up: NDArray, cell: float) -> NDArray:
     return points[lab == biggest]
 
 
+def patch_area(points: NDArray, up: NDArray, cell: float) -> float:
+    """Area (m²) of the grid cells of ``cell`` in the plane that hold points."""
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    e1 = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    uv = np.floor(np.stack([points @ e1, points @ np.cross(up, e1)], axis=1) / cell).astype(np.int64)
+    uv -= uv.min(axis=0)
+    return len(np.unique(uv[:, 0] * (uv[:, 1].max() + 1) + uv[:, 1])) * cell * cell
+
+
 def fit_table(frame: RGBDFrame, cfg: TableFitConfig | None = None, floor_height: float | None = None) -> TableEstimate:
     """The table in ``frame`` (see the module docstring); PerceptionError when no table is in view.
 
@@ -164,9 +182,14 @@ def fit_table(frame: RGBDFrame, cfg: TableFitConfig | None = None, floor_height:
     heights = [p.height_of(up) for p in planes]
     floor_h = min(heights) if floor_height is None else min(min(heights), float(floor_height))
     floor = planes[int(np.argmin(heights))]
-    tables = [(h, p) for h, p in zip(heights, planes) if h > floor_h + cfg.min_height_above_floor]
+    tables = []
+    for h, p in zip(heights, planes):
+        if h > floor_h + cfg.min_height_above_floor:
+            patch = largest_patch(p.points, up, cfg.grid)
+            if patch_area(patch, up, cfg.grid) >= cfg.min_area:
+                tables.append((h, p, patch))
     if not tables:
         raise PerceptionError("only the floor is in view: no table surface was found in the depth image")
-    _, top = max(tables, key=lambda t: t[0])
+    _, top, patch = max(tables, key=lambda t: t[0])
     floor_plane = floor if floor is not top and floor.height_of(up) < floor_h + cfg.min_height_above_floor else None
-    return TableEstimate(top, largest_patch(top.points, up, cfg.grid), floor_plane, up)
+    return TableEstimate(top, patch, floor_plane, up)

@@ -196,6 +196,21 @@ class _Placer:
         raise InvalidInputError(f"could not place distractor {name!r} in the layout")
 
 
+def place_objects(rng: np.random.Generator, height: float, target: str, distractors: tuple[str, ...] = (),
+                  spread: float = 0.40, side_range: tuple[float, float] = SIDE_RANGE
+                  ) -> tuple[TableConfig, list[ObjectPlacement]]:
+    """A table ``height`` high 10–20 cm from the robot's toes, the target on its front within ``side_range`` of the
+    midline, and the distractors (largest first) within ``spread`` of it, all drawn from ``rng``."""
+    gap = float(rng.uniform(*ROBOT_TABLE_GAP))
+    table = TableConfig(height=height, edge_x=max(TOE_LINE + gap, HANDS_FRONT + HANDS_TABLE_GAP))
+    placer = _Placer(rng, table.edge_x, table)
+    placements = [placer.target(target, side_range)]
+    anchor = (placements[0].x, placements[0].y)
+    for d in sorted(distractors, key=lambda n: -get_object(n).footprint_radius):  # the largest first
+        placements.append(placer.near(d, anchor, spread))
+    return table, placements
+
+
 def make_setup(scene: str, seed: int = 0, target: str | None = None, table_height: float | None = None) -> GraspSetup:
     """The setup called ``scene`` (see :func:`scene_names`) with placement drawn from ``seed``.
 
@@ -233,13 +248,7 @@ def make_setup(scene: str, seed: int = 0, target: str | None = None, table_heigh
         s = next(t for t in TESTING_SCENES if t.name == scene)
         query, target, distractors, height, spread = s.query, s.target, s.distractors, s.table_height, 0.40
     height = table_height if table_height is not None else height
-    gap = float(rng.uniform(*ROBOT_TABLE_GAP))
-    table = TableConfig(height=height, edge_x=max(TOE_LINE + gap, HANDS_FRONT + HANDS_TABLE_GAP))
-    placer = _Placer(rng, table.edge_x, table)
-    placements = [placer.target(target, side_range)]
-    anchor = (placements[0].x, placements[0].y)
-    for d in sorted(distractors, key=lambda n: -get_object(n).footprint_radius):  # the largest first
-        placements.append(placer.near(d, anchor, spread))
+    table, placements = place_objects(rng, height, target, distractors, spread, side_range)
     motion = None
     if scene in MOVING_SCENES:
         distance = float(rng.uniform(*MOVING_DISTANCE))

@@ -1,0 +1,1 @@
+"""Training: the learned models HERO ships or loads, fitted on collected or rendered data."""
