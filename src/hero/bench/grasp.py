@@ -3,7 +3,9 @@
 Suites, per controller: ``objects`` — Table 1's ten objects on the 0.74 m and 0.56 m tables, 3 trials each
 with randomised placement; ``scenes`` — the ten testing scenes × 3; ``clutter`` — five cluttered layouts × 3;
 ``language`` — the red / green apple pair × 3; ``moving`` — objects slid 10–15 cm along the table during the reach
-(appendix "Moving Object Grasping") × 3. The robot runs what a real G1 has by default (the embedded perception from
+(appendix "Moving Object Grasping") × 3; ``paraphrase`` — Table 1's objects on the language suite's tables
+(``sim.language_suite``) asked for in words that are not the catalogue's, with distractors in view; ``absent`` — the
+same tables asked for something that is not on them, which must end in ``no_match`` before anything moves. The robot runs what a real G1 has by default (the embedded perception from
 pixels and depth, analytical FK and leg odometry); ``--perception oracle --odometry ground_truth`` give the
 privileged upper-bound rows. Every trial is appended to ``episodes.jsonl`` as it ends, so an interrupted run keeps
 what it recorded and a rerun with the same folder resumes.
@@ -30,23 +32,26 @@ from hero.bench.report import read_episode_records, write_json
 from hero.errors import InvalidInputError
 from hero.control.registry import TRACKERS
 from hero.sim.grasp_scenes import CLUTTER_LAYOUTS, LANGUAGE_PAIRS, MOVING_SCENES, TABLE_SETUPS, TESTING_SCENES
+from hero.sim.language_suite import ABSENT_QUERIES, PREFIX as LANGUAGE_PREFIX, language_scene, make_language_setup
 from hero.sim.objects import TABLE1_OBJECTS, get_object
 from hero.tasks.perceive import PerceptionChoice
 
-SUITES = ("objects", "scenes", "clutter", "language", "moving")
+SUITES = ("objects", "scenes", "clutter", "language", "moving", "paraphrase", "absent")
 DEFAULT_SUITES = SUITES
 CONTROLLERS = TRACKERS
 
 
 @dataclass(frozen=True)
 class GraspTrial:
-    """One trial: which suite, scene, object (Table 1 only), seed and controller."""
+    """One trial: which suite, scene, object (Table 1 only), seed and controller; ``query`` for the language suite's
+    tables (``paraphrase``, ``absent``)."""
 
     controller: str
     suite: str
     scene: str
     object: str | None
     seed: int
+    query: str | None = None
 
     @property
     def key(self) -> str:
@@ -111,6 +116,17 @@ def grasp_trials(cfg: GraspBenchConfig) -> list[GraspTrial]:
             elif suite == "moving":
                 moving = list(MOVING_SCENES)[:1] if cfg.quick else list(MOVING_SCENES)
                 out += [GraspTrial(c, suite, m, None, k) for m in moving for k in seeds]
+            elif suite in ("paraphrase", "absent"):
+                objects = TABLE1_OBJECTS[:1] if cfg.quick else TABLE1_OBJECTS
+                for i, o in enumerate(objects):
+                    lang = language_scene(LANGUAGE_PREFIX + o)
+                    for j, k in enumerate(seeds):  # trial j asks with the j-th query, in turn
+                        if suite == "paraphrase":
+                            words = lang.queries + lang.held_out
+                            q = words[j % len(words)]
+                        else:  # first the catalogue object left off the table, then things outside the catalogue
+                            q = lang.absent[0] if j == 0 else ABSENT_QUERIES[(i + j - 1) % len(ABSENT_QUERIES)]
+                        out.append(GraspTrial(c, suite, lang.name, None, k, q))
     return out
 
 
@@ -120,17 +136,21 @@ def _run_trial(trial: GraspTrial, bench: GraspBenchConfig) -> dict[str, Any]:
 
     cfg = GraspConfig(scene=trial.scene, object=trial.object, controller=trial.controller, seed=trial.seed,
                       perception=bench.perception, odometry=bench.odometry, ee=bench.ee, robot=bench.robot,
-                      models=bench.models, camera_calibration=bench.camera_calibration)
+                      models=bench.models, camera_calibration=bench.camera_calibration, query=trial.query)
     try:
-        episode = GraspEpisode(cfg)
+        setup = make_language_setup(trial.scene, trial.seed, trial.query) if trial.query is not None else None
+        episode = GraspEpisode(cfg, setup=setup)
         result, _, _, _ = episode.run()
         episode.plant.close()
         rec = result.to_dict()
+        if trial.suite == "absent":  # refused before anything moved is the success here
+            rec["grasped"] = rec["success"]
+            rec["success"] = rec["failure_reason"] == "no_match"
     except Exception as exc:  # recorded, not hidden: the report counts these as failures ("error")
         rec = {"success": False, "failure_reason": "error", "failure_detail": f"{type(exc).__name__}: {exc}",
                "timings_s": {}}
     rec.update(key=trial.key, controller=trial.controller, suite=trial.suite, scene=trial.scene,
-               object=trial.object, seed=trial.seed)
+               object=trial.object, seed=trial.seed, query=trial.query or rec.get("query"))
     return rec
 
 
@@ -260,6 +280,24 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
             f"**{_frac(summary[c]['suites'][suite]['successes'], summary[c]['suites'][suite]['trials'])}**"
             if suite in summary[c]["suites"] else "–" for c in ctrls)
         lines += [f"| **total** (paper HERO {paper[0]}/{paper[1]}) | | | {totals} |", ""]
+    for suite, title in (("paraphrase", "Language suite — Table 1's objects asked for in other words, distractors in view"),
+                         ("absent", "Language suite — asked for what is not on the table (success: refused, no_match, "
+                                    "before anything moves)")):
+        recs = [r for r in records if r["suite"] == suite]
+        if not recs:
+            continue
+        lines += [f"## {title}", "", "| scene | seed | query | " + " | ".join(f"ours {c}" for c in ctrls) + " |",
+                  "|---|---|---|" + "---|" * len(ctrls)]
+        for scene, seed, query in dict.fromkeys((r["scene"], r["seed"], r.get("query")) for r in recs):
+            cells = []
+            for c in ctrls:
+                rs = [r for r in recs if r["controller"] == c and r["scene"] == scene and r["seed"] == seed]
+                cells.append("–" if not rs else ("ok" if rs[0]["success"] else rs[0]["failure_reason"] or "grasped"))
+            lines.append(f"| {scene} | {seed} | {query!r} | " + " | ".join(cells) + " |")
+        totals = " | ".join(
+            f"**{_frac(summary[c]['suites'][suite]['successes'], summary[c]['suites'][suite]['trials'])}**"
+            if suite in summary[c]["suites"] else "–" for c in ctrls)
+        lines += [f"| **total** | | | {totals} |", ""]
     main = ctrls[0] if ctrls else "wbc"
     lines += [f"## Targets ({main})", "", "| suite | ours | target | met |", "|---|---|---|---|"]
     wbc = summary.get(main, {"suites": {}})
@@ -323,7 +361,7 @@ def _plot(path: Path, summary: dict[str, Any]) -> None:
         err = np.array([[r - st[s]["wilson95"][0], st[s]["wilson95"][1] - r] if s in st else [0, 0]
                         for s, r in zip(SUITES, rates)]).T
         ax.bar(x + i * w, rates, w, yerr=err, capsize=3, label=f"ours ({c})")
-    ax.bar(x + len(ctrls) * w, [paper[s] for s in SUITES], w, color="0.7", label="paper HERO (real G1)")
+    ax.bar(x + len(ctrls) * w, [paper.get(s, np.nan) for s in SUITES], w, color="0.7", label="paper HERO (real G1)")
     ax.set_xticks(x + w * len(ctrls) / 2, SUITES)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate")

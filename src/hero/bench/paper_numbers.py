@@ -95,7 +95,8 @@ PAPER_GRASP_MOVING = (2, 2)
 # The project's targets (success fractions) for the nominal robot with what a real G1 has (embedded perception,
 # analytical FK and leg odometry), on report seeds: beyond the paper's real-robot 90 % / 73.3 % / 80 %.
 GRASP_TARGETS: Mapping[str, float] = MappingProxyType({"objects": 0.95, "scenes": 0.85, "clutter": 0.85,
-                                                        "language": 1.0, "moving": 0.80})
+                                                        "language": 1.0, "moving": 0.80,
+                                                        "absent": 1.0})  # every absent object refused (ours)
 # ... and on the digital twin with the learned η / ξ and the calibrated camera (paper: 90 %, 73.3 %, 80 %).
 TWIN_GRASP_TARGETS: Mapping[str, float] = MappingProxyType({"objects": 0.90, "scenes": 0.80, "clutter": 0.80})
 # Perception from an image to a grasp within 0.5 s median per query on a laptop CPU.

@@ -75,10 +75,16 @@ def add_parser(sub) -> None:
     f.add_argument("--out", default=None, help="output folder (default: runs/bench_fk[_quick])")
     f.set_defaults(func=run_fk)
 
-    pe = bsub.add_parser("perception", help="embedded perception on every grasping scene: detection, grasp, time")
+    pe = bsub.add_parser("perception", help="perception on every grasping scene and the language suite: the queried "
+                                            "object, its mask, the table, refusals, time")
     pe.add_argument("--seeds", type=int, default=3, help="placements per scene (default: 3)")
-    pe.add_argument("--scenes", nargs="+", default=None, help="scenes to run (default: all)")
-    pe.add_argument("--seed", type=int, default=0, help="first placement seed")
+    pe.add_argument("--scenes", nargs="+", default=None,
+                    help="scenes to run (default: every grasping scene and the language suite's lang_* tables)")
+    pe.add_argument("--seed", type=int, default=0,
+                    help="first placement seed (default 0; seeds 0-11 tuned the design, report on --seed 100)")
+    pe.add_argument("--perception", choices=("embedded", "oracle"), default="embedded",
+                    help="embedded (default): from pixels and depth; oracle: the simulator's segmentation and object "
+                         "names (privileged, an upper bound)")
     pe.add_argument("--probe", action="store_true", help="also try each palm target with a floating Dex-3 hand")
     pe.add_argument("--out", default="runs/bench_perception")
     pe.set_defaults(func=run_perception)
@@ -199,7 +205,8 @@ def run_fk(args: argparse.Namespace) -> int:
 def run_perception(args: argparse.Namespace) -> int:
     from hero.bench.perception import PerceptionBenchConfig, run_perception_bench
 
-    cfg = PerceptionBenchConfig(scenes=tuple(args.scenes or ()), seeds=args.seeds, seed=args.seed, probe=args.probe)
+    cfg = PerceptionBenchConfig(scenes=tuple(args.scenes or ()), seeds=args.seeds, seed=args.seed, probe=args.probe,
+                                perception=args.perception)
     out = Path(args.out)
     run_perception_bench(cfg, out, command=_command())
     print((out / "report.md").read_text())

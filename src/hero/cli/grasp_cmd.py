@@ -17,7 +17,7 @@ def add_robot_options(p, controller: bool = True) -> None:
     from hero.tasks.perceive import PERCEPTIONS, SEGMENTERS
     from hero.tasks.reach import EE_ESTIMATORS, ODOMETRIES
 
-    p.add_argument("--perception", choices=PERCEPTIONS, default="oracle",
+    p.add_argument("--perception", choices=PERCEPTIONS, default="embedded",
                    help="embedded (default): objects from pixels and depth, recognised by the shipped model; "
                         "grounding-dino / owlv2: open-vocabulary detectors from --detector-model; oracle: the "
                         "simulator's segmentation and object names (an upper bound)")

@@ -26,7 +26,7 @@ def add_parser(sub) -> None:
     p.add_argument("--out", default="runs/perceive", help="output folder (default: runs/perceive)")
     from hero.tasks.perceive import PERCEPTIONS, SEGMENTERS
 
-    p.add_argument("--perception", choices=PERCEPTIONS, default="oracle",
+    p.add_argument("--perception", choices=PERCEPTIONS, default="embedded",
                    help="embedded (default): objects from pixels and depth, recognised by the shipped model; "
                         "grounding-dino / owlv2: open-vocabulary detectors from --detector-model; oracle: the "
                         "simulator's segmentation and object names (an upper bound)")

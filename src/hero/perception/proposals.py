@@ -6,7 +6,7 @@ its depth (``perception.table``). The steps:
 1. every pixel back-projected into the base frame and its height above the table plane; the pixels between
    ``min_height`` and ``max_height`` above it are candidates;
 2. neighbouring candidates are joined unless their 3-D points lie more than ``join_distance`` apart (a depth
-   discontinuity: one surface occludes another) or their colours differ by more than ``colour_step`` (a colour
+   discontinuity: one surface occludes another) or their chromaticities differ by more than ``colour_step`` (a
    discontinuity: a part or a different object); the joined pixels form regions;
 3. regions are merged back into objects: a region that does not reach down to the table (a lid, a label, a handle)
    joins the region it continues in depth, and regions whose footprints on the table overlap are one object (a
@@ -28,7 +28,6 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError
 
 from hero.errors import InvalidInputError
-from hero.perception.pointcloud import backproject
 from hero.perception.table import TableEstimate
 from hero.robot.camera import RGBDFrame
 
@@ -40,7 +39,11 @@ class ProposalConfig:
     # m between the 3-D points of neighbouring pixels. Pixels lie 1–3 mm apart on a surface 0.5–1 m away (up to
     # ~8 mm at a grazing silhouette); the grasp scenes keep 3 cm between objects' footprints
     join_distance: float = 0.012
-    colour_step: float = 60.0  # RGB distance (0–441) between neighbouring pixels that cuts a region
+    # chromaticity distance (r, g, b) / (r + g + b) that cuts a region, between two neighbours or across a blended
+    # pixel between them; chromaticity leaves out shading, so the faces of one box stay together. A shaded face
+    # of one colour spans up to ~0.1; red against orange is 0.25, a dark red face against a navy one 0.5
+    colour_step: float = 0.15
+    chroma_offset: float = 10.0  # added to each channel: dark pixels' chromaticity is mostly noise
     support_gap: float = 0.03  # m: a region whose lowest point is this near the plane stands on the table
     # m: two regions that meet without a depth step are two touching objects only when both reach this near the
     # plane (a broccoli's stem and floret, lying on their side, reach 2–2.5 cm)
@@ -63,8 +66,9 @@ class ProposalConfig:
                      "footprint_cell", "table_margin"):
             if not 0.0 < getattr(self, name) <= 0.5:
                 raise InvalidInputError(f"proposal {name} must lie in (0, 0.5] m, got {getattr(self, name)}")
-        if not 0.0 < self.colour_step <= 442.0:
-            raise InvalidInputError(f"colour_step must lie in (0, 442], got {self.colour_step}")
+        if not 0.0 < self.colour_step <= 2.0 or not 0.0 <= self.chroma_offset <= 255.0:
+            raise InvalidInputError(f"colour_step must lie in (0, 2] and chroma_offset in [0, 255], got "
+                                    f"{self.colour_step}, {self.chroma_offset}")
         for name in ("footprint_overlap", "max_outside"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise InvalidInputError(f"proposal {name} must lie in [0, 1], got {getattr(self, name)}")
@@ -131,20 +135,35 @@ def propose_objects(frame: RGBDFrame, table: TableEstimate, cfg: ProposalConfig 
     cfg = cfg or ProposalConfig()
     up = table.top.normal
     T = frame.T_base_camera
-    P = backproject(frame.depth, frame.intrinsics) @ T[:3, :3].T + T[:3, 3]
-    h = P @ up - table.top.offset
+    K = frame.intrinsics
+    depth = np.asarray(frame.depth, np.float64)
+    # the height above the plane of every pixel's point, d · (up · R ray) + up · t − offset
+    a = T[:3, :3].T @ up
+    u = (np.arange(K.width) - K.cx) / K.fx
+    v = (np.arange(K.height) - K.cy) / K.fy
     with np.errstate(invalid="ignore"):
-        cand = (h > cfg.min_height) & (h < cfg.max_height)
+        h_full = depth * (a[0] * u[None, :] + a[1] * v[:, None] + a[2]) + (up @ T[:3, 3] - table.top.offset)
+        cand_full = np.isfinite(depth) & (depth > 0) & (h_full > cfg.min_height) & (h_full < cfg.max_height)
+    if cand_full.sum() < cfg.min_pixels:
+        return []
+    # the rest works in the window that holds the candidates (and a margin of 2 px for their neighbours)
+    rows, cols = np.flatnonzero(cand_full.any(axis=1)), np.flatnonzero(cand_full.any(axis=0))
+    r0, r1 = max(0, rows[0] - 2), min(K.height, rows[-1] + 3)
+    c0, c1 = max(0, cols[0] - 2), min(K.width, cols[-1] + 3)
+    win = (slice(r0, r1), slice(c0, c1))
+    cand, h, d_win = cand_full[win], h_full[win], depth[win]
+    with np.errstate(invalid="ignore"):
+        p_cam = np.stack([u[None, c0:c1] * d_win, v[r0:r1, None] * d_win, d_win], axis=-1)
+    P = p_cam @ T[:3, :3].T + T[:3, 3]
     e1, e2 = _plane_axes(up)
     scene = _Scene(P, h, e1, e2)
     H, W = cand.shape
     index = np.full(H * W, -1, dtype=np.int64)
     flat = np.flatnonzero(cand)
-    if len(flat) < cfg.min_pixels:
-        return []
     index[flat] = np.arange(len(flat))
     index = index.reshape(H, W)
-    rgb = frame.rgb.astype(np.float32)
+    rgb = frame.rgb[win].astype(np.float32) + cfg.chroma_offset
+    chroma = rgb / rgb.sum(axis=2, keepdims=True)
 
     # neighbouring candidate pairs: joined, cut by colour only, or cut by depth
     pairs, kinds, nearer = [], [], []
@@ -153,11 +172,11 @@ def propose_objects(frame: RGBDFrame, table: TableEstimate, cfg: ProposalConfig 
         r, c = np.nonzero(both)
         pa, pb = P[r, c], P[r + dy, c + dx]
         gap = np.linalg.norm(pa - pb, axis=1)
-        step = np.linalg.norm(rgb[r, c] - rgb[r + dy, c + dx], axis=1)
+        step = _colour_step(chroma, r, c, dy, dx)
         kind = np.where(gap > cfg.join_distance, 2, np.where(step > cfg.colour_step, 1, 0))
         pairs.append(np.stack([index[r, c], index[r + dy, c + dx]], axis=1))
         kinds.append(kind)
-        za, zb = frame.depth[r, c], frame.depth[r + dy, c + dx]
+        za, zb = d_win[r, c], d_win[r + dy, c + dx]
         nearer.append(np.where(zb < za - cfg.occlusion_step, 1, np.where(za < zb - cfg.occlusion_step, -1, 0)))
     pairs, kinds, nearer = np.concatenate(pairs), np.concatenate(kinds), np.concatenate(nearer)
     n = len(flat)
@@ -175,17 +194,24 @@ def propose_objects(frame: RGBDFrame, table: TableEstimate, cfg: ProposalConfig 
     hidden[region[pairs[far_a, 0]]] = True
     hidden[region[pairs[far_b, 1]]] = True
     # also where the neighbour nearer the camera is no candidate (the robot's arm, a depth edge to the table's front)
-    hidden |= _hidden_by_non_candidates(frame, cand, index, region, n_regions, cfg)
+    hidden |= _hidden_by_non_candidates(d_win, cand, index, region, n_regions, cfg)
 
     ra, rb = region[pairs[:, 0]], region[pairs[:, 1]]
     cross = ra != rb
     # rule 1: a region that does not reach the table joins the region it continues in depth (colour cut only)
+    # (each such region to the one neighbour it shares the longest outline with, so that a region between two
+    # touching objects joins one of them, not both)
     uf = _UnionFind(n_regions)
     cont = cross & (kinds == 1)
     on_table = base <= cfg.touch_gap
-    for a, b in np.unique(np.stack([ra[cont], rb[cont]], axis=1), axis=0):
-        if not (on_table[a] and on_table[b]):
-            uf.union(int(a), int(b))
+    edges, length = np.unique(np.stack([np.r_[ra[cont], rb[cont]], np.r_[rb[cont], ra[cont]]], axis=1), axis=0,
+                              return_counts=True)
+    best: dict[int, tuple[int, int]] = {}
+    for (a, b), k in zip(edges, length):
+        if not on_table[a] and k > best.get(int(a), (0, -1))[0]:
+            best[int(a)] = (int(k), int(b))
+    for a, (_, b) in best.items():
+        uf.union(a, b)
     group = uf.labels()[region]
     # rule 2: groups whose footprints overlap are one object (repeated: a merged footprint may cover a third)
     for _ in range(3):
@@ -214,25 +240,34 @@ def propose_objects(frame: RGBDFrame, table: TableEstimate, cfg: ProposalConfig 
         uv = np.stack([pts @ e1, pts @ e2], axis=1)
         if hull is not None and _outside_share(uv, hull, cfg.table_margin) > cfg.max_outside:
             continue  # reaches in from beyond the table (the robot's arm) or stands off it
-        mask = np.zeros(H * W, bool)
-        mask[pix] = True
-        mask = mask.reshape(H, W)
-        rows, cols = pix // W, pix % W
+        rows, cols = pix // W + r0, pix % W + c0
+        mask = np.zeros(cand_full.shape, bool)
+        mask[rows, cols] = True
         box = (float(cols.min()), float(rows.min()), float(cols.max() + 1), float(rows.max() + 1))
         centred = uv - uv.mean(axis=0)
         ev = np.linalg.eigh(centred.T @ centred)[1]
         proj = centred @ ev
         span = np.ptp(proj, axis=0)
         out.append(Proposal(mask, box, pts, float(h.reshape(-1)[pix].max()), g_base,
-                            (float(span.max()), float(span.min())), float(np.median(frame.depth.reshape(-1)[pix])),
+                            (float(span.max()), float(span.min())), float(np.median(d_win.reshape(-1)[pix])),
                             g_hidden))
     return sorted(out, key=lambda p: -p.pixels)
 
 
-def _hidden_by_non_candidates(frame: RGBDFrame, cand, index, region, n_regions: int, cfg: ProposalConfig):
+def _colour_step(chroma, r, c, dy, dx):
+    """The chromaticity step between (r, c) and (r + dy, c + dx), or across either as a blended pixel: the larger of
+    the neighbours' distance and that of the pixels one further out on each side."""
+    H, W = chroma.shape[:2]
+    a, b = chroma[r, c], chroma[r + dy, c + dx]
+    before = chroma[np.maximum(r - dy, 0), np.maximum(c - dx, 0)]
+    after = chroma[np.minimum(r + 2 * dy, H - 1), np.minimum(c + 2 * dx, W - 1)]
+    return np.maximum(np.linalg.norm(a - b, axis=1), np.maximum(np.linalg.norm(before - b, axis=1),
+                                                                np.linalg.norm(a - after, axis=1)))
+
+
+def _hidden_by_non_candidates(d, cand, index, region, n_regions: int, cfg: ProposalConfig):
     """Regions with a neighbouring pixel that is no candidate and lies nearer the camera by ``occlusion_step``."""
     H, W = cand.shape
-    d = frame.depth
     hidden = np.zeros(n_regions, bool)
     for dy, dx in ((0, 1), (1, 0), (0, -1), (-1, 0)):
         a = cand[max(0, -dy): H - max(0, dy), max(0, -dx): W - max(0, dx)]
@@ -269,7 +304,8 @@ def _cell_keys(cells: NDArray[np.int64]) -> set[int]:
 
 
 def _merge_overlapping_footprints(scene: _Scene, flat, group, cross_pairs, cfg: ProposalConfig):
-    """Adjacent groups whose footprints overlap by ``footprint_overlap`` of the smaller one become one group."""
+    """Adjacent groups whose footprints overlap by ``footprint_overlap`` of the smaller one become one group: the
+    smaller joins the neighbour it overlaps most (a sliver between two touching objects joins one of them)."""
     ga, gb = group[cross_pairs[:, 0]], group[cross_pairs[:, 1]]
     keep = ga != gb
     if not keep.any():
@@ -277,11 +313,16 @@ def _merge_overlapping_footprints(scene: _Scene, flat, group, cross_pairs, cfg: 
     adjacent = np.unique(np.sort(np.stack([ga[keep], gb[keep]], axis=1), axis=1), axis=0)
     feet = {g: _cell_keys(c) for g, c in _footprints(scene, flat, group, cfg).items()}
     ids = np.array(sorted(feet))
-    uf = _UnionFind(len(ids))
+    best: dict[int, tuple[float, int]] = {}
     for a, b in adjacent:
         fa, fb = feet[int(a)], feet[int(b)]
-        if len(fa & fb) >= cfg.footprint_overlap * min(len(fa), len(fb)):
-            uf.union(int(np.searchsorted(ids, a)), int(np.searchsorted(ids, b)))
+        small, big = (int(a), int(b)) if len(fa) <= len(fb) else (int(b), int(a))
+        share = len(fa & fb) / min(len(fa), len(fb))
+        if share >= cfg.footprint_overlap and share > best.get(small, (0.0, -1))[0]:
+            best[small] = (share, big)
+    uf = _UnionFind(len(ids))
+    for small, (_, big) in best.items():
+        uf.union(int(np.searchsorted(ids, small)), int(np.searchsorted(ids, big)))
     return ids[uf.labels()[np.searchsorted(ids, group)]]
 
 
@@ -323,7 +364,8 @@ def _attach_close(scene: _Scene, flat, group, cross_pairs, gaps, heights, cfg: P
 
 
 def _table_hull(table: TableEstimate, e1, e2) -> ConvexHull | None:
-    uv = np.stack([table.patch @ e1, table.patch @ e2], axis=1)
+    patch = table.patch[:: max(1, len(table.patch) // 4000)]  # the hull of a few thousand is the same hull
+    uv = np.stack([patch @ e1, patch @ e2], axis=1)
     try:
         return ConvexHull(uv)
     except (QhullError, ValueError):

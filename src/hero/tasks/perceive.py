@@ -21,7 +21,7 @@ SEGMENTERS = ("default", "sam")
 
 @dataclass(frozen=True)
 class PerceptionChoice:
-    perception: str = "oracle"
+    perception: str = "embedded"
     detector_model: str | None = None  # local weights folder of Grounding DINO / OWLv2 (save_pretrained output)
     segmenter: str = "default"  # "default": the chain's own masks; "sam": SAM from segmenter_model
     segmenter_model: str | None = None
