@@ -1,15 +1,20 @@
-"""Head camera: D435i intrinsics, the G1 head mount, metric depth, segmentation, extrinsic as a parameter."""
+"""Head camera: D435i intrinsics, the G1 head mount, metric depth, segmentation, the simulated mount as a parameter."""
 
 import numpy as np
 import pytest
-from _perception_scene import rendered, to_world
+from _perception_scene import placed, to_world
 
 from hero.errors import InvalidInputError
 from hero.geometry import make_pose
+from hero.perception.oracle import SceneLabels
 from hero.perception.pointcloud import cloud_from_frame
-from hero.perception.sim_labels import SceneLabels
-from hero.sim.camera import CameraIntrinsics, HeadCamera, HeadCameraConfig, d435i_mount
+from hero.robot.camera import CameraIntrinsics, d435i_mount
+from hero.sim.camera import HeadCamera, HeadCameraConfig
 from hero.sim.objects import body_name
+
+CAN = (("coke_can", 0.48, 0.10, 0.0),)
+CANS = (("coke_can", 0.45, 0.10, 0.0), ("black_can", 0.50, -0.05, 0.0), ("chip_can", 0.62, 0.15, 0.0),
+        ("water_bottle", 0.60, -0.15, 0.0))
 
 
 def test_d435i_intrinsics_at_640x480():
@@ -32,10 +37,10 @@ def test_mount_sits_on_the_heads_front_looking_down_at_the_table():
 
 
 def test_rendered_depth_backprojects_to_the_table_height():
-    setup, plant, frame = rendered("standard")
+    setup, plant, frame = placed(CAN)
     assert frame.rgb.shape == (480, 640, 3) and frame.rgb.dtype == np.uint8 and frame.depth.dtype == np.float32
-    table = plant.model.geom("table_0").id
-    cloud = cloud_from_frame(frame, frame.segmentation == table)
+    table = plant.privileged.model.geom("table_0").id
+    cloud = cloud_from_frame(frame, plant.head_camera.segmentation() == table)
     p = to_world(plant, cloud.points)
     z = p[:, 2]
     top = z[p[:, 0] > setup.table.edge_x + 0.005]  # the top face (the other table pixels are its front face)
@@ -44,42 +49,39 @@ def test_rendered_depth_backprojects_to_the_table_height():
 
 
 def test_segmentation_and_projection_agree_with_the_objects_place():
-    setup, plant, frame = rendered("clutter_cans")
-    labels = SceneLabels.from_model(plant.model)
-    obj = labels.object_image(frame.segmentation)
+    setup, plant, frame = placed(CANS)
+    labels = SceneLabels.from_model(plant.privileged.model)
+    obj = labels.object_image(plant.head_camera.segmentation())
     K = frame.intrinsics.K
+    T_world_cam = plant.privileged.pelvis_pose() @ frame.T_base_camera
     for p in setup.placements:
-        top = np.array([p.x, p.y, p.z + 0.5 * p.spec.height])  # a point inside the object
-        T_world_cam = plant.true_pelvis_pose() @ frame.T_base_camera
-        pc = np.linalg.inv(T_world_cam) @ np.append(top, 1.0)
-        u, v, w = K @ pc[:3]
+        inside = np.array([p.x, p.y, p.z + 0.5 * p.spec.height, 1.0])  # a point inside the object
+        u, v, w = K @ (np.linalg.inv(T_world_cam) @ inside)[:3]
         i = [o.name for o in labels.objects].index(p.name)
         r, c = int(round(v / w)), int(round(u / w))
-        if 0 <= r < 480 and 0 <= c < 640 and (obj == i).any():
-            window = obj[max(0, r - 3) : r + 4, max(0, c - 3) : c + 4]
-            assert (window == i).any() or not np.isin(window, range(len(labels.objects))).all(), p.name
+        assert 0 <= r < 480 and 0 <= c < 640 and (obj[max(0, r - 3): r + 4, max(0, c - 3): c + 4] == i).any(), p.name
 
 
-def test_extrinsic_is_a_parameter():
-    setup, plant, frame = rendered("standard")
-    shifted = d435i_mount() @ make_pose(None, [0.0, 0.0, -0.05])  # 5 cm back along the optical axis
-    with HeadCamera(plant.model) as cam:
-        cam.set_mount(shifted)
-        f2 = cam.capture(plant.data)
+def test_the_simulated_mount_is_a_parameter():
+    setup, plant, frame = placed((("coke_can", 0.47, -0.05, 0.0),))
+    cam = plant.head_camera
+    can = np.nonzero(plant.privileged.model.geom_bodyid == plant.privileged.model.body(body_name("coke_can")).id)[0]
+    seen = np.isin(cam.segmentation(), can).sum()
+    T0 = cam.T_base_camera()
+    cam.set_mount(d435i_mount() @ make_pose(None, [0.0, 0.0, -0.05]))  # 5 cm back along the optical axis
+    try:
+        image = cam.capture()
+        assert np.allclose((np.linalg.inv(T0) @ cam.T_base_camera())[:3, 3], [0, 0, -0.05], atol=1e-6)
+        assert 0 < np.isin(cam.segmentation(), can).sum() < seen  # farther away, smaller in the image
+        assert not np.array_equal(image.depth, frame.depth)
+    finally:
         cam.set_mount(d435i_mount())
-    delta = np.linalg.inv(frame.T_base_camera) @ f2.T_base_camera
-    assert np.allclose(delta[:3, 3], [0, 0, -0.05], atol=1e-6)
-    can = plant.model.body(body_name("coke_can")).id
-    px = np.isin(frame.segmentation, np.nonzero(plant.model.geom_bodyid == can)[0])
-    px2 = np.isin(f2.segmentation, np.nonzero(plant.model.geom_bodyid == can)[0])
-    assert 0 < px2.sum() < px.sum()  # farther away, smaller in the image
-    override = make_pose(None, [1.0, 2.0, 3.0])
-    with HeadCamera(plant.model) as cam:
-        assert np.allclose(cam.capture(plant.data, T_base_camera=override).T_base_camera, override)
+        cam.capture()
 
 
 def test_scene_without_the_camera_is_refused():
     from hero.sim.plant import Plant
 
+    plant = Plant()
     with pytest.raises(InvalidInputError, match="HeadCameraMount"):
-        HeadCamera(Plant().model)
+        HeadCamera(plant.privileged.model, plant.privileged.data)

@@ -7,7 +7,7 @@ import types
 import mujoco
 import numpy as np
 import pytest
-from _perception_scene import rendered, to_world
+from _perception_scene import placed, to_world, truth
 
 from hero.errors import HeroError, InvalidInputError, PerceptionError
 from hero.perception.grasp_proposer import (
@@ -15,16 +15,27 @@ from hero.perception.grasp_proposer import (
     fit_rectangle,
 )
 from hero.perception.pointcloud import cloud_from_frame, support_height
-from hero.perception.sim_labels import SceneLabels
 from hero.robot import g1
 from hero.robot.g1 import Hand
 from hero.robot.model import RobotModel
 
 
-def _context(scene, name, target=None, seed=0):
-    setup, plant, frame = rendered(scene, seed, target)
-    labels = SceneLabels.from_model(plant.model)
-    mask = labels.object_image(frame.segmentation) == [o.name for o in labels.objects].index(name)
+# where each object stands (x, y, yaw in the heading frame; the table's near edge 0.33 m ahead)
+CAN = ("coke_can", 0.447, -0.098, -0.54)
+BOOK = ("purple_book", 0.44, -0.14, 0.43)
+OLIVE_OIL = ("olive_oil_bottle", 0.412, 0.214, 1.71)
+CHIPS = ("chip_can", 0.474, 0.079, 1.66)
+CUBE = ("orange_cube", 0.437, 0.093, -2.04)
+# a standing game cartridge on the short table, its long axis pointing at the camera (bearing 29°): its 3.3 cm edge
+# faces the camera and its broad faces are barely seen
+CARTRIDGE_EDGE_ON = ("game_cartridge", 0.413, 0.196, 0.50)
+# ... and on the standard table with its broad face turned to the camera
+CARTRIDGE_BROADSIDE = ("game_cartridge", 0.464, 0.208, -1.45)
+
+
+def _context(obj, table_height=0.74):
+    setup, plant, frame = placed((obj,), table_height)
+    mask = truth(plant)[obj[0]]
     obj, rest = cloud_from_frame(frame, mask), cloud_from_frame(frame, ~mask, stride=2)
     h = support_height(rest.points, obj.points, frame.up_base)
     return setup, plant, GraspContext(obj.points, rest.points, frame.T_base_camera[:3, 3], frame.up_base, h)
@@ -32,7 +43,7 @@ def _context(scene, name, target=None, seed=0):
 
 @pytest.fixture(scope="module")
 def can_grasps():
-    setup, plant, ctx = _context("standard", "coke_can")
+    setup, plant, ctx = _context(CAN)
     proposer = AntipodalGraspProposer()
     assert isinstance(proposer, GraspProposer)
     return setup, plant, ctx, proposer, proposer.propose(ctx)
@@ -51,7 +62,7 @@ def test_grasps_on_a_rendered_can_are_antipodal_and_as_wide_as_the_can(can_grasp
             radial = contact[:2] - [can.x, can.y]
             assert np.linalg.norm(radial) == pytest.approx(0.03, abs=0.008)  # on the can's surface (r = 3 cm)
             if 0.01 < contact[2] - can.z < 0.11:  # on the side wall: the true normal is radial
-                axis_w = plant.true_pelvis_pose()[:3, :3] @ (s * g.closing_axis)
+                axis_w = plant.privileged.pelvis_pose()[:3, :3] @ (s * g.closing_axis)
                 ang = np.degrees(np.arccos(np.clip(axis_w[:2] @ radial / np.linalg.norm(axis_w[:2]) / np.linalg.norm(radial), -1, 1)))
                 assert ang <= cone + 10.0
     widths = np.array([g.width for g in side])
@@ -72,7 +83,7 @@ def test_no_gripper_reaches_into_the_table(can_grasps):
 
 
 def test_a_thin_upright_book_gets_grasps_across_its_thickness():
-    setup, plant, ctx = _context("building_den", "purple_book")
+    setup, plant, ctx = _context(BOOK)
     grasps = AntipodalGraspProposer().propose(ctx)
     assert grasps and min(g.width for g in grasps) < 0.03  # 2.4 cm thick, seen from one side only
 
@@ -80,7 +91,7 @@ def test_a_thin_upright_book_gets_grasps_across_its_thickness():
 def test_points_where_the_fingers_would_go_block_those_grasps(can_grasps):
     setup, plant, ctx, proposer, grasps = can_grasps
     can = setup.placement("coke_can")
-    T_base_world = np.linalg.inv(plant.true_pelvis_pose())
+    T_base_world = np.linalg.inv(plant.privileged.pelvis_pose())
     ang, z = np.meshgrid(np.linspace(0, 2 * np.pi, 90), np.linspace(0.005, 0.10, 20))
     # a sleeve 4 cm from the can's axis, up to 10 cm: where the fingers of every side grasp would close
     sleeve = np.c_[can.x + 0.04 * np.cos(ang.ravel()), can.y + 0.04 * np.sin(ang.ravel()), can.z + z.ravel(), np.ones(ang.size)]
@@ -104,7 +115,7 @@ def test_fit_circle_recovers_an_arc_and_rejects_a_filled_disc():
 
 
 def test_round_completion_gives_a_wide_bottle_body_grasps_from_either_side():
-    setup, plant, ctx = _context("standard", "olive_oil_bottle", target="olive_oil_bottle")
+    setup, plant, ctx = _context(OLIVE_OIL)
 
     def body_grasps(cfg):  # horizontal, across the 9.5 cm body (4–18 cm up), approaching from +y / −y
         out = {1: 0, -1: 0}
@@ -121,7 +132,7 @@ def test_round_completion_gives_a_wide_bottle_body_grasps_from_either_side():
 
 
 def test_round_grasps_prefer_the_middle_of_a_tall_can():
-    setup, plant, ctx = _context("standard", "chip_can", target="chip_can")  # 23 cm tall, 7.9 cm across
+    setup, plant, ctx = _context(CHIPS)  # 23 cm tall, 7.9 cm across
 
     def best_height(cfg):  # of the best-scoring round (diameter-wide) grasp
         p = AntipodalGraspProposer(cfg)
@@ -148,13 +159,13 @@ def test_fit_rectangle_finds_a_turned_box_top_and_a_disc_fills_less():
 
 
 def test_box_completion_grasps_an_edge_on_cartridge_across_its_thickness():
-    """Short table, seed 1: the standing cartridge's 3.3 cm edge faces the camera and its broad faces are
-    barely seen, so the prism completion pairs only across its 10.5 cm width (no grasp fits the jaw). The
-    box fitted to its top gives pairs across the thickness, closing near the end the jaw comes from."""
-    setup, plant, ctx = _context("short", "game_cartridge", target="game_cartridge", seed=1)
+    """The standing cartridge's 3.3 cm edge faces the camera and its broad faces are barely seen, so the prism
+    completion pairs only across its 10.5 cm width (no grasp fits the jaw). The box fitted to its top gives pairs
+    across the thickness, closing near the end the jaw comes from."""
+    setup, plant, ctx = _context(CARTRIDGE_EDGE_ON, 0.56)
     cart = setup.placement("game_cartridge")
     thickness_axis = np.array([-np.sin(cart.yaw), np.cos(cart.yaw), 0.0])  # the object's y (3.3 cm) in the world
-    T_world_base = plant.true_pelvis_pose()
+    T_world_base = plant.privileged.pelvis_pose()
 
     def across_thickness(cfg):
         out = []
@@ -175,12 +186,12 @@ def test_box_completion_grasps_an_edge_on_cartridge_across_its_thickness():
 
 
 def test_no_grasp_spans_a_box_side_wider_than_the_jaw():
-    """Standard table, seed 4: the cartridge's broad face is turned to the camera, and the prism completion
-    paired it across its 10.5 cm width at 10 cm, just inside the jaw's limit (the fingers pushed it over).
-    The box fitted to its top is 10.5 cm along that side, which the jaw cannot span: no grasp is kept there."""
-    setup, plant, ctx = _context("standard", "game_cartridge", target="game_cartridge", seed=4)
+    """The cartridge's broad face is turned to the camera, and the prism completion paired it across its 10.5 cm
+    width at 10 cm, just inside the jaw's limit (the fingers pushed it over). The box fitted to its top is 10.5 cm
+    along that side, which the jaw cannot span: no grasp is kept there."""
+    setup, plant, ctx = _context(CARTRIDGE_BROADSIDE)
     cart = setup.placement("game_cartridge")
-    T_world_base = plant.true_pelvis_pose()
+    T_world_base = plant.privileged.pelvis_pose()
     length_axis = np.array([np.cos(cart.yaw), np.sin(cart.yaw), 0.0])  # the object's x (10.5 cm) in the world
 
     def across_width(cfg):
@@ -194,7 +205,7 @@ def test_no_grasp_spans_a_box_side_wider_than_the_jaw():
 def test_no_top_down_grasp_puts_the_palm_inside_a_tall_box():
     """The box's inside gives no depth points; the wrist's approach corridor stops a top-down grasp low on
     the 16.5 cm cartridge, whose palm would be inside it."""
-    setup, plant, ctx = _context("short", "game_cartridge", target="game_cartridge", seed=1)
+    setup, plant, ctx = _context(CARTRIDGE_EDGE_ON, 0.56)
     top = ctx.object_points @ ctx.up
     cfg = AntipodalConfig()
 
@@ -207,7 +218,7 @@ def test_no_top_down_grasp_puts_the_palm_inside_a_tall_box():
 
 
 def test_a_box_has_no_round_cross_section():
-    _, _, ctx = _context("standard", "orange_cube", target="orange_cube")
+    _, _, ctx = _context(CUBE)
     p = AntipodalGraspProposer()
     assert len(p._round_pairs(ctx.object_points, ctx.up, ctx.camera_position, ctx.support_height)[0]) == 0
 

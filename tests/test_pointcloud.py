@@ -2,20 +2,19 @@
 
 import numpy as np
 import pytest
-from _perception_scene import rendered, to_world
+from _perception_scene import placed, truth
 
 from hero.errors import InvalidInputError, PerceptionError
 from hero.geometry import make_pose
 from hero.perception.pointcloud import backproject, cloud_from_frame, estimate_normals, support_height, voxel_downsample
-from hero.perception.sim_labels import SceneLabels
-from hero.sim.camera import CameraIntrinsics, RGBDFrame
+from hero.robot.camera import CameraIntrinsics, RGBDFrame
 
 
 def _flat_frame(depth_value=1.0):
     k = CameraIntrinsics()
     depth = np.full((480, 640), depth_value, np.float32)
-    return RGBDFrame(np.zeros((480, 640, 3), np.uint8), depth, np.full((480, 640), -1, np.int32), k,
-                     make_pose(None, [0.1, 0.2, 0.3]), np.array([0.0, 0.0, 1.0]))
+    return RGBDFrame(np.zeros((480, 640, 3), np.uint8), depth, k, make_pose(None, [0.1, 0.2, 0.3]),
+                     np.array([0.0, 0.0, 1.0]))
 
 
 def test_backprojection_inverts_the_pinhole_model():
@@ -52,10 +51,9 @@ def test_voxel_downsample_and_plane_normals():
 
 
 def test_support_height_is_the_table_under_the_object():
-    setup, plant, frame = rendered("clutter_cans")
-    labels = SceneLabels.from_model(plant.model)
-    obj = labels.object_image(frame.segmentation) == [o.name for o in labels.objects].index("coke_can")
+    setup, plant, frame = placed((("coke_can", 0.45, 0.10, 0.0), ("black_can", 0.50, -0.05, 0.0),
+                                  ("chip_can", 0.62, 0.15, 0.0), ("water_bottle", 0.60, -0.15, 0.0)))
+    obj = truth(plant)["coke_can"]
     h = support_height(cloud_from_frame(frame, ~obj, stride=2).points, cloud_from_frame(frame, obj).points, frame.up_base)
-    table_in_base = np.linalg.inv(plant.true_pelvis_pose()) @ [0.4, 0.0, 0.74, 1.0]
-    assert h == pytest.approx(table_in_base[2], abs=0.002)
-    assert to_world(plant, np.array([0, 0, h]))[2] == pytest.approx(0.74, abs=0.002)
+    # along gravity, the table top lies 0.74 m − the pelvis height from the pelvis (the IMU's up, not the base z)
+    assert h == pytest.approx(0.74 - plant.privileged.pelvis_pose()[2, 3], abs=0.002)

@@ -38,7 +38,8 @@ def run(args: argparse.Namespace) -> int:
     meta = run_training(data, train, out, command=command)
     print(f"recogniser: {meta['data']['crops']} crops from {scenes} scenes × {views} views "
           f"(seeds {meta['data']['scene_seeds'][0]}–{meta['data']['scene_seeds'][1]}), rendered in "
-          f"{meta['render_wall_s']:.0f} s, trained {epochs} epochs in {meta['train_wall_s']:.0f} s; "
+          f"{meta['render_wall_s'] if meta['render_wall_s'] is not None else '?'} s, trained {epochs} epochs in "
+          f"{meta['train_wall_s']:.0f} s; "
           f"validation accuracy {meta['final_val_accuracy'] if meta['final_val_accuracy'] is not None else '–'}; "
           f"wrote {out}/recognizer.pt and recognizer.json")
     return 0

@@ -2,7 +2,7 @@
 to the query in words.
 
 Each class-agnostic proposal (``perception.proposals``) is cropped from the colour image with its mask and given,
-with its size on the table from depth, to :class:`Recognizer` — a convolutional network of ~0.2 M parameters shipped
+with its size on the table from depth, to :class:`Recognizer` — a convolutional network of ~0.12 M parameters shipped
 in the package (``models/recognizer.pt``, trained by ``hero train recognizer`` on rendered scenes; docs/perception.md)
 that gives a probability for each catalogue object and for "other". The query is compared in words with the
 catalogue's *descriptions* only (:class:`DescriptionMatcher`; never their query strings) and with a list of things
@@ -62,8 +62,9 @@ NOT_IN_CATALOGUE: tuple[str, ...] = (
 
 # ---------------------------------------------------------------------------------------------- the image model
 def build_network(n_classes: int = len(CLASSES), n_features: int = len(FEATURES)):
-    """The recogniser's network: five 3×3 convolutions (batch norm, ReLU; 64 → 4 px) on the masked RGB crop and its
-    mask, averaged, joined by the geometric features, then two linear layers to one logit per class."""
+    """The recogniser's network: four 3×3 convolutions (batch norm, ReLU; the first with stride 2, each followed by a
+    2×2 max-pool but the last: 64 → 32 → 16 → 8 → 4 px) on the masked RGB crop and its mask, averaged, joined by the
+    geometric features, then two linear layers to one logit per class (~0.12 M parameters, ~4 M multiply-adds)."""
     import torch
     from torch import nn
 
@@ -73,8 +74,8 @@ def build_network(n_classes: int = len(CLASSES), n_features: int = len(FEATURES)
     class RecognizerNet(nn.Module):
         def __init__(self) -> None:
             super().__init__()
-            self.image = nn.Sequential(*conv(4, 24, 2), *conv(24, 32), nn.MaxPool2d(2), *conv(32, 64), nn.MaxPool2d(2),
-                                       *conv(64, 96), nn.MaxPool2d(2), *conv(96, 128), nn.AdaptiveAvgPool2d(1),
+            self.image = nn.Sequential(*conv(4, 16, 2), nn.MaxPool2d(2), *conv(16, 32), nn.MaxPool2d(2),
+                                       *conv(32, 64), nn.MaxPool2d(2), *conv(64, 128), nn.AdaptiveAvgPool2d(1),
                                        nn.Flatten())
             self.geometry = nn.Sequential(nn.Linear(n_features, 32), nn.ReLU(inplace=True))
             self.head = nn.Sequential(nn.Linear(160, 128), nn.ReLU(inplace=True), nn.Dropout(0.2),

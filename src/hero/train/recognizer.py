@@ -76,7 +76,7 @@ class RecognizerTrainConfig:
     label_smoothing: float = 0.05
     validation_share: float = 0.1  # the last scenes
     seed: int = 0
-    threads: int = 2
+    threads: int = 1  # torch threads: on a shared 2-core machine two threads ran a batch 4× slower than one
 
     def __post_init__(self) -> None:
         if not 1 <= self.epochs <= 1000 or not 1 <= self.batch <= 4096:
@@ -338,14 +338,18 @@ def render_dataset(cfg: RecognizerDataConfig, folder: Path, progress: bool = Tru
             bar = tqdm(total=len(starts), initial=len(starts) - len(todo), desc="render", unit="shard",
                        disable=not progress)
             for s in todo:
+                t = time.perf_counter()
                 shard = render_shard(scene, range(s, min(s + SHARD_SCENES, cfg.first_seed + cfg.scenes)), cfg)
-                np.savez_compressed(folder / f"shard_{s}.npz", **shard)
+                np.savez_compressed(folder / f"shard_{s}.npz", **shard, wall_s=time.perf_counter() - t)
                 bar.update()
             bar.close()
         finally:
             scene.close()
     parts = [np.load(folder / f"shard_{s}.npz") for s in starts]
-    return {k: np.concatenate([p[k] for p in parts]) for k in ("images", "features", "labels", "scenes")}
+    data = {k: np.concatenate([p[k] for p in parts]) for k in ("images", "features", "labels", "scenes")}
+    walls = [float(p["wall_s"]) for p in parts if "wall_s" in p]
+    data["render_wall_s"] = np.array(sum(walls) if len(walls) == len(parts) else np.nan)  # NaN: not all recorded
+    return data
 
 
 # ---------------------------------------------------------------------------------------------- training
@@ -449,9 +453,8 @@ def run_training(data_cfg: RecognizerDataConfig, train_cfg: RecognizerTrainConfi
     import torch
 
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
     data = render_dataset(data_cfg, out / "data", progress)
-    t_render = time.perf_counter() - t0
+    t_render = float(data.pop("render_wall_s"))  # over the shards, however many runs rendered them
     t1 = time.perf_counter()
     ckpt, history = train_recognizer(data, train_cfg, progress)
     t_train = time.perf_counter() - t1
@@ -463,7 +466,7 @@ def run_training(data_cfg: RecognizerDataConfig, train_cfg: RecognizerTrainConfi
                                     "crops_per_class": {c: int(k) for c, k in zip(CLASSES, counts)}},
         "training": asdict(train_cfg),
         "parameters": int(sum(v.numel() for v in ckpt["state_dict"].values() if v.dtype.is_floating_point)),
-        "render_wall_s": round(t_render, 1), "train_wall_s": round(t_train, 1),
+        "render_wall_s": None if np.isnan(t_render) else round(t_render, 1), "train_wall_s": round(t_train, 1),
         "final_train_accuracy": history["train_accuracy"][-1], "final_val_accuracy": history["val_accuracy"][-1],
     }
     ckpt["meta"] = {k: v for k, v in meta.items() if isinstance(v, (str, int, float))}
