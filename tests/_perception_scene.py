@@ -26,7 +26,7 @@ def kinematics() -> Kinematics:
     return Kinematics()
 
 
-_TRUTH: "weakref.WeakKeyDictionary[Plant, dict[str, np.ndarray]]" = weakref.WeakKeyDictionary()
+_TRUTH: weakref.WeakKeyDictionary[Plant, dict[str, np.ndarray]] = weakref.WeakKeyDictionary()
 
 
 def _render(setup: GraspSetup, boxes=()):

@@ -7,7 +7,13 @@ from _perception_scene import placed, truth
 from _tiny_models import grounding_dino, owlv2
 
 from hero.errors import InvalidInputError, ModelNotFoundError
-from hero.perception.detector import Detection, Detector, GroundingDinoDetector, Owlv2Detector, check_query
+from hero.perception.detector import (
+    Detection,
+    Detector,
+    GroundingDinoDetector,
+    Owlv2Detector,
+    check_query,
+)
 from hero.perception.oracle import OracleDetector, SceneLabels
 
 CANS = (("coke_can", 0.45, 0.10, 0.0), ("black_can", 0.50, -0.05, 0.0), ("chip_can", 0.62, 0.15, 0.0),

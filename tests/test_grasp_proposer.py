@@ -11,14 +11,19 @@ from _perception_scene import placed, to_world, truth
 
 from hero.errors import HeroError, InvalidInputError, PerceptionError
 from hero.perception.grasp_proposer import (
-    AntipodalConfig, AntipodalGraspProposer, AnyGraspProposer, Grasp, GraspContext, GraspProposer, fit_circle,
+    AntipodalConfig,
+    AntipodalGraspProposer,
+    AnyGraspProposer,
+    Grasp,
+    GraspContext,
+    GraspProposer,
+    fit_circle,
     fit_rectangle,
 )
 from hero.perception.pointcloud import cloud_from_frame, support_height
 from hero.robot import g1
 from hero.robot.g1 import Hand
 from hero.robot.model import RobotModel
-
 
 # where each object stands (x, y, yaw in the heading frame; the table's near edge 0.33 m ahead)
 CAN = ("coke_can", 0.447, -0.098, -0.54)

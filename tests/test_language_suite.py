@@ -3,8 +3,15 @@
 import pytest
 
 from hero.errors import InvalidInputError
-from hero.sim.language_suite import (ABSENT_HELD_OUT, ABSENT_QUERIES, LANGUAGE_SCENES, language_scene_names,
-                                     make_language_setup, normalise, stored_strings)
+from hero.sim.language_suite import (
+    ABSENT_HELD_OUT,
+    ABSENT_QUERIES,
+    LANGUAGE_SCENES,
+    language_scene_names,
+    make_language_setup,
+    normalise,
+    stored_strings,
+)
 from hero.sim.objects import OBJECTS
 
 

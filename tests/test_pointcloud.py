@@ -6,7 +6,13 @@ from _perception_scene import placed, truth
 
 from hero.errors import InvalidInputError, PerceptionError
 from hero.geometry import make_pose
-from hero.perception.pointcloud import backproject, cloud_from_frame, estimate_normals, support_height, voxel_downsample
+from hero.perception.pointcloud import (
+    backproject,
+    cloud_from_frame,
+    estimate_normals,
+    support_height,
+    voxel_downsample,
+)
 from hero.robot.camera import CameraIntrinsics, RGBDFrame
 
 

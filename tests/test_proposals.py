@@ -15,10 +15,13 @@ from hero.perception.table import fit_table
 # behind the lid and its handle, a broccoli lying with its stem beside the floret
 PARTS = (("piranha_plant", 0.45, 0.24, 0.3), ("broccoli", 0.44, 0.0, 0.4), ("toy_dog", 0.47, -0.25, 2.0),
          ("kettle", 0.70, 0.05, 0.0))
+# and two boxes that are no objects on the table: one hangs 9 cm above it, one rests on the near edge, mostly off the
+# table (as the robot's forearm would)
+NOT_OBJECTS = (((0.62, -0.10, 0.86), (0.03, 0.03, 0.03)), ((0.29, 0.12, 0.77), (0.07, 0.03, 0.03)))
 
 
-def _proposals(objects, **kw):
-    setup, plant, frame = placed(objects, **kw)
+def _proposals(objects=PARTS, boxes=NOT_OBJECTS):
+    setup, plant, frame = placed(objects, boxes=boxes)
     table = fit_table(frame, floor_height=_floor(plant))
     return plant, frame, table, propose_objects(frame, table)
 
@@ -29,9 +32,9 @@ def _floor(plant) -> float:
 
 
 def test_each_object_of_several_parts_is_one_proposal():
-    plant, frame, _, props = _proposals(PARTS)
+    plant, frame, _, props = _proposals()
     seen = truth(plant)
-    assert len(props) == len(PARTS)
+    assert len(props) == len(PARTS)  # nothing for the floating box nor the one reaching in over the edge
     for name, *_ in PARTS:
         best = max(props, key=lambda p: iou(p.mask, seen[name]))
         assert iou(best.mask, seen[name]) >= 0.85, name
@@ -45,7 +48,7 @@ def test_each_object_of_several_parts_is_one_proposal():
 
 
 def test_proposal_geometry_is_the_objects_size_on_the_table():
-    plant, frame, table, props = _proposals(PARTS)
+    plant, frame, table, props = _proposals()
     seen = truth(plant)
     dog = max(props, key=lambda p: iou(p.mask, seen["toy_dog"]))
     assert dog.height == pytest.approx(0.21, abs=0.01)  # the toy dog stands 21 cm tall
@@ -58,7 +61,7 @@ def test_touching_objects_of_different_colours_are_split():
     # a blue tin of spam and a red game cartridge touching side to side, their front faces flush: across the contact
     # the depth runs on without a step
     objs = (("spam", 0.45, -0.01, 0.0), ("game_cartridge", 0.4625, -0.01 + 0.028 + 0.0165, 0.0))
-    plant, frame, _, props = _proposals(objs)
+    plant, frame, _, props = _proposals(objs, boxes=())
     seen = truth(plant)
     for name, *_ in objs:
         assert max(iou(p.mask, seen[name]) for p in props) >= 0.8, name
@@ -68,19 +71,11 @@ def test_touching_objects_of_different_colours_are_split():
     assert len(joined) == 1
 
 
-def test_what_floats_or_reaches_in_from_beyond_the_table_is_no_proposal():
-    boxes = (((0.52, -0.15, 0.86), (0.03, 0.03, 0.03)),  # hangs 9 cm above the table
-             ((0.29, 0.12, 0.77), (0.07, 0.03, 0.03)))  # rests on the near edge, mostly off the table (an arm)
-    plant, frame, _, props = _proposals((("red_apple", 0.48, 0.0, 0.0),), boxes=boxes)
-    seen = truth(plant)
-    assert len(props) == 1 and iou(props[0].mask, seen["red_apple"]) >= 0.85
-
-
-def test_a_bare_table_has_no_proposals_and_bad_settings_are_refused():
-    plant, frame, table, props = _proposals((("orange_cube", 0.48, 0.0, 0.0),))
-    assert len(props) == 1
+def test_without_depth_where_the_objects_were_there_are_no_proposals_and_bad_settings_are_refused():
+    plant, frame, table, props = _proposals()
     empty = frame.depth.copy()
-    empty[props[0].mask] = 0.0  # no return where the cube was
+    for p in props:
+        empty[p.mask] = 0.0  # no return where the objects were
     assert propose_objects(dataclasses.replace(frame, depth=empty), table) == []
     with pytest.raises(InvalidInputError, match="min_height"):
         ProposalConfig(min_height=0.5, max_height=0.4)
@@ -89,7 +84,7 @@ def test_a_bare_table_has_no_proposals_and_bad_settings_are_refused():
 
 
 def test_depth_holes_leave_each_object_one_proposal():
-    plant, frame, table, props = _proposals(PARTS)
+    plant, frame, table, props = _proposals()
     seen = truth(plant)
     rng = np.random.default_rng(3)
     depth = frame.depth.copy()

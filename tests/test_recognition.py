@@ -12,9 +12,19 @@ from _perception_scene import iou, kinematics, placed, truth
 from hero.errors import InvalidInputError, ModelNotFoundError, NoMatchError
 from hero.perception import recognition
 from hero.perception.proposals import propose_objects
-from hero.perception.recognition import (CLASSES, CROP_SIZE, DescriptionMatcher, EmbeddedDetector, MatchConfig,
-                                         QueryReading, Recognizer, crop_proposal, embedded_pipeline, read_meta,
-                                         shipped_weights)
+from hero.perception.recognition import (
+    CLASSES,
+    CROP_SIZE,
+    DescriptionMatcher,
+    EmbeddedDetector,
+    MatchConfig,
+    QueryReading,
+    Recognizer,
+    crop_proposal,
+    embedded_pipeline,
+    read_meta,
+    shipped_weights,
+)
 from hero.perception.table import fit_table
 from hero.sim.objects import OBJECTS
 

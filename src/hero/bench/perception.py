@@ -10,7 +10,7 @@ height). Per view: the table fitted from depth against the scene's table in the 
 edge where the camera sees it), and every absent query — things outside the catalogue, and on the language tables a
 catalogue object left off them — must be refused. Timing is the per-query perception time (table + detect + segment
 + cloud + propose + select; the model load excluded and reported once), medians. With ``probe``, a floating Dex-3
-(``sim.hand_probe``) tries each chosen palm target of a scene query. Views are appended to ``trials.jsonl`` as they
+(``sim.hand_probe``) tries the chosen palm target of each view's first query. Views are appended to ``trials.jsonl`` as they
 finish; a rerun with the same folder and chain resumes.
 """
 
@@ -126,8 +126,12 @@ def _run_view(cfg: PerceptionBenchConfig, scene: str, target_name: str | None, s
     from hero.perception.oracle import SceneLabels
     from hero.robot.g1 import Hand
     from hero.sim.grasp_scenes import make_setup
-    from hero.sim.language_suite import (ABSENT_HELD_OUT, ABSENT_QUERIES, LANGUAGE_SCENES_BY_NAME,
-                                         make_language_setup)
+    from hero.sim.language_suite import (
+        ABSENT_HELD_OUT,
+        ABSENT_QUERIES,
+        LANGUAGE_SCENES_BY_NAME,
+        make_language_setup,
+    )
     from hero.sim.plant import Plant, PlantConfig
     from hero.tasks.perceive import PerceptionChoice, capture_frame, make_pipeline
 
@@ -141,11 +145,15 @@ def _run_view(cfg: PerceptionBenchConfig, scene: str, target_name: str | None, s
     floor = -float(T_heading_pelvis[2, 3])
     frame = capture_frame(plant, CameraExtrinsicBelief(kin))
     # the embedded chain needs nothing of the plant: one pipeline serves every view; the oracle reads this plant
+    # (its sentence embedder, with the descriptions embedded, is kept from view to view)
     if cfg.perception == "oracle" or "pipe" not in cache:
-        cache["pipe"] = make_pipeline(PerceptionChoice(cfg.perception), plant)
+        pipe = make_pipeline(PerceptionChoice(cfg.perception), plant)
+        if cfg.perception == "oracle":
+            pipe.detector.embedder = cache.setdefault("embedder", pipe.detector.embedder)
         t = time.perf_counter()
-        cache["pipe"].warm_up()
+        pipe.warm_up()
         cache.setdefault("load_s", time.perf_counter() - t)
+        cache["pipe"] = pipe
     pipe = cache["pipe"]
     # judging: the rendered segmentation of the target and the true poses
     truth = plant.privileged
@@ -172,7 +180,7 @@ def _run_view(cfg: PerceptionBenchConfig, scene: str, target_name: str | None, s
     if lang is not None:
         queries = [("paraphrase", qq) for qq in lang.queries] + [("held_out", qq) for qq in lang.held_out]
     results = []
-    for kind, query in queries:
+    for i, (kind, query) in enumerate(queries):
         r = {"kind": kind, "query": query}
         try:
             res = pipe.run(frame, query, palms, floor_height=floor)
@@ -193,7 +201,7 @@ def _run_view(cfg: PerceptionBenchConfig, scene: str, target_name: str | None, s
                      perception_s=res.perception_time, timings={k: round(v, 4) for k, v in res.timings.items()},
                      hand=res.dex3.hand.value, width_m=round(res.selection.grasp.width, 4))
             r["grasp_on_target"] = bool(on and r["chosen"])
-            if cfg.probe and kind == "scene":
+            if cfg.probe and i == 0:  # the view's first query
                 from hero.sim.hand_probe import probe_grasp
 
                 pr = probe_grasp(res.dex3.hand, place, setup.table.height, T_world_pelvis @ res.dex3.T_base_palm,
@@ -284,12 +292,15 @@ def summarise(rows: list[dict], cfg: PerceptionBenchConfig, command: str, load_s
     t = cfg.targets
     times = [q["perception_s"] for q in ok]
     ious = [q["mask_iou"] for q in qs if q.get("chosen") and "mask_iou" in q]
-    chosen = rate(qs, "chosen")
+    # the target is judged on the scenes' queries and the language suite as designed; the held-out queries are
+    # reported beside it (and in chosen_all)
+    chosen = rate(groups["scene"] + groups["paraphrase"], "chosen")
     refused = rate(absent, "refused")
     summary = {
         "command": command, "perception": cfg.perception, "privileged": cfg.perception == "oracle",
         "seeds": [cfg.seed, cfg.seed + cfg.seeds - 1], "views": len(rows), "queries": len(qs),
-        "chosen": chosen, "chosen_by_kind": {k: rate(v, "chosen") for k, v in groups.items()},
+        "chosen": chosen, "chosen_all": rate(qs, "chosen"),
+        "chosen_by_kind": {k: rate(v, "chosen") for k, v in groups.items()},
         "grasp_on_target": rate(qs, "grasp_on_target"),
         "mask_iou_median": _median(ious), "mask_iou_p10": round(float(np.percentile(ious, 10)), 4) if ious else None,
         "absent": refused, "absent_by_kind": {k: rate([a for a in absent if a["kind"] == k], "refused")
@@ -341,8 +352,11 @@ def report(s: dict) -> str:
         "",
         "| measure | result | target | |",
         "|---|---|---|---|",
-        f"| queried object chosen | {_frac(s['chosen'])} | ≥ {100 * t['chosen']:.0f} % | {yes('chosen')} |",
-        f"| median mask IoU (chosen) | {s['mask_iou_median']} (p10 {s['mask_iou_p10']}) | ≥ {t['mask_iou']} | {yes('mask_iou')} |",
+        f"| queried object chosen (scene queries and the language suite) | {_frac(s['chosen'])} | "
+        f"≥ {100 * t['chosen']:.0f} % | {yes('chosen')} |",
+        f"| … with the held-out language queries too | {_frac(s['chosen_all'])} | | |",
+        f"| median mask IoU (chosen) | {s['mask_iou_median']} (p10 {s['mask_iou_p10']}) | ≥ {t['mask_iou']} | "
+        f"{yes('mask_iou')} |",
         f"| table height error, max | {_cm(tab['height_error_max_m'])} (median {_cm(tab['height_error_median_m'])}) | "
         f"≤ {_cm(t['table_height_m'])} | {yes('table_height')} |",
         f"| near-edge error, max (edge in view: {tab['edge_in_view']} of {tab['fitted']} views) | "

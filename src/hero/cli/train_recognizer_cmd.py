@@ -26,7 +26,11 @@ def add_parser(tsub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hero.train.recognizer import RecognizerDataConfig, RecognizerTrainConfig, run_training
+    from hero.train.recognizer import (
+        RecognizerDataConfig,
+        RecognizerTrainConfig,
+        run_training,
+    )
 
     scenes, views, epochs = (2, 1, 1) if args.quick else (args.scenes, args.views, args.epochs)
     data = RecognizerDataConfig(scenes=scenes, views=views, first_seed=args.first_seed)

@@ -16,8 +16,11 @@ The recogniser knows the catalogue's objects and nothing else: novel objects nee
 from __future__ import annotations
 
 import json
+import pickle
 import re
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
@@ -26,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from hero.errors import HeroError, InvalidInputError, ModelNotFoundError, PerceptionError
+from hero.errors import HeroError, InvalidInputError, ModelNotFoundError
 from hero.perception.detector import Detection, check_query
 from hero.perception.proposals import Proposal, ProposalConfig, propose_objects
 from hero.perception.table import TableEstimate, TableFitConfig, fit_table
@@ -138,7 +141,7 @@ class Recognizer:
             raise ModelNotFoundError(f"recogniser weights not found: {p} (train them with `hero train recognizer`)")
         try:
             ckpt = torch.load(p, map_location="cpu", weights_only=True)
-        except Exception as exc:  # a torch pickle that is no checkpoint of ours
+        except (RuntimeError, ValueError, EOFError, pickle.UnpicklingError) as exc:  # not a torch checkpoint
             raise InvalidInputError(f"{p} is not a recogniser checkpoint: {exc}") from None
         if tuple(ckpt.get("classes", ())) != CLASSES or tuple(ckpt.get("features", ())) != FEATURES:
             raise InvalidInputError(f"{p} was trained for other classes or inputs than this catalogue's "
@@ -157,21 +160,29 @@ class Recognizer:
 
         if len(images) == 0:
             return np.zeros((0, len(CLASSES)))
-        threads = torch.get_num_threads()
-        torch.set_num_threads(self.num_threads)
-        try:
-            with torch.inference_mode():
-                logits = self.net(torch.from_numpy(np.ascontiguousarray(images)), torch.from_numpy(features))
-                return torch.softmax(logits, dim=1).double().numpy()
-        finally:
-            torch.set_num_threads(threads)
+        with _torch_threads(self.num_threads), torch.inference_mode():
+            logits = self.net(torch.from_numpy(np.ascontiguousarray(images)), torch.from_numpy(features))
+            return torch.softmax(logits, dim=1).double().numpy()
 
     def recognise(self, rgb: NDArray[np.uint8], proposals: list[Proposal]) -> NDArray[np.float64]:
-        images = np.stack([crop_proposal(rgb, p, self.crop_size) for p in proposals]) if proposals else np.zeros(
-            (0, 4, self.crop_size, self.crop_size), np.uint8)
-        feats = np.stack([proposal_features(p) for p in proposals]) if proposals else np.zeros((0, len(FEATURES)),
-                                                                                               np.float32)
-        return self.probabilities(images, feats)
+        """Class probabilities of each proposal in the colour image ``rgb``."""
+        if not proposals:
+            return np.zeros((0, len(CLASSES)))
+        with _torch_threads(self.num_threads):  # the crops' resampling too: more threads than free cores are slower
+            images = np.stack([crop_proposal(rgb, p, self.crop_size) for p in proposals])
+        return self.probabilities(images, np.stack([proposal_features(p) for p in proposals]))
+
+
+@contextmanager
+def _torch_threads(n: int) -> Iterator[None]:
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 @lru_cache(maxsize=2)
@@ -244,7 +255,7 @@ class QueryReading:
     similarity: NDArray[np.float64]  # over OBJECTS
 
     @classmethod
-    def of(cls, matcher: "DescriptionMatcher", query: str, temperature: float) -> "QueryReading":
+    def of(cls, matcher: DescriptionMatcher, query: str, temperature: float) -> QueryReading:
         cat, others = matcher.similarities(query)
         z = np.r_[cat, others] / temperature
         w = np.exp(z - z.max())
@@ -351,5 +362,3 @@ def read_meta(path: str | Path | None = None) -> dict:
     return json.loads(p.read_text()) if p.is_file() else {}
 
 
-__all__ = ["CLASSES", "OTHER", "Candidate", "DescriptionMatcher", "EmbeddedDetector", "MatchConfig", "PerceptionError",
-           "Recognizer", "build_network", "crop_proposal", "embedded_pipeline", "proposal_features"]

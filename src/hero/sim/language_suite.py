@@ -23,7 +23,7 @@ from hero.sim.grasp_scenes import TABLE_STANDARD, GraspSetup, place_objects
 from hero.sim.objects import OBJECTS_BY_NAME, get_object
 
 PREFIX = "lang_"
-SPREAD = 0.30  # m: distractors within this of the target (between the clutter layouts' 0.26 and the scenes' 0.40)
+SPREAD = 0.40  # m: distractors within this of the target (as the testing scenes; a helicopter spans 39 cm)
 
 
 @dataclass(frozen=True)

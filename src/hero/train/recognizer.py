@@ -27,13 +27,20 @@ from numpy.typing import NDArray
 from hero.errors import InvalidInputError, PerceptionError
 from hero.geometry import make_pose, quat_from_matrix
 from hero.perception.proposals import ProposalConfig, propose_objects
-from hero.perception.recognition import (CLASSES, CROP_SIZE, FEATURES, OTHER, build_network, crop_proposal,
-                                         proposal_features)
+from hero.perception.recognition import (
+    CLASSES,
+    CROP_SIZE,
+    FEATURES,
+    OTHER,
+    build_network,
+    crop_proposal,
+    proposal_features,
+)
 from hero.perception.table import fit_table
 from hero.robot.camera import CameraIntrinsics, RGBDFrame
 from hero.sim.objects import OBJECTS, ObjectPlacement, add_object, body_name
 
-BENCHMARK_SEEDS = range(0, 1000)  # every seed a benchmark uses lies below 1000 (0–11 tuning, 100–102 reporting)
+BENCHMARK_SEEDS = range(1000)  # every seed a benchmark uses lies below 1000 (0–11 tuning, 100–102 reporting)
 SHARD_SCENES = 25  # scenes per shard of rendered crops
 _UNKNOWN_KINDS = ("box", "cylinder", "sphere", "ellipsoid", "capsule", "box", "cylinder", "ellipsoid")
 _PARK = -3.0  # m: unused objects wait this far below the floor, out of every view
@@ -324,9 +331,8 @@ def render_shard(scene: TrainingScene, seeds: range, cfg: RecognizerDataConfig,
 
 def render_dataset(cfg: RecognizerDataConfig, folder: Path, progress: bool = True) -> dict[str, NDArray]:
     """Render every shard not yet in ``folder`` (resumable) and return the whole data set."""
-    from tqdm import tqdm
-
     import torch
+    from tqdm import tqdm
 
     torch.set_num_threads(1)  # the crops' resampling: one core, the renderer has the other
     folder.mkdir(parents=True, exist_ok=True)
@@ -462,7 +468,7 @@ def run_training(data_cfg: RecognizerDataConfig, train_cfg: RecognizerTrainConfi
     meta = {
         "command": command,
         "data": asdict(data_cfg) | {"scene_seeds": [data_cfg.first_seed, data_cfg.first_seed + data_cfg.scenes - 1],
-                                    "crops": int(len(data["labels"])),
+                                    "crops": len(data["labels"]),
                                     "crops_per_class": {c: int(k) for c, k in zip(CLASSES, counts)}},
         "training": asdict(train_cfg),
         "parameters": int(sum(v.numel() for v in ckpt["state_dict"].values() if v.dtype.is_floating_point)),
