@@ -93,10 +93,14 @@ def test_what_is_not_in_view_is_refused(detector, query):
 
 
 def test_the_pipeline_grasps_the_queried_object_and_refuses_with_the_best_candidate():
+    from hero.sim.privileged import audit
+
     setup, plant, frame = placed(CLUTTER)
     pipe = embedded_pipeline()
     floor = -float(kinematics().standing_pelvis_pose(plant.read().q)[2, 3])
-    res = pipe.run(frame, "the green fruit", floor_height=floor)
+    with audit() as reads:
+        res = pipe.run(frame, "the green fruit", floor_height=floor)
+    assert reads == []  # nothing of the simulator's truth: the frame is all it sees
     assert res.detection.label == "green_apple" and iou(res.mask, truth(plant)["green_apple"]) >= 0.85
     assert {"table", "detect", "segment", "cloud", "propose", "select"} <= set(res.timings)
     with pytest.raises(NoMatchError, match="no object in view matches 'a pair of scissors'") as exc:
