@@ -44,6 +44,9 @@ def add_parser(sub) -> None:
     ref = tsub.add_parser("references", help="reach reference clips from HERO's IK and planner, for policy training")
     add_library_arguments(ref)
     ref.set_defaults(func=run_references)
+    from hero.cli import train_recognizer_cmd
+
+    train_recognizer_cmd.add_parser(tsub)
 
 
 def run_policy(args: argparse.Namespace) -> int:

@@ -1,1 +1,1 @@
-"""Training of the learned parts of HERO: the tracking policy π_t (PPO on mjlab), with its reference-clip library."""
+"""Training of HERO's learned parts: the tracking policy π_t (PPO on mjlab) with its reference clips, and the recogniser fitted on rendered views."""
