@@ -39,7 +39,11 @@ PAPER_TABLE4_FORWARD_MODEL: Mapping[str, PaperRow] = MappingProxyType({
     "Ours / Ours": _row((2.56, 1.23), (12.06, 4.38), (0.18, 0.03)),
     "MoCap / MoCap": _row((2.44, 0.86), (8.22, 3.52), (0.21, 0.05)),
 })
-# Issue 5's targets for the reach benchmark on the twin (learned estimators, full loop): mean translation error
+# The project's target for the nominal robot on the authors' reach protocol (full loop, every estimator set):
+# mean translation and rotation error of the closed loop's final window.
+NOMINAL_REACH_MAX_CM = 1.0
+NOMINAL_REACH_MAX_DEG = 5.0
+# The targets for the reach benchmark on the twin (learned estimators, full loop): mean translation error
 # within the paper's real-robot result (Table 3/4: 2.44 cm) and within 10 % of the MOCAP oracle.
 TWIN_REACH_MAX_CM = 2.44
 TWIN_REACH_ORACLE_MARGIN = 0.10
@@ -59,16 +63,16 @@ PAPER_TABLE7_WORKSPACE_M3: Mapping[str, Mapping[str, float]] = MappingProxyType(
 })
 
 # Paper Table 6 ("FK and odometry accuracy", real G1, MOCAP ground truth): mean errors of the end-effector
-# pose (cm, deg) and of the base odometry (cm, deg) per method. Issue 5's targets are the "Learned FK" row.
+# pose (cm, deg) and of the base odometry (cm, deg) per method. The twin's targets are the "Learned FK" row.
 PAPER_TABLE6_FK: Mapping[str, Mapping[str, float]] = MappingProxyType({
     "analytical": MappingProxyType({"ee_cm": 1.30, "ee_deg": 6.03, "odom_cm": 1.00, "odom_deg": 0.49}),
     "calibrated": MappingProxyType({"ee_cm": 0.58, "ee_deg": 2.83, "odom_cm": 0.51, "odom_deg": 0.51}),
     "learned_direct": MappingProxyType({"ee_cm": 4.44, "ee_deg": 7.06, "odom_cm": 0.53, "odom_deg": 0.75}),
     "learned_residual": MappingProxyType({"ee_cm": 0.50, "ee_deg": 3.18, "odom_cm": 0.52, "odom_deg": 0.46}),
 })
-# Issue 5: the learned models must also beat analytical FK by this fraction on each metric.
+# The learned models must also beat analytical FK by this fraction on each metric.
 FK_MIN_IMPROVEMENT = 0.40
-# Issue 5 / paper §3.2: inference of η and ξ within 0.2 ms per call.
+# Paper §3.2: inference of η and ξ within 0.2 ms per call.
 FK_INFERENCE_BUDGET_MS = 0.2
 
 # Paper Table 1 ("Open-vocabulary grasping success", real G1): successes out of 3 trials per object on the

@@ -22,7 +22,8 @@ from hero.bench.paper_numbers import PAPER_TABLE2_SIM
 DASH = "–"
 _HEADER = (
     "| source | method | trans. (cm) | orient. (deg) | joint (rad) | trans. p50/p80/p90 (cm) "
-    "| orient. p50/p80/p90 (deg) | S7.5 | S5 | C3 | fall | n |"
+    "| fail-free trans. (cm) / orient. (deg) | open loop hold trans. (cm) / orient. (deg) | S7.5 | S5 | C3 "
+    "| fail (closed / open) | n |"
 )
 
 
@@ -57,15 +58,27 @@ def _count(res: Mapping[str, Any]) -> str:
     return f"{text} (**{missing} missing**)" if missing > 0 else text
 
 
+def _pair(block: Mapping[str, Any] | None) -> str:
+    """``trans / orient`` means of an error block (``aggregate``'s ``fail_free`` / ``hold``)."""
+    if not block or not block.get("n"):
+        return DASH
+    return f"{_num(block['translation_cm'].get('mean'), 2)} / {_num(block['rotation_deg'].get('mean'), 2)}"
+
+
+def _fails(res: Mapping[str, Any]) -> str:
+    def one(r: Mapping[str, Any] | None) -> str:
+        return DASH if not r or not r.get("n") else f"{r['k']}/{r['n']}"
+
+    return f"{one(res.get('fall_rate'))} / {one(res.get('hold_fall_rate'))}"
+
+
 def _ours_row(name: str, res: Mapping[str, Any]) -> str:
-    fall = res.get("fall_rate")
-    fall_txt = DASH if not fall or not fall.get("n") else f"{100 * fall['rate']:.1f} % ({fall['k']}/{fall['n']})"
     cells = [
         "ours", name,
         _mean_std(res.get("translation_cm"), 2), _mean_std(res.get("rotation_deg"), 2),
-        _mean_std(res.get("joint_rad"), 3),
-        _percentiles(res.get("translation_cm"), 2), _percentiles(res.get("rotation_deg"), 1),
-        _rate(res.get("S7.5")), _rate(res.get("S5")), _rate(res.get("C3")), fall_txt, _count(res),
+        _mean_std(res.get("joint_rad"), 3), _percentiles(res.get("translation_cm"), 2),
+        _pair(res.get("fail_free")), _pair(res.get("hold")),
+        _rate(res.get("S7.5")), _rate(res.get("S5")), _rate(res.get("C3")), _fails(res), _count(res),
     ]
     return "| " + " | ".join(cells) + " |"
 
@@ -75,7 +88,8 @@ def _paper_row(name: str, row: Mapping[str, Any], label: str) -> str:
         v = row.get(key)
         return DASH if v is None else f"{v[0]:.{digits}f} ± {v[1]:.{digits}f}"
 
-    cells = [label, name, ms("translation_cm", 2), ms("rotation_deg", 2), ms("joint_rad", 2)] + [DASH] * 7
+    cells = [label, name, ms("translation_cm", 2), ms("rotation_deg", 2), ms("joint_rad", 2)]
+    cells += [DASH] * (_HEADER.count("|") - 1 - len(cells))
     return "| " + " | ".join(cells) + " |"
 
 
@@ -95,8 +109,10 @@ def reach_table_markdown(
     missing = {name: int(r.get("n_missing", 0)) for name, r in results.items() if int(r.get("n_missing", 0)) > 0}
     notes = [
         "",
-        "Errors are the active palm's window means (final window for closed-loop runs, hold window otherwise) "
-        "over episodes that did not fall; S7.5 / S5 / C3 count every episode, fails as failures.",
+        "Errors are the active palm's window means (the closed loop's final window; the hold window for an open-loop "
+        "run) over every target, and over the fail-free ones in their own column; the open-loop hold column is the "
+        "same row's run without replanning. S7.5 / S5 (open loop) and C3 (closed loop) count every target, failed "
+        "and missing ones as failures; the fail column counts failed targets of the closed and the open-loop run.",
     ]
     if missing:
         notes.append("Missed targets: " + ", ".join(f"{k}: {v}" for k, v in missing.items()) + ".")

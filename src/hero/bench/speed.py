@@ -14,7 +14,6 @@ import numpy as np
 
 from hero.bench.report import write_json
 from hero.bench.targets import ReachTarget, sample_reach_targets
-from hero.kinematics.ik import neutral_palm_rotation
 
 # issue-2 targets (speed): wbc step ≤ 2 ms, IK ≤ 5 ms, plan ≤ 20 ms (cuRobo's GPU figure, paper §3.3), RTF ≥ 10×
 TARGETS = {"control step wbc": 2.0, "ik solve": 5.0, "plan": 20.0}
@@ -43,7 +42,7 @@ class _Clock:
 
 
 def _targets(n: int) -> list[ReachTarget]:
-    return sample_reach_targets(per_height=max(2, 2 * ((n + 5) // 6)), seed=123, neutral_rotation=neutral_palm_rotation)[:n]
+    return sample_reach_targets(per_height=max(2, 2 * ((n + 5) // 6)), seed=123)[:n]
 
 
 def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:

@@ -16,7 +16,6 @@ from hero.bench.report import write_json
 from hero.bench.targets import sample_reach_targets
 from hero.errors import HeroError
 from hero.geometry import pose_error
-from hero.kinematics.ik import neutral_palm_rotation
 from hero.tasks.reach import ReachConfig, ReachEpisode
 
 SECONDS_PER_TARGET = 6.0  # s of closed loop per target before the next one starts
@@ -29,8 +28,7 @@ def run_stress(n: int, out: Path, seed: int = 0, command: str = "", controller: 
     # no table: targets of all three benchmark heights follow each other on one robot
     episode = ReachEpisode(ReachConfig(controller=controller, table_height=None, seed=seed))
     per_height = 2 * ((n + 5) // 6)
-    targets = sample_reach_targets(per_height=per_height, seed=seed, neutral_rotation=neutral_palm_rotation,
-                                   max_candidates=per_height)
+    targets = sample_reach_targets(per_height=per_height, seed=seed, max_candidates=per_height)
     order = np.random.default_rng(seed).permutation(len(targets))[:n]
     plant, loop = episode.plant, episode.loop
     truth = plant.privileged

@@ -1,10 +1,17 @@
-"""The paper's reach-benchmark targets: palm poses over tables at three heights (facts §7 "Placement").
+"""The reach benchmark's targets, drawn as the authors draw ``hero_bench_v1`` (``data_tools/reach_specs.py``
+``sample_bench_specs``) and selected as they select them (``data_tools/build_reach_bench.py`` ``select_goals``).
 
-Each target carries its own table (edge distance and height), the palm pose in the heading frame, the
-sampled roll/pitch/yaw and the base posture (squat drop, lean limit) its reference uses. Candidates
-alternate hands by goal index; an optional feasibility check (the IK) filters them, keeping the first
-``per_height / 2`` accepted per hand (facts §7: "100 candidates ... the first 30 accepted per hand are kept,
-strict level first").
+Per table height (index k in the protocol's order) one Latin hypercube of ``candidates_per_height`` rows and eight
+columns, seeded with ``seed + 7919 + k``, places every candidate: x, |y| (on the hand's side), z above the table,
+yaw, pitch, roll, the table edge's gap to the toe line and the pelvis drop, each mapped linearly onto its range.
+Goal index g uses row g; even indices are right-hand goals, odd ones left-hand. The palm point is raised until the
+hand's box clears the table top by the margin, then moved onto the table when it lies less than 3 cm past the edge
+(the table stays where it is). One generator seeded with ``seed`` then draws, candidate after candidate and height
+after height, the stance half-width and a clip seed, as the authors' sampler does (our plant keeps the default
+stance; the value is recorded). The base posture comes from :func:`hero.bench.base_posture.bench_base`.
+
+Selection keeps, per (height, hand), the first ``per_hand`` accepted candidates by goal index; with several
+acceptance levels (strictest first) the later levels only fill what the earlier left short, in goal-index order.
 """
 
 from __future__ import annotations
@@ -15,61 +22,65 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from hero.bench.base_posture import bench_base
+from hero.bench.protocol import HERO_BENCH_V1, ReachProtocol
 from hero.errors import InvalidInputError
-from hero.geometry.rotations import matrix_from_rpy
 from hero.geometry.se3 import make_pose
+from hero.kinematics.ik import target_rotation
 from hero.robot.g1 import Hand
-
-# ---- protocol constants (facts §7 "Placement", all in the heading frame, SI units)
-TOE_LINE_X = 0.12  # m, the toe line the table edge is measured from
-TABLE_EDGE_OFFSET = (0.16, 0.20)  # m, edge = toe line + U(...)
-TARGET_X = (0.30, 0.50)  # m
-MIN_PAST_EDGE = 0.03  # m, the target stays at least this far past the table edge
-TARGET_ABS_Y = (0.10, 0.35)  # m, on the active hand's side (left hand: +y)
-TARGET_HEIGHT_ABOVE_TABLE = (0.05, 0.15)  # m
-TABLE_CLEARANCE = 0.02  # m, the hand envelope clears the table top by this much
-YAW_RANGE = (np.deg2rad(-45.0), np.deg2rad(45.0))
-PITCH_RANGE = (np.deg2rad(-15.0), np.deg2rad(10.0))  # negative pitch = fingers down (facts §8)
-ROLL_RANGE = (np.deg2rad(-10.0), np.deg2rad(10.0))
-SQUAT_TABLE_BELOW = 0.60  # m, lower tables make the base squat
-SQUAT_DROP = (0.08, 0.14)  # m, base drop for low tables
-STAND_DROP = (0.0, 0.04)  # m, base drop otherwise
-SQUAT_LEAN_LIMIT = np.deg2rad(55.0)
-STAND_LEAN_LIMIT = np.deg2rad(45.0)
-LEAN_PELVIS_SHARE = 0.4  # facts §7: lean split 40 % pelvis / 60 % waist
-MAX_CANDIDATES_PER_HEIGHT = 100  # facts §7
-PAPER_TABLE_HEIGHTS = (0.50, 0.74, 0.88)  # m, h050 / h074 / h088 (facts §7, paper §4)
-TABLE_DEPTH = 0.6  # m (facts §7)
-TABLE_WIDTH = 1.4  # m (facts §7)
-
-# Our modelling choice, not from the facts: the hand is enclosed by a sphere of this radius around the
-# palm point (the Dex-3 palm is about 9 cm across, the open fingers reach ~5 cm past the palm point).
-PALM_ENVELOPE_RADIUS = 0.05  # m
 
 Acceptor = Callable[["ReachTarget"], bool]
 
 
-def identity_rotation(hand: Hand) -> np.ndarray:
-    """Neutral palm rotation used when none is given: the palm frame aligned with the heading frame."""
-    return np.eye(3)
+def stratified_lhs(count: int, dims: int, seed: int) -> np.ndarray:
+    """A Latin hypercube in [0, 1)^dims: in every column each of the ``count`` strata holds one row. Column by
+    column, a permutation of the strata and then a uniform offset inside each are drawn from one generator."""
+    if count < 1 or dims < 1:
+        raise InvalidInputError(f"a Latin hypercube needs count ≥ 1 and dims ≥ 1, got {count}, {dims}")
+    rng = np.random.default_rng(seed)
+    columns = []
+    for _ in range(dims):
+        strata = rng.permutation(count).astype(float)
+        columns.append((strata + rng.random(count)) / count)
+    return np.stack(columns, axis=1)
+
+
+def hand_box_lowest(R_heading_palm: np.ndarray, hand: Hand, protocol: ReachProtocol = HERO_BENCH_V1) -> float:
+    """How far (m, ≤ 0) the hand's box reaches below the palm point when the palm is turned by ``R_heading_palm``."""
+    (x0, x1), (y0, y1), (z0, z1) = protocol.hand_box
+    mirror = 1.0 if hand is Hand.RIGHT else -1.0  # the box is given for the right hand: the thumb side mirrors
+    corners = np.array([[x, mirror * y, z] for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)])
+    return float(min(0.0, (corners @ np.asarray(R_heading_palm, float).T)[:, 2].min()))
+
+
+def hand_for_goal(goal_index: int) -> Hand:
+    """Hands alternate by goal index: even → right, odd → left."""
+    return Hand.RIGHT if goal_index % 2 == 0 else Hand.LEFT
 
 
 @dataclass(frozen=True)
 class ReachTarget:
-    """One benchmark goal: a palm pose for one hand over its own table (heading frame, SI units)."""
+    """One benchmark goal: a palm pose for one hand over its own table, with the base posture its reach uses."""
 
-    index: int  # position in the returned benchmark list
-    candidate: int  # goal index among this height's candidates (hands alternate by it)
+    index: int  # position in the selected benchmark list
+    candidate: int  # goal index within its table height
     hand: Hand
     table_height: float  # m, table top
     table_edge_x: float  # m, near edge of the table
     T_heading_palm: np.ndarray = field(repr=False, compare=False)  # (4, 4); compared in __eq__
-    roll: float  # rad, sampled offset about x
-    pitch: float  # rad, negative = fingers down
-    yaw: float  # rad
-    base_drop: float  # m, how far the base lowers from standing height
-    lean_limit: float  # rad, the most the trunk may lean for this goal
-    level: int = 0  # index of the acceptance level that kept it (0 = strict)
+    roll: float = 0.0  # rad
+    pitch: float = 0.0  # rad, negative = fingers down
+    yaw: float = 0.0  # rad
+    base_drop: float = 0.0  # m, pelvis drop below the standing height
+    pelvis_pitch: float = 0.0  # rad, the base's forward lean of the pelvis
+    waist_pitch: float = 0.0  # rad, the base's forward bend of the waist
+    reach_prefilter_ok: bool = True  # whether the base's lean passed the authors' geometric reach check
+    x_shifted: bool = False  # the palm point was moved onto the table (3 cm past its edge)
+    clearance_raised: bool = False  # the palm point was raised so that the hand's box clears the table
+    stance_half_width: float = 0.0  # m, the authors' sampled stance (not used by our plant)
+    bank_index: int = -1  # the candidate's number in the authors' bank: height index × candidates + goal index
+    protocol: str = HERO_BENCH_V1.name
+    level: int = 0  # index of the acceptance level that kept it (0 = strictest)
 
     def __post_init__(self) -> None:
         T = np.asarray(self.T_heading_palm, dtype=float)
@@ -80,14 +91,17 @@ class ReachTarget:
         object.__setattr__(self, "T_heading_palm", T)
         if not 0.0 < self.table_height <= 1.5:
             raise InvalidInputError(f"table height must lie in (0, 1.5] m, got {self.table_height}")
-        if self.base_drop < 0 or not 0 < self.lean_limit < np.pi / 2:
-            raise InvalidInputError("base drop must be ≥ 0 and the lean limit in (0, π/2) rad")
+        if self.base_drop < 0:
+            raise InvalidInputError(f"base drop must be ≥ 0, got {self.base_drop}")
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, ReachTarget):
             return NotImplemented
         same = all(getattr(self, f) == getattr(other, f) for f in _SCALAR_FIELDS)
         return same and bool(np.array_equal(self.T_heading_palm, other.T_heading_palm))
+
+    def __hash__(self) -> int:
+        return hash(tuple(getattr(self, f) for f in _SCALAR_FIELDS))
 
     @property
     def position(self) -> np.ndarray:
@@ -104,20 +118,65 @@ class ReachTarget:
 
     @property
     def name(self) -> str:
-        return f"{self.height_tag}_{self.candidate:03d}_{self.hand.value}"
+        """The authors' file stem of this candidate, e.g. ``h050__hero_bench_v1_000001``."""
+        return f"{self.height_tag}__{self.protocol}_{self.bank_index:06d}"
 
 
 _SCALAR_FIELDS = tuple(f for f in ReachTarget.__dataclass_fields__ if f != "T_heading_palm")
 
 
+def _candidate(u: np.ndarray, goal: int, height_index: int, table: float, p: ReachProtocol) -> ReachTarget:
+    """The candidate of one Latin-hypercube row ``u`` (before the generator's stance draw)."""
+    hand = hand_for_goal(goal)
+    lerp = lambda r, v: r[0] + (r[1] - r[0]) * float(v)  # noqa: E731
+    x = lerp(p.x_range, u[0])
+    y = hand.sign * lerp(p.abs_y_range, u[1])
+    z_raw = table + lerp(p.z_above_range, u[2])
+    yaw, pitch, roll = (np.deg2rad(lerp(r, v)) for r, v in ((p.yaw_deg, u[3]), (p.pitch_deg, u[4]), (p.roll_deg, u[5])))
+    R = target_rotation(hand, roll, pitch, yaw)
+    z_min = table - hand_box_lowest(R, hand, p) + p.clearance_margin
+    z = max(z_raw, z_min)
+    edge = p.toe_x + lerp(p.edge_gap_range, u[6])
+    shifted = edge + p.min_past_edge > x
+    if shifted:  # the robot–table distance is kept; the goal moves onto the table
+        x = edge + p.min_past_edge
+    squat = table < p.squat_below
+    drop = lerp(p.squat_drop_range if squat else p.stand_drop_range, u[7])
+    position = np.array([x, y, z])
+    base = bench_base(table, drop, position, hand, p)
+    return ReachTarget(
+        index=-1, candidate=goal, hand=hand, table_height=float(table), table_edge_x=float(edge),
+        T_heading_palm=make_pose(R, position), roll=float(roll), pitch=float(pitch), yaw=float(yaw),
+        base_drop=float(drop), pelvis_pitch=base.pelvis_pitch, waist_pitch=base.waist_pitch,
+        reach_prefilter_ok=base.reach_prefilter_ok, x_shifted=bool(shifted), clearance_raised=bool(z > z_raw + 1e-12),
+        bank_index=height_index * p.candidates_per_height + goal, protocol=p.name,
+    )
+
+
+def candidate_pool(protocol: ReachProtocol = HERO_BENCH_V1) -> list[ReachTarget]:
+    """Every candidate of the protocol, height by height in the protocol's order, goal index by goal index."""
+    p = protocol
+    rng = np.random.default_rng(p.seed)
+    pool: list[ReachTarget] = []
+    for k, table in enumerate(p.table_heights):
+        lhs = stratified_lhs(p.candidates_per_height, p.lhs_dimensions, p.seed + p.lhs_seed_offset + k)
+        for goal in range(p.candidates_per_height):
+            c = _candidate(lhs[goal], goal, k, table, p)
+            half_width = float(rng.uniform(*p.stance_half_width_range))
+            rng.integers(0, 2 ** 31 - 1)  # the clip seed the authors' sampler draws next (unused here)
+            pool.append(replace(c, stance_half_width=half_width))
+    return pool
+
+
 @dataclass(frozen=True)
 class HeightSelection:
-    """What happened at one table height: how many candidates were drawn and accepted per hand."""
+    """What happened at one table height: how many candidates were examined and accepted per hand."""
 
     table_height: float
-    candidates_drawn: int
+    candidates_drawn: int  # the highest goal index examined + 1
     accepted: dict[Hand, int]
     wanted_per_hand: int
+    selected_goals: dict[Hand, tuple[int, ...]] = field(default_factory=dict)
 
     @property
     def shortfall(self) -> int:
@@ -140,43 +199,6 @@ class ReachBenchmark:
         return all(h.shortfall == 0 for h in self.heights)
 
 
-def hand_for_candidate(candidate: int) -> Hand:
-    """Hands alternate by goal index: even → right, odd → left (30 right + 30 left per height)."""
-    return Hand.RIGHT if candidate % 2 == 0 else Hand.LEFT
-
-
-def _draw_candidate(
-    rng: np.random.Generator,
-    candidate: int,
-    table_height: float,
-    neutral_rotation: Callable[[Hand], np.ndarray],
-    envelope_radius: float,
-) -> ReachTarget:
-    """One candidate, drawn in a fixed order so a seed always gives the same targets."""
-    hand = hand_for_candidate(candidate)
-    edge = TOE_LINE_X + rng.uniform(*TABLE_EDGE_OFFSET)
-    x = max(rng.uniform(*TARGET_X), edge + MIN_PAST_EDGE)
-    y = hand.sign * rng.uniform(*TARGET_ABS_Y)
-    z = table_height + rng.uniform(*TARGET_HEIGHT_ABOVE_TABLE)
-    z = max(z, table_height + envelope_radius + TABLE_CLEARANCE)  # the envelope's bottom clears the top
-    yaw = rng.uniform(*YAW_RANGE)
-    pitch = rng.uniform(*PITCH_RANGE)
-    roll = rng.uniform(*ROLL_RANGE)
-    squat = table_height < SQUAT_TABLE_BELOW
-    drop = rng.uniform(*(SQUAT_DROP if squat else STAND_DROP))
-    lean = SQUAT_LEAN_LIMIT if squat else STAND_LEAN_LIMIT
-    R0 = np.asarray(neutral_rotation(hand), dtype=float)
-    if R0.shape != (3, 3) or not np.allclose(R0.T @ R0, np.eye(3), atol=1e-6):
-        raise InvalidInputError(f"neutral_rotation({hand.value}) must return a 3×3 rotation matrix")
-    # facts §8: target rotation = Rz(yaw)·Ry(−pitch)·Rx(roll), applied (in the heading frame) to the neutral palm
-    R = matrix_from_rpy(roll, -pitch, yaw) @ R0
-    return ReachTarget(
-        index=-1, candidate=candidate, hand=hand, table_height=float(table_height), table_edge_x=float(edge),
-        T_heading_palm=make_pose(R, [x, y, z]), roll=float(roll), pitch=float(pitch), yaw=float(yaw),
-        base_drop=float(drop), lean_limit=float(lean),
-    )
-
-
 def _levels(accept: Acceptor | Sequence[Acceptor] | None) -> list[Acceptor]:
     if accept is None:
         return [lambda _t: True]
@@ -184,86 +206,64 @@ def _levels(accept: Acceptor | Sequence[Acceptor] | None) -> list[Acceptor]:
         return [accept]
     levels = list(accept)
     if not levels or not all(callable(a) for a in levels):
-        raise InvalidInputError("accept must be a callable or a non-empty sequence of callables (strict first)")
+        raise InvalidInputError("accept must be a callable or a non-empty sequence of callables (strictest first)")
     return levels
 
 
-def select_reach_benchmark(
-    table_heights: Sequence[float] = PAPER_TABLE_HEIGHTS,
-    per_height: int = 60,
-    seed: int = 0,
-    neutral_rotation: Callable[[Hand], np.ndarray] | None = None,
-    accept: Acceptor | Sequence[Acceptor] | None = None,
-    max_candidates: int = MAX_CANDIDATES_PER_HEIGHT,
-    envelope_radius: float = PALM_ENVELOPE_RADIUS,
-) -> ReachBenchmark:
-    """Draw and filter the benchmark targets; see :func:`sample_reach_targets`. Returns the selection record too.
-
-    ``accept`` may be a sequence of checks, strictest first: every candidate is tried at the strict level
-    first, and looser levels only fill the hands still short, in candidate order.
-    """
-    heights = [float(h) for h in table_heights]
-    if not heights or not all(0.0 < h <= 1.5 for h in heights):
-        raise InvalidInputError(f"table heights must be a non-empty list of values in (0, 1.5] m, got {heights}")
-    if per_height < 2 or per_height % 2:
-        raise InvalidInputError(f"per_height must be an even number ≥ 2 (half per hand), got {per_height}")
-    if max_candidates < per_height:
-        raise InvalidInputError(f"max_candidates ({max_candidates}) must be at least per_height ({per_height})")
-    if not 0.0 <= envelope_radius <= 0.2:
-        raise InvalidInputError(f"envelope radius must lie in [0, 0.2] m, got {envelope_radius}")
-    neutral = neutral_rotation or identity_rotation
+def select_reach_benchmark(protocol: ReachProtocol = HERO_BENCH_V1, accept: Acceptor | Sequence[Acceptor] | None = None,
+                           progress: Callable[[], None] | None = None) -> ReachBenchmark:
+    """Per (height, hand) the first ``protocol.per_hand`` accepted candidates by goal index (see the module
+    docstring). A check runs only on candidates the selection still needs; ``progress`` is called after each."""
     levels = _levels(accept)
-    want = per_height // 2
+    want = protocol.per_hand
+    pool = candidate_pool(protocol)
     targets: list[ReachTarget] = []
     record: list[HeightSelection] = []
-    for h in heights:
-        # one independent stream per height, keyed by the height in mm so the list order does not matter
-        rng = np.random.default_rng(np.random.SeedSequence([seed, round(h * 1000)]))
-        cands = [_draw_candidate(rng, i, h, neutral, envelope_radius) for i in range(max_candidates)]
-        chosen: dict[int, int] = {}  # candidate → level
+    for table in protocol.table_heights:
+        cands = [c for c in pool if c.table_height == table]
+        chosen: dict[int, int] = {}  # goal index → level
         count = {hand: 0 for hand in Hand}
         drawn = 0
         for level, ok in enumerate(levels):
             for c in cands:
-                if count[Hand.LEFT] >= want and count[Hand.RIGHT] >= want:
+                if all(n >= want for n in count.values()):
                     break
                 if c.candidate in chosen or count[c.hand] >= want:
                     continue
                 drawn = max(drawn, c.candidate + 1)
-                if ok(c):
+                passed = ok(c)
+                if progress is not None:
+                    progress()
+                if passed:
                     chosen[c.candidate] = level
                     count[c.hand] += 1
-        for c in cands:
-            if c.candidate in chosen:
-                targets.append(replace(c, index=len(targets), level=chosen[c.candidate]))
-        record.append(HeightSelection(table_height=h, candidates_drawn=drawn, accepted=count, wanted_per_hand=want))
+        kept = [c for c in cands if c.candidate in chosen]
+        targets += [replace(c, index=len(targets) + i, level=chosen[c.candidate]) for i, c in enumerate(kept)]
+        goals = {hand: tuple(c.candidate for c in kept if c.hand is hand) for hand in Hand}
+        record.append(HeightSelection(table_height=table, candidates_drawn=drawn, accepted=count, wanted_per_hand=want,
+                                      selected_goals=goals))
     return ReachBenchmark(targets=targets, heights=record)
 
 
-def sample_reach_targets(
-    table_heights: Sequence[float] = PAPER_TABLE_HEIGHTS,
-    per_height: int = 60,
-    seed: int = 0,
-    neutral_rotation: Callable[[Hand], np.ndarray] | None = None,
-    accept: Acceptor | Sequence[Acceptor] | None = None,
-    max_candidates: int = MAX_CANDIDATES_PER_HEIGHT,
-    envelope_radius: float = PALM_ENVELOPE_RADIUS,
-) -> list[ReachTarget]:
-    """The paper's reach targets: ``per_height`` per table height, half per hand (facts §7).
-
-    Deterministic under ``seed``. Without ``accept`` every candidate is kept, so the first ``per_height``
-    candidates form the set. Warns (UserWarning) when a height ends with fewer accepted than wanted; use
-    :func:`select_reach_benchmark` for the counts.
-    """
-    bench = select_reach_benchmark(
-        table_heights, per_height, seed, neutral_rotation, accept, max_candidates, envelope_radius
-    )
+def sample_reach_targets(per_height: int = 2 * HERO_BENCH_V1.per_hand, seed: int = HERO_BENCH_V1.seed,
+                         table_heights: Sequence[float] = HERO_BENCH_V1.table_heights,
+                         accept: Acceptor | Sequence[Acceptor] | None = None, max_candidates: int | None = None,
+                         protocol: ReachProtocol = HERO_BENCH_V1) -> list[ReachTarget]:
+    """``per_height`` targets per table height, half per hand, drawn as the protocol draws them from
+    ``max_candidates`` candidates per height (default: the protocol's, at least ``per_height``). Without ``accept``
+    every candidate is kept, so the first ``per_height`` goal indices form the set. Warns (UserWarning) when a height
+    ends short; :func:`select_reach_benchmark` gives the counts."""
+    if per_height < 2 or per_height % 2:
+        raise InvalidInputError(f"per_height must be an even number ≥ 2 (half per hand), got {per_height}")
+    n = max(per_height, protocol.candidates_per_height) if max_candidates is None else max_candidates
+    if n < per_height:
+        raise InvalidInputError(f"max_candidates ({n}) must be at least per_height ({per_height})")
+    p = replace(protocol, seed=seed, table_heights=tuple(float(h) for h in table_heights), candidates_per_height=n,
+                per_hand=per_height // 2)
+    bench = select_reach_benchmark(p, accept)
     for h in bench.heights:
         if h.shortfall:
             got = ", ".join(f"{hand.value} {k}/{h.wanted_per_hand}" for hand, k in h.accepted.items())
-            warnings.warn(
-                f"table {h.table_height:.2f} m: only {got} targets accepted from {h.candidates_drawn} candidates",
-                stacklevel=2,
-            )
+            warnings.warn(f"table {h.table_height:.2f} m: only {got} targets accepted from {h.candidates_drawn} "
+                          "candidates", stacklevel=2)
     return bench.targets
-

@@ -17,18 +17,27 @@ def add_parser(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks that reproduce the paper's tables")
     bsub = p.add_subparsers(dest="bench", required=True, parser_class=type(p))
 
-    r = bsub.add_parser("reach", help="the paper's 180-target reach benchmark (Tables 2, 3, 5; CDF figure)")
-    r.add_argument("--quick", action="store_true", help="2 targets per table height, full loop only (for CI)")
-    r.add_argument("--controllers", nargs="+", default=None, choices=["wbc", "pd", "wbc_limits"],
+    r = bsub.add_parser("reach", help="the authors' reach protocol hero_bench_v1: 180 targets (Tables 2, 3, 5; CDF)")
+    from hero.bench.protocol import HERO_BENCH_V1
+    from hero.bench.reach import ABLATIONS, TABLE_MODES
+    from hero.control.registry import TRACKERS
+
+    r.add_argument("--quick", action="store_true", help="1 target per hand and table height, full loop only (for CI)")
+    r.add_argument("--controllers", nargs="+", default=None, choices=list(TRACKERS),
                    help="trackers (default: wbc pd; wbc_limits: ours, the WBC with limit-aware ΔE steps)")
-    r.add_argument("--ablations", nargs="+", default=None, choices=["full", "no_replan", "no_goal_adjust", "paper_loop", "quiet_replan"],
+    r.add_argument("--ablations", nargs="+", default=None, choices=list(ABLATIONS),
                    help="loop ablations, run for the first controller (and on the twin the learned estimators); "
-                        "paper_loop: the paper's ΔE against the plan until the next replan; quiet_replan (ours): "
-                        "no replan while the settled palm is within δ = 1.5 cm of the goal")
-    r.add_argument("--per-height", type=int, default=None, help="targets per table height (even; paper: 60)")
-    r.add_argument("--seconds", type=finite_float, default=14.0, help="minimum horizon per episode (s)")
+                        "no_replan is the protocol's open loop, which every row's S7.5 / S5 come from; paper_loop: "
+                        "the paper's ΔE against the plan until the next replan; quiet_replan (ours): no replan while "
+                        "the settled palm is within δ = 1.5 cm of the goal")
+    r.add_argument("--per-height", type=int, default=None,
+                   help=f"targets per table height, half per hand (protocol: {2 * HERO_BENCH_V1.per_hand})")
+    r.add_argument("--tables", nargs="+", default=None, choices=list(TABLE_MODES),
+                   help="visual (default): nothing collides with the table, the authors' scorer; solid (ours): the "
+                        "plant collides with it and the planner avoids it; both: one row each")
     r.add_argument("--workers", type=int, default=2, help="worker processes (default: 2, one per core)")
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--seed", type=int, default=HERO_BENCH_V1.seed,
+                   help=f"the protocol's seed (default {HERO_BENCH_V1.seed}, the authors'; --stress: its own draw)")
     r.add_argument("--robot", default=None,
                    help="run on the digital twin (twin = twin-a | twin-b | twin-c | twin:<seed>): paper Tables 4 and 5")
     r.add_argument("--estimators", nargs="+", default=None,
@@ -124,14 +133,15 @@ def run_reach(args: argparse.Namespace) -> int:
             raise InvalidInputError(f"--stress takes 1–100000 targets, got {args.stress}")
         out = Path(args.out or "runs/bench_stress")
         return run_stress(args.stress, out, seed=args.seed, command=_command())
-    from hero.bench.reach import DEFAULT_ABLATIONS, NOMINAL_ESTIMATORS, TWIN_ESTIMATORS
+    from hero.bench.protocol import HERO_BENCH_V1
+    from hero.bench.reach import DEFAULT_ABLATIONS, DEFAULT_TABLES, NOMINAL_ESTIMATORS, TWIN_ESTIMATORS
 
     quick, twin = args.quick, args.robot is not None
     cfg = ReachBenchConfig(
-        controllers=tuple(args.controllers or (("wbc",) if twin else ("wbc", "pd"))),
+        controllers=tuple(args.controllers or (("wbc",) if twin or quick else ("wbc", "pd"))),
         ablations=tuple(args.ablations or (("full",) if quick else DEFAULT_ABLATIONS)),
-        per_height=args.per_height or (2 if quick else 60),
-        seconds=args.seconds, workers=args.workers, seed=args.seed,
+        per_height=args.per_height or (2 if quick else 2 * HERO_BENCH_V1.per_hand),
+        workers=args.workers, seed=args.seed, tables=tuple(args.tables or DEFAULT_TABLES),
         robot=args.robot, estimators=tuple(args.estimators or (TWIN_ESTIMATORS if twin else NOMINAL_ESTIMATORS)),
         models=args.models or ("runs/train" if twin else None),
         ablate_with=tuple(args.ablate_with or ()),

@@ -13,7 +13,7 @@ from hero.errors import HeroError, InvalidInputError
 from hero.estimation.ee import EndEffectorEstimator
 from hero.estimation.odometry import BaseOdometry
 from hero.geometry import compose, inverse_compose
-from hero.kinematics.ik import IkSolution, ReachIK
+from hero.kinematics.ik import BaseTarget, IkSolution, ReachIK
 from hero.planning.planner import ReferencePlanner
 from hero.planning.trajectory import ReferencePoint, ReferenceTrajectory
 from hero.robot.g1 import Hand
@@ -112,11 +112,13 @@ class HeroLoop:
         self.goal_source = goal_source
         self.events = LoopEvents()
         self.trajectory: ReferenceTrajectory | None = None
+        self.base: BaseTarget | None = None
         self.hand_closure = {Hand.LEFT: 0.0, Hand.RIGHT: 0.0}
 
     # ------------------------------------------------------------------ setup
-    def start(self, T_heading_goal: np.ndarray, hand: Hand) -> IkSolution:
-        """Solve IK for the goal from the current state, plan the first reference, reset the tracker.
+    def start(self, T_heading_goal: np.ndarray, hand: Hand, base: BaseTarget | None = None) -> IkSolution:
+        """Solve IK for the goal from the current state, plan the first reference, reset the tracker. ``base``: the
+        base posture every IK solve of this goal is pulled towards (None: the IK chooses it).
 
         Raises UnreachableTargetError (with the IK residual) or PlanningError before any motion.
         """
@@ -124,6 +126,7 @@ class HeroLoop:
         if T_heading_goal.shape != (4, 4) or not np.all(np.isfinite(T_heading_goal)):
             raise InvalidInputError("the goal must be a finite 4×4 pose")
         self.hand = hand
+        self.base = base
         self.events = LoopEvents()  # replans, adjustments and the grasp trigger of this goal
         self.T_heading_target = T_heading_goal.copy()  # T_EE: never changes
         self.T_heading_command = T_heading_goal.copy()  # g: the adjusted command
@@ -143,7 +146,8 @@ class HeroLoop:
         try:
             world = self.planner.world
             sol = self.ik.solve_or_raise(T_heading_goal, self.hand, obs.q, T_heading_pelvis, waist=self.cfg.waist,
-                                         accept=lambda s: not world.in_collision(s.q_body, s.T_heading_pelvis))
+                                         accept=lambda s: not world.in_collision(s.q_body, s.T_heading_pelvis),
+                                         base=self.base)
             traj = self.planner.plan(obs.q, T_heading_pelvis, sol.q_body, sol.T_heading_pelvis, self.hand, obs.dq)
         except HeroError as exc:
             if raise_errors:

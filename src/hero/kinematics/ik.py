@@ -80,6 +80,25 @@ def mirrored_arm_pose(hand: Hand, left_arm_pose) -> NDArray[np.float64]:
 
 
 @dataclass(frozen=True)
+class BaseTarget:
+    """A base posture a solve is pulled towards: pelvis height above the floor, pelvis pitch and waist pitch (forward
+    lean positive), as the authors' reach generator pulls its solve towards a target's sampled base
+    (``data_tools/hero_reach_generator.py``: pelvis height task, pelvis orientation task, waist posture)."""
+
+    pelvis_height: float  # m
+    pelvis_pitch: float = 0.0  # rad
+    waist_pitch: float = 0.0  # rad
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.pelvis_height) and 0.2 <= self.pelvis_height <= 1.0):
+            raise InvalidInputError(f"base target pelvis height must lie in [0.2, 1.0] m, got {self.pelvis_height}")
+        for name in ("pelvis_pitch", "waist_pitch"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and abs(v) < np.pi / 2):
+                raise InvalidInputError(f"base target {name} must lie in (-π/2, π/2) rad, got {v}")
+
+
+@dataclass(frozen=True)
 class IkConfig:
     """Tolerances, limits and task weights of :class:`ReachIK`."""
 
@@ -107,7 +126,11 @@ class IkConfig:
     com_weight: float = 20.0
     pelvis_position_weight: tuple[float, float, float] = (0.5, 0.5, 0.5)
     pelvis_orientation_weight: float = 6.0
-    pelvis_pitch_weight: float = 0.5  # lean is allowed: a light pull to upright
+    pelvis_pitch_weight: float = 0.5  # lean is allowed: a light pull to upright (to a BaseTarget's pitch when given)
+    # With a BaseTarget, until the posture pull is dropped: the pelvis height and pitch pulls (the authors' generator,
+    # data_tools/hero_reach_generator.py SolverConfig: pelvis position cost z 20, orientation cost 6)
+    base_height_weight: float = 20.0
+    base_pitch_weight: float = 6.0
     posture_weight_legs: float = 0.5
     posture_weight_waist: float = 0.8
     posture_weight_active_arm: float = 0.3
@@ -139,7 +162,8 @@ class IkConfig:
                      "max_joint_step", "max_base_step", "damping", "max_palm_position_error",
                      "max_palm_rotation_error"):
             positive(name)
-        for name in ("com_weight", "pelvis_orientation_weight", "pelvis_pitch_weight", "posture_weight_legs",
+        for name in ("com_weight", "pelvis_orientation_weight", "pelvis_pitch_weight", "base_height_weight",
+                     "base_pitch_weight", "posture_weight_legs",
                      "posture_weight_waist", "posture_weight_active_arm", "posture_weight_idle_arm"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
@@ -243,11 +267,13 @@ class ReachIK:
         T_heading_pelvis_start: ArrayLike | None = None,
         waist: bool = True,
         accept: Callable[[IkSolution], bool] | None = None,
+        base: BaseTarget | None = None,
     ) -> IkSolution:
         """Solve for the whole body; the start is the default standing pose when omitted.
 
         ``accept`` (e.g. "collision-free", which this solver does not model) can reject a solution that meets
-        the tolerance; the second start is then tried as well."""
+        the tolerance; the second start is then tried as well. ``base`` pulls the pelvis height and pitch and the
+        waist pitch towards a given posture (otherwise the solve chooses the base itself)."""
         hand = Hand(hand)
         T_t = _check_pose(T_heading_palm_target, "T_heading_palm_target")
         R_t = T_t[:3, :3]
@@ -256,7 +282,7 @@ class ReachIK:
         q0 = self._q_default if q_body_start is None else _check_q_body(q_body_start)
         T_p0 = (self.kin.standing_pelvis_pose(q0) if T_heading_pelvis_start is None
                 else _check_pose(T_heading_pelvis_start, "T_heading_pelvis_start"))
-        sol = _Solve(self, T_t, hand, q0, T_p0, waist).run()
+        sol = _Solve(self, T_t, hand, q0, T_p0, waist, base).run()
         if sol.success and (accept is None or accept(sol)):
             return sol
         # A second start from the default upper-body posture (feet and pelvis where they are): a bent or
@@ -266,7 +292,7 @@ class ReachIK:
         q_alt[upper] = self._q_default[upper]
         if np.abs(q_alt - q0).max() < 1e-6:
             return sol
-        alt = _Solve(self, T_t, hand, q_alt, T_p0, waist).run()
+        alt = _Solve(self, T_t, hand, q_alt, T_p0, waist, base).run()
         if sol.success:
             return alt if alt.success and (accept is None or accept(alt)) else sol
         return alt if alt.success or alt.translation_residual < sol.translation_residual else sol
@@ -279,9 +305,10 @@ class ReachIK:
         T_heading_pelvis_start: ArrayLike | None = None,
         waist: bool = True,
         accept: Callable[[IkSolution], bool] | None = None,
+        base: BaseTarget | None = None,
     ) -> IkSolution:
         """As :meth:`solve`, raising :class:`UnreachableTargetError` when the tolerance is not met."""
-        sol = self.solve(T_heading_palm_target, hand, q_body_start, T_heading_pelvis_start, waist, accept)
+        sol = self.solve(T_heading_palm_target, hand, q_body_start, T_heading_pelvis_start, waist, accept, base)
         if not sol.success:
             raise UnreachableTargetError(
                 f"no IK solution for the {Hand(hand).value} palm within {self.cfg.translation_tolerance * 1e3:.1f} mm"
@@ -296,7 +323,8 @@ class ReachIK:
 class _Solve:
     """State of one solve: the working MjData, fixed targets, and the per-iteration QP."""
 
-    def __init__(self, ik: ReachIK, T_t: NDArray, hand: Hand, q0: NDArray, T_p0: NDArray, waist: bool):
+    def __init__(self, ik: ReachIK, T_t: NDArray, hand: Hand, q0: NDArray, T_p0: NDArray, waist: bool,
+                 base: BaseTarget | None = None):
         self.ik, self.cfg, self.m, self.d, self.r = ik, ik.cfg, ik.model, ik._data, ik.robot
         r, m, d = self.r, self.m, self.d
         self.hand, self.p_t, self.R_t = hand, T_t[:3, 3].copy(), T_t[:3, :3].copy()
@@ -340,16 +368,26 @@ class _Solve:
             q0[g1.ARM_SLICE[idle]] = q_idle
             d.qpos[r.body.qpos] = q0
             self.q0 = q0
-        self.q0_active = q0[joints]
+        self.q0_active = q0[joints].copy()
         self._z_lo, self._z_hi = c.base_height_range
+        # a base target: the pitch row measures the lean from the target's, the waist pitch posture is the target's,
+        # and until polishing the pelvis height is pulled to the target's
+        self.base = base
+        self._pitch0 = 0.0 if base is None else float(np.sin(base.pelvis_pitch))
+        waist_pitch = g1.BODY_JOINTS.index("waist_pitch_joint")
+        if base is not None and waist_pitch in joints:
+            self.q0_active[int(np.flatnonzero(joints == waist_pitch)[0])] = base.waist_pitch
         w_o, w_p = c.pelvis_orientation_weight ** 2, c.pelvis_pitch_weight ** 2
         self.w_task = np.concatenate([
             np.full(3, c.palm_position_weight ** 2), np.full(3, c.palm_orientation_weight ** 2),
             np.zeros(12), np.full(2, c.com_weight ** 2), [w_o, w_o, w_p]])
+        self.w_task_weighted = self.w_task.copy()
+        if base is not None:
+            self.w_task_weighted[22] = c.base_pitch_weight ** 2
         sr, sy = np.sin(c.pelvis_roll_max), np.sin(c.pelvis_yaw_max)
         sp_lo, sp_hi = np.sin(c.pelvis_pitch_range)
-        self._box_hi = np.array([c.com_margin, c.com_margin, sr, sy, sp_hi])
-        self._box_lo = np.array([-c.com_margin, -c.com_margin, -sr, -sy, sp_lo])
+        self._box_hi = np.array([c.com_margin, c.com_margin, sr, sy, sp_hi - self._pitch0])
+        self._box_lo = np.array([-c.com_margin, -c.com_margin, -sr, -sy, sp_lo - self._pitch0])
         self._J = np.zeros((23, m.nv))
         self._jcom = np.zeros((3, m.nv))
         self._free_ang = np.arange(r.free_dof + 3, r.free_dof + 6)
@@ -380,7 +418,7 @@ class _Solve:
         R_p = d.xmat[r.pelvis_body].reshape(3, 3)
         e[20] = R_p[2, 1]  # roll: the pelvis y-axis' height component → 0
         e[21] = R_p[0, 1] * self.x0[0] + R_p[1, 1] * self.x0[1]  # yaw: y-axis ⟂ the start heading
-        e[22] = -R_p[2, 0]  # sin(pitch), forward lean positive
+        e[22] = -R_p[2, 0] - self._pitch0  # sin(pitch) − sin(target pitch), forward lean positive
         return e
 
     def _residuals(self, e: NDArray[np.float64]) -> tuple[float, float, float, float]:
@@ -412,7 +450,7 @@ class _Solve:
         J[21, a] = R_p.T @ _cross(y_ax, self.x0)
         J[22, a] = -(R_p.T @ _cross(x_ax, _EZ))
         M = J[:, self.cols]
-        MW = M.T * self.w_task
+        MW = M.T * (self.w_task if polish else self.w_task_weighted)
         H = MW @ M
         # a far palm target is approached along a clamped error, so large steps do not drag the feet
         e_task = e.copy()
@@ -427,6 +465,10 @@ class _Solve:
         if not polish:
             f[:3] += self.w_reg[:3] * (d.qpos[r.free_qpos:r.free_qpos + 3] - self.pelvis_p0)
             f[6:] += self.w_reg[6:] * (d.qpos[self._qadr] - self.q0_active)
+            if self.base is not None:
+                w_z = c.base_height_weight ** 2
+                H[2, 2] += w_z
+                f[2] += w_z * (d.qpos[r.free_qpos + 2] - self.base.pelvis_height)
 
         # simple bounds: joint limits ∩ step; pelvis height ∩ step
         q = d.qpos[self._qadr]

@@ -282,9 +282,10 @@ class CollisionWorld:
         config: CollisionConfig | None = None,
         model_file: str | os.PathLike | None = None,
     ):
-        """``obstacles`` may mix tables and (centre, half-size) boxes; ``tables`` and ``boxes`` add more."""
+        """``obstacles`` may mix tables and (centre, half-size) boxes; ``tables`` and ``boxes`` add more. A table that
+        does not collide (``TableConfig.collides``) is no obstacle."""
         self.config = config or CollisionConfig()
-        items = [*obstacles, *tables, *boxes]
+        items = [o for o in (*obstacles, *tables, *boxes) if not (isinstance(o, TableConfig) and not o.collides)]
         self.obstacles: tuple[Box, ...] = tuple(
             table_box(o) if isinstance(o, TableConfig) else _validate_box(o) for o in items
         )

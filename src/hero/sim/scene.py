@@ -21,6 +21,9 @@ class TableConfig:
     depth: float = 0.6  # facts §7: table depth 0.6 m
     width: float = 1.4  # facts §7: table width 1.4 m
     center_y: float = 0.0
+    # False: a visual table that nothing collides with, in the plant and in the planner's world (the authors' reach
+    # scorer has no table geometry: docs/benchmark.md "the palm may pass through the table unpenalised")
+    collides: bool = True
 
     def __post_init__(self) -> None:
         if not 0.05 <= self.height <= 1.5:
@@ -100,7 +103,8 @@ def build_scene(cfg: SceneConfig) -> mujoco.MjSpec:
             name=f"table_{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
             size=[t.depth / 2, t.width / 2, t.height / 2],
             pos=[t.edge_x + t.depth / 2, t.center_y, t.height / 2],
-            rgba=[0.55, 0.4, 0.25, 1], contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY,
+            rgba=[0.55, 0.4, 0.25, 1] if t.collides else [0.55, 0.4, 0.25, 0.5],
+            contype=WORLD_CONTYPE if t.collides else 0, conaffinity=WORLD_CONAFFINITY if t.collides else 0,
         )
     for i, (center, half) in enumerate(cfg.boxes):
         world.add_geom(

@@ -49,6 +49,12 @@ class ReachJudge:
                              "world": T}[frame]
         return self.T_world_goal
 
+    def world_point(self, p_heading: np.ndarray) -> np.ndarray:
+        """A point given in the true heading frame of the start, in the world (a reference placed where the episode
+        started)."""
+        T = self.T_world_heading0
+        return T[:3, :3] @ np.asarray(p_heading, float) + T[:3, 3]
+
     def heading_goal_of_world_goal(self, T_world_goal: np.ndarray) -> np.ndarray:
         """A world-frame goal in the start's heading frame: the simulator operator's conversion of a goal given in
         the simulator's world (a real robot is given its goals in its own frame)."""

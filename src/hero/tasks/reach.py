@@ -22,10 +22,10 @@ from hero.estimation.odometry import standing_pelvis_estimate
 from hero.estimation.oracle import GroundTruthOdometry, MocapEndEffector, MocapOdometry
 from hero.geometry import make_pose
 from hero.kinematics.fk import Kinematics
-from hero.kinematics.ik import IkConfig, ReachIK, target_rotation
+from hero.kinematics.ik import BaseTarget, IkConfig, ReachIK, target_rotation
 from hero.planning.collision import CollisionConfig, CollisionWorld
 from hero.planning.planner import PlannerConfig, ReferencePlanner
-from hero.robot.g1 import Hand, UPPER_BODY_SLICE
+from hero.robot.g1 import ARM_SLICE, Hand, UPPER_BODY_SLICE
 from hero.sim import Plant, PlantConfig, PushConfig, SceneConfig, TableConfig
 from hero.sim.mocap import Mocap, MocapConfig
 from hero.sim.imu import ImuConfig
@@ -45,8 +45,8 @@ LEARNED_ODOMETRY_VARIANTS: dict[str, dict[str, bool]] = {
     "learned": {}, "learned_imu": {"imu": True}, "learned_legs": {"both_legs": True},
     "learned_legs_imu": {"both_legs": True, "imu": True},
 }
-HOLD_SECONDS = 3.0  # facts §5/§7: hold window of 3 s after the reach
-HORIZON_PADDING_SECONDS = 6.0  # facts §7: horizon max(14 s, clip + 6 s)
+HOLD_SECONDS = 3.0  # s, the hold after the reach (the authors' data_tools/reach_specs.py bench_hold_s)
+HORIZON_PADDING_SECONDS = 6.0  # s, horizon max(14 s, clip + 6 s) (the authors' scripts/hero_bench.py closed_loop_horizon_s)
 
 
 @dataclass(frozen=True)
@@ -72,6 +72,11 @@ class ReachConfig:
     push: PushConfig | None = None
     seed: int = 0
     model_file: str | None = None
+    base: BaseTarget | None = None  # the base posture the IK is pulled towards; None: the IK chooses it
+    table_collides: bool = True  # False: a visual table (plant and planner), the authors' reach scorer
+    stop_after_fall: bool = True  # False: run the whole horizon after a fall (the authors' scorer never resets)
+    # s after the end of the first reach the episode ends (overrides ``seconds`` / ``pad_horizon``); None: not used
+    run_after_reach: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.hand, Hand):
@@ -98,6 +103,10 @@ class ReachConfig:
             resolve_seed(self.robot)  # an unknown name is refused here
         if self.table_height is not None:
             TableConfig(height=self.table_height, edge_x=self.table_edge_x)  # validates ranges
+        if self.base is not None and not isinstance(self.base, BaseTarget):
+            raise InvalidInputError(f"base must be a BaseTarget, got {self.base!r}")
+        if self.run_after_reach is not None and not (np.isfinite(self.run_after_reach) and 0.5 <= self.run_after_reach <= 600):
+            raise InvalidInputError(f"run_after_reach must lie in [0.5, 600] s, got {self.run_after_reach}")
 
 
 @dataclass
@@ -108,8 +117,10 @@ class ReachLog:
     translation_error: np.ndarray  # true world palm vs goal (m)
     rotation_error: np.ndarray  # rad
     joint_error: np.ndarray  # mean |q_ref − q| over the 17 upper-body joints (rad)
+    arm_joint_error: np.ndarray  # mean |q_ref0 − q| over the 14 arm joints against the first plan (rad)
     palm_world: np.ndarray  # (T, 3)
     pelvis_world: np.ndarray  # (T, 3)
+    reference_pelvis_world: np.ndarray  # (T, 3), the first plan's pelvis placed in the true start heading frame
     goal_error_estimated: np.ndarray  # what the loop believed (m)
     q: np.ndarray  # (T, 29)
     q_ref: np.ndarray  # (T, 29)
@@ -213,7 +224,8 @@ class ReachEpisode:
 
     def __init__(self, cfg: ReachConfig, kinematics: Kinematics | None = None):
         self.cfg = cfg
-        tables = () if cfg.table_height is None else (TableConfig(height=cfg.table_height, edge_x=cfg.table_edge_x),)
+        tables = () if cfg.table_height is None else (
+            TableConfig(height=cfg.table_height, edge_x=cfg.table_edge_x, collides=cfg.table_collides),)
         noise = SENSOR_NOISE if cfg.sensor_noise else {}
         twin = None if cfg.robot is None else DigitalTwin(cfg.robot)
         self.plant = Plant(PlantConfig(
@@ -233,13 +245,17 @@ class ReachEpisode:
 
     def run(self, progress: Callable[[float], None] | None = None, frame_callback: Callable[[Plant], None] | None = None) -> ReachLog:
         cfg, plant, judge = self.cfg, self.plant, self.judge
-        sol = self.loop.start(self.T_heading_goal, cfg.hand)
-        reach_end = plant.time + self.loop.trajectory.duration
+        sol = self.loop.start(self.T_heading_goal, cfg.hand, base=cfg.base)
+        first_plan = self.loop.trajectory
+        reach_end = plant.time + first_plan.duration
         seconds = cfg.seconds
         if cfg.pad_horizon:
             seconds = max(seconds, reach_end + HOLD_SECONDS + HORIZON_PADDING_SECONDS)
+        if cfg.run_after_reach is not None:
+            seconds = reach_end + cfg.run_after_reach
         n_steps = int(round(seconds / plant.control_dt))
-        rec: dict[str, list] = {k: [] for k in ("time", "te", "re", "je", "palm", "pelvis", "ge", "q", "qref", "tau", "fell")}
+        keys = ("time", "te", "re", "je", "aje", "palm", "pelvis", "ref_pelvis", "ge", "q", "qref", "tau", "fell")
+        rec: dict[str, list] = {k: [] for k in keys}
         fell_latched = False
         for i in range(n_steps):
             st = self.loop.step()
@@ -250,8 +266,13 @@ class ReachEpisode:
             rec["te"].append(truth.translation_error)
             rec["re"].append(truth.rotation_error)
             rec["je"].append(float(np.mean(np.abs(ref.q_body[UPPER_BODY_SLICE] - truth.q[UPPER_BODY_SLICE]))))
+            ref0 = first_plan.at(i)
+            arms = np.r_[ref0.q_body[ARM_SLICE[Hand.LEFT]] - truth.q[ARM_SLICE[Hand.LEFT]],
+                         ref0.q_body[ARM_SLICE[Hand.RIGHT]] - truth.q[ARM_SLICE[Hand.RIGHT]]]
+            rec["aje"].append(float(np.mean(np.abs(arms))))
             rec["palm"].append(truth.palm_world)
             rec["pelvis"].append(truth.pelvis_world)
+            rec["ref_pelvis"].append(judge.world_point(ref0.T_heading_pelvis[:3, 3]))
             rec["ge"].append(st.goal_error_est)
             rec["q"].append(truth.q)
             rec["qref"].append(ref.q_body.copy())
@@ -261,12 +282,13 @@ class ReachEpisode:
                 frame_callback(plant)
             if progress is not None:
                 progress((i + 1) / n_steps)
-            if fell_latched and truth.pelvis_height < 0.2:
+            if cfg.stop_after_fall and fell_latched and truth.pelvis_height < 0.2:
                 break
         ev = self.loop.events
         return ReachLog(
             time=np.array(rec["time"]), translation_error=np.array(rec["te"]), rotation_error=np.array(rec["re"]),
-            joint_error=np.array(rec["je"]), palm_world=np.array(rec["palm"]), pelvis_world=np.array(rec["pelvis"]),
+            joint_error=np.array(rec["je"]), arm_joint_error=np.array(rec["aje"]), palm_world=np.array(rec["palm"]),
+            pelvis_world=np.array(rec["pelvis"]), reference_pelvis_world=np.array(rec["ref_pelvis"]),
             goal_error_estimated=np.array(rec["ge"]), q=np.array(rec["q"]), q_ref=np.array(rec["qref"]),
             tau_ff=np.array(rec["tau"]), fell=np.array(rec["fell"]), reach_end_time=float(reach_end),
             replan_times=list(ev.replans), failed_replans=[f"t={t:.2f} s: {why}" for t, why in ev.failed_replans],
