@@ -1,4 +1,5 @@
-"""Tests of hero.bench.metrics: windows, success flags, Wilson intervals and aggregates (facts §7)."""
+"""Tests of hero.bench.metrics: windows, the fail rule, success flags, Wilson intervals and aggregates, as the authors
+score hero_bench_v1 (sim2sim/bench/summary.py, closed_loop_summary.py, terminations.py)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,9 @@ from hero.bench.metrics import (
     aggregate,
     aggregate_by,
     episode_metrics,
+    protocol_failures,
+    protocol_metrics,
+    protocol_windows,
     wilson_interval,
 )
 from hero.errors import InvalidInputError
@@ -160,25 +164,30 @@ def test_success_flags_are_fail_free():
 def test_aggregate_statistics_and_rates():
     trans = [0.01, 0.02, 0.03, 0.04, 0.06]
     eps = [_ep(x, 5.0, joint=0.1 + i * 0.01) for i, x in enumerate(trans)]
-    eps.append(_ep(0.01, 5.0, fell=True))
+    eps.append(_ep(0.20, 5.0, fell=True))
     agg = aggregate(eps)
     assert agg["n"] == 6 and agg["n_fell"] == 1 and agg["n_missing"] == 0
+    # errors over every target, the failed one included (the authors' summaries); fail-free ones apart
+    every = 100 * np.array(trans + [0.20])
+    assert agg["translation_cm"]["n"] == 6 and agg["translation_cm"]["mean"] == pytest.approx(every.mean())
     cm = 100 * np.array(trans)
-    assert agg["translation_cm"]["mean"] == pytest.approx(cm.mean())
-    assert agg["translation_cm"]["std"] == pytest.approx(cm.std())
-    assert agg["translation_cm"]["p50"] == pytest.approx(3.0)
-    assert agg["translation_cm"]["p80"] == pytest.approx(np.percentile(cm, 80))
-    assert agg["translation_cm"]["p90"] == pytest.approx(np.percentile(cm, 90))
-    assert agg["translation_cm"]["n"] == 5  # the fallen episode is excluded from error statistics
-    assert agg["rotation_deg"]["mean"] == pytest.approx(5.0)
-    assert agg["joint_rad"]["mean"] == pytest.approx(0.12)
+    ff = agg["fail_free"]
+    assert ff["n"] == 5
+    assert ff["translation_cm"]["mean"] == pytest.approx(cm.mean())
+    assert ff["translation_cm"]["std"] == pytest.approx(cm.std())
+    assert ff["translation_cm"]["p50"] == pytest.approx(3.0)
+    assert ff["translation_cm"]["p80"] == pytest.approx(np.percentile(cm, 80))
+    assert ff["translation_cm"]["p90"] == pytest.approx(np.percentile(cm, 90))
+    assert ff["rotation_deg"]["mean"] == pytest.approx(5.0)
+    assert ff["joint_rad"]["mean"] == pytest.approx(0.12)
+    assert agg["hold"]["n"] == 6 and agg["hold"]["translation_cm"]["mean"] == pytest.approx(every.mean())
     assert agg["S7.5"]["k"] == 5 and agg["S7.5"]["n"] == 6
     assert agg["S5"]["k"] == 4
     assert agg["C3"]["k"] == 3
     assert agg["S7.5"]["ci95"] == pytest.approx(list(wilson_interval(5, 6)))
     assert agg["fall_rate"]["rate"] == pytest.approx(1 / 6)
-    with_fallen = aggregate(eps, include_fallen=True)
-    assert with_fallen["translation_cm"]["n"] == 6
+    fail_free_only = aggregate(eps, include_fallen=False)
+    assert fail_free_only["translation_cm"]["n"] == 5
 
 
 def test_aggregate_counts_missing_targets():
@@ -210,3 +219,44 @@ def test_aggregate_by_groups():
     assert list(groups) == ["h050", "h074"]
     assert groups["h050"]["n"] == 2 and groups["h050"]["translation_cm"]["mean"] == pytest.approx(2.0)
     assert groups["h074"]["S7.5"]["k"] == 0
+
+
+# ---------------------------------------------------------------- the protocol's windows, fail rule and pairing
+def test_protocol_windows_follow_the_end_of_the_first_reach():
+    hold, final = protocol_windows(2.5)
+    assert (hold.start, hold.end) == (2.5, 5.5)  # [reach end, + 3 s)
+    assert (final.start, final.end) == (8.5, 9.5)  # the closed loop's second after reach end + 6 s
+
+
+def test_fail_rule_fall_and_anchor_xy():
+    ref = np.array([[0.0, 0.0, 0.70], [0.0, 0.0, 0.70], [0.0, 0.0, 0.45], [0.0, 0.0, 0.70], [0.0, 0.0, 0.70]])
+    pel = np.array([[0.0, 0.0, 0.69], [0.0, 0.0, 0.29], [0.0, 0.0, 0.20], [0.45, 0.0, 0.69], [0.4, 0.31, 0.69]])
+    f = protocol_failures(pel, ref)
+    # a fall needs the pelvis below 0.30 m while the reference is above 0.50 m (a low reference suppresses it)
+    assert f["fall"].tolist() == [False, True, False, False, False]
+    # the pelvis more than 0.5 m (xy) from the reference
+    assert f["anchor_xy"].tolist() == [False, False, False, False, True]
+    with pytest.raises(InvalidInputError):
+        protocol_failures(pel, ref[:3])
+
+
+def test_a_failure_counts_for_the_windows_it_precedes():
+    t = np.arange(0.0, 10.0, DT)
+    fell = t >= 6.0  # fails after the hold window, before the final one
+    log = EpisodeLog(t, np.full(t.size, 0.01), np.full(t.size, 0.01), np.full(t.size, 0.1), fell)
+    m = episode_metrics(log, Window(2.0, 5.0), Window(8.0, 9.0))
+    assert m.hold_failed is False and m.fell is True
+    assert m.s75 and m.s5 and not m.c3
+    assert log.failed_before(6.0) is False and log.failed_before(6.01) is True
+
+
+def test_protocol_pairs_the_open_loop_hold_with_the_closed_loop_final():
+    open_loop = episode_metrics(_log(0.06, 8.0), (2.0, 4.0), Window.final(10.0))  # S7.5 yes, S5 no
+    closed = episode_metrics(_log(0.01, 2.0), (2.0, 4.0), Window.final(10.0))  # would pass everything alone
+    m = protocol_metrics(open_loop, closed)
+    assert m.hold_translation == pytest.approx(0.06) and m.final_translation == pytest.approx(0.01)
+    assert m.s75 and not m.s5 and m.c3
+    # a missing open-loop run leaves S7.5 / S5 failed, a missing closed loop C3
+    assert not protocol_metrics(None, closed).s75 and protocol_metrics(None, closed).c3
+    only_open = protocol_metrics(open_loop, None)
+    assert only_open.s75 and not only_open.c3 and only_open.fell

@@ -1,5 +1,5 @@
-"""`hero bench reach --quick` end to end: targets, episodes, the report beside the paper's numbers,
-plots, and resuming from the episodes already recorded."""
+"""`hero bench reach`: the authors' protocol end to end (--quick), target selection, how a row pairs the open-loop
+hold with the closed loop, the configuration, and the twin's Tables 4 and 5."""
 
 from __future__ import annotations
 
@@ -18,33 +18,83 @@ def test_quick_bench_reach_runs_reports_and_resumes(tmp_path, capsys):
     argv = ["bench", "reach", "--quick", "--controllers", "wbc", "--out", str(out)]
     assert main(argv) == 0
     report = (out / "report.md").read_text()
-    assert "wbc (full)" in report and "2.48 ± 1.15" in report  # ours beside the paper's Table 2
-    results = json.loads((out / "results.json").read_text())["results"]["wbc (full)"]
-    assert results["n"] == 6 and results["n_fell"] == 0
-    # the whole-body controller reaches the benchmark's targets to about a centimetre
+    assert "wbc fk/fk (full)" in report and "2.48 ± 1.15" in report  # ours beside the paper's Table 2
+    assert "hero_bench_v1" in report and "20260906" in report
+    results = json.loads((out / "results.json").read_text())["results"]["wbc fk/fk (full)"]
+    assert results["n"] == 6 and results["n_fell"] == 0 and results["n_missing"] == 0
+    # the whole-body controller reaches the benchmark's targets to about a centimetre with what the robot sees
     assert results["translation_cm"]["mean"] < 1.5
-    assert results["C3"]["k"] == 6
+    assert results["C3"]["k"] == 6 and results["S5"]["n"] == 6
+    # S7.5 / S5 come from the run without replanning: its hold window is the row's open-loop column
+    records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    assert len(records) == 12 and {r["ablation"] for r in records} == {"full", "no_replan"}
+    open_hold = [100 * r["metrics"]["hold"][0] for r in records if r["ablation"] == "no_replan"]
+    assert results["hold"]["translation_cm"]["mean"] == pytest.approx(sum(open_hold) / 6)
+    # every episode ran to 7 s after its first reach ended (the closed loop's padded end)
+    for r in records:
+        assert r["duration_s"] == pytest.approx(r["reach_end_s"] + 7.0, abs=0.03)
     for name in ("cdf_translation_controllers.png", "cdf_rotation_controllers.png", "error_vs_time_controllers.png"):
         assert (out / name).stat().st_size > 10_000
-    lines = (out / "episodes.jsonl").read_text().splitlines()
-    assert len(lines) == 6
     # a rerun finds every episode recorded and runs nothing new
     assert main(argv) == 0
-    assert len((out / "episodes.jsonl").read_text().splitlines()) == 6
+    assert len((out / "episodes.jsonl").read_text().splitlines()) == 12
 
 
-def test_benchmark_targets_follow_the_protocol():
-    targets, info = reach_targets(ReachBenchConfig(per_height=4))
+def test_benchmark_targets_are_the_first_accepted_candidates():
+    from hero.bench.targets import candidate_pool
+
+    cfg = ReachBenchConfig(per_height=4)
+    targets, info = reach_targets(cfg)
     assert len(targets) == 12
     for h in info["heights"]:
         assert h["accepted"] == {"left": 2, "right": 2}
+    pool = {c.name: c for c in candidate_pool(cfg.protocol)}
+    checked = info["candidates_checked"]
+    rejected = info["candidates_rejected"]
+    assert checked == 12 + rejected  # the selection stops once every (height, hand) is full
     for t in targets:
-        assert 0.05 - 1e-9 <= t.position[2] - t.table_height <= 0.15 + 0.1  # raised for the hand envelope
+        c = pool[t.name]
+        assert t.T_heading_palm.tobytes() == c.T_heading_palm.tobytes() and t.base_drop == c.base_drop
         assert (t.position[1] > 0) == (t.hand.value == "left")
+    # the IK's pelvis ends near the target's sampled height (it is pulled there, as in the authors' generator)
+    assert info["pelvis_height_offset_cm_mean_abs"] < 1.0
+
+
+def test_rows_pair_the_open_loop_hold_with_the_closed_loop():
+    from dataclasses import replace
+
+    from hero.bench.reach import _key, group_name, protocol_results
+    from hero.bench.targets import candidate_pool
+
+    cfg = ReachBenchConfig(controllers=("wbc",), ablations=("full", "no_goal_adjust"), estimators=("fk/fk", "fk/truth"),
+                           tables=("visual", "solid"), per_height=2, table_heights=(0.74,))
+    targets = [replace(t, index=i) for i, t in enumerate(candidate_pool(cfg.protocol)[:2])]
+
+    def rec(c, a, e, m, t, hold, final, fell=False):
+        return {"key": _key(c, a, e, m, t), "controller": c, "ablation": a, "estimators": e, "table": m,
+                "target": t.name, "metrics": {"hold": [hold, 0.1, 0.1], "final": [final, 0.1, 0.1], "fell": fell,
+                                              "hold_fell": False}}
+
+    records = []
+    for (c, a, e, m) in cfg.run_groups():
+        for t in targets:
+            # the open loop misses S5 (6 cm) on the first target; the closed loop meets C3 everywhere but on a fall
+            hold = 0.06 if (a == "no_replan" and t.index == 0) else 0.01
+            records.append(rec(c, a, e, m, t, hold, 0.005, fell=(a == "no_goal_adjust" and t.index == 1)))
+    assert ("wbc", "no_replan", "fk/fk", "visual") in cfg.run_groups()
+    assert ("wbc", "no_replan", "fk/fk", "visual") not in cfg.groups()
+    res = protocol_results(cfg, records, targets)
+    full = res["wbc fk/fk (full)"]
+    assert full["S7.5"]["k"] == 2 and full["S5"]["k"] == 1 and full["C3"]["k"] == 2
+    assert full["hold"]["translation_cm"]["mean"] == pytest.approx(3.5)
+    assert res["wbc fk/fk (no goal adjust)"]["C3"]["k"] == 1 and res["wbc fk/fk (no goal adjust)"]["n_fell"] == 1
+    assert "wbc fk/truth (full) — privileged" in res and "wbc fk/fk (full, solid table)" in res
+    assert group_name(cfg, ("wbc", "full", "mocap/mocap", "solid")) == "wbc mocap/mocap (full, solid table) — privileged"
 
 
 @pytest.mark.parametrize("kwargs", [dict(controllers=("mpc",)), dict(ablations=("none",)), dict(per_height=3),
-                                    dict(workers=0), dict(seconds=1.0)])
+                                    dict(per_height=102), dict(workers=0), dict(tables=("glass",)),
+                                    dict(tables=("visual", "visual")), dict(table_heights=(2.0,))])
 def test_bench_config_validation(kwargs):
     with pytest.raises(InvalidInputError):
         ReachBenchConfig(**kwargs)
@@ -72,15 +122,16 @@ def test_twin_bench_reports_tables_4_and_5_and_its_targets(twin_models, tmp_path
 
     cfg = ReachBenchConfig(controllers=("wbc",), ablations=("full", "no_replan"), per_height=2, table_heights=(0.74,),
                            robot="twin-a", estimators=("fk/fk", "learned/learned", "mocap/mocap"),
-                           models=str(twin_models), workers=2, seconds=8.0)
+                           models=str(twin_models), workers=2)
     assert len(cfg.groups()) == 4  # the ablation runs with the learned estimators only
     results = run_reach_bench(cfg, tmp_path / "twin", command="test", progress=False)
-    assert set(results) == {"wbc fk/fk (full)", "wbc learned/learned (full)", "wbc mocap/mocap (full)",
+    assert set(results) == {"wbc fk/fk (full)", "wbc learned/learned (full)", "wbc mocap/mocap (full) — privileged",
                             "wbc learned/learned (no replan)"}
     for r in results.values():
         assert r["n"] == 2 and r["n_fell"] == 0
     # the twin's hidden deviations are visible to analytical FK; the MOCAP oracle measures the true palm
-    assert results["wbc mocap/mocap (full)"]["translation_cm"]["mean"] < results["wbc fk/fk (full)"]["translation_cm"]["mean"]
+    assert (results["wbc mocap/mocap (full) — privileged"]["translation_cm"]["mean"]
+            < results["wbc fk/fk (full)"]["translation_cm"]["mean"])
     report = (tmp_path / "twin" / "report.md").read_text()
     assert "paper Table 4" in report and "4.67 ± 1.30" in report and "5.17 ± 2.21" in report
     targets = json.loads((tmp_path / "twin" / "results.json").read_text())["targets"]
@@ -93,8 +144,6 @@ def test_twin_bench_refuses_missing_models_and_sets_without_the_twin(tmp_path):
         ReachBenchConfig(robot="twin-a", estimators=("learned/fk",), models=str(tmp_path))
     with pytest.raises(InvalidInputError, match="--models"):
         ReachBenchConfig(robot="twin-a", estimators=("fk/learned",))
-    with pytest.raises(InvalidInputError, match="digital twin"):
-        ReachBenchConfig(estimators=("fk/fk",))
     with pytest.raises(InvalidInputError, match="unknown twin"):
         ReachBenchConfig(robot="twin-z", estimators=("fk/fk",))
 
@@ -102,10 +151,11 @@ def test_twin_bench_refuses_missing_models_and_sets_without_the_twin(tmp_path):
 def test_twin_ablations_run_with_the_chosen_estimator_sets():
     cfg = ReachBenchConfig(controllers=("wbc",), robot="twin-a", estimators=("fk/fk", "mocap/mocap"),
                            ablations=("full", "quiet_replan"), ablate_with=("mocap/mocap",))
-    assert cfg.groups() == [("wbc", "full", "fk/fk"), ("wbc", "full", "mocap/mocap"), ("wbc", "quiet_replan", "mocap/mocap")]
+    assert cfg.groups() == [("wbc", "full", "fk/fk", "visual"), ("wbc", "full", "mocap/mocap", "visual"),
+                            ("wbc", "quiet_replan", "mocap/mocap", "visual")]
     # by default the ablations run with η / ξ, so a twin run without them has the full loop only
     plain = ReachBenchConfig(controllers=("wbc",), robot="twin-a", estimators=("fk/fk",), ablations=("full", "no_replan"))
-    assert plain.groups() == [("wbc", "full", "fk/fk")]
+    assert plain.groups() == [("wbc", "full", "fk/fk", "visual")]
     with pytest.raises(InvalidInputError, match="ablate-with"):
         ReachBenchConfig(robot="twin-a", estimators=("fk/fk",), ablate_with=("mocap/mocap",))
 
@@ -122,3 +172,26 @@ def test_twin_estimator_sets_pair_any_ee_estimate_with_any_odometry(tmp_path):
         ReachBenchConfig(robot="twin-a", estimators=("mocap/learned_legs_imu",), models=str(tmp_path))
     with pytest.raises(InvalidInputError, match="estimators must be among"):
         ReachBenchConfig(robot="twin-a", estimators=("mocap/imu",))
+
+
+@pytest.mark.slow
+def test_an_episode_uses_the_targets_base_and_logs_what_the_fail_rule_needs():
+    import numpy as np
+
+    from hero.bench.reach import judge_protocol
+    from hero.kinematics.ik import BaseTarget
+    from hero.robot.g1 import Hand
+    from hero.tasks.reach import ReachConfig, ReachEpisode
+
+    base = BaseTarget(pelvis_height=0.68, pelvis_pitch=0.15, waist_pitch=0.25)
+    cfg = ReachConfig(hand=Hand.RIGHT, position=(0.40, -0.22, 0.80), rpy=(0.0, -0.1, 0.2), table_height=0.74,
+                      table_edge_x=0.30, base=base, table_collides=False, stop_after_fall=False, run_after_reach=1.0)
+    log = ReachEpisode(cfg).run()
+    assert log.time[-1] == pytest.approx(log.reach_end_time + 1.0, abs=0.03)
+    # the first plan's pelvis: where the robot stood at the start, then at the base it was pulled to
+    assert np.linalg.norm(log.reference_pelvis_world[0] - log.pelvis_world[0]) < 0.01
+    assert log.reference_pelvis_world[-1][2] == pytest.approx(0.68, abs=0.01)
+    assert abs(log.pelvis_world[-1][2] - 0.68) < 0.02  # the tracked pelvis followed
+    assert log.arm_joint_error.shape == log.time.shape and log.arm_joint_error[-1] < 0.05
+    m, first_fail = judge_protocol(log)
+    assert not m.fell and first_fail == {"fall": None, "anchor_xy": None}

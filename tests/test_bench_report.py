@@ -52,6 +52,7 @@ def test_table_contains_our_numbers_and_paper_rows():
     assert "2.50/" in ours  # p50
     assert "100.0 % [" in ours and "(4/4)" in ours  # S7.5 with CI and counts
     assert "| 4/4 |" in ours
+    assert "| 2.50 / 8.00 | 2.50 / 8.00 |" in ours  # fail-free and open-loop hold means
     hero = next(r for r in rows if r.startswith("| paper") and "| HERO |" in r)
     assert "2.48 ± 1.15" in hero and "11.23 ± 3.97" in hero and "0.17 ± 0.03" in hero
     sonic = next(r for r in rows if "| SONIC |" in r)
@@ -65,7 +66,8 @@ def test_missed_targets_and_falls_are_visible():
     md = reach_table_markdown({"HERO": _agg([0.01, 0.02, 0.03], n_expected=180, fell_last=True)}, {})
     row = next(ln for ln in md.splitlines() if ln.startswith("| ours"))
     assert "3/180 (**177 missing**)" in row
-    assert "33.3 % (1/3)" in row  # fall rate
+    assert "| 1/3 / 1/3 |" in row  # failed targets of the closed and the open-loop run
+    assert "| 2.00 ± 0.82 |" in row and "| 1.50 / 8.00 |" in row  # every target; the fail-free ones apart
     assert "(2/180)" in row  # S7.5 counts the missing targets as failures
     assert "Missed targets: HERO: 177." in md
 

@@ -128,6 +128,20 @@ def test_from_scene_and_keyword_obstacles(standing):
     assert not world.in_collision(q, T)
 
 
+def test_a_visual_table_is_no_obstacle_in_the_world_nor_in_the_scene(standing):
+    """The authors' reach scorer has no table geometry: a non-colliding table is drawn but collides with nothing."""
+    from hero.sim.scene import build_scene
+
+    q, T = standing
+    visual = TableConfig(height=0.74, edge_x=0.30, collides=False)
+    assert CollisionWorld(tables=(visual,)).obstacles == ()
+    assert CollisionWorld.from_scene(SceneConfig(tables=(visual,))).obstacles == ()
+    model = build_scene(SceneConfig(tables=(visual, TableConfig(height=0.5, edge_x=0.4)))).compile()
+    g_visual, g_solid = model.geom("table_0"), model.geom("table_1")
+    assert (g_visual.contype[0], g_visual.conaffinity[0]) == (0, 0)
+    assert g_solid.contype[0] != 0 and g_solid.conaffinity[0] != 0
+
+
 def test_invalid_inputs_raise():
     with pytest.raises(InvalidInputError, match="clearance"):
         CollisionConfig(clearance=-0.01)

@@ -10,7 +10,9 @@ from hero.errors import InvalidInputError, UnreachableTargetError
 from hero.geometry.rotations import matrix_from_rpy, rpy_from_matrix
 from hero.geometry.se3 import pose_error
 from hero.kinematics.fk import Kinematics
-from hero.kinematics.ik import mirrored_arm_pose, IkConfig, IkSolution, ReachIK, neutral_palm_rotation, target_pose, target_rotation
+from hero.kinematics.ik import (
+    BaseTarget, mirrored_arm_pose, IkConfig, IkSolution, ReachIK, neutral_palm_rotation, target_pose, target_rotation,
+)
 from hero.robot import g1
 from hero.robot.g1 import Hand
 
@@ -236,3 +238,29 @@ def test_the_shoulder_roll_bound_keeps_the_upper_arm_off_the_torso(kin: Kinemati
     assert bounded.q_body[right] <= -0.15 + 1e-9  # mirrored for the right arm
     with pytest.raises(InvalidInputError, match="min_shoulder_abduction"):
         IkConfig(min_shoulder_abduction=1.0)
+
+
+@pytest.mark.parametrize("hand", list(Hand))
+def test_a_base_target_sets_the_pelvis_height_and_lean(kin: Kinematics, ik: ReachIK, hand: Hand) -> None:
+    """The authors' generator pulls a solve towards a target's sampled base: given one, the solution keeps the
+    palm tolerance and lands near that pelvis height and pitch, where the free solve chooses its own."""
+    q0, T_p0 = _start(kin)
+    s = hand.sign
+    T = target_pose(hand, [0.42, s * 0.22, 0.62], pitch=-0.1, yaw=-0.3 * s)
+    free = ik.solve(T, hand, q0, T_p0)
+    _check_solution(kin, ik, free, T, hand, q0, T_p0)
+    waist_pitch = g1.BODY_JOINTS.index("waist_pitch_joint")
+    for base in (BaseTarget(pelvis_height=0.64, pelvis_pitch=0.30, waist_pitch=0.45),
+                 BaseTarget(pelvis_height=0.68, pelvis_pitch=0.15, waist_pitch=0.25)):
+        sol = ik.solve(T, hand, q0, T_p0, base=base)
+        _check_solution(kin, ik, sol, T, hand, q0, T_p0)
+        assert sol.base_height == pytest.approx(base.pelvis_height, abs=0.01)
+        _, pitch, _ = rpy_from_matrix(sol.T_heading_pelvis[:3, :3])
+        assert pitch == pytest.approx(base.pelvis_pitch, abs=0.05)
+        # the waist pitch is only a posture prior (weight 0.8): the palm bends it as far as it needs
+        assert 0.0 < sol.q_body[waist_pitch] <= ik.q_max[waist_pitch] + 1e-9
+    assert abs(free.base_height - 0.64) > 0.02  # the free solve would not have chosen the first base
+    with pytest.raises(InvalidInputError):
+        BaseTarget(pelvis_height=0.1)
+    with pytest.raises(InvalidInputError):
+        BaseTarget(pelvis_height=0.7, pelvis_pitch=2.0)

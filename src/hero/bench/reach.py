@@ -263,7 +263,8 @@ def _job(controller: str, ablation: str, estimators: str, table: str, target: Re
         return record
     m, first_fail = judge_protocol(log, protocol)
     record.update(summarise_episode(log, m))
-    record["fell"] = m.fell
+    record["fell_simulator"] = record["fell"]  # the simulator's fall (pelvis low or tilted), for diagnosis
+    record["fell"] = m.fell  # the protocol's failure before the end of the closed loop's window
     record["first_fail_s"] = first_fail
     record["metrics"] = {"hold": [m.hold_translation, m.hold_rotation, m.hold_joint],
                          "final": [m.final_translation, m.final_rotation, m.final_joint],
