@@ -89,7 +89,8 @@ def test_rows_pair_the_open_loop_hold_with_the_closed_loop():
     assert full["hold"]["translation_cm"]["mean"] == pytest.approx(3.5)
     assert res["wbc fk/fk (no goal adjust)"]["C3"]["k"] == 1 and res["wbc fk/fk (no goal adjust)"]["n_fell"] == 1
     assert "wbc fk/truth (full) — privileged" in res and "wbc fk/fk (full, solid table)" in res
-    assert group_name(cfg, ("wbc", "full", "mocap/mocap", "solid")) == "wbc mocap/mocap (full, solid table) — privileged"
+    name = group_name(cfg, ("wbc", "full", "mocap/mocap", "solid"))
+    assert name == "wbc mocap/mocap (full, solid table) — privileged"
 
 
 @pytest.mark.parametrize("kwargs", [dict(controllers=("mpc",)), dict(ablations=("none",)), dict(per_height=3),

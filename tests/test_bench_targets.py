@@ -37,7 +37,8 @@ def _lhs(count: int, dims: int, seed: int) -> np.ndarray:
 
 
 def _palm_rotation(yaw: float, pitch: float, roll: float) -> np.ndarray:
-    cz, sz, cy, sy, cx, sx = math.cos(yaw), math.sin(yaw), math.cos(-pitch), math.sin(-pitch), math.cos(roll), math.sin(roll)
+    cz, sz, cx, sx = math.cos(yaw), math.sin(yaw), math.cos(roll), math.sin(roll)
+    cy, sy = math.cos(-pitch), math.sin(-pitch)
     Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
     Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
     Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
@@ -102,11 +103,15 @@ def test_first_targets_of_the_seed_20260906_pool_are_pinned(pool):
     # change of NumPy's generators or of either implementation shows. Goal 0 of h050 is a right-hand goal whose hand
     # box reaches 5.9 cm below the palm point, so its palm was raised from 0.5574 to 0.5792 m; goal 1 (left hand) was
     # also moved onto the table (x 0.3212 → 0.3490 = edge 0.3190 + 3 cm).
-    pinned = {
-        "h050__hero_bench_v1_000000": ((0.391058, -0.287402, 0.579243), (-37.436805, 3.157917, -5.364984), 0.317423, 0.103099),
-        "h050__hero_bench_v1_000001": ((0.349005, 0.284861, 0.584269), (-32.395912, -5.389222, -6.358016), 0.319005, 0.108597),
-        "h074__hero_bench_v1_000100": ((0.468452, -0.157160, 0.857051), (6.436367, -8.887904, 6.485926), 0.309259, 0.037134),
-        "h088__hero_bench_v1_000200": ((0.462947, -0.246974, 0.990750), (-32.830102, -12.279387, -4.750879), 0.305889, 0.017174),
+    pinned = {  # name: (position m, yaw / pitch / roll deg, table edge m, pelvis drop m)
+        "h050__hero_bench_v1_000000": ((0.391058, -0.287402, 0.579243), (-37.436805, 3.157917, -5.364984),
+                                       0.317423, 0.103099),
+        "h050__hero_bench_v1_000001": ((0.349005, 0.284861, 0.584269), (-32.395912, -5.389222, -6.358016),
+                                       0.319005, 0.108597),
+        "h074__hero_bench_v1_000100": ((0.468452, -0.157160, 0.857051), (6.436367, -8.887904, 6.485926),
+                                       0.309259, 0.037134),
+        "h088__hero_bench_v1_000200": ((0.462947, -0.246974, 0.990750), (-32.830102, -12.279387, -4.750879),
+                                       0.305889, 0.017174),
     }
     by_name = {c.name: c for c in pool}
     for name, (pos, ypr, edge, drop) in pinned.items():

@@ -81,14 +81,16 @@ class BasePosture:
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.pelvis_drop < self.pelvis_height + self.pelvis_drop):
-            raise InvalidInputError(f"pelvis drop must be ≥ 0 and leave the pelvis above the floor, got {self.pelvis_drop}")
+            raise InvalidInputError(f"pelvis drop must be ≥ 0 and leave the pelvis above the floor, "
+                                    f"got {self.pelvis_drop}")
 
 
 def _shoulder(pelvis: np.ndarray, pelvis_pitch: float, waist_pitch: float, hand: Hand, p: ReachProtocol) -> np.ndarray:
     f = p.prefilter
     R_pelvis = _rot_y(pelvis_pitch)
     waist = pelvis + R_pelvis @ np.array([0.0, 0.0, f.waist_to_torso_z])
-    local = np.array(f.shoulder_offset_pelvis) * np.array([1.0, hand.sign, 1.0]) - np.array([0.0, 0.0, f.waist_to_torso_z])
+    local = np.array(f.shoulder_offset_pelvis) * np.array([1.0, hand.sign, 1.0])
+    local[2] -= f.waist_to_torso_z
     return waist + R_pelvis @ _rot_y(waist_pitch) @ local
 
 

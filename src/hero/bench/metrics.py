@@ -231,7 +231,8 @@ def protocol_metrics(open_loop: EpisodeMetrics | None, closed_loop: EpisodeMetri
     if closed_loop is None or not closed_loop.has_final:
         final, fell = (nan, nan, nan), True
     else:
-        final, fell = (closed_loop.final_translation, closed_loop.final_rotation, closed_loop.final_joint), closed_loop.fell
+        final = (closed_loop.final_translation, closed_loop.final_rotation, closed_loop.final_joint)
+        fell = closed_loop.fell
     source = closed_loop if closed_loop is not None else open_loop
     protocol = HERO_BENCH_V1 if source is None else source.protocol
     return EpisodeMetrics(*hold, *final, fell=fell, meta=dict(meta or {}), hold_fell=hold_fell, protocol=protocol)

@@ -42,7 +42,7 @@ class LegModel:
     flat_foot_closure_max: float = 0.87  # rad, knee − |hip pitch| + pelvis pitch ≤ this with the sole flat
     thigh_torso_max_fold: float = 2.05  # rad, |hip pitch| + waist pitch ≤ this (thigh clear of the torso)
     knee_soft_max: float = 2.4  # rad
-    pelvis_x_grid: tuple[float, float, float] = (-0.30, 0.15, 0.0025)  # m: pelvis x ahead of the ankle, (start, stop, step)
+    pelvis_x_grid: tuple[float, float, float] = (-0.30, 0.15, 0.0025)  # m, pelvis ahead of the ankle: start, stop, step
     pelvis_x_preferred: float = -0.02  # m, the prior picks the feasible pelvis x nearest to this
 
     def __post_init__(self) -> None:
@@ -53,14 +53,16 @@ class LegModel:
             _check_range(f"LegModel.{name}", getattr(self, name), -np.pi, np.pi)
         a, b, step = self.pelvis_x_grid
         if not (a < b and step > 0):
-            raise InvalidInputError(f"LegModel.pelvis_x_grid must be (start < stop, step > 0), got {self.pelvis_x_grid}")
+            raise InvalidInputError(f"LegModel.pelvis_x_grid must be (start < stop, step > 0), "
+                                    f"got {self.pelvis_x_grid}")
 
 
 @dataclass(frozen=True)
 class ReachPrefilter:
     """The authors' cheap geometric reachability check that picks the torso lean of a target
     (``data_tools/reach_specs.py``: ``SHOULDER_OFFSET_PELVIS``, ``WAIST_TO_TORSO_Z``, ``ARM_REACH_MIN`` /
-    ``ARM_REACH_MAX``, ``BODY_EXCLUSION_RADIUS``, ``LEG_CLEARANCE_THIGH`` / ``LEG_CLEARANCE_SHANK``, ``target_reachable``)."""
+    ``ARM_REACH_MAX``, ``BODY_EXCLUSION_RADIUS``, ``LEG_CLEARANCE_THIGH`` / ``LEG_CLEARANCE_SHANK``,
+    ``target_reachable``)."""
 
     shoulder_offset_pelvis: tuple[float, float, float] = (0.0, 0.1002, 0.2918)  # m, left shoulder pitch link
     waist_to_torso_z: float = 0.054  # m
@@ -96,7 +98,7 @@ class ReachProtocol:
     roll_deg: Range = (-10.0, 10.0)
     toe_x: float = 0.12  # m, the foot front ahead of the ankle line (reach_specs.py TOE_LOCAL), the edge reference
     edge_gap_range: Range = (0.16, 0.20)  # m, table edge = toe line + gap
-    min_past_edge: float = 0.03  # m, the palm point lies at least this far over the table (BENCH_TARGET_MIN_BEHIND_EDGE)
+    min_past_edge: float = 0.03  # m, the palm point at least this far over the table (BENCH_TARGET_MIN_BEHIND_EDGE)
     clearance_margin: float = 0.02  # m, the hand box clears the table top by this (HAND_SURFACE_CLEARANCE_MARGIN)
     # the Dex-3 hand's box around the palm point in the palm frame, for the right hand (the left mirrors y)
     # (reach_specs.py HAND_BBOX_PALM_FRAME): fingertips 0.175 m ahead, thumb 0.12 m to the midline, ±4.5 cm thick
@@ -132,7 +134,8 @@ class ReachProtocol:
 
     def __post_init__(self) -> None:
         if not self.table_heights or not all(0.05 <= h <= 1.5 for h in self.table_heights):
-            raise InvalidInputError(f"table heights must be a non-empty list in [0.05, 1.5] m, got {self.table_heights}")
+            raise InvalidInputError(f"table heights must be a non-empty list in [0.05, 1.5] m, "
+                                    f"got {self.table_heights}")
         if len(set(self.table_heights)) != len(self.table_heights):
             raise InvalidInputError(f"table heights must differ, got {self.table_heights}")
         if self.per_hand < 1 or 2 * self.per_hand > self.candidates_per_height:

@@ -132,7 +132,7 @@ class ReachBenchConfig:
                                     f"{HERO_BENCH_V1.candidates_per_height}], got {self.per_height}")
         if not 1 <= self.workers <= 64:
             raise InvalidInputError(f"workers must lie in [1, 64], got {self.workers}")
-        self.protocol  # validates the heights and the seed
+        _ = self.protocol  # validates the heights and the seed
 
     @property
     def protocol(self) -> ReachProtocol:
@@ -156,7 +156,8 @@ class ReachBenchConfig:
         missing = sorted(p.name for p in need if not p.is_file())
         if missing:
             raise InvalidInputError(f"{self.models} lacks {', '.join(missing)}; train them with "
-                                    "`hero train fk` and `hero train odometry` (--imu for the _imu model, --both-legs for _legs)")
+                                    "`hero train fk` and `hero train odometry` (--imu for the _imu model, "
+                                    "--both-legs for _legs)")
 
     def groups(self) -> list[Group]:
         """(controller, ablation, estimators, table) of every reported row. The ablations run for the first
@@ -431,7 +432,8 @@ def _target_checks(cfg: ReachBenchConfig, results: dict[str, dict[str, Any]]) ->
 
 
 def _height_table(results: dict[str, dict[str, Any]], heights: tuple[float, ...]) -> list[str]:
-    head = "| method | " + " | ".join(f"h{round(h * 100):03d}: trans. (cm) / orient. (deg) / C3" for h in heights) + " |"
+    cells = (f"h{round(h * 100):03d}: trans. (cm) / orient. (deg) / C3" for h in heights)
+    head = "| method | " + " | ".join(cells) + " |"
     lines = [head, "|" + "---|" * (len(heights) + 1)]
     for name, r in results.items():
         cells = []
@@ -481,7 +483,8 @@ def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]
     lines += [f"| {name} | {r['replans']} | {r['failed_replans']} | {r['not_finite']} |" for name, r in results.items()]
     lines.append("")
     sel = selection
-    lines += [f"Targets: {sel['candidates_checked']} candidates checked by the IK, {sel['candidates_rejected']} rejected; "
+    lines += [f"Targets: {sel['candidates_checked']} candidates checked by the IK, "
+              f"{sel['candidates_rejected']} rejected; "
               + "; ".join(f"{h['table_height']:.2f} m: goal indices up to {h['candidates_drawn'] - 1}, accepted "
                           f"{h['accepted']['right']} right / {h['accepted']['left']} left" for h in sel["heights"])
               + (f"; the IK's pelvis within {sel['pelvis_height_offset_cm_mean_abs']:.2f} cm (mean) of the sampled "
@@ -493,6 +496,7 @@ def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]
     (out / "report.md").write_text("\n".join(lines))
     write_json(out / "results.json", {"command": command, "config": cfg, "protocol": protocol, "selection": selection,
                                       "results": results, "targets": checks})
+    write_json(out / "targets.json", targets)  # every selected target: pose, table, base, the authors' file stem
     _plots(cfg, out, records)
     return results
 

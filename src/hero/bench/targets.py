@@ -79,7 +79,7 @@ class ReachTarget:
     clearance_raised: bool = False  # the palm point was raised so that the hand's box clears the table
     stance_half_width: float = 0.0  # m, the authors' sampled stance (not used by our plant)
     bank_index: int = -1  # the candidate's number in the authors' bank: height index × candidates + goal index
-    protocol: str = HERO_BENCH_V1.name
+    protocol_name: str = HERO_BENCH_V1.name
     level: int = 0  # index of the acceptance level that kept it (0 = strictest)
 
     def __post_init__(self) -> None:
@@ -119,7 +119,7 @@ class ReachTarget:
     @property
     def name(self) -> str:
         """The authors' file stem of this candidate, e.g. ``h050__hero_bench_v1_000001``."""
-        return f"{self.height_tag}__{self.protocol}_{self.bank_index:06d}"
+        return f"{self.height_tag}__{self.protocol_name}_{self.bank_index:06d}"
 
 
 _SCALAR_FIELDS = tuple(f for f in ReachTarget.__dataclass_fields__ if f != "T_heading_palm")
@@ -149,7 +149,7 @@ def _candidate(u: np.ndarray, goal: int, height_index: int, table: float, p: Rea
         T_heading_palm=make_pose(R, position), roll=float(roll), pitch=float(pitch), yaw=float(yaw),
         base_drop=float(drop), pelvis_pitch=base.pelvis_pitch, waist_pitch=base.waist_pitch,
         reach_prefilter_ok=base.reach_prefilter_ok, x_shifted=bool(shifted), clearance_raised=bool(z > z_raw + 1e-12),
-        bank_index=height_index * p.candidates_per_height + goal, protocol=p.name,
+        bank_index=height_index * p.candidates_per_height + goal, protocol_name=p.name,
     )
 
 

@@ -46,7 +46,7 @@ LEARNED_ODOMETRY_VARIANTS: dict[str, dict[str, bool]] = {
     "learned_legs_imu": {"both_legs": True, "imu": True},
 }
 HOLD_SECONDS = 3.0  # s, the hold after the reach (the authors' data_tools/reach_specs.py bench_hold_s)
-HORIZON_PADDING_SECONDS = 6.0  # s, horizon max(14 s, clip + 6 s) (the authors' scripts/hero_bench.py closed_loop_horizon_s)
+HORIZON_PADDING_SECONDS = 6.0  # s, horizon max(14 s, clip + 6 s) (the authors' scripts/hero_bench.py)
 
 
 @dataclass(frozen=True)
@@ -105,7 +105,8 @@ class ReachConfig:
             TableConfig(height=self.table_height, edge_x=self.table_edge_x)  # validates ranges
         if self.base is not None and not isinstance(self.base, BaseTarget):
             raise InvalidInputError(f"base must be a BaseTarget, got {self.base!r}")
-        if self.run_after_reach is not None and not (np.isfinite(self.run_after_reach) and 0.5 <= self.run_after_reach <= 600):
+        after = self.run_after_reach
+        if after is not None and not (np.isfinite(after) and 0.5 <= after <= 600):
             raise InvalidInputError(f"run_after_reach must lie in [0.5, 600] s, got {self.run_after_reach}")
 
 
