@@ -7,6 +7,7 @@ import json
 
 import pytest
 
+from hero.bench.protocol import HERO_BENCH_V1
 from hero.bench.reach import ReachBenchConfig, reach_targets
 from hero.cli.main import main
 from hero.errors import InvalidInputError
@@ -196,3 +197,38 @@ def test_an_episode_uses_the_targets_base_and_logs_what_the_fail_rule_needs():
     assert log.arm_joint_error.shape == log.time.shape and log.arm_joint_error[-1] < 0.05
     m, first_fail = judge_protocol(log)
     assert not m.fell and first_fail == {"fall": None, "anchor_xy": None}
+
+
+def test_a_first_plan_out_of_time_is_tried_again(monkeypatch):
+    from dataclasses import replace
+
+    import hero.bench.reach as br
+    from hero.bench.targets import candidate_pool
+    from hero.errors import PlanningError, UnreachableTargetError
+
+    target = replace(candidate_pool()[0], index=0)
+    calls = []
+
+    class Failing:
+        def __init__(self, cfg):
+            calls.append(cfg)
+
+        def run(self):
+            raise PlanningError("no verified reference within the OMPL time budget")
+
+    monkeypatch.setattr(br, "ReachEpisode", Failing)
+    rec = br._job("wbc", "full", "fk/fk", "visual", target, HERO_BENCH_V1)
+    assert len(calls) == 1 + br.START_RETRIES and rec["start_attempts"] == 3 and rec["error"].startswith("PlanningError")
+    # the episode it would have run: the target's base, the visual table, 7 s past the reach, no stop after a fall
+    cfg = calls[0]
+    assert cfg.base.pelvis_height == pytest.approx(HERO_BENCH_V1.standing_root_z - target.base_drop)
+    assert not cfg.table_collides and cfg.run_after_reach == 7.0 and not cfg.stop_after_fall
+
+    class Unreachable(Failing):
+        def run(self):
+            raise UnreachableTargetError("far", 0.1, 0.1)
+
+    calls.clear()
+    monkeypatch.setattr(br, "ReachEpisode", Unreachable)
+    rec = br._job("wbc", "full", "fk/fk", "visual", target, HERO_BENCH_V1)
+    assert len(calls) == 1 and rec["error"].startswith("UnreachableTargetError")  # not a matter of time: no retry

@@ -36,7 +36,7 @@ from hero.bench.report import reach_table_markdown, read_episode_records, write_
 from hero.bench.targets import ReachTarget, select_reach_benchmark
 from hero.control.loop import LoopConfig
 from hero.control.registry import TRACKERS
-from hero.errors import HeroError, InvalidInputError
+from hero.errors import HeroError, InvalidInputError, PlanningError
 from hero.kinematics.ik import BaseTarget
 from hero.sim.twin import resolve_seed
 from hero.tasks.reach import (
@@ -89,6 +89,9 @@ _PAPER_TABLE4_NAMES = {"fk/fk": "FK / FK", "learned/fk": "Ours / FK", "fk/learne
 TWIN_ESTIMATORS = tuple(_PAPER_TABLE4_NAMES)  # the default sets on the twin: paper Table 4's rows
 _PAPER_TABLE5_NAMES = {"full": "HERO (full)", "no_replan": "w/o Replan", "no_goal_adjust": "w/o Goal Adj."}
 CURVE_DT = 0.1  # s, resolution of the stored error-vs-time curves
+# An episode whose first plan ran out of the planner's time budget (wall-clock, before any motion) is started again
+# this many times: on a loaded machine the budget can run out for a plan that succeeds otherwise
+START_RETRIES = 2
 Group = tuple[str, str, str, str]  # (controller, ablation, estimator set, table mode)
 
 
@@ -257,11 +260,19 @@ def _job(controller: str, ablation: str, estimators: str, table: str, target: Re
     record: dict[str, Any] = {"key": _key(controller, ablation, estimators, table, target), "controller": controller,
                               "ablation": ablation, "estimators": estimators, "table": table, "target": target.name,
                               "hand": target.hand.value, "table_height": target.table_height}
-    try:
-        log = ReachEpisode(cfg).run()
-    except HeroError as exc:
-        record.update(error=f"{type(exc).__name__}: {exc}")
+    log = None
+    for attempt in range(1 + START_RETRIES):
+        try:
+            log = ReachEpisode(cfg).run()
+            break
+        except PlanningError as exc:  # the planner's budget is wall-clock time: a loaded machine can exhaust it
+            record.update(error=f"{type(exc).__name__}: {exc}", start_attempts=attempt + 1)
+        except HeroError as exc:
+            record.update(error=f"{type(exc).__name__}: {exc}")
+            return record
+    if log is None:
         return record
+    record.pop("error", None)
     m, first_fail = judge_protocol(log, protocol)
     record.update(summarise_episode(log, m))
     record["fell_simulator"] = record["fell"]  # the simulator's fall (pelvis low or tilted), for diagnosis
@@ -349,7 +360,8 @@ def run_reach_bench(cfg: ReachBenchConfig, out: Path, command: str = "", progres
     jobs = cfg.jobs(targets)
     jsonl = out / "episodes.jsonl"
     done = read_episode_records(jsonl)
-    todo = [j for j in jobs if _key(*j) not in done]
+    # a first plan that ran out of the planner's wall-clock budget is tried again on a resume (later lines win)
+    todo = [j for j in jobs if _key(*j) not in done or done[_key(*j)].get("error", "").startswith("PlanningError")]
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="bench reach", unit="episode",
                file=sys.stderr, disable=not progress)
     with jsonl.open("a") as f:
