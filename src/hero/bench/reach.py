@@ -13,6 +13,7 @@ with the same output folder resumes where it stopped.
 
 from __future__ import annotations
 
+import gc
 import json
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -92,6 +93,7 @@ CURVE_DT = 0.1  # s, resolution of the stored error-vs-time curves
 # An episode whose first plan ran out of the planner's time budget (wall-clock, before any motion) is started again
 # this many times: on a loaded machine the budget can run out for a plan that succeeds otherwise
 START_RETRIES = 2
+WORKER_TASKS = 60  # episodes per worker process before a fresh one takes over (bounds what a long run accumulates)
 Group = tuple[str, str, str, str]  # (controller, ablation, estimator set, table mode)
 
 
@@ -249,6 +251,16 @@ def base_target(target: ReachTarget, protocol: ReachProtocol = HERO_BENCH_V1) ->
 
 def _job(controller: str, ablation: str, estimators: str, table: str, target: ReachTarget, protocol: ReachProtocol,
          robot: str | None = None, models: str | None = None) -> dict[str, Any]:
+    try:
+        return _episode(controller, ablation, estimators, table, target, protocol, robot, models)
+    finally:
+        # an episode's MuJoCo models sit in reference cycles (plant, judge, loop); free them now, not at the next
+        # full collection, or a worker's memory grows by gigabytes over a few hundred episodes
+        gc.collect()
+
+
+def _episode(controller: str, ablation: str, estimators: str, table: str, target: ReachTarget,
+             protocol: ReachProtocol, robot: str | None, models: str | None) -> dict[str, Any]:
     ee, odometry = ESTIMATOR_SETS[estimators]
     cfg = ReachConfig(
         hand=target.hand, position=tuple(target.position), rpy=(target.roll, target.pitch, target.yaw),
@@ -375,7 +387,7 @@ def run_reach_bench(cfg: ReachBenchConfig, out: Path, command: str = "", progres
             for c, a, e, m, t in todo:
                 keep(_job(c, a, e, m, t, protocol, cfg.robot, cfg.models))
         else:
-            with ProcessPoolExecutor(max_workers=cfg.workers) as pool:
+            with ProcessPoolExecutor(max_workers=cfg.workers, max_tasks_per_child=WORKER_TASKS) as pool:
                 futures = [pool.submit(_job, c, a, e, m, t, protocol, cfg.robot, cfg.models) for c, a, e, m, t in todo]
                 for fut in as_completed(futures):
                     keep(fut.result())
