@@ -93,7 +93,7 @@ CURVE_DT = 0.1  # s, resolution of the stored error-vs-time curves
 # An episode whose first plan ran out of the planner's time budget (wall-clock, before any motion) is started again
 # this many times: on a loaded machine the budget can run out for a plan that succeeds otherwise
 START_RETRIES = 2
-WORKER_TASKS = 60  # episodes per worker process before a fresh one takes over (bounds what a long run accumulates)
+WORKER_TASKS = 60  # episodes per worker process before fresh ones take over (bounds what a long run accumulates)
 Group = tuple[str, str, str, str]  # (controller, ablation, estimator set, table mode)
 
 
@@ -387,10 +387,13 @@ def run_reach_bench(cfg: ReachBenchConfig, out: Path, command: str = "", progres
             for c, a, e, m, t in todo:
                 keep(_job(c, a, e, m, t, protocol, cfg.robot, cfg.models))
         else:
-            with ProcessPoolExecutor(max_workers=cfg.workers, max_tasks_per_child=WORKER_TASKS) as pool:
-                futures = [pool.submit(_job, c, a, e, m, t, protocol, cfg.robot, cfg.models) for c, a, e, m, t in todo]
-                for fut in as_completed(futures):
-                    keep(fut.result())
+            batch = WORKER_TASKS * cfg.workers
+            for start in range(0, len(todo), batch):  # fresh worker processes for every batch of episodes
+                with ProcessPoolExecutor(max_workers=cfg.workers) as pool:
+                    futures = [pool.submit(_job, c, a, e, m, t, protocol, cfg.robot, cfg.models)
+                               for c, a, e, m, t in todo[start:start + batch]]
+                    for fut in as_completed(futures):
+                        keep(fut.result())
     bar.close()
     return write_outputs(cfg, out, [done[_key(*j)] for j in jobs], targets, selection, command)
 
