@@ -24,10 +24,10 @@ from hero.estimation.odometry import standing_pelvis_estimate
 from hero.estimation.oracle import ORACLES, oracle_end_effector, oracle_odometry
 from hero.geometry import make_pose
 from hero.kinematics.fk import Kinematics
-from hero.kinematics.ik import IkConfig, ReachIK, target_rotation
+from hero.kinematics.ik import BaseTarget, IkConfig, ReachIK, target_rotation
 from hero.planning.collision import CollisionConfig, CollisionWorld
 from hero.planning.planner import PlannerConfig, ReferencePlanner
-from hero.robot.g1 import Hand, UPPER_BODY_SLICE
+from hero.robot.g1 import ARM_SLICE, Hand, UPPER_BODY_SLICE
 from hero.sim import Plant, PlantConfig, PushConfig, SceneConfig, TableConfig
 from hero.sim.imu import ImuConfig
 from hero.sim.twin import DigitalTwin, resolve_seed
@@ -47,9 +47,9 @@ LEARNED_ODOMETRY_VARIANTS: dict[str, dict[str, bool]] = {
     "learned": {"both_legs": True, "imu": True}, "learned_paper": {}, "learned_imu": {"imu": True},
     "learned_legs": {"both_legs": True},
 }
-HOLD_SECONDS = 3.0  # the authors' docs/benchmark.md: a hold window of 3 s after the reach
+HOLD_SECONDS = 3.0  # s, the hold after the reach (the authors' data_tools/reach_specs.py bench_hold_s)
 DDS_ROBOT = "dds"  # ReachConfig.robot: a G1 over DDS; hero.deploy.reach runs that episode, not ReachEpisode
-HORIZON_PADDING_SECONDS = 6.0  # the authors' sim2sim/bench/replan.py: horizon max(14 s, clip + 6 s)
+HORIZON_PADDING_SECONDS = 6.0  # s, horizon max(14 s, clip + 6 s) (the authors' scripts/hero_bench.py)
 
 
 @dataclass(frozen=True)
@@ -75,6 +75,11 @@ class ReachConfig:
     push: PushConfig | None = None
     seed: int = 0
     model_file: str | None = None
+    base: BaseTarget | None = None  # the base posture the IK is pulled towards; None: the IK chooses it
+    table_collides: bool = True  # False: a visual table (plant and planner), the authors' reach scorer
+    stop_after_fall: bool = True  # False: run the whole horizon after a fall (the authors' scorer never resets)
+    # s after the end of the first reach the episode ends (overrides ``seconds`` / ``pad_horizon``); None: not used
+    run_after_reach: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.hand, Hand):
@@ -101,6 +106,11 @@ class ReachConfig:
             resolve_seed(self.robot)  # an unknown name is refused here
         if self.table_height is not None:
             TableConfig(height=self.table_height, edge_x=self.table_edge_x)  # validates ranges
+        if self.base is not None and not isinstance(self.base, BaseTarget):
+            raise InvalidInputError(f"base must be a BaseTarget, got {self.base!r}")
+        after = self.run_after_reach
+        if after is not None and not (np.isfinite(after) and 0.5 <= after <= 600):
+            raise InvalidInputError(f"run_after_reach must lie in [0.5, 600] s, got {self.run_after_reach}")
 
 
 @dataclass
@@ -111,8 +121,10 @@ class ReachLog:
     translation_error: np.ndarray  # true world palm vs goal (m)
     rotation_error: np.ndarray  # rad
     joint_error: np.ndarray  # mean |q_ref − q| over the 17 upper-body joints (rad)
+    arm_joint_error: np.ndarray  # mean |q_ref0 − q| over the 14 arm joints against the first plan (rad)
     palm_world: np.ndarray  # (T, 3)
     pelvis_world: np.ndarray  # (T, 3)
+    reference_pelvis_world: np.ndarray  # (T, 3), the first plan's pelvis placed in the true start heading frame
     goal_error_estimated: np.ndarray  # what the loop believed (m)
     q: np.ndarray  # (T, 29)
     q_ref: np.ndarray  # (T, 29)
@@ -235,7 +247,8 @@ class ReachEpisode:
         if cfg.robot == DDS_ROBOT:
             raise InvalidInputError("a reach on a G1 over DDS runs in hero.deploy.reach (hero reach --robot dds)")
         self.cfg = cfg
-        tables = () if cfg.table_height is None else (TableConfig(height=cfg.table_height, edge_x=cfg.table_edge_x),)
+        tables = () if cfg.table_height is None else (
+            TableConfig(height=cfg.table_height, edge_x=cfg.table_edge_x, collides=cfg.table_collides),)
         noise = SENSOR_NOISE if cfg.sensor_noise else {}
         twin = None if cfg.robot is None else DigitalTwin(cfg.robot)
         self.plant = Plant(PlantConfig(
@@ -255,14 +268,18 @@ class ReachEpisode:
 
     def run(self, progress: Callable[[float], None] | None = None, frame_callback: Callable[[Plant], None] | None = None) -> ReachLog:
         cfg, plant, judge = self.cfg, self.plant, self.judge
-        sol = self.loop.start(self.T_heading_goal, cfg.hand)
-        reach_end = plant.time + self.loop.trajectory.duration
+        sol = self.loop.start(self.T_heading_goal, cfg.hand, base=cfg.base)
+        first_plan = self.loop.trajectory
+        reach_end = plant.time + first_plan.duration
         seconds = cfg.seconds
         if cfg.pad_horizon:
             seconds = max(seconds, reach_end + HOLD_SECONDS + HORIZON_PADDING_SECONDS)
+        if cfg.run_after_reach is not None:
+            seconds = reach_end + cfg.run_after_reach
         n_steps = int(round(seconds / plant.control_dt))
-        per_step = ("time", "translation_error", "rotation_error", "joint_error", "palm_world", "pelvis_world",
-                    "goal_error_estimated", "q", "q_ref", "tau_ff", "fell", "q_measured", "q_hands", "pelvis_estimated")
+        per_step = ("time", "translation_error", "rotation_error", "joint_error", "arm_joint_error", "palm_world",
+                    "pelvis_world", "reference_pelvis_world", "goal_error_estimated", "q", "q_ref", "tau_ff", "fell",
+                    "q_measured", "q_hands", "pelvis_estimated")
         rec: dict[str, list] = {k: [] for k in per_step}  # ReachLog's per-step fields
         fell_latched = False
         for i in range(n_steps):
@@ -274,8 +291,13 @@ class ReachEpisode:
             rec["translation_error"].append(truth.translation_error)
             rec["rotation_error"].append(truth.rotation_error)
             rec["joint_error"].append(float(np.mean(np.abs(ref.q_body[UPPER_BODY_SLICE] - truth.q[UPPER_BODY_SLICE]))))
+            ref0 = first_plan.at(i)
+            arms = np.r_[ref0.q_body[ARM_SLICE[Hand.LEFT]] - truth.q[ARM_SLICE[Hand.LEFT]],
+                         ref0.q_body[ARM_SLICE[Hand.RIGHT]] - truth.q[ARM_SLICE[Hand.RIGHT]]]
+            rec["arm_joint_error"].append(float(np.mean(np.abs(arms))))
             rec["palm_world"].append(truth.palm_world)
             rec["pelvis_world"].append(truth.pelvis_world)
+            rec["reference_pelvis_world"].append(judge.world_point(ref0.T_heading_pelvis[:3, 3]))
             rec["goal_error_estimated"].append(st.goal_error_est)
             rec["q"].append(truth.q)
             rec["q_ref"].append(ref.q_body.copy())
@@ -288,7 +310,7 @@ class ReachEpisode:
                 frame_callback(plant)
             if progress is not None:
                 progress((i + 1) / n_steps)
-            if fell_latched and truth.pelvis_height < 0.2:
+            if cfg.stop_after_fall and fell_latched and truth.pelvis_height < 0.2:
                 break
         ev = self.loop.events
         return ReachLog(
