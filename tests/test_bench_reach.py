@@ -104,7 +104,8 @@ def test_bench_config_validation(kwargs):
 
 @pytest.fixture(scope="module")
 def twin_models(tmp_path_factory):
-    """Tiny η (both palms) and ξ (left leg) trained for one epoch on 10 s of MOCAP data from twin-a."""
+    """Tiny η (both palms) and the default ξ (left leg, both legs' encoders and the IMU) trained for one epoch on 10 s
+    of MOCAP data from twin-a."""
     from hero.estimation.learned import ModelConfig, checkpoint_name, train_model
     from hero.tasks.collect import CollectConfig, load_dataset, run_collect
 
@@ -113,8 +114,9 @@ def twin_models(tmp_path_factory):
     ds = load_dataset(data)
     models = tmp_path_factory.mktemp("twin_models")
     for kind, side in (("fk", "left"), ("fk", "right"), ("odometry", "left")):
-        cfg = ModelConfig(kind=kind, side=side, hidden=16, epochs=1, pairs_per_epoch=500)
-        train_model(ds, cfg).save(models / f"{checkpoint_name(kind, side, True)}.pt")
+        extra = {"imu": True, "both_legs": True} if kind == "odometry" else {}
+        cfg = ModelConfig(kind=kind, side=side, hidden=16, epochs=1, pairs_per_epoch=500, **extra)
+        train_model(ds, cfg).save(models / f"{checkpoint_name(kind, side, True, **extra)}.pt")
     return models
 
 
@@ -137,7 +139,7 @@ def test_twin_bench_reports_tables_4_and_5_and_its_targets(twin_models, tmp_path
     report = (tmp_path / "twin" / "report.md").read_text()
     assert "paper Table 4" in report and "4.67 ± 1.30" in report and "5.17 ± 2.21" in report
     targets = json.loads((tmp_path / "twin" / "results.json").read_text())["targets"]
-    assert [t["target"].split(" ")[0] for t in targets] == ["learned/learned", "learned/learned"]
+    assert [t["target"].split(" ≤")[0].split(" within")[0] for t in targets] == ["learned/ξ both legs + IMU (ours)"] * 2
     assert (tmp_path / "twin" / "cdf_translation_estimators.png").stat().st_size > 10_000
 
 
@@ -170,7 +172,7 @@ def test_twin_estimator_sets_pair_any_ee_estimate_with_any_odometry(tmp_path):
     # the mixed pairs that split a set's error between its palm estimate and its odometry
     assert ESTIMATOR_SETS["learned/mocap"] == ("learned", "mocap")
     assert ESTIMATOR_SETS["mocap/learned_legs"] == ("mocap", "learned_legs")
-    with pytest.raises(InvalidInputError, match="odometry_legs_imu_left.pt"):
+    with pytest.raises(InvalidInputError, match="odometry_legs_left.pt"):
         ReachBenchConfig(robot="twin-a", estimators=("mocap/learned_legs",), models=str(tmp_path))
     with pytest.raises(InvalidInputError, match="estimators must be among"):
         ReachBenchConfig(robot="twin-a", estimators=("mocap/imu",))
@@ -199,7 +201,7 @@ def test_an_episode_uses_the_targets_base_and_logs_what_the_fail_rule_needs():
     assert not m.fell and first_fail == {"fall": None, "anchor_xy": None}
 
 
-def test_a_first_plan_out_of_time_is_tried_again(monkeypatch):
+def test_an_episode_that_cannot_start_is_recorded_with_its_error(monkeypatch):
     from dataclasses import replace
 
     import hero.bench.reach as br
@@ -218,7 +220,8 @@ def test_a_first_plan_out_of_time_is_tried_again(monkeypatch):
 
     monkeypatch.setattr(br, "ReachEpisode", Failing)
     rec = br._job("wbc", "full", "fk/fk", "visual", target, HERO_BENCH_V1)
-    assert len(calls) == 1 + br.START_RETRIES and rec["start_attempts"] == 3 and rec["error"].startswith("PlanningError")
+    # the planner's budget counts collision checks, not seconds: the same failure would repeat, so it is not retried
+    assert len(calls) == 1 and rec["error"].startswith("PlanningError")
     # the episode it would have run: the target's base, the visual table, 7 s past the reach, no stop after a fall
     cfg = calls[0]
     assert cfg.base.pelvis_height == pytest.approx(HERO_BENCH_V1.standing_root_z - target.base_drop)
@@ -231,4 +234,4 @@ def test_a_first_plan_out_of_time_is_tried_again(monkeypatch):
     calls.clear()
     monkeypatch.setattr(br, "ReachEpisode", Unreachable)
     rec = br._job("wbc", "full", "fk/fk", "visual", target, HERO_BENCH_V1)
-    assert len(calls) == 1 and rec["error"].startswith("UnreachableTargetError")  # not a matter of time: no retry
+    assert len(calls) == 1 and rec["error"].startswith("UnreachableTargetError")
