@@ -27,9 +27,10 @@ from hero.bench.report import read_episode_records, write_json
 from hero.errors import InvalidInputError
 from hero.sim.grasp_scenes import CLUTTER_LAYOUTS, LANGUAGE_PAIRS, TABLE_SETUPS, TESTING_SCENES
 from hero.sim.objects import TABLE1_OBJECTS, get_object
+from hero.control.registry import TRACKERS
 
 SUITES = ("objects", "scenes", "clutter", "language")
-CONTROLLERS = ("wbc", "pd")
+CONTROLLERS = TRACKERS
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,7 @@ class GraspTrial:
 
 @dataclass(frozen=True)
 class GraspBenchConfig:
-    controllers: tuple[str, ...] = CONTROLLERS
+    controllers: tuple[str, ...] = ("wbc", "pd")
     suites: tuple[str, ...] = SUITES
     trials: int = 3  # paper: 3 trials per object / scene / layout
     first_seed: int = 0  # trial k uses seed first_seed + k (a later first seed: trials no tuning has seen)

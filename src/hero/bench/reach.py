@@ -24,6 +24,7 @@ from hero.bench.plots import plot_cdf, plot_error_vs_time
 from hero.bench.report import reach_table_markdown, read_episode_records, write_json
 from hero.bench.targets import PAPER_TABLE_HEIGHTS, ReachTarget, select_reach_benchmark
 from hero.control.loop import LoopConfig
+from hero.control.registry import TRACKERS
 from hero.errors import HeroError, InvalidInputError
 from hero.kinematics.ik import neutral_palm_rotation
 from hero.sim.twin import resolve_seed
@@ -43,7 +44,8 @@ ABLATIONS: dict[str, LoopConfig] = {
     "quiet_replan": LoopConfig(replan_only_beyond=LoopConfig.grasp_threshold),
 }
 DEFAULT_ABLATIONS = ("full", "no_replan", "no_goal_adjust", "paper_loop")
-CONTROLLERS = ("wbc", "pd", "wbc_limits")  # wbc_limits: ours, the WBC with limit-aware ΔE steps (not yet default)
+# wbc_limits: ours, the WBC with limit-aware ΔE steps (not yet default); policy: the learned π_t (control.policy)
+CONTROLLERS = TRACKERS
 DEFAULT_CONTROLLERS = ("wbc", "pd")
 # The loop's (EE estimate, base odometry) per estimator set (tasks.reach EE_ESTIMATORS / ODOMETRIES). "sim" is
 # the nominal simulation's: analytical FK, which is exact there, and the simulator's pelvis pose (paper §5.2:
@@ -80,8 +82,9 @@ class ReachBenchConfig:
         bad = [e for e in self.estimators if e not in ESTIMATOR_SETS]
         if bad or not self.estimators:
             raise InvalidInputError(f"estimators must be among {tuple(ESTIMATOR_SETS)}, got {self.estimators}")
-        if self.robot is None and self.estimators != ("sim",):
-            raise InvalidInputError("estimator sets other than 'sim' need the digital twin (--robot twin-a, …)")
+        if self.robot is None and self.estimators not in (("sim",), ("fk/fk",)):
+            raise InvalidInputError("on the nominal simulation the estimators are 'sim' or 'fk/fk' (analytical FK and "
+                                    "leg odometry); other sets need the digital twin (--robot twin-a, …)")
         if self.robot is not None:
             resolve_seed(self.robot)
             if "sim" in self.estimators:
@@ -288,7 +291,7 @@ def _metrics(rec: dict[str, Any]) -> EpisodeMetrics | None:
 
 def _group_name(cfg: ReachBenchConfig, controller: str, ablation: str, estimators: str) -> str:
     a = ablation.replace("_", " ")
-    return f"{controller} ({a})" if cfg.robot is None else f"{controller} {estimators} ({a})"
+    return f"{controller} ({a})" if cfg.robot is None and estimators == "sim" else f"{controller} {estimators} ({a})"
 
 
 def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]], n_targets: int,
@@ -315,7 +318,9 @@ def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]
              "excluded from the error statistics and counted in the fall rate.", ""]
     checks: list[dict[str, Any]] = []
     if cfg.robot is None:
-        lines += [reach_table_markdown(results, PAPER_TABLE2_SIM), ""]
+        # the learned tracker π_t is the paper's HERO: its row stands next to the paper's
+        pair = {_group_name(cfg, "policy", "full", cfg.estimators[0]): "HERO"} if "policy" in cfg.controllers else {}
+        lines += [reach_table_markdown(results, PAPER_TABLE2_SIM, pair=pair), ""]
     else:
         twin_lines, checks = _twin_tables(cfg, results)
         lines += twin_lines
@@ -381,8 +386,9 @@ def _plots(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]]) -> N
 
     main = "wbc" if "wbc" in cfg.controllers else cfg.controllers[0]
     if cfg.robot is None:
-        first = {c: by(c, "full", "sim") for c in cfg.controllers if "full" in cfg.ablations}
-        abl = {a: by(main, a, "sim") for a in cfg.ablations}
+        e0 = cfg.estimators[0]
+        first = {c: by(c, "full", e0) for c in cfg.controllers if "full" in cfg.ablations}
+        abl = {a: by(main, a, e0) for a in cfg.ablations}
         sets = (("controllers", first), ("ablations", abl))
     else:
         est = {e: by(main, "full", e) for e in cfg.estimators} if "full" in cfg.ablations else {}

@@ -83,15 +83,21 @@ def reach_table_markdown(
     results: Mapping[str, Mapping[str, Any]],
     paper: Mapping[str, Mapping[str, Any]] = PAPER_TABLE2_SIM,
     paper_label: str = "paper Tab. 2",
+    pair: Mapping[str, str] | None = None,
 ) -> str:
-    """A Markdown table: one row per method/ablation of ours (``aggregate`` dicts), then the paper's rows.
+    """A Markdown table: one row per method/ablation of ours (``aggregate`` dicts), then the paper's rows; a paper
+    row named in ``pair`` (ours → paper) stands right below our row it pairs with instead.
 
     Rates show the percentage, the Wilson 95 % interval and k/n; the last column shows how many targets ran
     out of how many the protocol asked for, and flags missed targets.
     """
     lines = [_HEADER, _separator()]
-    lines += [_ours_row(name, res) for name, res in results.items()]
-    lines += [_paper_row(name, row, paper_label) for name, row in paper.items()]
+    pair = {k: v for k, v in (pair or {}).items() if k in results and v in paper}
+    for name, res in results.items():
+        lines.append(_ours_row(name, res))
+        if name in pair:
+            lines.append(_paper_row(pair[name], paper[pair[name]], paper_label))
+    lines += [_paper_row(name, row, paper_label) for name, row in paper.items() if name not in pair.values()]
     missing = {name: int(r.get("n_missing", 0)) for name, r in results.items() if int(r.get("n_missing", 0)) > 0}
     notes = [
         "",

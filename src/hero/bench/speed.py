@@ -16,8 +16,10 @@ from hero.bench.report import write_json
 from hero.bench.targets import ReachTarget, sample_reach_targets
 from hero.kinematics.ik import neutral_palm_rotation
 
-# issue-2 targets (speed): wbc step ≤ 2 ms, IK ≤ 5 ms, plan ≤ 20 ms (cuRobo's GPU figure, paper §3.3), RTF ≥ 10×
-TARGETS = {"control step wbc": 2.0, "ik solve": 5.0, "plan": 20.0}
+# targets (speed): wbc step ≤ 2 ms, IK ≤ 5 ms, plan ≤ 20 ms (cuRobo's GPU figure, paper §3.3), RTF ≥ 10×, the
+# learned policy's network ≤ 0.3 ms per step on the CPU
+TARGETS = {"control step wbc": 2.0, "ik solve": 5.0, "plan": 20.0, "policy inference": 0.3}
+CONTROLLERS = ("wbc", "pd", "policy")
 RTF_TARGET = 10.0
 
 
@@ -46,6 +48,17 @@ def _targets(n: int) -> list[ReachTarget]:
     return sample_reach_targets(per_height=max(2, 2 * ((n + 5) // 6)), seed=123, neutral_rotation=neutral_palm_rotation)[:n]
 
 
+def _policy_inference(tracker, repeats: int) -> dict[str, float]:
+    """The policy network alone (onnxruntime, one thread) on the inputs of the episode just run."""
+    x = tracker.state.history.vector()
+    clock = _Clock()
+    for _ in range(max(repeats, 1000)):
+        clock.start()
+        tracker.run(x)
+        clock.stop()
+    return clock.stats()
+
+
 def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
     from tqdm import tqdm
 
@@ -61,7 +74,7 @@ def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, dict[str, float]] = {}
     targets = _targets(30)
-    steps = tqdm(total=5, desc="bench speed", unit="part")
+    steps = tqdm(total=3 + len(CONTROLLERS), desc="bench speed", unit="part")
 
     # IK and planning from the standing pose, over the benchmark's target distribution and tables
     kin = Kinematics()
@@ -98,7 +111,7 @@ def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
     # The real-time factor is simulated time over the wall time of the HERO loop's steps (physics at 500 Hz,
     # estimation, tracking, replanning); the episode's per-step judging and logging are timed apart.
     rtf, rtf_cpu, rtf_episode = {}, {}, {}
-    for controller in ("wbc", "pd"):
+    for controller in CONTROLLERS:
         cfg = ReachConfig(controller=controller, seconds=8.0)
         episode = ReachEpisode(cfg)
         tracker, loop = episode.tracker, episode.loop
@@ -129,10 +142,11 @@ def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
         rtf_episode[controller] = float(log.time[-1] / wall)
         results[f"episode overhead {controller}"] = {"seconds": first_plan}
         steps.update()
-    results["closed-loop real-time factor"] = {"wbc": rtf["wbc"], "pd": rtf["pd"],
-                                               "wbc_cpu": rtf_cpu["wbc"], "pd_cpu": rtf_cpu["pd"],
-                                               "wbc_episode_with_logging": rtf_episode["wbc"],
-                                               "pd_episode_with_logging": rtf_episode["pd"]}
+        if controller == "policy":
+            results["policy inference"] = _policy_inference(tracker, repeats)
+    results["closed-loop real-time factor"] = (
+        dict(rtf) | {f"{c}_cpu": v for c, v in rtf_cpu.items()}
+        | {f"{c}_episode_with_logging": v for c, v in rtf_episode.items()})
     load = {"before": load_before, "after": os.getloadavg()[0], "cpus": os.cpu_count()}
     steps.update()
     steps.close()

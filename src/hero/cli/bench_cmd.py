@@ -11,6 +11,7 @@ from pathlib import Path
 def add_parser(sub) -> None:
     from hero.bench.reach import ESTIMATOR_SETS
     from hero.cli.main import finite_float
+    from hero.control.registry import TRACKERS
 
     twin_sets = [k for k in ESTIMATOR_SETS if k != "sim"]
 
@@ -19,8 +20,9 @@ def add_parser(sub) -> None:
 
     r = bsub.add_parser("reach", help="the paper's 180-target reach benchmark (Tables 2, 3, 5; CDF figure)")
     r.add_argument("--quick", action="store_true", help="2 targets per table height, full loop only (for CI)")
-    r.add_argument("--controllers", nargs="+", default=None, choices=["wbc", "pd", "wbc_limits"],
-                   help="trackers (default: wbc pd; wbc_limits: ours, the WBC with limit-aware ΔE steps)")
+    r.add_argument("--controllers", nargs="+", default=None, choices=list(TRACKERS),
+                   help="trackers (default: wbc pd; wbc_limits: ours, the WBC with limit-aware ΔE steps; policy: the "
+                        "learned π_t; with --stress the first one runs)")
     r.add_argument("--ablations", nargs="+", default=None, choices=["full", "no_replan", "no_goal_adjust", "paper_loop", "quiet_replan"],
                    help="loop ablations, run for the first controller (and on the twin the learned estimators); "
                         "paper_loop: the paper's ΔE against the plan until the next replan; quiet_replan (ours): "
@@ -33,7 +35,9 @@ def add_parser(sub) -> None:
                    help="run on the digital twin (twin = twin-a | twin-b | twin-c | twin:<seed>): paper Tables 4 and 5")
     r.add_argument("--estimators", nargs="+", default=None,
                    choices=twin_sets,
-                   help="EE estimate / base odometry sets on the twin (default: the five rows of paper Table 4)")
+                   help="EE estimate / base odometry sets on the twin (default: the five rows of paper Table 4); on "
+                        "the nominal simulation fk/fk runs analytical FK with analytical leg odometry instead of the "
+                        "simulator's pelvis pose")
     r.add_argument("--ablate-with", nargs="+", default=None,
                    choices=twin_sets,
                    help="on the twin, the estimator sets the ablations run with (default: learned/learned)")
@@ -46,7 +50,7 @@ def add_parser(sub) -> None:
 
     g = bsub.add_parser("grasp", help="the paper's grasping evaluation (Table 1, scenes, clutter, language pairs)")
     g.add_argument("--quick", action="store_true", help="two objects, one scene, one layout, one pair, one trial (CI)")
-    g.add_argument("--controllers", nargs="+", default=None, choices=["wbc", "pd"])
+    g.add_argument("--controllers", nargs="+", default=None, choices=list(TRACKERS))
     g.add_argument("--suites", nargs="+", default=None, choices=["objects", "scenes", "clutter", "language"])
     g.add_argument("--trials", type=int, default=3, help="trials per object / scene / layout (paper: 3)")
     g.add_argument("--first-seed", type=int, default=0,
@@ -113,12 +117,14 @@ def run_reach(args: argparse.Namespace) -> int:
         if not 1 <= args.stress <= 100_000:
             raise InvalidInputError(f"--stress takes 1–100000 targets, got {args.stress}")
         out = Path(args.out or "runs/bench_stress")
-        return run_stress(args.stress, out, seed=args.seed, command=_command())
+        controller = (args.controllers or ["wbc"])[0]
+        return run_stress(args.stress, out, seed=args.seed, command=_command(), controller=controller)
     from hero.bench.reach import DEFAULT_ABLATIONS, TWIN_ESTIMATORS
 
     quick, twin = args.quick, args.robot is not None
-    if not twin and (args.estimators or args.models or args.ablate_with):
-        raise InvalidInputError("--estimators, --ablate-with and --models apply to the digital twin only; add --robot twin-a")
+    if not twin and (args.models or args.ablate_with or (args.estimators and tuple(args.estimators) != ("fk/fk",))):
+        raise InvalidInputError("--ablate-with, --models and estimator sets other than fk/fk apply to the digital twin "
+                                "only; add --robot twin-a")
     cfg = ReachBenchConfig(
         controllers=tuple(args.controllers or (("wbc",) if twin else ("wbc", "pd"))),
         ablations=tuple(args.ablations or (("full",) if quick else DEFAULT_ABLATIONS)),

@@ -14,6 +14,7 @@ BEFORE_MOTION = ("no_match", "no_grasp", "unreachable")
 
 def add_parser(sub) -> None:
     from hero.cli.main import finite_float
+    from hero.control.registry import TRACKERS
 
     p = sub.add_parser("grasp", help="pick up the object named in words with the head camera and the HERO loop")
     p.add_argument("query", nargs="?", default=None,
@@ -22,7 +23,8 @@ def add_parser(sub) -> None:
                    help="scene (`hero scenes` lists them; default: standard, the 0.74 m table with one object)")
     p.add_argument("--object", default=None, help="object on the standard / short table (default: coke_can)")
     p.add_argument("--table-height", type=finite_float, default=None, help="override the scene's table height (m)")
-    p.add_argument("--controller", choices=["wbc", "pd"], default="wbc")
+    p.add_argument("--controller", choices=list(TRACKERS), default="wbc",
+                   help="tracker (policy: the learned π_t shipped with HERO, or $HERO_POLICY)")
     p.add_argument("--seed", type=int, default=0, help="placement and simulation seed")
     p.add_argument("--out", default="runs/grasp", help="output folder (default: runs/grasp)")
     p.add_argument("--video", action="store_true", help="also render an MP4 offscreen")

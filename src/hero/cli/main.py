@@ -30,7 +30,9 @@ def finite_float(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hero.cli import bench_cmd, calibrate_cmd, collect_cmd, grasp_cmd, perceive_cmd, reach_cmd, train_cmd, workspace_cmd
+    from hero.cli import (
+        bench_cmd, calibrate_cmd, collect_cmd, export_cmd, grasp_cmd, perceive_cmd, reach_cmd, train_cmd, workspace_cmd,
+    )
 
     parser = _Parser(prog="hero", description="HERO: whole-body end-effector control for the Unitree G1 (simulation).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -39,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench_cmd.add_parser(sub)
     collect_cmd.add_parser(sub)
     train_cmd.add_parser(sub)
+    export_cmd.add_parser(sub)
     calibrate_cmd.add_parser(sub)
     perceive_cmd.add_parser(sub)
     workspace_cmd.add_parser(sub)

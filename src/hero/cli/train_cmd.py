@@ -1,4 +1,5 @@
-"""`hero train fk|odometry`: train η (residual FK) or ξ (residual leg odometry) on a MOCAP collection."""
+"""`hero train fk|odometry|policy`: train η (residual FK) or ξ (residual leg odometry) on a MOCAP collection, or
+the tracking policy π_t by DAgger from the model-based controller."""
 
 from __future__ import annotations
 
@@ -34,6 +35,67 @@ def add_parser(sub) -> None:
         t.add_argument("--seed", type=int, default=0)
         t.add_argument("--quick", action="store_true", help="3 epochs of small batches (for tests)")
         t.set_defaults(func=run, kind=kind)
+    _add_policy_parser(tsub)
+
+
+def _add_policy_parser(tsub) -> None:
+    from hero.train.dagger import TEACHERS, DaggerConfig
+
+    d = DaggerConfig()
+    t = tsub.add_parser("policy", help="π_t by DAgger from the model-based controller (route A, CPU); resumable")
+    t.add_argument("--teacher", default="wbc", choices=list(TEACHERS), help="the labelling controller (default: wbc)")
+    t.add_argument("--out", default="runs/train_policy", help="folder for episodes, checkpoints, curves, policy.onnx")
+    t.add_argument("--iterations", type=int, default=d.iterations, help=f"DAgger iterations (default: {d.iterations})")
+    t.add_argument("--episodes", type=int, default=d.episodes,
+                   help=f"randomised episodes per iteration (default: {d.episodes})")
+    t.add_argument("--goals", type=int, default=d.goals_per_episode,
+                   help=f"goals reached in a row per episode (default: {d.goals_per_episode})")
+    t.add_argument("--updates", type=int, default=d.updates,
+                   help=f"gradient steps after each iteration (default: {d.updates})")
+    t.add_argument("--final-updates", type=int, default=d.final_updates,
+                   help=f"gradient steps after the last iteration (default: {d.final_updates})")
+    t.add_argument("--hold", type=float, nargs=2, default=None, metavar=("MIN", "MAX"),
+                   help=f"seconds each goal is held after its reference ends, U(MIN, MAX) (default: "
+                        f"{d.hold_seconds[0]:g} {d.hold_seconds[1]:g})")
+    t.add_argument("--beta", type=float, nargs="+", default=None,
+                   help=f"per-iteration probability that a step executes the teacher (default: {' '.join(map(str, d.beta))})")
+    t.add_argument("--no-randomization", action="store_true", help="train on the nominal robot (no DR, no pushes)")
+    t.add_argument("--workers", type=int, default=2, help="rollout processes (default: 2, one per core)")
+    t.add_argument("--seed", type=int, default=0, help="selects the block of training target seeds (0–9)")
+    t.add_argument("--quick", action="store_true", help="two iterations of four short episodes, two updates (tests)")
+    t.set_defaults(func=run_policy)
+
+
+def run_policy(args: argparse.Namespace) -> int:
+    import time
+
+    from hero.sim.randomization import RandomizationConfig
+    from hero.train.dagger import DaggerConfig, run_dagger
+
+    options = dict(teacher=args.teacher, workers=args.workers, seed=args.seed)
+    if args.no_randomization:
+        options["randomization"] = RandomizationConfig.nominal()
+    if args.quick:
+        cfg = DaggerConfig.quick(**options)
+    else:
+        if args.beta:
+            options["beta"] = tuple(args.beta)
+        if args.hold:
+            options["hold_seconds"] = tuple(args.hold)
+        cfg = DaggerConfig(iterations=args.iterations, episodes=args.episodes, goals_per_episode=args.goals,
+                           updates=args.updates, final_updates=args.final_updates, **options)
+    out = Path(args.out)
+    command = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    t0 = time.perf_counter()
+    path = run_dagger(cfg, out, command=command)
+    hist = json.loads((out / "history.json").read_text())
+    last = sorted(hist["iterations"], key=lambda r: r["iteration"])[-1]
+    print(f"π_t after {cfg.iterations} DAgger iterations on {hist['dataset_steps']:,} steps "
+          f"({hist['dataset_steps'] / 50 / 3600:.2f} h at 50 Hz); this call {time.perf_counter() - t0:.0f} s, all calls "
+          f"{hist['wall_seconds_total']:.0f} s; last rollouts: {last['rollouts']['falls']} falls in "
+          f"{last['rollouts']['episodes']} episodes, median held palm error {last['rollouts']['median_goal_error_cm']} cm")
+    print(f"wrote {path}, {out}/policy.json, {out}/student.pt, {out}/curves.png, {out}/history.json")
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:

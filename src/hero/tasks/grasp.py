@@ -130,8 +130,10 @@ class GraspConfig:
             raise InvalidInputError(f"lift height must lie in [0.05, 0.4] m, got {self.lift_height}")
         if not 0.0 < self.success_lift < self.lift_height:
             raise InvalidInputError(f"success lift must lie in (0, lift height), got {self.success_lift}")
-        if self.controller not in ("wbc", "pd"):
-            raise InvalidInputError(f"controller must be 'wbc' or 'pd', got {self.controller!r}")
+        from hero.control.registry import TRACKERS
+
+        if self.controller not in TRACKERS:
+            raise InvalidInputError(f"controller must be one of {TRACKERS}, got {self.controller!r}")
         if not 0 <= self.control_delay_steps <= 2:
             raise InvalidInputError(f"control delay must be 0, 1 or 2 steps, got {self.control_delay_steps}")
 
