@@ -94,9 +94,19 @@ def test_twin_bench_refuses_missing_models_and_sets_without_the_twin(tmp_path):
     with pytest.raises(InvalidInputError, match="--models"):
         ReachBenchConfig(robot="twin-a", estimators=("fk/learned",))
     with pytest.raises(InvalidInputError, match="digital twin"):
-        ReachBenchConfig(estimators=("fk/fk",))
+        ReachBenchConfig(estimators=("fk/learned",))
     with pytest.raises(InvalidInputError, match="unknown twin"):
         ReachBenchConfig(robot="twin-z", estimators=("fk/fk",))
+
+
+def test_nominal_bench_runs_with_leg_odometry_on_request():
+    from hero.bench.reach import _group_name, _job
+
+    cfg = ReachBenchConfig(controllers=("policy", "wbc"), ablations=("full",), estimators=("fk/fk",))
+    assert cfg.groups() == [("policy", "full", "fk/fk"), ("wbc", "full", "fk/fk")]
+    assert _group_name(cfg, "policy", "full", "fk/fk") == "policy fk/fk (full)"
+    assert _group_name(ReachBenchConfig(), "wbc", "full", "sim") == "wbc (full)"
+    assert callable(_job)
 
 
 def test_twin_ablations_run_with_the_chosen_estimator_sets():

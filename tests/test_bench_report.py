@@ -61,6 +61,14 @@ def test_table_contains_our_numbers_and_paper_rows():
     assert "8.29 ± 3.82" in md and "13.57 ± 4.41" in md and "19.33 ± 5.30" in md
 
 
+def test_paired_paper_row_stands_under_ours():
+    res = {"policy (full)": _agg([0.01, 0.02]), "wbc (full)": _agg([0.001])}
+    rows = [ln for ln in reach_table_markdown(res, PAPER_TABLE2_SIM, pair={"policy (full)": "HERO"}).splitlines()
+            if ln.startswith("| ours") or ln.startswith("| paper")]
+    assert "policy (full)" in rows[0] and "| HERO |" in rows[1] and "wbc (full)" in rows[2]
+    assert sum("| HERO |" in r for r in rows) == 1 and len(rows) == 2 + 4
+
+
 def test_missed_targets_and_falls_are_visible():
     md = reach_table_markdown({"HERO": _agg([0.01, 0.02, 0.03], n_expected=180, fell_last=True)}, {})
     row = next(ln for ln in md.splitlines() if ln.startswith("| ours"))

@@ -26,18 +26,22 @@ def _input(delta: dict[Hand, np.ndarray] | None = None, ee: dict[Hand, np.ndarra
     q_ref = g1.default_body_pose() + 0.01 * np.arange(29)
     ee = ee or {h: make_pose(np.eye(3), [0.3, 0.2 * h.sign, 0.1]) for h in Hand}
     ref = ReferencePoint(q_body=q_ref, dq_body=np.zeros(29), base_height=0.72, T_pelvis_palm=ee,
-                         T_heading_pelvis=make_pose(np.eye(3), [0, 0, 0.75]))
+                         T_heading_pelvis=make_pose(matrix_from_rpy(0.05, 0.2, 0.3), [0, 0, 0.75]))
     return TrackerInput(obs=_obs(time), ref=ref, delta_ee=delta or {h: np.eye(4) for h in Hand},
                         T_heading_pelvis=np.eye(4), velocity_command=np.array(v))
 
 
 def test_layout_is_the_authors():
-    names = [t.name for t in pc.OBSERVATION_TERMS]
-    assert names == sorted(names)  # alphabetical, as holosoma concatenates
-    assert len(names) == 14 and pc.FRAME_DIM == 135 and pc.OBS_DIM == 675 and pc.HISTORY_LENGTH == 5
+    keys = [t.key for t in pc.OBSERVATION_TERMS]
+    assert keys == sorted(keys)  # the order of the authors' term names, as holosoma concatenates
+    assert keys[:14] == [f"h{i:02d}_{t.name}" for i, t in enumerate(pc.OBSERVATION_TERMS[:14])]  # the paper's h00–h13
+    assert keys[14] == "h15_ref_root_pitch_roll"
+    dims = [t.dim for t in pc.OBSERVATION_TERMS]
+    assert sum(dims[:14]) == 135  # the authors' 135 values per frame for the paper's terms
+    assert pc.FRAME_DIM == 137 and pc.OBS_DIM == 685 and pc.HISTORY_LENGTH == 5
     scales = {t.name: t.scale for t in pc.OBSERVATION_TERMS if t.scale != 1.0}
     assert scales == {"base_ang_vel": 0.25, "command_base_height": 2.0, "dof_vel": 0.05}
-    assert list(pc.LAST_ACTION_COLUMNS) == list(range(4 * 135, 4 * 135 + 29))  # newest frame's actions term
+    assert list(pc.LAST_ACTION_COLUMNS) == list(range(4 * 137, 4 * 137 + 29))  # newest frame's actions term
 
 
 def test_action_scale_is_quarter_effort_over_kp():
@@ -75,7 +79,7 @@ def test_frame_terms_from_tracker_input():
     last = np.linspace(-2, 2, 29)
     f = pc.observation_frame(inp, last)
     s = pc.term_slices()
-    assert f.shape == (135,)
+    assert f.shape == (137,)
     np.testing.assert_allclose(f[s["actions"]], last)
     np.testing.assert_allclose(f[s["base_ang_vel"]], 0.25 * inp.obs.gyro)
     assert f[s["command_base_height"]][0] == pytest.approx(2 * 0.72)
@@ -91,6 +95,7 @@ def test_frame_terms_from_tracker_input():
     np.testing.assert_allclose(f[s["dof_vel"]], 0.05 * inp.obs.dq)
     np.testing.assert_allclose(f[s["dof_pos"]], 0.0)
     np.testing.assert_allclose(f[s["projected_gravity"]], [0, 0, -1])
+    np.testing.assert_allclose(f[s["ref_root_pitch_roll"]], [0.05, 0.2], atol=1e-12)  # reference pelvis roll, pitch
 
 
 def test_frame_clips_and_needs_both_palms():
@@ -104,23 +109,25 @@ def test_frame_clips_and_needs_both_palms():
 
 def test_history_is_frame_major_oldest_first_zero_padded():
     h = pc.ObservationHistory()
-    frames = [np.full(135, k + 1.0) for k in range(7)]
+    n = pc.FRAME_DIM
+    frames = [np.full(n, k + 1.0) for k in range(7)]
     h.push(frames[0])
     v = h.vector()
-    assert v.shape == (675,) and np.all(v[:4 * 135] == 0) and np.all(v[4 * 135:] == 1)
+    assert v.shape == (5 * n,) and np.all(v[:4 * n] == 0) and np.all(v[4 * n:] == 1)
     h.push(frames[1])
-    v = h.vector().reshape(5, 135)
+    v = h.vector().reshape(5, n)
     assert np.all(v[:3] == 0) and np.all(v[3] == 1) and np.all(v[4] == 2)
     for f in frames[2:]:
         h.push(f)
-    np.testing.assert_array_equal(h.vector().reshape(5, 135)[:, 0], [3, 4, 5, 6, 7])
+    np.testing.assert_array_equal(h.vector().reshape(5, n)[:, 0], [3, 4, 5, 6, 7])
     with pytest.raises(InvalidInputError):
         h.push(np.zeros(10))
 
 
 def test_history_index_matches_the_running_history():
     lengths = np.array([3, 7])
-    frames = np.concatenate([np.zeros((1, 135))] + [np.full((1, 135), k + 1.0) for k in range(10)])
+    n = pc.FRAME_DIM
+    frames = np.concatenate([np.zeros((1, n))] + [np.full((1, n), k + 1.0) for k in range(10)])
     idx = pc.history_index(lengths)
     assert idx.shape == (10, 5)
     for seg_start, n in ((0, 3), (3, 7)):

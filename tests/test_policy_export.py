@@ -19,7 +19,7 @@ def _model(skip: str, hidden=(32, 16)) -> DualActor:
     torch.manual_seed(3)
     m = DualActor(NetworkConfig(hidden=hidden, action_skip=skip))
     rng = np.random.default_rng(0)
-    m.set_normalization(rng.normal(size=675), rng.uniform(0.2, 2, 675), rng.normal(size=29), rng.uniform(0.01, 1, 29))
+    m.set_normalization(rng.normal(size=pc.OBS_DIM), rng.uniform(0.2, 2, pc.OBS_DIM), rng.normal(size=29), rng.uniform(0.01, 1, 29))
     return m.eval()
 
 
@@ -27,7 +27,7 @@ def _model(skip: str, hidden=(32, 16)) -> DualActor:
 def test_onnx_matches_pytorch(tmp_path, skip):
     model = _model(skip)
     path = export_onnx(model, tmp_path, {"note": "test"})
-    x = np.random.default_rng(1).normal(size=(8, 675)).astype(np.float32) * 3
+    x = np.random.default_rng(1).normal(size=(8, pc.OBS_DIM)).astype(np.float32) * 3
     with torch.no_grad():
         ref = model(torch.from_numpy(x)).numpy()
     np.testing.assert_allclose(onnx_actions(path, x), ref, atol=1e-5, rtol=0)
@@ -35,7 +35,7 @@ def test_onnx_matches_pytorch(tmp_path, skip):
 
 def test_skip_adds_the_previous_action_to_the_arms():
     model = _model("arms")
-    x = torch.zeros(1, 675)
+    x = torch.zeros(1, pc.OBS_DIM)
     x2 = x.clone()
     x2[0, pc.LAST_ACTION_COLUMNS] = torch.arange(29, dtype=torch.float32)
     with torch.no_grad():
@@ -62,7 +62,7 @@ def test_checkpoint_round_trip_and_export_cli(tmp_path, capsys):
     model = _model("arms")
     ck = save_checkpoint(tmp_path / "student.pt", model, {"iteration": 4})
     back, training = load_checkpoint(ck)
-    x = torch.randn(4, 675)
+    x = torch.randn(4, pc.OBS_DIM)
     with torch.no_grad():
         np.testing.assert_allclose(back(x).numpy(), model(x).numpy(), atol=1e-6)
     assert training == {"iteration": 4}

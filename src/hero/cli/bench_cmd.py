@@ -59,6 +59,16 @@ def add_parser(sub) -> None:
     g.add_argument("--out", default=None, help="output folder (default: runs/bench_grasp[_quick])")
     g.set_defaults(func=run_grasp)
 
+    rb = bsub.add_parser("robustness", help="trackers under a push, a 2-step delay and the palm-mass range; hand jitter")
+    rb.add_argument("--controllers", nargs="+", default=["policy", "wbc"], choices=list(TRACKERS))
+    rb.add_argument("--cases", nargs="+", default=None, choices=["nominal", "push", "delay", "palm_light", "palm_heavy"])
+    rb.add_argument("--per-height", type=int, default=4, help="benchmark targets per table height (even)")
+    rb.add_argument("--odometry", default="leg_fk", choices=["leg_fk", "ground_truth"],
+                    help="the loop's base odometry (default: analytical leg odometry)")
+    rb.add_argument("--workers", type=int, default=2)
+    rb.add_argument("--out", default="runs/bench_robustness")
+    rb.set_defaults(func=run_robustness)
+
     s = bsub.add_parser("speed", help="latency of control, IK and planning; closed-loop real-time factor")
     s.add_argument("--repeats", type=int, default=300, help="timed calls per measurement")
     s.add_argument("--out", default="runs/bench_speed")
@@ -139,6 +149,17 @@ def run_reach(args: argparse.Namespace) -> int:
     run_reach_bench(cfg, out, command=_command())
     print((out / "report.md").read_text())
     print(f"wrote {out}/report.md, results.json, episodes.jsonl and the CDF / error-vs-time plots")
+    return 0
+
+
+def run_robustness(args: argparse.Namespace) -> int:
+    from hero.bench.robustness import CASES, RobustnessConfig, run_robustness as run
+
+    cfg = RobustnessConfig(controllers=tuple(args.controllers), cases=tuple(args.cases or CASES),
+                           per_height=args.per_height, odometry=args.odometry, workers=args.workers)
+    out = Path(args.out)
+    print(run(cfg, out, command=_command()))
+    print(f"wrote {out}/report.md, results.json, episodes.jsonl")
     return 0
 
 

@@ -1,9 +1,12 @@
 """The learned tracker π_t's contract: what goes into the network, what comes out, and how it reaches the motors.
 
-Observation (paper §3.1; the authors' layout, ``hero_isaacsim/config_values/observation.py``): 14 terms in
-alphabetical order, 135 values per 50 Hz frame, each multiplied by its scale and clipped to ±100; five frames of
-history, frame-major and oldest first (``[frame t−4 | … | frame t]``), the frames before the first one filled with
-zeros (``checkpoints/example/model_hero.json``: ``frame_major_hero_v1``, ``history_padding: zeros``).
+Observation (paper §3.1; the authors' layout, ``hero_isaacsim/config_values/observation.py``): the paper's 14
+terms h00–h13 and the authors' term h15 (the reference pelvis roll and pitch), in the order of their names, 137
+values per 50 Hz frame, each multiplied by its scale and clipped to ±100; five frames of history, frame-major and
+oldest first (``[frame t−4 | … | frame t]``), the frames before the first one filled with zeros
+(``checkpoints/example/model_hero.json``: ``frame_major_hero_v1``, ``history_padding: zeros``). h15 is in the
+authors' code, not in the paper's 14 terms: our teacher leans the pelvis as the planner asks, and nothing else in the
+observation says how far (docs/decisions.md, "the reference pelvis tilt in π_t's observation").
 
 Action (``model_hero.json`` ``hero_residual_upper_v1``): 29 values in the G1's joint order, clipped to ±100, scaled
 per joint by 0.25·effort/kp; legs and waist (0–14, the lower head) are position targets around the default pose,
@@ -31,35 +34,43 @@ CONTRACT = "hero_policy_v1"
 
 @dataclass(frozen=True)
 class ObservationTerm:
-    """One term of an observation frame: its name (the authors' term name), width and scale."""
+    """One term of an observation frame: the authors' term index (hNN) and name, width and scale."""
 
+    index: int
     name: str
     dim: int
     scale: float = 1.0
 
+    @property
+    def key(self) -> str:
+        """The authors' full term name, e.g. ``h09_dof_pos``; frames concatenate terms in the order of these."""
+        return f"h{self.index:02d}_{self.name}"
 
-# hero_isaacsim/config_values/observation.py: HERO_TERM_DIMS, HERO_TERM_SCALES, H1_ACTOR_TERM_NAMES (alphabetical)
+
+# hero_isaacsim/config_values/observation.py: HERO_TERM_DIMS, HERO_TERM_SCALES, H1_ACTOR_TERM_NAMES (h00–h13),
+# and the authors' h15_ref_root_pitch_roll (managers/observation/hero.py)
 OBSERVATION_TERMS: tuple[ObservationTerm, ...] = (
-    ObservationTerm("actions", 29),  # the previous raw action
-    ObservationTerm("base_ang_vel", 3, 0.25),  # pelvis gyro, pelvis frame
-    ObservationTerm("command_ang_vel", 1),  # yaw-rate command
-    ObservationTerm("command_base_height", 1, 2.0),  # h_t
-    ObservationTerm("command_lin_vel", 2),  # vx, vy command, heading frame
-    ObservationTerm("command_stand", 1),  # the walk flag: 1 walking, 0 standing (the authors' name is inverted)
-    ObservationTerm("command_waist_dofs", 3),  # reference waist yaw, roll, pitch
-    ObservationTerm("dif_local_rigid_body_pos_ee", 6),  # palm Δp, left then right
-    ObservationTerm("dif_local_rigid_body_rot_ee", 12),  # palm rotation residual (6-D), left then right
-    ObservationTerm("dof_pos", 29),  # q − q_default
-    ObservationTerm("dof_vel", 29, 0.05),  # q̇
-    ObservationTerm("projected_gravity", 3),
-    ObservationTerm("ref_upper_dof_pos", 14),  # reference arm joints, absolute
-    ObservationTerm("roll_and_pitch", 2),
+    ObservationTerm(0, "actions", 29),  # the previous raw action
+    ObservationTerm(1, "base_ang_vel", 3, 0.25),  # pelvis gyro, pelvis frame
+    ObservationTerm(2, "command_ang_vel", 1),  # yaw-rate command
+    ObservationTerm(3, "command_base_height", 1, 2.0),  # h_t
+    ObservationTerm(4, "command_lin_vel", 2),  # vx, vy command, heading frame
+    ObservationTerm(5, "command_stand", 1),  # the walk flag: 1 walking, 0 standing (the authors' name is inverted)
+    ObservationTerm(6, "command_waist_dofs", 3),  # reference waist yaw, roll, pitch
+    ObservationTerm(7, "dif_local_rigid_body_pos_ee", 6),  # palm Δp, left then right
+    ObservationTerm(8, "dif_local_rigid_body_rot_ee", 12),  # palm rotation residual (6-D), left then right
+    ObservationTerm(9, "dof_pos", 29),  # q − q_default
+    ObservationTerm(10, "dof_vel", 29, 0.05),  # q̇
+    ObservationTerm(11, "projected_gravity", 3),
+    ObservationTerm(12, "ref_upper_dof_pos", 14),  # reference arm joints, absolute
+    ObservationTerm(13, "roll_and_pitch", 2),  # pelvis roll, pitch (IMU)
+    ObservationTerm(15, "ref_root_pitch_roll", 2),  # reference pelvis roll, pitch (that order, as h13)
 )
 OBSERVATION_CLIP = 100.0  # config_values/observation.py: clip_observations
 HISTORY_LAYOUT = "frame_major_oldest_first"
 HISTORY_PADDING = "zeros"
-FRAME_DIM = sum(t.dim for t in OBSERVATION_TERMS)  # 135
-OBS_DIM = FRAME_DIM * HISTORY_LENGTH  # 675
+FRAME_DIM = sum(t.dim for t in OBSERVATION_TERMS)  # 137
+OBS_DIM = FRAME_DIM * HISTORY_LENGTH  # 685
 # the walk flag turns on above these command magnitudes (model_hero.json hero_command: stand_speed_thr,
 # stand_yaw_rate_thr)
 WALK_SPEED_THRESHOLD = 0.15  # m/s
@@ -140,8 +151,13 @@ def palm_residual_terms(inp: TrackerInput) -> tuple[np.ndarray, np.ndarray]:
     return dp, rot
 
 
+def roll_pitch_of(R: np.ndarray) -> np.ndarray:
+    """(roll, pitch) of a rotation, Z-Y-X Euler angles (the IMU's ``Proprioception.roll_pitch``)."""
+    return np.array([np.arctan2(R[2, 1], R[2, 2]), np.arcsin(np.clip(-R[2, 0], -1.0, 1.0))])
+
+
 def observation_frame(inp: TrackerInput, last_action: np.ndarray) -> np.ndarray:
-    """One 135-value frame (scaled, clipped) of the run-time inputs and the previous action."""
+    """One frame (FRAME_DIM values, scaled, clipped) of the run-time inputs and the previous action."""
     obs, ref = inp.obs, inp.ref
     v = np.asarray(inp.velocity_command, dtype=float)
     walking = float(np.hypot(v[0], v[1]) > WALK_SPEED_THRESHOLD or abs(v[2]) > WALK_YAW_RATE_THRESHOLD)
@@ -163,6 +179,7 @@ def observation_frame(inp: TrackerInput, last_action: np.ndarray) -> np.ndarray:
     f[s["projected_gravity"]] = obs.projected_gravity
     f[s["ref_upper_dof_pos"]] = q_ref[15:29]
     f[s["roll_and_pitch"]] = obs.roll_pitch
+    f[s["ref_root_pitch_roll"]] = roll_pitch_of(np.asarray(ref.T_heading_pelvis, dtype=float)[:3, :3])
     return np.clip(f * _SCALES, -OBSERVATION_CLIP, OBSERVATION_CLIP)
 
 
@@ -255,6 +272,7 @@ def contract_metadata() -> dict[str, object]:
         "control_type": "P",
         "control_dt": CONTROL_DT,
         "observation_names": [t.name for t in OBSERVATION_TERMS],
+        "observation_keys": [t.key for t in OBSERVATION_TERMS],
         "observation_dims": [t.dim for t in OBSERVATION_TERMS],
         "observation_scales": [t.scale for t in OBSERVATION_TERMS],
         "observation_clip": OBSERVATION_CLIP,

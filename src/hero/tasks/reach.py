@@ -65,6 +65,8 @@ class ReachConfig:
     push: PushConfig | None = None
     seed: int = 0
     model_file: str | None = None
+    # hooks on the plant's MjSpec (SceneConfig.builders), e.g. a sim.randomization.Randomization
+    scene_builders: tuple[Callable, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.hand, Hand):
@@ -191,7 +193,7 @@ class ReachEpisode:
         noise = SENSOR_NOISE if cfg.sensor_noise else {}
         twin = None if cfg.robot is None else DigitalTwin(cfg.robot)
         self.plant = Plant(PlantConfig(
-            scene=SceneConfig(tables=tables, model_file=cfg.model_file),
+            scene=SceneConfig(tables=tables, model_file=cfg.model_file, builders=tuple(cfg.scene_builders)),
             control_delay_steps=cfg.control_delay_steps, push=cfg.push, seed=cfg.seed, twin=twin, **noise,
         ))
         self.loop = make_hero_loop(self.plant, cfg.controller, tables, cfg.loop, cfg.odometry, kinematics,

@@ -57,7 +57,7 @@ class DaggerConfig:
 
     teacher: str = "wbc"
     iterations: int = 5
-    episodes: int = 80  # per iteration
+    episodes: int = 64  # per iteration
     goals_per_episode: int = 3  # reached one after another without a reset (each from where the last one ended)
     hold_seconds: tuple[float, float] = (3.0, 8.0)  # held after each reference ends, U(range)
     table_heights: tuple[float, float] = (0.50, 0.88)  # m, U(range): the benchmark's 0.50 / 0.74 / 0.88 m span
@@ -68,8 +68,8 @@ class DaggerConfig:
     # get none: their labels integrate the executed action, so a perturbation there is accepted, not corrected
     action_noise: float = 0.02
     noise_correlation: float = 0.9
-    updates: int = 500  # gradient steps after each iteration, on the aggregated data
-    final_updates: int = 2000  # after the last iteration
+    updates: int = 400  # gradient steps after each iteration, on the aggregated data
+    final_updates: int = 1500  # after the last iteration
     batch_size: int = 2048
     learning_rate: float = 1e-3
     weight_decay: float = 1e-2  # AdamW (paper appendix "Policy Training")

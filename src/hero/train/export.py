@@ -1,4 +1,4 @@
-"""ONNX export of π_t with its contract (as mjlab and the authors do): ``policy.onnx`` takes ``obs`` [1, 675]
+"""ONNX export of π_t with its contract (as mjlab and the authors do): ``policy.onnx`` takes ``obs`` [1, 685]
 and gives ``actions`` [1, 29], the normaliser baked in; the contract (joint names and order, default pose,
 kp / kd, action scales, observation layout, history length and padding) and the training record are stored in
 the model's ``metadata_props``, and the same dictionary in ``policy.json`` beside it."""
