@@ -107,3 +107,12 @@ def test_config_is_validated():
     with pytest.raises(InvalidInputError, match="β"):
         DaggerConfig(beta=(1.0, 1.5))
     assert DaggerConfig(beta=(1.0, 0.5)).beta_at(7) == 0.5
+
+
+def test_cli_refuses_bad_options(capsys):
+    from hero.cli.main import main
+
+    assert main(["train", "policy", "--iterations", "0", "--out", "unused"]) == 2
+    assert main(["train", "policy", "--beta", "2", "--out", "unused"]) == 2
+    err = capsys.readouterr().err
+    assert "iterations must lie in [1, 50]" in err and "β values must lie in [0, 1]" in err and "Traceback" not in err
