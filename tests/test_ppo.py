@@ -29,7 +29,7 @@ def test_bad_options_exit_2_with_the_valid_range(refs, capsys):
 
 def test_missing_mjlab_environment_says_how_to_make_it(refs, monkeypatch, capsys):
     monkeypatch.setenv(ppo.MJLAB_PYTHON_ENV_VAR, "/nonexistent/python")
-    assert main(["train", "policy", "--references", refs]) == 2
+    assert main(["train", "policy", "--algo", "ppo", "--references", refs]) == 2
     err = capsys.readouterr().err
     assert "make mjlab-env" in err and "Traceback" not in err
     with pytest.raises(MissingEnvironmentError):
@@ -39,6 +39,8 @@ def test_missing_mjlab_environment_says_how_to_make_it(refs, monkeypatch, capsys
 def test_trainer_command_carries_every_option(refs, tmp_path):
     parser = argparse.ArgumentParser()
     ppo.add_ppo_arguments(parser)
+    parser.add_argument("--out")
+    parser.add_argument("--seed", type=int)
     student = tmp_path / "student.pt"
     student.write_bytes(b"x")
     args = parser.parse_args(["--references", refs, "--num-envs", "8", "--max-iterations", "3", "--gpus", "0,1",

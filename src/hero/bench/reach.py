@@ -485,7 +485,10 @@ def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]
     ]
     checks: list[dict[str, Any]] = []
     if cfg.robot is None:
-        lines += [reach_table_markdown(results, PAPER_TABLE2_SIM), ""]
+        # the learned tracker π_t is the paper's HERO: its row stands next to the paper's
+        pair = {group_name(cfg, ("policy", "full", cfg.estimators[0], cfg.tables[0])): "HERO"} \
+            if "policy" in cfg.controllers else {}
+        lines += [reach_table_markdown(results, PAPER_TABLE2_SIM, pair=pair), ""]
         checks = _target_checks(cfg, results)
         lines += ["| row | target | trans. (cm) | orient. (deg) | met |", "|---|---|---|---|---|"]
         lines += [f"| {k['row']} | {k['target']} | {k['translation_cm']:.2f} | {k['rotation_deg']:.2f} | "

@@ -10,8 +10,8 @@ from pathlib import Path
 
 def add_parser(sub) -> None:
     from hero.bench.reach import ESTIMATOR_SETS
-    from hero.control.registry import TRACKERS
     from hero.cli.main import finite_float
+    from hero.control.registry import TRACKERS
 
     sets = list(ESTIMATOR_SETS)
 
@@ -24,7 +24,8 @@ def add_parser(sub) -> None:
 
     r.add_argument("--quick", action="store_true", help="1 target per hand and table height, full loop only (for CI)")
     r.add_argument("--controllers", nargs="+", default=None, choices=list(TRACKERS),
-                   help="trackers (default: wbc pd; wbc_plain: the WBC without limit-aware ΔE steps)")
+                   help="trackers (default: wbc pd; policy: the learned π_t; wbc_plain: the WBC without limit-aware "
+                        "ΔE steps; with --stress the first one runs)")
     r.add_argument("--ablations", nargs="+", default=None, choices=list(ABLATIONS),
                    help="loop ablations, run for the first controller (and on the twin the learned estimators); "
                         "no_replan is the protocol's open loop, which every row's S7.5 / S5 come from; paper_loop: "
@@ -59,7 +60,6 @@ def add_parser(sub) -> None:
     g.add_argument("--quick", action="store_true", help="two objects, one scene, one layout, one pair, one trial (CI)")
     from hero.bench.grasp import SUITES as GRASP_SUITES
     from hero.cli.grasp_cmd import add_robot_options
-    from hero.control.registry import TRACKERS
 
     g.add_argument("--controllers", nargs="+", default=None, choices=list(TRACKERS), help="default: wbc pd")
     g.add_argument("--suites", nargs="+", default=None, choices=list(GRASP_SUITES), help="default: all")
@@ -70,6 +70,16 @@ def add_parser(sub) -> None:
     g.add_argument("--workers", type=int, default=2, help="worker processes (default: 2, one per core)")
     g.add_argument("--out", default=None, help="output folder (default: runs/bench_grasp[_quick])")
     g.set_defaults(func=run_grasp)
+
+    rb = bsub.add_parser("robustness", help="trackers under a push, a 2-step delay and the palm-mass range; hand jitter")
+    rb.add_argument("--controllers", nargs="+", default=["policy", "wbc"], choices=list(TRACKERS))
+    rb.add_argument("--cases", nargs="+", default=None, choices=["nominal", "push", "delay", "palm_light", "palm_heavy"])
+    rb.add_argument("--per-height", type=int, default=4, help="benchmark targets per table height (even)")
+    rb.add_argument("--odometry", default="leg_fk", choices=["leg_fk", "ground_truth"],
+                    help="the loop's base odometry (default: analytical leg odometry)")
+    rb.add_argument("--workers", type=int, default=2)
+    rb.add_argument("--out", default="runs/bench_robustness")
+    rb.set_defaults(func=run_robustness)
 
     s = bsub.add_parser("speed", help="latency of control, IK and planning; closed-loop real-time factor")
     s.add_argument("--repeats", type=int, default=300, help="timed calls per measurement")
@@ -155,7 +165,8 @@ def run_reach(args: argparse.Namespace) -> int:
         if not 1 <= args.stress <= 100_000:
             raise InvalidInputError(f"--stress takes 1–100000 targets, got {args.stress}")
         out = Path(args.out or "runs/bench_stress")
-        return run_stress(args.stress, out, seed=args.seed, command=_command())
+        controller = (args.controllers or ["wbc"])[0]
+        return run_stress(args.stress, out, seed=args.seed, command=_command(), controller=controller)
     from hero.bench.protocol import HERO_BENCH_V1
     from hero.bench.reach import DEFAULT_ABLATIONS, DEFAULT_TABLES, NOMINAL_ESTIMATORS, TWIN_ESTIMATORS
 
@@ -174,6 +185,17 @@ def run_reach(args: argparse.Namespace) -> int:
     run_reach_bench(cfg, out, command=_command())
     print((out / "report.md").read_text())
     print(f"wrote {out}/report.md, results.json, episodes.jsonl and the CDF / error-vs-time plots")
+    return 0
+
+
+def run_robustness(args: argparse.Namespace) -> int:
+    from hero.bench.robustness import CASES, RobustnessConfig, run_robustness as run
+
+    cfg = RobustnessConfig(controllers=tuple(args.controllers), cases=tuple(args.cases or CASES),
+                           per_height=args.per_height, odometry=args.odometry, workers=args.workers)
+    out = Path(args.out)
+    print(run(cfg, out, command=_command()))
+    print(f"wrote {out}/report.md, results.json, episodes.jsonl")
     return 0
 
 

@@ -37,7 +37,8 @@ def add_robot_options(p, controller: bool = True) -> None:
     p.add_argument("--camera-calibration", default=None,
                    help="`hero calibrate camera` output (folder or extrinsic.json): the believed camera mount")
     if controller:
-        p.add_argument("--controller", choices=list(TRACKERS), default="wbc")
+        p.add_argument("--controller", choices=list(TRACKERS), default="wbc",
+                       help="tracker (default: wbc; policy: the learned π_t shipped with HERO, or $HERO_POLICY)")
 
 
 def perception_choice(args: argparse.Namespace):
@@ -48,6 +49,7 @@ def perception_choice(args: argparse.Namespace):
 
 def add_parser(sub) -> None:
     from hero.cli.main import finite_float
+    from hero.control.registry import TRACKERS
 
     p = sub.add_parser("grasp", help="pick up the object named in words with the head camera and the HERO loop")
     p.add_argument("query", nargs="?", default=None,

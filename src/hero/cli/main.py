@@ -43,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
         bench_cmd,
         calibrate_cmd,
         collect_cmd,
+        export_cmd,
         grasp_cmd,
         perceive_cmd,
         reach_cmd,
@@ -60,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench_cmd.add_parser(sub)
     collect_cmd.add_parser(sub)
     train_cmd.add_parser(sub)
+    export_cmd.add_parser(sub)
     calibrate_cmd.add_parser(sub)
     perceive_cmd.add_parser(sub)
     workspace_cmd.add_parser(sub)

@@ -1,5 +1,6 @@
-"""`hero train fk|odometry|policy|references`: η (residual FK) or ξ (residual leg odometry) on a MOCAP collection;
-the tracking policy π_t; the reference-clip library its training reads."""
+"""`hero train fk|odometry|policy|references|recognizer`: η (residual FK) or ξ (residual leg odometry) on a MOCAP
+collection; the tracking policy π_t (DAgger from the model-based controller on CPU, or PPO on mjlab); the reference
+clips PPO reads; the embedded perception's recogniser."""
 
 from __future__ import annotations
 
@@ -35,12 +36,9 @@ def add_parser(sub) -> None:
         t.add_argument("--seed", type=int, default=0)
         t.add_argument("--quick", action="store_true", help="3 epochs of small batches (for tests)")
         t.set_defaults(func=run, kind=kind)
-    from hero.train.ppo import add_ppo_arguments
+    _add_policy_parser(tsub)
     from hero.train.reference_library import add_library_arguments
 
-    pol = tsub.add_parser("policy", help="the tracking policy π_t (paper §3.1): PPO on mjlab (needs `make mjlab-env`)")
-    add_ppo_arguments(pol)
-    pol.set_defaults(func=run_policy)
     ref = tsub.add_parser("references", help="reach reference clips from HERO's IK and planner, for policy training")
     add_library_arguments(ref)
     ref.set_defaults(func=run_references)
@@ -49,10 +47,80 @@ def add_parser(sub) -> None:
     train_recognizer_cmd.add_parser(tsub)
 
 
-def run_policy(args: argparse.Namespace) -> int:
-    from hero.train.ppo import config_from_args, run_ppo
+def _add_policy_parser(tsub) -> None:
+    from hero.train.dagger import TEACHERS, DaggerConfig
+    from hero.train.ppo import DEFAULT_OUT, DEFAULT_SEED, add_ppo_arguments
 
-    return run_ppo(config_from_args(args))
+    d = DaggerConfig()
+    t = tsub.add_parser("policy", help="the tracking policy π_t (paper §3.1): DAgger from the model-based controller "
+                                       "(route A, CPU, resumable) or PPO on mjlab (--algo ppo, needs `make mjlab-env`)")
+    t.add_argument("--algo", choices=("dagger", "ppo"), default="dagger",
+                   help="dagger (default): distil the teacher on CPU; ppo: the paper's rewards on mjlab, GPU")
+    t.add_argument("--out", default=None,
+                   help=f"output folder (default: runs/train_policy; with --algo ppo {DEFAULT_OUT})")
+    t.add_argument("--seed", type=int, default=None,
+                   help=f"dagger: the block of training target seeds, 0–9 (default 0); ppo: default {DEFAULT_SEED}")
+    g = t.add_argument_group("DAgger (--algo dagger)")
+    g.add_argument("--teacher", default="wbc", choices=list(TEACHERS), help="the labelling controller (default: wbc)")
+    g.add_argument("--iterations", type=int, default=d.iterations, help=f"DAgger iterations (default: {d.iterations})")
+    g.add_argument("--episodes", type=int, default=d.episodes,
+                   help=f"randomised episodes per iteration (default: {d.episodes})")
+    g.add_argument("--goals", type=int, default=d.goals_per_episode,
+                   help=f"goals reached in a row per episode (default: {d.goals_per_episode})")
+    g.add_argument("--updates", type=int, default=d.updates,
+                   help=f"gradient steps after each iteration (default: {d.updates})")
+    g.add_argument("--final-updates", type=int, default=d.final_updates,
+                   help=f"gradient steps after the last iteration (default: {d.final_updates})")
+    g.add_argument("--hold", type=float, nargs=2, default=None, metavar=("MIN", "MAX"),
+                   help=f"seconds each goal is held after its reference ends, U(MIN, MAX) (default: "
+                        f"{d.hold_seconds[0]:g} {d.hold_seconds[1]:g})")
+    g.add_argument("--beta", type=float, nargs="+", default=None,
+                   help=f"per-iteration probability that a step executes the teacher (default: {' '.join(map(str, d.beta))})")
+    g.add_argument("--no-randomization", action="store_true", help="train on the nominal robot (no DR, no pushes)")
+    g.add_argument("--workers", type=int, default=2, help="rollout processes (default: 2, one per core)")
+    g.add_argument("--quick", action="store_true", help="two iterations of four short episodes, two updates (tests)")
+    add_ppo_arguments(t.add_argument_group("PPO (--algo ppo)"))
+    t.set_defaults(func=run_policy)
+
+
+def run_policy(args: argparse.Namespace) -> int:
+    if args.algo == "ppo":
+        from hero.train.ppo import config_from_args, run_ppo
+
+        return run_ppo(config_from_args(args))
+    return run_dagger_policy(args)
+
+
+def run_dagger_policy(args: argparse.Namespace) -> int:
+    import time
+
+    from hero.sim.randomization import RandomizationConfig
+    from hero.train.dagger import DaggerConfig, run_dagger
+
+    options = dict(teacher=args.teacher, workers=args.workers, seed=0 if args.seed is None else args.seed)
+    if args.no_randomization:
+        options["randomization"] = RandomizationConfig.nominal()
+    if args.quick:
+        cfg = DaggerConfig.quick(**options)
+    else:
+        if args.beta:
+            options["beta"] = tuple(args.beta)
+        if args.hold:
+            options["hold_seconds"] = tuple(args.hold)
+        cfg = DaggerConfig(iterations=args.iterations, episodes=args.episodes, goals_per_episode=args.goals,
+                           updates=args.updates, final_updates=args.final_updates, **options)
+    out = Path(args.out or "runs/train_policy")
+    command = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    t0 = time.perf_counter()
+    path = run_dagger(cfg, out, command=command)
+    hist = json.loads((out / "history.json").read_text())
+    last = sorted(hist["iterations"], key=lambda r: r["iteration"])[-1]
+    print(f"π_t after {cfg.iterations} DAgger iterations on {hist['dataset_steps']:,} steps "
+          f"({hist['dataset_steps'] / 50 / 3600:.2f} h at 50 Hz); this call {time.perf_counter() - t0:.0f} s, all calls "
+          f"{hist['wall_seconds_total']:.0f} s; last rollouts: {last['rollouts']['falls']} falls in "
+          f"{last['rollouts']['episodes']} episodes, median held palm error {last['rollouts']['median_goal_error_cm']} cm")
+    print(f"wrote {path}, {out}/policy.json, {out}/student.pt, {out}/curves.png, {out}/history.json")
+    return 0
 
 
 def run_references(args: argparse.Namespace) -> int:

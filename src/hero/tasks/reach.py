@@ -80,6 +80,8 @@ class ReachConfig:
     stop_after_fall: bool = True  # False: run the whole horizon after a fall (the authors' scorer never resets)
     # s after the end of the first reach the episode ends (overrides ``seconds`` / ``pad_horizon``); None: not used
     run_after_reach: float | None = None
+    # hooks on the plant's MjSpec (SceneConfig.builders), e.g. a sim.randomization.Randomization
+    scene_builders: tuple[Callable, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.hand, Hand):
@@ -252,7 +254,7 @@ class ReachEpisode:
         noise = SENSOR_NOISE if cfg.sensor_noise else {}
         twin = None if cfg.robot is None else DigitalTwin(cfg.robot)
         self.plant = Plant(PlantConfig(
-            scene=SceneConfig(tables=tables, model_file=cfg.model_file),
+            scene=SceneConfig(tables=tables, model_file=cfg.model_file, builders=tuple(cfg.scene_builders)),
             control_delay_steps=cfg.control_delay_steps, push=cfg.push, seed=cfg.seed, twin=twin, **noise,
         ))
         self.judge = ReachJudge(self.plant, cfg.hand)

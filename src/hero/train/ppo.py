@@ -58,23 +58,26 @@ class PpoConfig:
             raise InvalidInputError(f"--init-from checkpoint not found: {self.init_from}")
 
 
+DEFAULT_OUT = "runs/ppo"  # log root: checkpoints, ONNX, tensorboard
+DEFAULT_SEED = 42
+
+
 def add_ppo_arguments(parser: argparse.ArgumentParser) -> None:
-    """The PPO options of ``hero train policy`` (``--algo ppo``)."""
-    parser.add_argument("--algo", choices=("ppo",), default="ppo", help="training algorithm")
+    """The PPO-only options of ``hero train policy --algo ppo`` (``--out`` and ``--seed`` are the command's own)."""
     parser.add_argument("--device", choices=DEVICES, default="cuda", help="where MuJoCo-Warp and PPO run")
     parser.add_argument("--num-envs", type=int, default=4096, help="parallel environments (default: 4096)")
     parser.add_argument("--max-iterations", type=int, default=20_000, help="PPO iterations (default: 20000)")
     parser.add_argument("--gpus", default="0", help="GPU ids, comma-separated, or 'all' (several: mjlab's launcher)")
     parser.add_argument("--init-from", default=None, help="student checkpoint to initialise the actor from")
     parser.add_argument("--references", default="runs/ppo/references.npz", help="reference library NPZ")
-    parser.add_argument("--out", default="runs/ppo", help="log root: checkpoints, ONNX, tensorboard")
-    parser.add_argument("--seed", type=int, default=42)
     parser.add_argument("--save-interval", type=int, default=None, help="iterations between checkpoints")
 
 
 def config_from_args(args: argparse.Namespace) -> PpoConfig:
-    return PpoConfig(references=args.references, out=args.out, device=args.device, num_envs=args.num_envs,
-                     max_iterations=args.max_iterations, gpus=args.gpus, init_from=args.init_from, seed=args.seed,
+    out = args.out if args.out is not None else DEFAULT_OUT
+    seed = args.seed if args.seed is not None else DEFAULT_SEED
+    return PpoConfig(references=args.references, out=out, device=args.device, num_envs=args.num_envs,
+                     max_iterations=args.max_iterations, gpus=args.gpus, init_from=args.init_from, seed=seed,
                      save_interval=args.save_interval)
 
 
