@@ -6,7 +6,7 @@ TORCH ?= torch==2.13.0
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup demo test bench-quick bench bench-speed twin clean mjlab-env
+.PHONY: setup demo test lint format bench-quick bench bench-speed twin clean mjlab-env
 
 $(BIN)/hero: pyproject.toml
 	bash scripts/system-deps.sh
@@ -40,6 +40,14 @@ demo: setup  ## the main job with its embedded defaults: pick up the coke can on
 
 test: setup
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q -n 2 tests
+
+lint: setup  ## ruff: lint and the formatter's check (line length 120, pyproject.toml)
+	$(BIN)/ruff check src tests
+	$(BIN)/ruff format --check src tests
+
+format: setup
+	$(BIN)/ruff check --fix src tests
+	$(BIN)/ruff format src tests
 
 bench-quick: setup
 	$(BIN)/hero bench reach --quick --out runs/bench_reach_quick

@@ -25,8 +25,21 @@ class SimServer:
         env = dict(os.environ, PYTHONUNBUFFERED="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
         env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).parents[1] / "src"), env.get("PYTHONPATH", "")])
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "hero.cli.main", "sim-server", "--domain", str(self.domain),
-             "--network-interface", "lo", *args], stdout=self._log, stderr=subprocess.STDOUT, env=env)
+            [
+                sys.executable,
+                "-m",
+                "hero.cli.main",
+                "sim-server",
+                "--domain",
+                str(self.domain),
+                "--network-interface",
+                "lo",
+                *args,
+            ],
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            env=env,
+        )
         end = time.monotonic() + timeout
         while "Ctrl-C stops" not in log.read_text():
             if self.proc.poll() is not None or time.monotonic() > end:

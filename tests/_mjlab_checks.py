@@ -79,7 +79,7 @@ def env_checks(library: str) -> dict:
             out["max_arm_target_error"] = max(out["max_arm_target_error"], err)
         # the newest frame of the frame-major actor input equals the 14 terms computed now, in layout order
         frame_major = o["actor"].numpy()[:, perm]
-        newest = frame_major[:, -layout.FRAME_DIM:]
+        newest = frame_major[:, -layout.FRAME_DIM :]
         direct = []
         for t in layout.ACTOR_TERMS:
             v = getattr(obs, t.name)(env).clamp(-layout.OBS_CLIP, layout.OBS_CLIP) * t.scale
@@ -107,20 +107,48 @@ def student_parity(out_dir: Path) -> dict:
     torch.manual_seed(1)
 
     def mlp(n_out: int) -> nn.Sequential:
-        return nn.Sequential(nn.Linear(layout.ACTOR_DIM, 512), nn.ELU(), nn.Linear(512, 256), nn.ELU(),
-                             nn.Linear(256, 128), nn.ELU(), nn.Linear(128, n_out))
+        return nn.Sequential(
+            nn.Linear(layout.ACTOR_DIM, 512),
+            nn.ELU(),
+            nn.Linear(512, 256),
+            nn.ELU(),
+            nn.Linear(256, 128),
+            nn.ELU(),
+            nn.Linear(128, n_out),
+        )
 
     student = nn.ModuleDict({"lower": mlp(layout.LOWER_ACTIONS), "upper": mlp(layout.UPPER_ACTIONS)})
     mean, std = torch.randn(layout.ACTOR_DIM), 0.5 + torch.rand(layout.ACTOR_DIM)
     path = out_dir / "student.pt"
-    torch.save({"format": STUDENT_FORMAT, "config": {"obs_dim": 675, "lower_dim": 15, "upper_dim": 14,
-                "hidden_dims": [512, 256, 128], "activation": "elu", "input_layout": "frame_major"},
-                "state_dict": student.state_dict(), "obs_mean": mean, "obs_std": std}, path)
+    torch.save(
+        {
+            "format": STUDENT_FORMAT,
+            "config": {
+                "obs_dim": 675,
+                "lower_dim": 15,
+                "upper_dim": 14,
+                "hidden_dims": [512, 256, 128],
+                "activation": "elu",
+                "input_layout": "frame_major",
+            },
+            "state_dict": student.state_dict(),
+            "obs_mean": mean,
+            "obs_std": std,
+        },
+        path,
+    )
     cfg = hero_ppo_cfg().actor
     obs = TensorDict({"actor": torch.zeros(2, layout.ACTOR_DIM)}, batch_size=[2])
-    actor = DualActorModel(obs, {"actor": ["actor"]}, "actor", layout.NUM_ACTIONS, hidden_dims=cfg.hidden_dims,
-                           activation=cfg.activation, obs_normalization=True,
-                           distribution_cfg=dict(cfg.distribution_cfg))
+    actor = DualActorModel(
+        obs,
+        {"actor": ["actor"]},
+        "actor",
+        layout.NUM_ACTIONS,
+        hidden_dims=cfg.hidden_dims,
+        activation=cfg.activation,
+        obs_normalization=True,
+        distribution_cfg=dict(cfg.distribution_cfg),
+    )
     apply_student(actor, read_student_checkpoint(path))
     actor.eval()
     x_frame = torch.randn(16, layout.ACTOR_DIM)
@@ -143,8 +171,22 @@ def train_smoke(library: str, out_dir: Path) -> dict:
     from hero.train.mjlab_task.rl_cfg import hero_ppo_cfg
 
     t0 = time.perf_counter()
-    train.main(["--references", library, "--num-envs", "4", "--max-iterations", "2", "--device", "cpu",
-                "--log-root", str(out_dir / "logs"), "--save-interval", "1"])
+    train.main(
+        [
+            "--references",
+            library,
+            "--num-envs",
+            "4",
+            "--max-iterations",
+            "2",
+            "--device",
+            "cpu",
+            "--log-root",
+            str(out_dir / "logs"),
+            "--save-interval",
+            "1",
+        ]
+    )
     seconds = time.perf_counter() - t0
     runs = sorted((out_dir / "logs" / "hero_ee_tracking").iterdir())
     run = runs[-1]
@@ -152,22 +194,36 @@ def train_smoke(library: str, out_dir: Path) -> dict:
     state = torch.load(run / ckpts[-1], map_location="cpu", weights_only=False)
     cfg = hero_ppo_cfg().actor
     obs = TensorDict({"actor": torch.zeros(1, layout.ACTOR_DIM)}, batch_size=[1])
-    actor = DualActorModel(obs, {"actor": ["actor"]}, "actor", layout.NUM_ACTIONS, hidden_dims=cfg.hidden_dims,
-                           activation=cfg.activation, obs_normalization=True,
-                           distribution_cfg=dict(cfg.distribution_cfg))
+    actor = DualActorModel(
+        obs,
+        {"actor": ["actor"]},
+        "actor",
+        layout.NUM_ACTIONS,
+        hidden_dims=cfg.hidden_dims,
+        activation=cfg.activation,
+        obs_normalization=True,
+        distribution_cfg=dict(cfg.distribution_cfg),
+    )
     actor.load_state_dict(state["actor_state_dict"])
     actor.eval()
     x_frame = torch.randn(8, layout.ACTOR_DIM)
     with torch.no_grad():
         y = actor(TensorDict({"actor": x_frame[:, torch.as_tensor(layout.term_major_index())]}, batch_size=[8]))
     np.savez(out_dir / "parity.npz", x_frame_major=x_frame.numpy(), actions=y.numpy())
-    std = torch.cat([state["actor_state_dict"]["distribution.std_lower"],
-                     state["actor_state_dict"]["distribution.std_upper"]])
-    return {"train_seconds": seconds, "checkpoints": ckpts, "onnx": str(run / "policy_deploy.onnx"),
-            "iteration": int(state["iter"]), "critic_heads": sum(1 for k in state["critic_state_dict"]
-                                                                  if k.startswith("mlp.heads.") and k.endswith(".0.weight")),
-            "std_changed": bool((std - torch.tensor([0.8] * 15 + [0.6] * 14)).abs().max() > 0),
-            "optimizers": sorted(state["optimizer_state_dict"])}
+    std = torch.cat(
+        [state["actor_state_dict"]["distribution.std_lower"], state["actor_state_dict"]["distribution.std_upper"]]
+    )
+    return {
+        "train_seconds": seconds,
+        "checkpoints": ckpts,
+        "onnx": str(run / "policy_deploy.onnx"),
+        "iteration": int(state["iter"]),
+        "critic_heads": sum(
+            1 for k in state["critic_state_dict"] if k.startswith("mlp.heads.") and k.endswith(".0.weight")
+        ),
+        "std_changed": bool((std - torch.tensor([0.8] * 15 + [0.6] * 14)).abs().max() > 0),
+        "optimizers": sorted(state["optimizer_state_dict"]),
+    }
 
 
 def main() -> int:

@@ -46,8 +46,9 @@ def rendered(scene: str, seed: int = 0, target: str | None = None):
 
 
 @lru_cache(maxsize=3)
-def placed(objects: tuple[tuple[str, float, float, float], ...], table_height: float = TABLE_STANDARD,
-           boxes: tuple = ()):
+def placed(
+    objects: tuple[tuple[str, float, float, float], ...], table_height: float = TABLE_STANDARD, boxes: tuple = ()
+):
     """(setup, plant, frame) with each (name, x, y, yaw) on a table whose near edge is 0.33 m ahead (the heading
     frame = the world at the start); ``boxes`` adds static (centre, half-size) boxes to the scene."""
     table = TableConfig(height=table_height, edge_x=0.33)

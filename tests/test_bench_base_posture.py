@@ -17,8 +17,10 @@ def _chain(pelvis_pitch: float, hip: float, knee: float, ankle: float) -> tuple[
     """Sole centre relative to the pelvis (x forward, z up) of the sagittal chain, summed link by link."""
     angles = np.cumsum([pelvis_pitch, hip, knee, ankle])
     lengths = [LEGS.hip_drop, LEGS.thigh, LEGS.shank, LEGS.ankle_to_sole]
-    return (float(-sum(L * np.sin(a) for L, a in zip(lengths, angles))),
-            float(-sum(L * np.cos(a) for L, a in zip(lengths, angles))))
+    return (
+        float(-sum(L * np.sin(a) for L, a in zip(lengths, angles))),
+        float(-sum(L * np.cos(a) for L, a in zip(lengths, angles))),
+    )
 
 
 @pytest.mark.parametrize("height,pitch", [(0.7567, 0.0), (0.66, 0.20), (0.62, 0.38), (0.74, 0.10)])
@@ -56,7 +58,8 @@ def test_prefilter_checks_reach_torso_and_legs():
     assert not reach_prefilter(shoulder + [0.05, 0.0, 0.05], Hand.RIGHT, h, 0.0, 0.0, legs)  # within 0.12 m
     assert not reach_prefilter(np.array([0.15, -0.05, h + 0.1]), Hand.RIGHT, h, 0.0, 0.0, legs)  # in the torso
     knee = np.array([0.0, -LEGS.hip_lateral, h - LEGS.hip_drop]) + np.array(
-        [-LEGS.thigh * np.sin(legs.hip_pitch), 0.0, -LEGS.thigh * np.cos(legs.hip_pitch)])
+        [-LEGS.thigh * np.sin(legs.hip_pitch), 0.0, -LEGS.thigh * np.cos(legs.hip_pitch)]
+    )
     assert not reach_prefilter(knee + [0.10, 0.0, 0.0], Hand.RIGHT, h, 0.0, 0.0, legs)  # on the thigh
 
 
@@ -73,8 +76,9 @@ def test_lean_ramp_keeps_the_first_lean_that_passes():
     # every earlier lean of the ramp fails the check
     for lean in steps[:k]:
         legs = leg_prior(low.pelvis_height, 0.4 * lean)
-        assert not reach_prefilter(np.array([0.35, -0.25, 0.62]), Hand.RIGHT, low.pelvis_height, 0.4 * lean,
-                                   min(0.6 * lean, 0.52), legs)
+        assert not reach_prefilter(
+            np.array([0.35, -0.25, 0.62]), Hand.RIGHT, low.pelvis_height, 0.4 * lean, min(0.6 * lean, 0.52), legs
+        )
 
 
 def test_unreachable_target_keeps_the_largest_lean_and_says_so():

@@ -18,18 +18,42 @@ def test_link_against_the_echo_loses_nothing():
 
 
 def _res(rtt, jitter, lost, diff, caught):
-    return {"command": "hero bench dds", "domain": 5, "interface": "lo", "quick": True,
-            "machine": {"cpus": 2, "platform": "x", "python": "3.11", "load_average_start": [1.0],
-                        "load_average_end": [1.0]},
-            "link": {"round_trip_ms": {"n": 10, "median": 0.4, "p99": rtt, "max": rtt},
-                     "jitter_ms": {"n": 10, "median": 0.1, "p99": jitter, "max": jitter},
-                     "period_ms": {"n": 10, "median": 2.0, "p99": 2.1, "max": 2.2}, "lost": lost, "seconds": 1,
-                     "writes": 500, "rate_hz": 500.0, "publisher_overruns": 0, "echo": {}, "trips": []},
-            "lockstep": {"step_round_trip_ms": {"n": 0}},
-            "reach": {"final_palm_difference_cm": diff, "max_palm_difference_cm": diff, "target": [0.4, -0.2, 0.85],
-                      "seconds": 4.0, "steps": 200, "dds": {"translation_error_cm": 1.0},
-                      "in_process": {"translation_error_cm": 1.0}},
-            "faults": {"caught_fraction": caught, "by_fault": {}}}
+    return {
+        "command": "hero bench dds",
+        "domain": 5,
+        "interface": "lo",
+        "quick": True,
+        "machine": {
+            "cpus": 2,
+            "platform": "x",
+            "python": "3.11",
+            "load_average_start": [1.0],
+            "load_average_end": [1.0],
+        },
+        "link": {
+            "round_trip_ms": {"n": 10, "median": 0.4, "p99": rtt, "max": rtt},
+            "jitter_ms": {"n": 10, "median": 0.1, "p99": jitter, "max": jitter},
+            "period_ms": {"n": 10, "median": 2.0, "p99": 2.1, "max": 2.2},
+            "lost": lost,
+            "seconds": 1,
+            "writes": 500,
+            "rate_hz": 500.0,
+            "publisher_overruns": 0,
+            "echo": {},
+            "trips": [],
+        },
+        "lockstep": {"step_round_trip_ms": {"n": 0}},
+        "reach": {
+            "final_palm_difference_cm": diff,
+            "max_palm_difference_cm": diff,
+            "target": [0.4, -0.2, 0.85],
+            "seconds": 4.0,
+            "steps": 200,
+            "dds": {"translation_error_cm": 1.0},
+            "in_process": {"translation_error_cm": 1.0},
+        },
+        "faults": {"caught_fraction": caught, "by_fault": {}},
+    }
 
 
 def test_verdicts():

@@ -22,9 +22,17 @@ def test_full_protocol_has_the_papers_trial_counts():
 
 
 def _rec(controller, suite, scene, obj, seed, ok, reason=None):
-    return {"key": f"{controller}/{suite}/{scene}/{obj or '-'}/{seed}", "controller": controller, "suite": suite,
-            "scene": scene, "object": obj, "seed": seed, "success": ok, "failure_reason": None if ok else reason,
-            "timings_s": {"perception_total": 0.2, "perception_detect": 0.01, "episode_wall": 5.0, "simulated": 10.0}}
+    return {
+        "key": f"{controller}/{suite}/{scene}/{obj or '-'}/{seed}",
+        "controller": controller,
+        "suite": suite,
+        "scene": scene,
+        "object": obj,
+        "seed": seed,
+        "success": ok,
+        "failure_reason": None if ok else reason,
+        "timings_s": {"perception_total": 0.2, "perception_detect": 0.01, "episode_wall": 5.0, "simulated": 10.0},
+    }
 
 
 def test_report_counts_successes_failures_and_misses(tmp_path):

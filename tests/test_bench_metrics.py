@@ -122,8 +122,13 @@ def test_fell_per_step_array():
     ],
 )
 def test_invalid_logs_raise(bad):
-    base = dict(time=np.arange(3.0), translation_error=np.zeros(3), rotation_error=np.zeros(3),
-                joint_error=np.zeros(3), fell=False)
+    base = dict(
+        time=np.arange(3.0),
+        translation_error=np.zeros(3),
+        rotation_error=np.zeros(3),
+        joint_error=np.zeros(3),
+        fell=False,
+    )
     base.update(bad)
     with pytest.raises(InvalidInputError):
         EpisodeLog(**base)

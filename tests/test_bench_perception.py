@@ -28,8 +28,26 @@ def test_bench_perception_judges_queries_refusals_and_the_table(tmp_path):
 
 def test_bench_perception_labels_the_oracle_privileged_and_probes_the_grasp(tmp_path):
     out = tmp_path / "oracle"
-    assert main(["bench", "perception", "--scenes", "apple_pair_red", "--seeds", "1", "--seed", "500",
-                 "--perception", "oracle", "--probe", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "perception",
+                "--scenes",
+                "apple_pair_red",
+                "--seeds",
+                "1",
+                "--seed",
+                "500",
+                "--perception",
+                "oracle",
+                "--probe",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     res = json.loads((out / "results.json").read_text())
     assert res["privileged"] and res["chosen"] == {"k": 1, "n": 1} and res["absent"]["k"] == res["absent"]["n"]
     assert res["probe_lifted"]["n"] == 1

@@ -23,8 +23,11 @@ def test_empirical_cdf():
 
 def test_plot_cdf_writes_png(tmp_path):
     rng = np.random.default_rng(0)
-    p = plot_cdf({"HERO": rng.gamma(2, 1.2, 180), "w/o replan": rng.gamma(2, 2.5, 180), "empty": np.array([])},
-                 "translation error (cm)", tmp_path / "cdf" / "trans.png")
+    p = plot_cdf(
+        {"HERO": rng.gamma(2, 1.2, 180), "w/o replan": rng.gamma(2, 2.5, 180), "empty": np.array([])},
+        "translation error (cm)",
+        tmp_path / "cdf" / "trans.png",
+    )
     assert _is_png(p)
     with pytest.raises(InvalidInputError):
         plot_cdf({}, "x", tmp_path / "x.png")
@@ -35,8 +38,9 @@ def test_plot_error_vs_time_writes_png(tmp_path):
     t = np.arange(0, 12, 0.02)
     curves = np.exp(-t)[None, :] * 10 + rng.uniform(0, 1, (5, t.size))
     curves[0, :10] = np.nan
-    p = plot_error_vs_time(t, {"replan": curves, "no replan": curves + 2}, tmp_path / "curve.png",
-                           replan_times=[2.0, 5.0, 8.0])
+    p = plot_error_vs_time(
+        t, {"replan": curves, "no replan": curves + 2}, tmp_path / "curve.png", replan_times=[2.0, 5.0, 8.0]
+    )
     assert _is_png(p)
     with pytest.raises(InvalidInputError):
         plot_error_vs_time(t, {"bad": np.zeros((2, 3))}, tmp_path / "bad.png")
@@ -44,8 +48,13 @@ def test_plot_error_vs_time_writes_png(tmp_path):
 
 def test_plot_episode_writes_png(tmp_path):
     t = np.arange(0, 6, 0.02)
-    p = plot_episode(t, 0.1 * np.exp(-t), 0.5 * np.exp(-t), tmp_path / "ep.png",
-                     events=[(2.0, "replan"), (5.0, "replan"), (5.5, "grasp trigger")])
+    p = plot_episode(
+        t,
+        0.1 * np.exp(-t),
+        0.5 * np.exp(-t),
+        tmp_path / "ep.png",
+        events=[(2.0, "replan"), (5.0, "replan"), (5.5, "grasp trigger")],
+    )
     assert _is_png(p)
     with pytest.raises(InvalidInputError):
         plot_episode(t, t[:-1], t, tmp_path / "bad.png")

@@ -23,12 +23,25 @@ def test_the_paper_layer_of_hero_bench_v1():
     assert (p.fall_pelvis_z, p.fall_reference_pelvis_z, p.anchor_xy) == (0.30, 0.50, 0.5)
 
 
-@pytest.mark.parametrize("kwargs", [
-    dict(per_hand=51), dict(per_hand=0), dict(table_heights=()), dict(table_heights=(0.5, 0.5)),
-    dict(table_heights=(2.0,)), dict(x_range=(0.5, 0.3)), dict(yaw_deg=(-200.0, 0.0)), dict(lhs_dimensions=6),
-    dict(lean_pelvis_share=0.0), dict(lean_steps=1), dict(hold_s=0.0), dict(final_window_s=8.0),
-    dict(s75=(0.075, 4.0)), dict(hand_box=((0.1, -0.1), (0, 0.1), (0, 0.1))),
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(per_hand=51),
+        dict(per_hand=0),
+        dict(table_heights=()),
+        dict(table_heights=(0.5, 0.5)),
+        dict(table_heights=(2.0,)),
+        dict(x_range=(0.5, 0.3)),
+        dict(yaw_deg=(-200.0, 0.0)),
+        dict(lhs_dimensions=6),
+        dict(lean_pelvis_share=0.0),
+        dict(lean_steps=1),
+        dict(hold_s=0.0),
+        dict(final_window_s=8.0),
+        dict(s75=(0.075, 4.0)),
+        dict(hand_box=((0.1, -0.1), (0, 0.1), (0, 0.1))),
+    ],
+)
 def test_bad_protocols_are_refused(kwargs):
     with pytest.raises(InvalidInputError):
         replace(HERO_BENCH_V1, **kwargs)

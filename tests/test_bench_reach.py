@@ -67,17 +67,29 @@ def test_rows_pair_the_open_loop_hold_with_the_closed_loop():
     from hero.bench.reach import _key, group_name, protocol_results
     from hero.bench.targets import candidate_pool
 
-    cfg = ReachBenchConfig(controllers=("wbc",), ablations=("full", "no_goal_adjust"), estimators=("fk/fk", "fk/truth"),
-                           tables=("visual", "solid"), per_height=2, table_heights=(0.74,))
+    cfg = ReachBenchConfig(
+        controllers=("wbc",),
+        ablations=("full", "no_goal_adjust"),
+        estimators=("fk/fk", "fk/truth"),
+        tables=("visual", "solid"),
+        per_height=2,
+        table_heights=(0.74,),
+    )
     targets = [replace(t, index=i) for i, t in enumerate(candidate_pool(cfg.protocol)[:2])]
 
     def rec(c, a, e, m, t, hold, final, fell=False):
-        return {"key": _key(c, a, e, m, t), "controller": c, "ablation": a, "estimators": e, "table": m,
-                "target": t.name, "metrics": {"hold": [hold, 0.1, 0.1], "final": [final, 0.1, 0.1], "fell": fell,
-                                              "hold_fell": False}}
+        return {
+            "key": _key(c, a, e, m, t),
+            "controller": c,
+            "ablation": a,
+            "estimators": e,
+            "table": m,
+            "target": t.name,
+            "metrics": {"hold": [hold, 0.1, 0.1], "final": [final, 0.1, 0.1], "fell": fell, "hold_fell": False},
+        }
 
     records = []
-    for (c, a, e, m) in cfg.run_groups():
+    for c, a, e, m in cfg.run_groups():
         for t in targets:
             # the open loop misses S5 (6 cm) on the first target; the closed loop meets C3 everywhere but on a fall
             hold = 0.06 if (a == "no_replan" and t.index == 0) else 0.01
@@ -94,9 +106,19 @@ def test_rows_pair_the_open_loop_hold_with_the_closed_loop():
     assert name == "wbc mocap/mocap (full, solid table) — privileged"
 
 
-@pytest.mark.parametrize("kwargs", [dict(controllers=("mpc",)), dict(ablations=("none",)), dict(per_height=3),
-                                    dict(per_height=102), dict(workers=0), dict(tables=("glass",)),
-                                    dict(tables=("visual", "visual")), dict(table_heights=(2.0,))])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(controllers=("mpc",)),
+        dict(ablations=("none",)),
+        dict(per_height=3),
+        dict(per_height=102),
+        dict(workers=0),
+        dict(tables=("glass",)),
+        dict(tables=("visual", "visual")),
+        dict(table_heights=(2.0,)),
+    ],
+)
 def test_bench_config_validation(kwargs):
     with pytest.raises(InvalidInputError):
         ReachBenchConfig(**kwargs)
@@ -124,18 +146,31 @@ def twin_models(tmp_path_factory):
 def test_twin_bench_reports_tables_4_and_5_and_its_targets(twin_models, tmp_path):
     from hero.bench.reach import run_reach_bench
 
-    cfg = ReachBenchConfig(controllers=("wbc",), ablations=("full", "no_replan"), per_height=2, table_heights=(0.74,),
-                           robot="twin-a", estimators=("fk/fk", "learned/learned", "mocap/mocap"),
-                           models=str(twin_models), workers=2)
+    cfg = ReachBenchConfig(
+        controllers=("wbc",),
+        ablations=("full", "no_replan"),
+        per_height=2,
+        table_heights=(0.74,),
+        robot="twin-a",
+        estimators=("fk/fk", "learned/learned", "mocap/mocap"),
+        models=str(twin_models),
+        workers=2,
+    )
     assert len(cfg.groups()) == 4  # the ablation runs with the learned estimators only
     results = run_reach_bench(cfg, tmp_path / "twin", command="test", progress=False)
-    assert set(results) == {"wbc fk/fk (full)", "wbc learned/learned (full)", "wbc mocap/mocap (full) — privileged",
-                            "wbc learned/learned (no replan)"}
+    assert set(results) == {
+        "wbc fk/fk (full)",
+        "wbc learned/learned (full)",
+        "wbc mocap/mocap (full) — privileged",
+        "wbc learned/learned (no replan)",
+    }
     for r in results.values():
         assert r["n"] == 2 and r["n_fell"] == 0
     # the twin's hidden deviations are visible to analytical FK; the MOCAP oracle measures the true palm
-    assert (results["wbc mocap/mocap (full) — privileged"]["translation_cm"]["mean"]
-            < results["wbc fk/fk (full)"]["translation_cm"]["mean"])
+    assert (
+        results["wbc mocap/mocap (full) — privileged"]["translation_cm"]["mean"]
+        < results["wbc fk/fk (full)"]["translation_cm"]["mean"]
+    )
     report = (tmp_path / "twin" / "report.md").read_text()
     assert "paper Table 4" in report and "4.67 ± 1.30" in report and "5.17 ± 2.21" in report
     targets = json.loads((tmp_path / "twin" / "results.json").read_text())["targets"]
@@ -163,12 +198,22 @@ def test_nominal_bench_runs_with_leg_odometry_on_request():
 
 
 def test_twin_ablations_run_with_the_chosen_estimator_sets():
-    cfg = ReachBenchConfig(controllers=("wbc",), robot="twin-a", estimators=("fk/fk", "mocap/mocap"),
-                           ablations=("full", "quiet_replan"), ablate_with=("mocap/mocap",))
-    assert cfg.groups() == [("wbc", "full", "fk/fk", "visual"), ("wbc", "full", "mocap/mocap", "visual"),
-                            ("wbc", "quiet_replan", "mocap/mocap", "visual")]
+    cfg = ReachBenchConfig(
+        controllers=("wbc",),
+        robot="twin-a",
+        estimators=("fk/fk", "mocap/mocap"),
+        ablations=("full", "quiet_replan"),
+        ablate_with=("mocap/mocap",),
+    )
+    assert cfg.groups() == [
+        ("wbc", "full", "fk/fk", "visual"),
+        ("wbc", "full", "mocap/mocap", "visual"),
+        ("wbc", "quiet_replan", "mocap/mocap", "visual"),
+    ]
     # by default the ablations run with η / ξ, so a twin run without them has the full loop only
-    plain = ReachBenchConfig(controllers=("wbc",), robot="twin-a", estimators=("fk/fk",), ablations=("full", "no_replan"))
+    plain = ReachBenchConfig(
+        controllers=("wbc",), robot="twin-a", estimators=("fk/fk",), ablations=("full", "no_replan")
+    )
     assert plain.groups() == [("wbc", "full", "fk/fk", "visual")]
     with pytest.raises(InvalidInputError, match="ablate-with"):
         ReachBenchConfig(robot="twin-a", estimators=("fk/fk",), ablate_with=("mocap/mocap",))
@@ -198,8 +243,17 @@ def test_an_episode_uses_the_targets_base_and_logs_what_the_fail_rule_needs():
     from hero.tasks.reach import ReachConfig, ReachEpisode
 
     base = BaseTarget(pelvis_height=0.68, pelvis_pitch=0.15, waist_pitch=0.25)
-    cfg = ReachConfig(hand=Hand.RIGHT, position=(0.40, -0.22, 0.80), rpy=(0.0, -0.1, 0.2), table_height=0.74,
-                      table_edge_x=0.30, base=base, table_collides=False, stop_after_fall=False, run_after_reach=1.0)
+    cfg = ReachConfig(
+        hand=Hand.RIGHT,
+        position=(0.40, -0.22, 0.80),
+        rpy=(0.0, -0.1, 0.2),
+        table_height=0.74,
+        table_edge_x=0.30,
+        base=base,
+        table_collides=False,
+        stop_after_fall=False,
+        run_after_reach=1.0,
+    )
     log = ReachEpisode(cfg).run()
     assert log.time[-1] == pytest.approx(log.reach_end_time + 1.0, abs=0.03)
     # the first plan's pelvis: where the robot stood at the start, then at the base it was pulled to

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from hero.bench.metrics import Window, EpisodeLog, aggregate, episode_metrics
+from hero.bench.metrics import EpisodeLog, Window, aggregate, episode_metrics
 from hero.bench.paper_numbers import PAPER_TABLE2_SIM, PAPER_TABLE5_ABLATION
 from hero.bench.report import reach_table_markdown, to_jsonable, write_json
 from hero.robot.g1 import Hand
@@ -18,8 +18,13 @@ def _agg(trans_list, n_expected=None, fell_last=False):
     t = np.arange(0.0, 8.0, 0.02)
     eps = []
     for i, x in enumerate(trans_list):
-        log = EpisodeLog(t, np.full(t.size, x), np.full(t.size, np.deg2rad(8.0)), np.full(t.size, 0.15),
-                         fell=fell_last and i == len(trans_list) - 1)
+        log = EpisodeLog(
+            t,
+            np.full(t.size, x),
+            np.full(t.size, np.deg2rad(8.0)),
+            np.full(t.size, 0.15),
+            fell=fell_last and i == len(trans_list) - 1,
+        )
         eps.append(episode_metrics(log, (2.0, 4.0), Window.final(8.0)))
     return aggregate(eps, n_expected=n_expected)
 
@@ -64,8 +69,11 @@ def test_table_contains_our_numbers_and_paper_rows():
 
 def test_paired_paper_row_stands_under_ours():
     res = {"policy (full)": _agg([0.01, 0.02]), "wbc (full)": _agg([0.001])}
-    rows = [ln for ln in reach_table_markdown(res, PAPER_TABLE2_SIM, pair={"policy (full)": "HERO"}).splitlines()
-            if ln.startswith("| ours") or ln.startswith("| paper")]
+    rows = [
+        ln
+        for ln in reach_table_markdown(res, PAPER_TABLE2_SIM, pair={"policy (full)": "HERO"}).splitlines()
+        if ln.startswith("| ours") or ln.startswith("| paper")
+    ]
     assert "policy (full)" in rows[0] and "| HERO |" in rows[1] and "wbc (full)" in rows[2]
     assert sum("| HERO |" in r for r in rows) == 1 and len(rows) == 2 + 4
 
@@ -95,9 +103,17 @@ class _Thing:
 
 def test_write_json_handles_numpy_and_friends(tmp_path):
     obj = {
-        "f": np.float32(1.5), "i": np.int64(3), "b": np.bool_(True), "arr": np.arange(3),
-        "nan": float("nan"), "inf": np.inf, "hand": Hand.LEFT, "tuple": (1, 2), "dc": _Thing(np.eye(2), Hand.RIGHT),
-        Hand.RIGHT: "key", "path": tmp_path,
+        "f": np.float32(1.5),
+        "i": np.int64(3),
+        "b": np.bool_(True),
+        "arr": np.arange(3),
+        "nan": float("nan"),
+        "inf": np.inf,
+        "hand": Hand.LEFT,
+        "tuple": (1, 2),
+        "dc": _Thing(np.eye(2), Hand.RIGHT),
+        Hand.RIGHT: "key",
+        "path": tmp_path,
     }
     p = write_json(tmp_path / "sub" / "out.json", obj)
     data = json.loads(p.read_text())

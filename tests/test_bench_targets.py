@@ -18,7 +18,12 @@ import pytest
 
 from hero.bench.protocol import HERO_BENCH_V1
 from hero.bench.targets import (
-    ReachTarget, candidate_pool, hand_box_lowest, sample_reach_targets, select_reach_benchmark, stratified_lhs,
+    ReachTarget,
+    candidate_pool,
+    hand_box_lowest,
+    sample_reach_targets,
+    select_reach_benchmark,
+    stratified_lhs,
 )
 from hero.errors import InvalidInputError
 from hero.robot.g1 import Hand
@@ -74,9 +79,20 @@ def _authors_pool(seed: int = 20260906, heights=(0.50, 0.74, 0.88), per_height: 
             lo, hi = (0.08, 0.14) if table < 0.60 else (0.0, 0.04)
             drop = lo + (hi - lo) * u[7]
             half_width = rng.uniform(0.11, 0.14)
-            rng.integers(0, 2 ** 31 - 1)
-            out.append(dict(table=table, goal=g, hand=hand, pos=np.array([x, y, z]), ypr=(yaw, pitch, roll), R=R,
-                            edge=edge, drop=drop, half_width=half_width))
+            rng.integers(0, 2**31 - 1)
+            out.append(
+                dict(
+                    table=table,
+                    goal=g,
+                    hand=hand,
+                    pos=np.array([x, y, z]),
+                    ypr=(yaw, pitch, roll),
+                    R=R,
+                    edge=edge,
+                    drop=drop,
+                    half_width=half_width,
+                )
+            )
     return out
 
 
@@ -104,14 +120,30 @@ def test_first_targets_of_the_seed_20260906_pool_are_pinned(pool):
     # box reaches 5.9 cm below the palm point, so its palm was raised from 0.5574 to 0.5792 m; goal 1 (left hand) was
     # also moved onto the table (x 0.3212 → 0.3490 = edge 0.3190 + 3 cm).
     pinned = {  # name: (position m, yaw / pitch / roll deg, table edge m, pelvis drop m)
-        "h050__hero_bench_v1_000000": ((0.391058, -0.287402, 0.579243), (-37.436805, 3.157917, -5.364984),
-                                       0.317423, 0.103099),
-        "h050__hero_bench_v1_000001": ((0.349005, 0.284861, 0.584269), (-32.395912, -5.389222, -6.358016),
-                                       0.319005, 0.108597),
-        "h074__hero_bench_v1_000100": ((0.468452, -0.157160, 0.857051), (6.436367, -8.887904, 6.485926),
-                                       0.309259, 0.037134),
-        "h088__hero_bench_v1_000200": ((0.462947, -0.246974, 0.990750), (-32.830102, -12.279387, -4.750879),
-                                       0.305889, 0.017174),
+        "h050__hero_bench_v1_000000": (
+            (0.391058, -0.287402, 0.579243),
+            (-37.436805, 3.157917, -5.364984),
+            0.317423,
+            0.103099,
+        ),
+        "h050__hero_bench_v1_000001": (
+            (0.349005, 0.284861, 0.584269),
+            (-32.395912, -5.389222, -6.358016),
+            0.319005,
+            0.108597,
+        ),
+        "h074__hero_bench_v1_000100": (
+            (0.468452, -0.157160, 0.857051),
+            (6.436367, -8.887904, 6.485926),
+            0.309259,
+            0.037134,
+        ),
+        "h088__hero_bench_v1_000200": (
+            (0.462947, -0.246974, 0.990750),
+            (-32.830102, -12.279387, -4.750879),
+            0.305889,
+            0.017174,
+        ),
     }
     by_name = {c.name: c for c in pool}
     for name, (pos, ypr, edge, drop) in pinned.items():
@@ -218,8 +250,14 @@ def test_sample_reach_targets_takes_the_first_goal_indices_of_a_larger_hypercube
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"per_height": 7}, {"per_height": 0}, {"table_heights": ()}, {"table_heights": (2.0,)},
-     {"per_height": 60, "max_candidates": 50}, {"accept": []}],
+    [
+        {"per_height": 7},
+        {"per_height": 0},
+        {"table_heights": ()},
+        {"table_heights": (2.0,)},
+        {"per_height": 60, "max_candidates": 50},
+        {"accept": []},
+    ],
 )
 def test_invalid_arguments_raise(kwargs):
     with pytest.raises(InvalidInputError):

@@ -32,11 +32,14 @@ def test_workspace_command_coarse_grid(tmp_path, capsys):
     assert "report.md" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["workspace", "--resolution", "0"], "resolution"),
-    (["workspace", "--tolerance", "-1"], "position_tolerance"),
-    (["bench", "workspace", "--points", "3"], "points"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["workspace", "--resolution", "0"], "resolution"),
+        (["workspace", "--tolerance", "-1"], "position_tolerance"),
+        (["bench", "workspace", "--points", "3"], "points"),
+    ],
+)
 def test_bad_input_is_refused(argv, needle, capsys, tmp_path):
     assert main(argv + ["--out", str(tmp_path / "x")]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err

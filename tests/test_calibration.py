@@ -25,7 +25,9 @@ def test_arm_calibration_removes_a_geometric_error():
     res = calibrate_arm(x, T_true, Hand.RIGHT, max_iterations=30)
     x_val = rng.uniform(-0.8, 0.8, (200, 10))
     err_before = np.linalg.norm(chain.forward(x_val)[:, :3, 3] - chain.forward(x_val, p_true)[:, :3, 3], axis=1)
-    err_after = np.linalg.norm(chain.forward(x_val, res.params)[:, :3, 3] - chain.forward(x_val, p_true)[:, :3, 3], axis=1)
+    err_after = np.linalg.norm(
+        chain.forward(x_val, res.params)[:, :3, 3] - chain.forward(x_val, p_true)[:, :3, 3], axis=1
+    )
     assert err_before.mean() > 0.005
     assert err_after.mean() < 0.0005 and res.cost_after < 0.01 * res.cost_before
     q = g1.default_body_pose()

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from _perception_scene import placed, to_world
 
+from _perception_scene import placed, to_world
 from hero.errors import InvalidInputError
 from hero.geometry import make_pose
 from hero.perception.oracle import SceneLabels
@@ -13,8 +13,12 @@ from hero.sim.camera import HeadCamera, HeadCameraConfig
 from hero.sim.objects import body_name
 
 CAN = (("coke_can", 0.48, 0.10, 0.0),)
-CANS = (("coke_can", 0.45, 0.10, 0.0), ("black_can", 0.50, -0.05, 0.0), ("chip_can", 0.62, 0.15, 0.0),
-        ("water_bottle", 0.60, -0.15, 0.0))
+CANS = (
+    ("coke_can", 0.45, 0.10, 0.0),
+    ("black_can", 0.50, -0.05, 0.0),
+    ("chip_can", 0.62, 0.15, 0.0),
+    ("water_bottle", 0.60, -0.15, 0.0),
+)
 
 
 def test_d435i_intrinsics_at_640x480():
@@ -59,7 +63,7 @@ def test_segmentation_and_projection_agree_with_the_objects_place():
         u, v, w = K @ (np.linalg.inv(T_world_cam) @ inside)[:3]
         i = [o.name for o in labels.objects].index(p.name)
         r, c = int(round(v / w)), int(round(u / w))
-        assert 0 <= r < 480 and 0 <= c < 640 and (obj[max(0, r - 3): r + 4, max(0, c - 3): c + 4] == i).any(), p.name
+        assert 0 <= r < 480 and 0 <= c < 640 and (obj[max(0, r - 3) : r + 4, max(0, c - 3) : c + 4] == i).any(), p.name
 
 
 def test_the_simulated_mount_is_a_parameter():

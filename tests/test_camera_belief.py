@@ -31,14 +31,17 @@ def test_the_calibrated_belief_puts_the_table_where_it_is_and_the_camera_stays(c
     out, summary = calibration
     assert summary["error_deg"] < summary["nominal_extrinsic_error_deg"]
     table = TableConfig(height=0.74, edge_x=0.33)
-    plant = Plant(PlantConfig(twin=DigitalTwin("twin-a"),
-                              scene=SceneConfig(tables=(table,), builders=(HeadCameraMount(),))))
+    plant = Plant(
+        PlantConfig(twin=DigitalTwin("twin-a"), scene=SceneConfig(tables=(table,), builders=(HeadCameraMount(),)))
+    )
     kin = Kinematics()
     T_heading_pelvis = kin.standing_pelvis_pose(plant.read().q)
     camera_before = plant.head_camera.T_world_camera()
     errors = {}
-    for name, belief in (("nominal", CameraExtrinsicBelief(kin)),
-                         ("calibrated", CameraExtrinsicBelief.from_calibration(kin, out))):
+    for name, belief in (
+        ("nominal", CameraExtrinsicBelief(kin)),
+        ("calibrated", CameraExtrinsicBelief.from_calibration(kin, out)),
+    ):
         frame = capture_frame(plant, belief)
         seen = fit_table(frame, floor_height=-T_heading_pelvis[2, 3]).in_heading(T_heading_pelvis)
         errors[name] = abs(seen.height - table.height) + abs(seen.edge_x - table.edge_x)

@@ -85,8 +85,14 @@ def test_tilt_errors_separate_tipping_the_vertical_from_yaw():
     T_true = np.stack([np.eye(4)] * 3)
     R_world_frame = matrix_from_rotvec([0.0, 0.3, 0.0])  # the true end frame, pitched
     frames = np.stack([make_pose(R_world_frame, np.zeros(3))] * 3)
-    T_est = np.stack([make_pose(matrix_from_rotvec(v), np.zeros(3)) for v in (
-        R_world_frame.T @ [0, 0, 0.02],  # about the world's vertical, seen in the frame: pure yaw
-        [0.0, 0.01, 0.0],  # about the frame's y axis, which is horizontal: pure tilt
-        [0.0, 0.0, 0.0])])
+    T_est = np.stack(
+        [
+            make_pose(matrix_from_rotvec(v), np.zeros(3))
+            for v in (
+                R_world_frame.T @ [0, 0, 0.02],  # about the world's vertical, seen in the frame: pure yaw
+                [0.0, 0.01, 0.0],  # about the frame's y axis, which is horizontal: pure tilt
+                [0.0, 0.0, 0.0],
+            )
+        ]
+    )
     np.testing.assert_allclose(tilt_errors(T_est, T_true, frames), [0.0, 0.01, 0.0], atol=1e-6)

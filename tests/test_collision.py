@@ -67,7 +67,9 @@ def test_palm_inside_table_is_flagged_and_pelvis_pose_matters(table_world, stand
     T_forward = T.copy()
     T_forward[0, 3] += 0.25  # the whole robot stepped 25 cm towards the table
     assert table_world.in_collision(q, T_forward)
-    assert any(h.geom1.startswith("obstacle") or h.geom2.startswith("obstacle") for h in table_world.contacts(q, T_forward))
+    assert any(
+        h.geom1.startswith("obstacle") or h.geom2.startswith("obstacle") for h in table_world.contacts(q, T_forward)
+    )
     T_back = T.copy()
     T_back[0, 3] -= 0.3
     assert not table_world.in_collision(q, T_back)

@@ -20,7 +20,13 @@ from hero.robot.g1 import Hand
 from hero.sim import Plant, PlantConfig
 from hero.tasks.reach import make_estimators
 from hero.train.dagger import (
-    TEACHER_MAX_CORRECTION, DaggerConfig, DaggerTracker, load_dataset, make_teacher, run_dagger, teacher_input,
+    TEACHER_MAX_CORRECTION,
+    DaggerConfig,
+    DaggerTracker,
+    load_dataset,
+    make_teacher,
+    run_dagger,
+    teacher_input,
 )
 
 
@@ -46,9 +52,13 @@ class _Spy(DaggerTracker):
         kp_, kd_ = pc.kp(), pc.kd()
         setpoint = ref.q_target + (ref.tau_ff + kd_ * ref.dq_target) / kp_  # Plant._apply's motor setpoint
         de = max(np.abs(t_inp.delta_ee[h] - inp.delta_ee[h]).max() for h in Hand)
-        self.checks.append((float(np.abs(cmd.q_target - setpoint).max()),
-                            float(np.abs(self.labels[-1] - pc.action_from_targets(setpoint, inp.ref.q_body)).max()),
-                            float(de)))
+        self.checks.append(
+            (
+                float(np.abs(cmd.q_target - setpoint).max()),
+                float(np.abs(self.labels[-1] - pc.action_from_targets(setpoint, inp.ref.q_body)).max()),
+                float(de),
+            )
+        )
         return cmd
 
 
@@ -57,8 +67,9 @@ def test_teacher_labels_are_its_motor_setpoints():
     kin = Kinematics()
     ee, odo = make_estimators(plant, "analytical", "leg_fk", kin)
     spy = _Spy(plant, make_teacher("wbc"), None, 1.0, np.random.default_rng(0))
-    loop = HeroLoop(plant, spy, ee, odo, ReachIK(kin), ReferencePlanner(CollisionWorld(), PlannerConfig()),
-                    LoopConfig())
+    loop = HeroLoop(
+        plant, spy, ee, odo, ReachIK(kin), ReferencePlanner(CollisionWorld(), PlannerConfig()), LoopConfig()
+    )
     loop.start(target_pose(Hand.RIGHT, [0.35, -0.2, 0.9], 0.0, 0.0, 0.0), Hand.RIGHT)
     for _ in range(60):
         loop.step()

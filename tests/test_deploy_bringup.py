@@ -22,9 +22,22 @@ def ranges():
 def _state(q=None, quat=(1.0, 0.0, 0.0, 0.0), at=10.0):
     q = g1.default_body_pose() if q is None else q
     z = np.zeros(29)
-    return LowStateSample(monotonic=at, tick=0, mode_machine=5, mode_pr=0, q=q, dq=z, tau_est=z, motor_mode=z,
-                          motor_temperature=z, quat=np.asarray(quat, float), gyro=np.zeros(3), accel=np.zeros(3),
-                          remote=RemoteState(frozenset()), reserve=(0, 0, 0, 0))
+    return LowStateSample(
+        monotonic=at,
+        tick=0,
+        mode_machine=5,
+        mode_pr=0,
+        q=q,
+        dq=z,
+        tau_est=z,
+        motor_mode=z,
+        motor_temperature=z,
+        quat=np.asarray(quat, float),
+        gyro=np.zeros(3),
+        accel=np.zeros(3),
+        remote=RemoteState(frozenset()),
+        reserve=(0, 0, 0, 0),
+    )
 
 
 def test_a_standing_robot_may_start(ranges):
@@ -46,8 +59,13 @@ def test_nonfinite_state_is_refused(ranges):
 def test_tilted_robot_is_refused(ranges):
     a = 0.5
     with pytest.raises(BringUpError, match="tilted"):
-        check_start_state(_state(quat=(math.cos(a / 2), 0.0, math.sin(a / 2), 0.0)), *ranges, BringUpConfig(),
-                          now=10.0, stale_after=0.06)
+        check_start_state(
+            _state(quat=(math.cos(a / 2), 0.0, math.sin(a / 2), 0.0)),
+            *ranges,
+            BringUpConfig(),
+            now=10.0,
+            stale_after=0.06,
+        )
 
 
 def test_far_from_standing_is_refused(ranges):

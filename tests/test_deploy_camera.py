@@ -45,8 +45,13 @@ def test_record_and_replay(tmp_path):
 
 def test_intrinsics_as_a_matrix(tmp_path):
     K = np.array([[600.0, 0, 320], [0, 610.0, 240], [0, 0, 1]])
-    np.savez(tmp_path / "k.npz", rgb=np.zeros((1, 480, 640, 3), np.uint8), depth=np.zeros((1, 480, 640), np.float32),
-             intrinsics=K, time=np.zeros(1))
+    np.savez(
+        tmp_path / "k.npz",
+        rgb=np.zeros((1, 480, 640, 3), np.uint8),
+        depth=np.zeros((1, 480, 640), np.float32),
+        intrinsics=K,
+        time=np.zeros(1),
+    )
     cam = RecordedCamera(tmp_path / "k.npz")
     assert (cam.intrinsics.fx, cam.intrinsics.fy, cam.intrinsics.cx, cam.intrinsics.cy) == (600.0, 610.0, 320.0, 240.0)
 
@@ -57,8 +62,13 @@ def test_bad_recordings(tmp_path):
     np.savez(tmp_path / "a.npz", rgb=np.zeros((2, 4, 4, 3), np.uint8))
     with pytest.raises(InvalidInputError, match="not an RGB-D recording"):
         RecordedCamera(tmp_path / "a.npz")
-    np.savez(tmp_path / "b.npz", rgb=np.zeros((2, 16, 16, 3), np.uint8), depth=np.zeros((3, 16, 16), np.float32),
-             intrinsics=np.ones(4) * 20, time=np.zeros(2))
+    np.savez(
+        tmp_path / "b.npz",
+        rgb=np.zeros((2, 16, 16, 3), np.uint8),
+        depth=np.zeros((3, 16, 16), np.float32),
+        intrinsics=np.ones(4) * 20,
+        time=np.zeros(2),
+    )
     with pytest.raises(InvalidInputError, match="N ≥ 1 frames"):
         RecordedCamera(tmp_path / "b.npz")
 

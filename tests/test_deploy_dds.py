@@ -22,8 +22,9 @@ def test_robot_config_names_the_interface():
     assert 'name="enp3s0"' in xml and "Peer" not in xml and "AllowMulticast" not in xml
 
 
-@pytest.mark.parametrize("kw, match", [({"domain": -1}, "domain"), ({"domain": 300}, "domain"),
-                                       ({"interface": "eth0; rm -rf"}, "interface")])
+@pytest.mark.parametrize(
+    "kw, match", [({"domain": -1}, "domain"), ({"domain": 300}, "domain"), ({"interface": "eth0; rm -rf"}, "interface")]
+)
 def test_bad_config(kw, match):
     with pytest.raises(InvalidInputError, match=match):
         DdsConfig(**kw)

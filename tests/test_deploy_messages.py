@@ -39,8 +39,14 @@ def test_wire_type_names():
 
 
 def _random_low_state(rng) -> m.LowState_:
-    s = m.LowState_(version=[1, 2], mode_pr=1, mode_machine=5, tick=int(rng.integers(0, 2**32)),
-                    wireless_remote=bytes(rng.integers(0, 256, 40, dtype=np.uint8)), reserve=[5, 6, 7, 8])
+    s = m.LowState_(
+        version=[1, 2],
+        mode_pr=1,
+        mode_machine=5,
+        tick=int(rng.integers(0, 2**32)),
+        wireless_remote=bytes(rng.integers(0, 256, 40, dtype=np.uint8)),
+        reserve=[5, 6, 7, 8],
+    )
     s.imu_state.quaternion = [float(np.float32(v)) for v in rng.normal(size=4)]
     s.imu_state.temperature = -3
     for x in s.motor_state:
@@ -68,8 +74,14 @@ def test_compiled_serialisation_is_byte_identical():
     for c in cmd.motor_cmd:
         c.mode, c.q, c.kp = 1, float(np.float32(rng.normal())), 40.0
     cmd.sign()
-    samples = [cmd, _random_low_state(rng), _random_hand_state(rng), _random_hand_state(rng, 9),
-               m.HandCmd_(), m.IMUState_(temperature=12)]
+    samples = [
+        cmd,
+        _random_low_state(rng),
+        _random_hand_state(rng),
+        _random_hand_state(rng, 9),
+        m.HandCmd_(),
+        m.IMUState_(temperature=12),
+    ]
     for s in samples:
         generic = type(s).__idl__.serialize(s)
         assert s.serialize() == generic, type(s).__name__

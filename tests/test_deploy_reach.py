@@ -11,8 +11,8 @@ import time
 from pathlib import Path
 
 import pytest
-from _dds_server import SimServer
 
+from _dds_server import SimServer
 from hero.deploy.reach import read_truth_log
 
 pytestmark = pytest.mark.slow
@@ -32,9 +32,30 @@ def server(tmp_path_factory):
 def _reach(server, out: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=SRC, PYTHONUNBUFFERED="1")
     return subprocess.Popen(
-        [sys.executable, "-m", "hero.cli.main", "reach", "--robot", "dds", "--lockstep", "--domain",
-         str(server.domain), "--seconds", "30", "--ramp-seconds", "0", "--hold-seconds", "0", "--out", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        [
+            sys.executable,
+            "-m",
+            "hero.cli.main",
+            "reach",
+            "--robot",
+            "dds",
+            "--lockstep",
+            "--domain",
+            str(server.domain),
+            "--seconds",
+            "30",
+            "--ramp-seconds",
+            "0",
+            "--hold-seconds",
+            "0",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
 
 
 def _reset(server) -> None:
@@ -71,8 +92,24 @@ def test_a_signal_mid_reach_leaves_the_robot_damping(server, sig):
 
 def test_robot_side_estimators_only(tmp_path):
     env = dict(os.environ, PYTHONPATH=SRC)
-    r = subprocess.run([sys.executable, "-m", "hero.cli.main", "reach", "--robot", "dds", "--odometry", "ground_truth",
-                        "--out", str(tmp_path)], capture_output=True, text=True, env=env, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hero.cli.main",
+            "reach",
+            "--robot",
+            "dds",
+            "--odometry",
+            "ground_truth",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert r.returncode == 2
     assert "has no 'ground_truth' odometry" in r.stderr and "Traceback" not in r.stderr
 

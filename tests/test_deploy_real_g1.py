@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _dds_server import SimServer
 
+from _dds_server import SimServer
 from hero.deploy.dds import DdsConfig
 
 pytestmark = pytest.mark.slow
@@ -51,8 +51,11 @@ def test_reach_over_dds_equals_the_reach_in_process(server, dds, control):
 
     _reset(control)
     cfg = ReachConfig(seconds=4.0, odometry="leg_fk", controller="wbc")
-    rec = run_reach(cfg, RealG1Config(dds=dds, lockstep=True),
-                    BringUpConfig(ramp_seconds=0.0, hold_seconds=0.0, return_seconds=0.0, state_timeout=60.0))
+    rec = run_reach(
+        cfg,
+        RealG1Config(dds=dds, lockstep=True),
+        BringUpConfig(ramp_seconds=0.0, hold_seconds=0.0, return_seconds=0.0, state_timeout=60.0),
+    )
     over_dds = judge_reach(cfg, rec, server.truth)
     local = ReachEpisode(cfg).run()
     assert len(over_dds.palm_world) == len(local.palm_world) == 200

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _dds_server import SimServer
 
+from _dds_server import SimServer
 from hero.deploy.dds import DdsConfig
 
 pytestmark = pytest.mark.slow
@@ -22,14 +22,19 @@ def test_served_frame_equals_the_in_process_render(tmp_path):
         served = cam.capture()  # the frame of the reset state (transient-local: it was sent before we joined)
     finally:
         srv.stop()
-    plant = Plant(PlantConfig(scene=SceneConfig(tables=(TableConfig(height=0.74, edge_x=0.30),),
-                                                builders=(HeadCameraMount(),))))
+    plant = Plant(
+        PlantConfig(scene=SceneConfig(tables=(TableConfig(height=0.74, edge_x=0.30),), builders=(HeadCameraMount(),)))
+    )
     with plant:
         local = plant.head_camera.capture()
     assert served.rgb.shape == (480, 640, 3) and served.time == 0.0
     intr = served.intrinsics
-    assert (intr.fx, intr.fy, intr.cx, intr.cy) == (local.intrinsics.fx, local.intrinsics.fy, local.intrinsics.cx,
-                                                    local.intrinsics.cy)
+    assert (intr.fx, intr.fy, intr.cx, intr.cy) == (
+        local.intrinsics.fx,
+        local.intrinsics.fy,
+        local.intrinsics.cx,
+        local.intrinsics.cy,
+    )
     assert np.mean(np.abs(served.rgb.astype(int) - local.rgb.astype(int))) < 1.0
     valid = (served.depth > 0) & (local.depth > 0)
     assert valid.mean() > 0.5  # the floor and the table fill most of the view

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _dds_server import SimServer
 
+from _dds_server import SimServer
 from hero.deploy.dds import DdsConfig
 from hero.deploy.sim_server import SimServerConfig, closure_from_targets, motor_law_command
 from hero.errors import InvalidInputError
@@ -25,8 +25,14 @@ SRC = str(Path(__file__).parents[1] / "src")
 def test_motor_law_with_other_gains():
     rng = np.random.default_rng(0)
     q, dq = rng.normal(size=29), rng.normal(size=29)
-    c = {"enabled": np.ones(29, bool), "q": q + 0.1, "dq": np.zeros(29), "tau": np.full(29, 0.5),
-         "kp": np.full(29, 10.0), "kd": np.full(29, 2.0)}
+    c = {
+        "enabled": np.ones(29, bool),
+        "q": q + 0.1,
+        "dq": np.zeros(29),
+        "tau": np.full(29, 0.5),
+        "kp": np.full(29, 10.0),
+        "kd": np.full(29, 2.0),
+    }
     c["enabled"][4] = False
     effort = np.array([m.effort for m in g1.BODY_MOTORS])
     cmd = motor_law_command(c, q, dq, effort, {Hand.LEFT: 0.0, Hand.RIGHT: 0.3})
@@ -40,8 +46,14 @@ def test_motor_law_with_other_gains():
 def test_damping_law():
     dq = np.linspace(-1, 1, 29)
     kd = np.array([m.kd for m in g1.BODY_MOTORS])
-    c = {"enabled": np.ones(29, bool), "q": np.zeros(29), "dq": np.zeros(29), "tau": np.zeros(29),
-         "kp": np.zeros(29), "kd": kd}
+    c = {
+        "enabled": np.ones(29, bool),
+        "q": np.zeros(29),
+        "dq": np.zeros(29),
+        "tau": np.zeros(29),
+        "kp": np.zeros(29),
+        "kd": kd,
+    }
     cmd = motor_law_command(c, g1.default_body_pose(), dq, np.full(29, 1e3), {h: 0.0 for h in Hand})
     assert np.allclose(cmd.tau_ff, -kd * dq)
 
@@ -55,8 +67,15 @@ def test_closure_from_wire_targets(closure):
         assert closure_from_targets(h, wire) == pytest.approx(closure)
 
 
-@pytest.mark.parametrize("kw, match", [({"scene": "moon"}, "unknown scene"), ({"robot": "twin-zz"}, "twin"),
-                                       ({"camera_hz": 100.0}, "camera rate"), ({"mode_machine": 300}, "mode_machine")])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"scene": "moon"}, "unknown scene"),
+        ({"robot": "twin-zz"}, "twin"),
+        ({"camera_hz": 100.0}, "camera rate"),
+        ({"mode_machine": 300}, "mode_machine"),
+    ],
+)
 def test_config_validation(kw, match):
     with pytest.raises(InvalidInputError, match=match):
         SimServerConfig(**kw)
@@ -89,9 +108,25 @@ def _lowcmd_count(control) -> int:
 def test_robot_check_reports_and_commands_nothing(server, control):
     before = _lowcmd_count(control)
     env = dict(os.environ, PYTHONPATH=SRC)
-    r = subprocess.run([sys.executable, "-m", "hero.cli.main", "robot", "check", "--domain", str(server.domain),
-                        "--network-interface", "lo", "--seconds", "1.5"], capture_output=True, text=True, env=env,
-                       timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hero.cli.main",
+            "robot",
+            "check",
+            "--domain",
+            str(server.domain),
+            "--network-interface",
+            "lo",
+            "--seconds",
+            "1.5",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     out = r.stdout
     assert "nothing was commanded" in out and "mode_machine 5 (G1 29-DoF)" in out and " 0 CRC failures" in out
@@ -105,9 +140,25 @@ def test_robot_check_without_a_robot(tmp_path):
     from _dds_server import private_domain
 
     env = dict(os.environ, PYTHONPATH=SRC)
-    r = subprocess.run([sys.executable, "-m", "hero.cli.main", "robot", "check", "--domain", str(private_domain()),
-                        "--network-interface", "lo", "--seconds", "0.5"], capture_output=True, text=True, env=env,
-                       timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hero.cli.main",
+            "robot",
+            "check",
+            "--domain",
+            str(private_domain()),
+            "--network-interface",
+            "lo",
+            "--seconds",
+            "0.5",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert r.returncode == 4 and "NO STATE" in r.stdout
 
 
@@ -126,6 +177,11 @@ def test_motion_switcher(server, control):
 
 def test_cli_refuses_a_bad_scene():
     env = dict(os.environ, PYTHONPATH=SRC)
-    r = subprocess.run([sys.executable, "-m", "hero.cli.main", "sim-server", "--scene", "moon"], capture_output=True,
-                       text=True, env=env, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "hero.cli.main", "sim-server", "--scene", "moon"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert r.returncode == 2 and "unknown scene 'moon'" in r.stderr and "Traceback" not in r.stderr

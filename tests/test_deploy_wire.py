@@ -47,5 +47,3 @@ def test_write_times_ring_keeps_the_latest_in_order():
     link.h[wire._RING_POS] = n
     t = link.write_times()
     assert len(t) == wire.RING and t[0] == 5 and t[-1] == n - 1 and np.all(np.diff(t) == 1)
-
-

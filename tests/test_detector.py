@@ -3,9 +3,9 @@ Grounding DINO / OWLv2 code paths with tiny offline models."""
 
 import numpy as np
 import pytest
+
 from _perception_scene import placed, truth
 from _tiny_models import grounding_dino, owlv2
-
 from hero.errors import InvalidInputError, ModelNotFoundError
 from hero.perception.detector import (
     Detection,
@@ -16,8 +16,12 @@ from hero.perception.detector import (
 )
 from hero.perception.oracle import OracleDetector, SceneLabels
 
-CANS = (("coke_can", 0.45, 0.10, 0.0), ("black_can", 0.50, -0.05, 0.0), ("chip_can", 0.62, 0.15, 0.0),
-        ("water_bottle", 0.60, -0.15, 0.0))
+CANS = (
+    ("coke_can", 0.45, 0.10, 0.0),
+    ("black_can", 0.50, -0.05, 0.0),
+    ("chip_can", 0.62, 0.15, 0.0),
+    ("water_bottle", 0.60, -0.15, 0.0),
+)
 APPLES = (("red_apple", 0.46, 0.08, 0.0), ("green_apple", 0.47, -0.08, 0.0))
 
 
@@ -80,7 +84,11 @@ def tiny_dirs(tmp_path_factory):
 def test_transformers_detectors_run_end_to_end_from_a_local_directory(tiny_dirs, which):
     _, _, frame = placed(CANS)
     path = tiny_dirs[0] if which == "gdino" else tiny_dirs[1]
-    det = GroundingDinoDetector(path, box_threshold=0.0, text_threshold=0.0) if which == "gdino" else Owlv2Detector(path, threshold=0.0)
+    det = (
+        GroundingDinoDetector(path, box_threshold=0.0, text_threshold=0.0)
+        if which == "gdino"
+        else Owlv2Detector(path, threshold=0.0)
+    )
     assert isinstance(det, Detector)
     found = det.detect(frame, "red coke can")
     assert found, "with a zero threshold the random model must return boxes"

@@ -32,10 +32,10 @@ def _random_q(kin: Kinematics, rng: np.random.Generator) -> np.ndarray:
 
 def _place(plant: Plant, q: np.ndarray, T_world_pelvis: np.ndarray) -> None:
     r = plant.privileged.robot
-    plant.privileged.data.qpos[r.free_qpos:r.free_qpos + 3] = T_world_pelvis[:3, 3]
+    plant.privileged.data.qpos[r.free_qpos : r.free_qpos + 3] = T_world_pelvis[:3, 3]
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, T_world_pelvis[:3, :3].ravel())
-    plant.privileged.data.qpos[r.free_qpos + 3:r.free_qpos + 7] = quat
+    plant.privileged.data.qpos[r.free_qpos + 3 : r.free_qpos + 7] = quat
     plant.privileged.data.qpos[r.body.qpos] = q
     mujoco.mj_forward(plant.privileged.model, plant.privileged.data)
 
@@ -80,7 +80,9 @@ def test_whole_body_pose_in_heading_frame(kin: Kinematics, plant: Plant) -> None
     wb = kin.whole_body_pose(q, plant.privileged.pelvis_pose())
     for h in Hand:
         np.testing.assert_allclose(wb.palms[h], plant.privileged.palm_pose(h), atol=1e-9)
-        np.testing.assert_allclose(wb.soles[h], plant.privileged.site_pose(plant.privileged.robot.sole_site[h]), atol=1e-9)
+        np.testing.assert_allclose(
+            wb.soles[h], plant.privileged.site_pose(plant.privileged.robot.sole_site[h]), atol=1e-9
+        )
     np.testing.assert_allclose(wb.com, plant.privileged.data.subtree_com[plant.privileged.robot.pelvis_body], atol=1e-9)
 
 

@@ -4,8 +4,8 @@ DINO / OWLv2 (and SAM) models run a whole episode to a clean outcome, and summar
 import json
 
 import pytest
-from _tiny_models import grounding_dino, owlv2, sam
 
+from _tiny_models import grounding_dino, owlv2, sam
 from hero.cli.main import main
 from hero.tasks.grasp import FAILURES
 
@@ -15,8 +15,18 @@ from hero.tasks.grasp import FAILURES
 def test_hero_grasp_runs_an_episode_through_local_open_vocabulary_models(tmp_path, capsys, chain):
     detector = chain.split(" + ")[0]
     weights = grounding_dino(tmp_path / "gd") if detector == "grounding-dino" else owlv2(tmp_path / "ow")
-    args = ["grasp", "red coke can", "--scene", "standard", "--perception", detector, "--detector-model", str(weights),
-            "--out", str(tmp_path / "run")]
+    args = [
+        "grasp",
+        "red coke can",
+        "--scene",
+        "standard",
+        "--perception",
+        detector,
+        "--detector-model",
+        str(weights),
+        "--out",
+        str(tmp_path / "run"),
+    ]
     if "sam" in chain:
         args += ["--segmenter", "sam", "--segmenter-model", str(sam(tmp_path / "sam"))]
     rc = main(args)

@@ -7,8 +7,8 @@ import types
 import mujoco
 import numpy as np
 import pytest
-from _perception_scene import placed, to_world, truth
 
+from _perception_scene import placed, to_world, truth
 from hero.errors import HeroError, InvalidInputError, PerceptionError
 from hero.perception.grasp_proposer import (
     AntipodalConfig,
@@ -68,7 +68,9 @@ def test_grasps_on_a_rendered_can_are_antipodal_and_as_wide_as_the_can(can_grasp
             assert np.linalg.norm(radial) == pytest.approx(0.03, abs=0.008)  # on the can's surface (r = 3 cm)
             if 0.01 < contact[2] - can.z < 0.11:  # on the side wall: the true normal is radial
                 axis_w = plant.privileged.pelvis_pose()[:3, :3] @ (s * g.closing_axis)
-                ang = np.degrees(np.arccos(np.clip(axis_w[:2] @ radial / np.linalg.norm(axis_w[:2]) / np.linalg.norm(radial), -1, 1)))
+                ang = np.degrees(
+                    np.arccos(np.clip(axis_w[:2] @ radial / np.linalg.norm(axis_w[:2]) / np.linalg.norm(radial), -1, 1))
+                )
                 assert ang <= cone + 10.0
     widths = np.array([g.width for g in side])
     assert np.median(widths) == pytest.approx(0.06, abs=0.005) and widths.max() <= 0.065
@@ -99,10 +101,15 @@ def test_points_where_the_fingers_would_go_block_those_grasps(can_grasps):
     T_base_world = np.linalg.inv(plant.privileged.pelvis_pose())
     ang, z = np.meshgrid(np.linspace(0, 2 * np.pi, 90), np.linspace(0.005, 0.10, 20))
     # a sleeve 4 cm from the can's axis, up to 10 cm: where the fingers of every side grasp would close
-    sleeve = np.c_[can.x + 0.04 * np.cos(ang.ravel()), can.y + 0.04 * np.sin(ang.ravel()), can.z + z.ravel(), np.ones(ang.size)]
+    sleeve = np.c_[
+        can.x + 0.04 * np.cos(ang.ravel()), can.y + 0.04 * np.sin(ang.ravel()), can.z + z.ravel(), np.ones(ang.size)
+    ]
     sleeve_base = (sleeve @ T_base_world.T)[:, :3]
-    blocked = proposer.propose(GraspContext(ctx.object_points, np.r_[ctx.scene_points, sleeve_base], ctx.camera_position,
-                                            ctx.up, ctx.support_height))
+    blocked = proposer.propose(
+        GraspContext(
+            ctx.object_points, np.r_[ctx.scene_points, sleeve_base], ctx.camera_position, ctx.up, ctx.support_height
+        )
+    )
     assert len(blocked) < len(grasps)
     for g in blocked:  # what is left closes above the sleeve
         assert to_world(plant, g.position)[2] - can.z > 0.10 - proposer.cfg.finger_half_height
@@ -200,8 +207,11 @@ def test_no_grasp_spans_a_box_side_wider_than_the_jaw():
     length_axis = np.array([np.cos(cart.yaw), np.sin(cart.yaw), 0.0])  # the object's x (10.5 cm) in the world
 
     def across_width(cfg):
-        return [g for g in AntipodalGraspProposer(cfg).propose(ctx)
-                if abs((T_world_base[:3, :3] @ g.closing_axis) @ length_axis) > 0.9]
+        return [
+            g
+            for g in AntipodalGraspProposer(cfg).propose(ctx)
+            if abs((T_world_base[:3, :3] @ g.closing_axis) @ length_axis) > 0.9
+        ]
 
     assert across_width(AntipodalConfig(box_min_points=10**9))  # without the box: 9.7–10 cm wide pairs
     assert not across_width(AntipodalConfig())
@@ -215,8 +225,11 @@ def test_no_top_down_grasp_puts_the_palm_inside_a_tall_box():
     cfg = AntipodalConfig()
 
     def low_top_down(c):
-        return [g for g in AntipodalGraspProposer(c).propose(ctx)
-                if g.approach @ ctx.up < -0.9 and g.position @ ctx.up < top.max() - c.finger_back - 0.01]
+        return [
+            g
+            for g in AntipodalGraspProposer(c).propose(ctx)
+            if g.approach @ ctx.up < -0.9 and g.position @ ctx.up < top.max() - c.finger_back - 0.01
+        ]
 
     assert low_top_down(AntipodalConfig(approach_corridor=1e-6))  # without the corridor they pass
     assert not low_top_down(cfg)
@@ -275,13 +288,16 @@ def test_jaw_span_fits_the_open_dex3():
 
 def test_too_few_points_is_an_error():
     with pytest.raises(PerceptionError, match="too few"):
-        AntipodalGraspProposer().propose(GraspContext(np.zeros((3, 3)), np.zeros((0, 3)), np.ones(3), np.array([0, 0, 1.0]), 0.0))
+        AntipodalGraspProposer().propose(
+            GraspContext(np.zeros((3, 3)), np.zeros((0, 3)), np.ones(3), np.array([0, 0, 1.0]), 0.0)
+        )
 
 
 def test_anygrasp_adapter_converts_and_masks_the_sdks_grasps(monkeypatch, tmp_path):
     with pytest.raises(HeroError, match="gsnet"):
         AnyGraspProposer(tmp_path / "ck.tar", np.eye(4)).propose(
-            GraspContext(np.zeros((10, 3)), np.zeros((0, 3)), np.zeros(3), np.array([0, 0, 1.0]), 0.0))
+            GraspContext(np.zeros((10, 3)), np.zeros((0, 3)), np.zeros(3), np.array([0, 0, 1.0]), 0.0)
+        )
 
     class FakeGroup:  # the SDK's GraspGroup fields
         translations = np.array([[0.0, 0.0, 1.0], [0.5, 0.0, 1.0]])
@@ -308,5 +324,7 @@ def test_anygrasp_adapter_converts_and_masks_the_sdks_grasps(monkeypatch, tmp_pa
     T = np.eye(4)
     T[:3, 3] = [0.1, 0.0, 0.5]
     obj = np.array([[0.1, 0.0, 1.5], [0.11, 0.0, 1.5]])  # near the first grasp only (camera z = 1 → base z 1.5)
-    out = AnyGraspProposer(tmp_path / "ck.tar", T).propose(GraspContext(obj, np.zeros((0, 3)), T[:3, 3], np.array([0, 0, 1.0]), 0.0))
+    out = AnyGraspProposer(tmp_path / "ck.tar", T).propose(
+        GraspContext(obj, np.zeros((0, 3)), T[:3, 3], np.array([0, 0, 1.0]), 0.0)
+    )
     assert len(out) == 1 and np.allclose(out[0].position, [0.1, 0.0, 1.5]) and out[0].width == 0.05

@@ -6,17 +6,29 @@ import pytest
 
 from hero.errors import InvalidInputError
 from hero.sim.grasp_scenes import (
-    CLUTTER_LAYOUTS, LANGUAGE_PAIRS, ROBOT_TABLE_GAP, TESTING_SCENES, TOE_LINE, make_setup, scene_names,
+    CLUTTER_LAYOUTS,
+    LANGUAGE_PAIRS,
+    ROBOT_TABLE_GAP,
+    TESTING_SCENES,
+    TOE_LINE,
+    make_setup,
+    scene_names,
 )
 from hero.sim.objects import get_object
 from hero.sim.scene import SceneConfig
 
 # the paper's "Testing scenes, table heights, language queries" table
 PAPER_SCENES = {
-    "corridor": (0.43, "kettle"), "office_lounge": (0.48, "toy dog"), "building_cafe": (0.72, "Starbucks coffee"),
-    "office": (0.74, "orange mug"), "building_lounge": (0.74, "water bottle"),
-    "office_kitchenette": (0.74, "green apple"), "building_den": (0.74, "purple book"),
-    "robotics_lab": (0.86, "helicopter"), "office_kitchen": (0.87, "spam"), "classroom": (0.92, "cleaner bottle"),
+    "corridor": (0.43, "kettle"),
+    "office_lounge": (0.48, "toy dog"),
+    "building_cafe": (0.72, "Starbucks coffee"),
+    "office": (0.74, "orange mug"),
+    "building_lounge": (0.74, "water bottle"),
+    "office_kitchenette": (0.74, "green apple"),
+    "building_den": (0.74, "purple book"),
+    "robotics_lab": (0.86, "helicopter"),
+    "office_kitchen": (0.87, "spam"),
+    "classroom": (0.92, "cleaner bottle"),
 }
 
 
@@ -45,7 +57,11 @@ def test_every_setup_places_objects_on_the_table_apart_and_within_reach(seed):
             assert a.z == s.table.height
             assert a.x - ra >= s.table.edge_x and a.x + ra <= s.table.edge_x + s.table.depth, (name, a.name)
             for b in s.placements[i + 1 :]:
-                assert math.hypot(a.x - b.x, a.y - b.y) >= ra + get_object(b.name).footprint_radius, (name, a.name, b.name)
+                assert math.hypot(a.x - b.x, a.y - b.y) >= ra + get_object(b.name).footprint_radius, (
+                    name,
+                    a.name,
+                    b.name,
+                )
 
 
 def test_table_setups_take_any_object_and_seeds_change_placement():

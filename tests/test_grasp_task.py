@@ -69,7 +69,7 @@ def test_the_world_the_planners_see_comes_from_depth():
     ep = GraspEpisode(GraspConfig(scene="standard", object="chip_can", seed=1, perception=ORACLE))
     perceived = ep.perceive(_result(ep))
     assert ep.plant.time == 0.0  # nothing moved
-    (centre, half), = ep.reach_planner.world.obstacles
+    ((centre, half),) = ep.reach_planner.world.obstacles
     table = ep.setup.table  # the scene's truth, for judging the fit
     assert abs(centre[2] + half[2] - table.height) < 0.01 and abs(centre[2] - half[2]) < 1e-9  # top, floor
     assert abs(centre[0] - half[0] - table.edge_x) < 0.02
@@ -82,8 +82,15 @@ def test_the_world_the_planners_see_comes_from_depth():
     for c, h in columns:
         inside |= np.all(np.abs(pts - c) <= np.asarray(h) + 1e-9, axis=1)
     assert inside.mean() > 0.99
-    blind = GraspEpisode(GraspConfig(scene="standard", object="chip_can", seed=1, perception=ORACLE,
-                                     strategy=GraspStrategy(pregrasp_avoids_object=False)))
+    blind = GraspEpisode(
+        GraspConfig(
+            scene="standard",
+            object="chip_can",
+            seed=1,
+            perception=ORACLE,
+            strategy=GraspStrategy(pregrasp_avoids_object=False),
+        )
+    )
     blind.perceive(_result(blind))
     assert blind.pregrasp_planner is blind.reach_planner
     for e in (ep, blind):
@@ -113,8 +120,9 @@ def test_visual_replanning_follows_an_object_slid_along_the_table():
     result, *_ = ep.run()
     assert result.retargets >= 1
     assert result.success, result.failure_detail
-    blind = GraspEpisode(GraspConfig(scene="moving_coke_can", seed=0, perception=ORACLE,
-                                     strategy=GraspStrategy(replan_perception=False)))
+    blind = GraspEpisode(
+        GraspConfig(scene="moving_coke_can", seed=0, perception=ORACLE, strategy=GraspStrategy(replan_perception=False))
+    )
     missed, *_ = blind.run()
     assert missed.retargets == 0 and not missed.success
     for e in (ep, blind):
@@ -160,7 +168,9 @@ def test_config_and_scene_errors_are_clear():
 def test_a_result_says_which_oracles_it_used():
     assert GraspConfig().oracles == [] or GraspConfig().perception.perception == "oracle"
     assert set(GraspConfig(perception=ORACLE, odometry="ground_truth").oracles) == {
-        "perception=oracle", "odometry=ground_truth"}
+        "perception=oracle",
+        "odometry=ground_truth",
+    }
 
 
 def test_cli_grasp_refuses_bad_input_with_exit_2(capsys, tmp_path):

@@ -1,7 +1,6 @@
 """A floating Dex-3 at the retargeted palm target holds the rendered object; off target it does not."""
 
 from _perception_scene import pipeline_for, rendered
-
 from hero.sim.hand_probe import probe_grasp
 
 

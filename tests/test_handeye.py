@@ -17,7 +17,9 @@ def test_tsai_recovers_a_known_extrinsic():
     T_board_grid = make_pose(matrix_from_rpy(0.0, 0.0, 0.1), [-0.1, 0.08, 0.002])  # MOCAP frame ≠ printed grid
     base, cam = [], []
     for _ in range(12):
-        T_base_board = make_pose(matrix_from_rpy(*rng.uniform(-0.6, 0.6, 3)), rng.uniform([0.3, -0.3, 0.0], [0.8, 0.3, 0.6]))
+        T_base_board = make_pose(
+            matrix_from_rpy(*rng.uniform(-0.6, 0.6, 3)), rng.uniform([0.3, -0.3, 0.0], [0.8, 0.3, 0.6])
+        )
         base.append(T_base_board)
         cam.append(inverse(T_base_cam) @ T_base_board @ T_board_grid)
     te, re = pose_error(solve_camera_extrinsic(base, cam), T_base_cam)

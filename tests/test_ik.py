@@ -11,7 +11,14 @@ from hero.geometry.rotations import matrix_from_rpy, rpy_from_matrix
 from hero.geometry.se3 import pose_error
 from hero.kinematics.fk import Kinematics
 from hero.kinematics.ik import (
-    BaseTarget, mirrored_arm_pose, IkConfig, IkSolution, ReachIK, neutral_palm_rotation, target_pose, target_rotation,
+    BaseTarget,
+    IkConfig,
+    IkSolution,
+    ReachIK,
+    mirrored_arm_pose,
+    neutral_palm_rotation,
+    target_pose,
+    target_rotation,
 )
 from hero.robot import g1
 from hero.robot.g1 import Hand
@@ -32,8 +39,9 @@ def _start(kin: Kinematics) -> tuple[np.ndarray, np.ndarray]:
     return q0, kin.standing_pelvis_pose(q0)
 
 
-def _check_solution(kin: Kinematics, ik: ReachIK, sol: IkSolution, T_target: np.ndarray, hand: Hand,
-                    q0: np.ndarray, T_p0: np.ndarray) -> None:
+def _check_solution(
+    kin: Kinematics, ik: ReachIK, sol: IkSolution, T_target: np.ndarray, hand: Hand, q0: np.ndarray, T_p0: np.ndarray
+) -> None:
     """Independent FK check of everything the solver promises."""
     cfg = ik.cfg
     assert sol.success
@@ -177,8 +185,9 @@ def test_target_rotation_convention() -> None:
         assert down[2, 0] < -0.25  # negative pitch = fingers down
         left = target_rotation(hand, 0.0, 0.0, 0.4)
         assert left[1, 0] > 0.35  # positive yaw turns the fingers towards +y
-        np.testing.assert_allclose(target_rotation(hand, 0.1, 0.2, 0.3),
-                                   matrix_from_rpy(0.1, -0.2, 0.3) @ neutral_palm_rotation(hand))
+        np.testing.assert_allclose(
+            target_rotation(hand, 0.1, 0.2, 0.3), matrix_from_rpy(0.1, -0.2, 0.3) @ neutral_palm_rotation(hand)
+        )
     with pytest.raises(InvalidInputError):
         target_rotation(Hand.LEFT, np.nan, 0.0, 0.0)
 
@@ -250,8 +259,10 @@ def test_a_base_target_sets_the_pelvis_height_and_lean(kin: Kinematics, ik: Reac
     free = ik.solve(T, hand, q0, T_p0)
     _check_solution(kin, ik, free, T, hand, q0, T_p0)
     waist_pitch = g1.BODY_JOINTS.index("waist_pitch_joint")
-    for base in (BaseTarget(pelvis_height=0.64, pelvis_pitch=0.30, waist_pitch=0.45),
-                 BaseTarget(pelvis_height=0.68, pelvis_pitch=0.15, waist_pitch=0.25)):
+    for base in (
+        BaseTarget(pelvis_height=0.64, pelvis_pitch=0.30, waist_pitch=0.45),
+        BaseTarget(pelvis_height=0.68, pelvis_pitch=0.15, waist_pitch=0.25),
+    ):
         sol = ik.solve(T, hand, q0, T_p0, base=base)
         _check_solution(kin, ik, sol, T, hand, q0, T_p0)
         assert sol.base_height == pytest.approx(base.pelvis_height, abs=0.01)

@@ -7,7 +7,14 @@ import pytest
 from hero.errors import InvalidInputError
 from hero.estimation.chain import ChainParameters, arm_chain, arm_state, leg_chain, leg_state
 from hero.estimation.learned import (
-    LearnedEndEffector, LearnedLegOdometry, ModelConfig, build_network, load_model, pose9, pose_from9, train_model,
+    LearnedEndEffector,
+    LearnedLegOdometry,
+    ModelConfig,
+    build_network,
+    load_model,
+    pose9,
+    pose_from9,
+    train_model,
 )
 from hero.geometry import inverse, make_pose
 from hero.kinematics.fk import Kinematics
@@ -28,9 +35,16 @@ def _synthetic_dataset(n: int = 800) -> MocapDataset:
     T_room_pelvis = S0 @ inverse(leg.forward(leg_state(q, Hand.LEFT), p_leg))  # sole fixed in the room
     T_palm = np.repeat(np.eye(4)[None], n, 0)
     T_palm_r = T_room_pelvis @ arm.forward(arm_state(q, Hand.RIGHT), p_arm)
-    arrays = {"q": q, "dq": np.zeros_like(q), "quat_imu": np.tile([1.0, 0, 0, 0], (n, 1)), "gyro": np.zeros((n, 3)),
-              "T_room_pelvis": T_room_pelvis, "T_room_palm": np.stack([T_palm, T_palm_r], 1),
-              "segment": np.zeros(n, int), "time": np.arange(n) * 0.02}
+    arrays = {
+        "q": q,
+        "dq": np.zeros_like(q),
+        "quat_imu": np.tile([1.0, 0, 0, 0], (n, 1)),
+        "gyro": np.zeros((n, 3)),
+        "T_room_pelvis": T_room_pelvis,
+        "T_room_palm": np.stack([T_palm, T_palm_r], 1),
+        "segment": np.zeros(n, int),
+        "time": np.arange(n) * 0.02,
+    }
     chunk = (np.arange(n) * 4 // n).astype(int)
     return MocapDataset(arrays=arrays, chunk=chunk, train=chunk < 3, metadata={"control_rate_hz": 50})
 
@@ -126,16 +140,21 @@ def test_odometry_training_also_reports_the_standing_start_error(ds):
 def test_loop_estimator_feeds_xi_the_inputs_it_was_trained_on(ds, both_legs, imu):
     from hero.estimation.learned import OdometryData, checkpoint_name, odometry_fk
 
-    cfg = ModelConfig(kind="odometry", side="left", hidden=16, epochs=1, pairs_per_epoch=300, both_legs=both_legs, imu=imu)
+    cfg = ModelConfig(
+        kind="odometry", side="left", hidden=16, epochs=1, pairs_per_epoch=300, both_legs=both_legs, imu=imu
+    )
     assert cfg.input_dim == 12 + 12 * both_legs + 6 * imu + 9
     assert checkpoint_name("odometry", "left", True, imu, both_legs) == (
-        "odometry" + "_legs" * both_legs + "_imu" * imu + "_left")
+        "odometry" + "_legs" * both_legs + "_imu" * imu + "_left"
+    )
     xi = train_model(ds, cfg)
     d = OdometryData(ds, cfg)
     a = ds.arrays
     quat = np.array([0.99, 0.05, -0.08, 0.0]) / np.linalg.norm([0.99, 0.05, -0.08, 0.0])
-    obs = [Proprioception(0.0, a["q"][i], np.zeros(29), {}, quat if i else np.array([1.0, 0, 0, 0]), np.zeros(3))
-           for i in (0, 37)]
+    obs = [
+        Proprioception(0.0, a["q"][i], np.zeros(29), {}, quat if i else np.array([1.0, 0, 0, 0]), np.zeros(3))
+        for i in (0, 37)
+    ]
     odo = LearnedLegOdometry(Kinematics(), xi)
     odo.reset(obs[0])
     kin = Kinematics()
@@ -156,7 +175,9 @@ def test_each_learned_odometry_of_the_reach_task_loads_the_xi_variant_it_names(d
         train_model(ds, cfg).save(tmp_path / f"{checkpoint_name('odometry', 'left', True, cfg.imu, cfg.both_legs)}.pt")
     for name, variant in LEARNED_ODOMETRY_VARIANTS.items():
         odo = load_learned_odometry(tmp_path, Kinematics(), **variant)
-        assert (odo.model.config.imu, odo.model.config.both_legs) == (variant.get("imu", False),
-                                                                      variant.get("both_legs", False)), name
+        assert (odo.model.config.imu, odo.model.config.both_legs) == (
+            variant.get("imu", False),
+            variant.get("both_legs", False),
+        ), name
     assert LEARNED_ODOMETRY_VARIANTS["learned"] == {"both_legs": True, "imu": True}  # ours is the default ξ
     assert LEARNED_ODOMETRY_VARIANTS["learned_paper"] == {}

@@ -26,8 +26,14 @@ class FakeRobot:
         self.sent = 0
 
     def read(self) -> Proprioception:
-        return Proprioception(time=self.t, q=default_body_pose(), dq=np.zeros(29),
-                              q_hands={h: np.zeros(7) for h in Hand}, quat_imu=np.array([1.0, 0, 0, 0]), gyro=np.zeros(3))
+        return Proprioception(
+            time=self.t,
+            q=default_body_pose(),
+            dq=np.zeros(29),
+            q_hands={h: np.zeros(7) for h in Hand},
+            quat_imu=np.array([1.0, 0, 0, 0]),
+            gyro=np.zeros(3),
+        )
 
     def send(self, cmd: JointCommand) -> None:
         self.sent += 1
@@ -74,9 +80,15 @@ class FakePlanner:
         self.calls += 1
         n = self.length
         palms = {h: np.repeat(GOAL[None], n, 0) for h in Hand}
-        return ReferenceTrajectory(dt=0.02, q_body=np.repeat(q1[None], n, 0), dq_body=np.zeros((n, 29)),
-                                   base_height=np.full(n, 0.75), T_pelvis_palm=palms,
-                                   T_heading_pelvis=np.repeat(np.eye(4)[None], n, 0), hand=hand)
+        return ReferenceTrajectory(
+            dt=0.02,
+            q_body=np.repeat(q1[None], n, 0),
+            dq_body=np.zeros((n, 29)),
+            base_height=np.full(n, 0.75),
+            T_pelvis_palm=palms,
+            T_heading_pelvis=np.repeat(np.eye(4)[None], n, 0),
+            hand=hand,
+        )
 
 
 class FakeTracker:
@@ -92,8 +104,16 @@ class FakeTracker:
 def make_loop(error=(0.0, 0.0, 0.0), length=50, **cfg):
     robot, ik, planner = FakeRobot(), FakeIK(), FakePlanner(length)
     triggered = []
-    loop = HeroLoop(robot, FakeTracker(), FakeEE(error), FakeOdometry(), ik, planner, LoopConfig(**cfg),
-                    on_grasp_trigger=lambda lp: triggered.append(lp.robot.t))
+    loop = HeroLoop(
+        robot,
+        FakeTracker(),
+        FakeEE(error),
+        FakeOdometry(),
+        ik,
+        planner,
+        LoopConfig(**cfg),
+        on_grasp_trigger=lambda lp: triggered.append(lp.robot.t),
+    )
     loop.start(GOAL, Hand.RIGHT)
     return loop, robot, ik, planner, triggered
 
@@ -196,8 +216,16 @@ def test_bad_goal_refused_before_motion():
     assert robot.sent == 0
 
 
-@pytest.mark.parametrize("kwargs", [dict(replan_every_steps=0), dict(goal_adjust_gain=0.0), dict(grasp_threshold=-1.0),
-                                    dict(replan_only_beyond=0.0), dict(replan_only_beyond=float("nan"))])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(replan_every_steps=0),
+        dict(goal_adjust_gain=0.0),
+        dict(grasp_threshold=-1.0),
+        dict(replan_only_beyond=0.0),
+        dict(replan_only_beyond=float("nan")),
+    ],
+)
 def test_loop_config_validation(kwargs):
     with pytest.raises(InvalidInputError):
         LoopConfig(**kwargs)
@@ -217,8 +245,15 @@ class FailingPlanner(FakePlanner):
 
 def test_failed_replan_keeps_the_plan_retries_after_k_steps_and_drops_the_goal_adjustment():
     robot, ik, planner = FakeRobot(), FakeIK(), FailingPlanner(10)
-    loop = HeroLoop(robot, FakeTracker(), FakeEE((0.03, 0, 0)), FakeOdometry(), ik, planner,
-                    LoopConfig(replan_every_steps=20, goal_adjust_settle_steps=0))
+    loop = HeroLoop(
+        robot,
+        FakeTracker(),
+        FakeEE((0.03, 0, 0)),
+        FakeOdometry(),
+        ik,
+        planner,
+        LoopConfig(replan_every_steps=20, goal_adjust_settle_steps=0),
+    )
     loop.start(GOAL, Hand.RIGHT)
     for _ in range(10 + 20 * 3):
         assert not loop.step().replanned
@@ -239,8 +274,15 @@ class ShiftedOdometry(FakeOdometry):
 @pytest.mark.parametrize("hold", [True, False])
 def test_after_the_reach_the_active_palm_holds_the_goal_seen_from_the_odometry(hold):
     robot, planner = FakeRobot(), FakePlanner(10)
-    loop = HeroLoop(robot, FakeTracker(), FakeEE((0, 0, 0)), ShiftedOdometry(), FakeIK(), planner,
-                    LoopConfig(replan=False, hold_goal_after_reach=hold))
+    loop = HeroLoop(
+        robot,
+        FakeTracker(),
+        FakeEE((0, 0, 0)),
+        ShiftedOdometry(),
+        FakeIK(),
+        planner,
+        LoopConfig(replan=False, hold_goal_after_reach=hold),
+    )
     loop.start(GOAL, Hand.RIGHT)
     steps = [loop.step() for _ in range(15)]
     during, after = steps[5].ref.T_pelvis_palm, steps[12].ref.T_pelvis_palm
@@ -267,6 +309,7 @@ def test_holding_the_goal_removes_the_offset_the_paper_loop_leaves_in_simulation
 @pytest.mark.parametrize("error,expected", [((0.01, 0.0, 0.0), []), ((0.03, 0.0, 0.0), [50, 80, 110])])
 def test_quiet_replan_skips_replans_only_while_the_settled_palm_is_within_the_limit(error, expected):
     # 1 cm off (within δ = 1.5 cm): no replan ever; 3 cm off: the paper's schedule
-    loop, robot, ik, planner, _ = make_loop(error=error, length=50, replan_every_steps=30, goal_adjust=False,
-                                            replan_only_beyond=0.015)
+    loop, robot, ik, planner, _ = make_loop(
+        error=error, length=50, replan_every_steps=30, goal_adjust=False, replan_only_beyond=0.015
+    )
     assert [i for i in range(140) if loop.step().replanned] == expected

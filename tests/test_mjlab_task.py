@@ -44,7 +44,7 @@ def test_term_major_and_frame_major_are_inverse_and_place_each_frame():
     sl = layout.term_slices()
     start = 0
     for term in layout.ACTOR_TERMS:  # term-major: each term's frames together, oldest first
-        block = t[start:start + term.dim * layout.HISTORY].reshape(layout.HISTORY, term.dim)
+        block = t[start : start + term.dim * layout.HISTORY].reshape(layout.HISTORY, term.dim)
         for k in range(layout.HISTORY):
             np.testing.assert_array_equal(block[k], k * 1000 + np.arange(sl[term.name].start, sl[term.name].stop))
         start += term.dim * layout.HISTORY
@@ -82,8 +82,14 @@ def mjlab_results(tmp_path_factory):
         if not (out / "results.json").is_file():
             library = save_library(build_library(LibraryConfig(clips=3, seed=1)), out / "references.npz")
             env = dict(os.environ, MJLAB_WARP_QUIET="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-            proc = subprocess.run([str(MJLAB_PYTHON), str(ROOT / "tests" / "_mjlab_checks.py"), str(library),
-                                   str(out)], capture_output=True, text=True, timeout=900, env=env, check=False)
+            proc = subprocess.run(
+                [str(MJLAB_PYTHON), str(ROOT / "tests" / "_mjlab_checks.py"), str(library), str(out)],
+                capture_output=True,
+                text=True,
+                timeout=900,
+                env=env,
+                check=False,
+            )
             assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
     return json.loads((out / "results.json").read_text()), out
 
@@ -121,8 +127,14 @@ def test_env_observations_rewards_and_actions_follow_the_contract(mjlab_results)
     assert e["max_arm_target_error"] < 1e-5  # arm targets = q_ref + scale·a
     groups = {n.split("_", 1)[0] for n in e["reward_terms"]}
     assert groups == {"upper", "lower"}
-    for name in ("upper_tracking_upper_body_dofs", "upper_tracking_ee_pos", "lower_base_height_stance",
-                 "lower_termination", "lower_feet_contact", "upper_ee_lin_acc"):
+    for name in (
+        "upper_tracking_upper_body_dofs",
+        "upper_tracking_ee_pos",
+        "lower_base_height_stance",
+        "lower_termination",
+        "lower_feet_contact",
+        "upper_ee_lin_acc",
+    ):
         assert name in e["reward_terms"]
 
 
@@ -141,8 +153,9 @@ def test_two_ppo_iterations_on_cpu_train_both_groups_and_export_onnx(mjlab_resul
     assert t["std_changed"]  # PPO updated the policy
     parity = np.load(out / "parity.npz")
     sess = ort.InferenceSession(t["onnx"], providers=["CPUExecutionProvider"])
-    got = np.concatenate([sess.run(["actions"], {"obs": x[None].astype(np.float32)})[0]
-                          for x in parity["x_frame_major"]])
+    got = np.concatenate(
+        [sess.run(["actions"], {"obs": x[None].astype(np.float32)})[0] for x in parity["x_frame_major"]]
+    )
     np.testing.assert_allclose(got, parity["actions"], atol=1e-4)
     meta = {p.key: p.value for p in onnx.load(t["onnx"]).metadata_props}
     assert meta["input_layout"] == "frame_major" and meta["history_padding"] == layout.HISTORY_PADDING

@@ -40,8 +40,9 @@ def test_board_pose_and_room_frame(plant):
     T_world_board = make_pose(matrix_from_rpy(0.3, -0.2, 1.0), [0.6, 0.1, 1.2])
     T_room_board = m.board_pose(T_world_board).T_room_link
     T_room_pelvis = m.link_pose("pelvis").T_room_link
-    np.testing.assert_allclose(inverse(T_room_pelvis) @ T_room_board,
-                               inverse(plant.privileged.pelvis_pose()) @ T_world_board, atol=1e-9)
+    np.testing.assert_allclose(
+        inverse(T_room_pelvis) @ T_room_board, inverse(plant.privileged.pelvis_pose()) @ T_world_board, atol=1e-9
+    )
     assert not np.allclose(T_room_board, T_world_board)  # the room frame is not the world
     assert MARKER_SETS["palm_right"][:, 1].tolist() == (-MARKER_SETS["palm_left"][:, 1]).tolist()
 

@@ -8,21 +8,45 @@ import pytest
 
 from hero.errors import InvalidInputError
 from hero.sim.objects import (
-    OBJECTS, TABLE1_OBJECTS, ObjectPlacement, ObjectsBuilder, add_object, body_name, get_object, object_of_body,
+    OBJECTS,
+    TABLE1_OBJECTS,
+    ObjectPlacement,
+    ObjectsBuilder,
+    add_object,
+    body_name,
+    get_object,
+    object_of_body,
 )
 from hero.sim.plant import Plant, PlantConfig
 from hero.sim.scene import SceneConfig, TableConfig
 
 # (paper mass g, height cm, largest horizontal extent cm) as the objects' docstrings read the paper's sizes
 PAPER = {
-    "orange_cube": (58.06, 4.9, 4.9), "coke_can": (14.97, 12, 6), "red_apple": (15.88, 8.5, 7.5),
-    "estop_button": (137.89, 9, 5), "robot_hand": (239.95, 15, 6), "game_cartridge": (185.07, 16.5, 10.5),
-    "olive_oil_bottle": (79.83, 27.5, 9.5), "hand_soap": (392.81, 16, 8.5), "chip_can": (43.09, 23, 7.9),
-    "piranha_plant": (73.94, 17, 11), "kettle": (215.91, 21, 21.6), "toy_dog": (213.19, 21, 16.5),
-    "starbucks_coffee": (24.95, 17.2, 9), "orange_mug": (526.17, 11.5, 9.4), "water_bottle": (286.22, 18.5, 6.3),
-    "green_apple": (14.97, 7, 7.7), "purple_book": (301.19, 13.3, 18.8), "helicopter": (234.96, 8.4, 39),
-    "spam": (367.41, 10, 8), "cleaner_bottle": (86.18, 19, 5), "carrot": (135.17, 6.5, 24.5),
-    "broccoli": (307.08, 8, 23), "orange": (19.05, 7.5, 7.5), "book": (376.03, 13.8, 21), "black_can": (18.14, 15.3, 6.5),
+    "orange_cube": (58.06, 4.9, 4.9),
+    "coke_can": (14.97, 12, 6),
+    "red_apple": (15.88, 8.5, 7.5),
+    "estop_button": (137.89, 9, 5),
+    "robot_hand": (239.95, 15, 6),
+    "game_cartridge": (185.07, 16.5, 10.5),
+    "olive_oil_bottle": (79.83, 27.5, 9.5),
+    "hand_soap": (392.81, 16, 8.5),
+    "chip_can": (43.09, 23, 7.9),
+    "piranha_plant": (73.94, 17, 11),
+    "kettle": (215.91, 21, 21.6),
+    "toy_dog": (213.19, 21, 16.5),
+    "starbucks_coffee": (24.95, 17.2, 9),
+    "orange_mug": (526.17, 11.5, 9.4),
+    "water_bottle": (286.22, 18.5, 6.3),
+    "green_apple": (14.97, 7, 7.7),
+    "purple_book": (301.19, 13.3, 18.8),
+    "helicopter": (234.96, 8.4, 39),
+    "spam": (367.41, 10, 8),
+    "cleaner_bottle": (86.18, 19, 5),
+    "carrot": (135.17, 6.5, 24.5),
+    "broccoli": (307.08, 8, 23),
+    "orange": (19.05, 7.5, 7.5),
+    "book": (376.03, 13.8, 21),
+    "black_can": (18.14, 15.3, 6.5),
 }
 
 
@@ -64,8 +88,13 @@ def test_objects_have_graspable_friction_and_collide_with_world_and_robot():
 def test_every_object_rests_upright_on_a_table():
     spec = mujoco.MjSpec()
     spec.option.timestep = 0.002
-    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[2, 2, 0.37], pos=[0, 0, 0.37], friction=[1, 0.005, 0.0001])
-    places = [ObjectPlacement(o.name, (i % 5) * 0.45 - 0.9, (i // 5) * 0.45 - 0.9, 0.74, 0.3 * i) for i, o in enumerate(OBJECTS)]
+    spec.worldbody.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX, size=[2, 2, 0.37], pos=[0, 0, 0.37], friction=[1, 0.005, 0.0001]
+    )
+    places = [
+        ObjectPlacement(o.name, (i % 5) * 0.45 - 0.9, (i // 5) * 0.45 - 0.9, 0.74, 0.3 * i)
+        for i, o in enumerate(OBJECTS)
+    ]
     for p in places:
         add_object(spec, p)
     model = spec.compile()
@@ -85,8 +114,13 @@ def test_plant_with_objects_keeps_the_robot_and_places_the_objects():
     plant.reset()
     b = plant.privileged.model.body(body_name("coke_can")).id
     assert np.allclose(plant.privileged.data.xpos[b], [0.45, -0.1, 0.74], atol=1e-3)
-    assert object_of_body(plant.privileged.model, b) == "coke_can" and object_of_body(plant.privileged.model, plant.privileged.robot.pelvis_body) is None
-    assert plant.privileged.data.qpos[plant.privileged.robot.free_qpos + 2] == pytest.approx(0.756, abs=0.01)  # the robot stands as before
+    assert (
+        object_of_body(plant.privileged.model, b) == "coke_can"
+        and object_of_body(plant.privileged.model, plant.privileged.robot.pelvis_body) is None
+    )
+    assert plant.privileged.data.qpos[plant.privileged.robot.free_qpos + 2] == pytest.approx(
+        0.756, abs=0.01
+    )  # the robot stands as before
 
 
 def test_bad_names_and_duplicates_are_refused():

@@ -71,6 +71,8 @@ def test_leg_odometry_reset_keeps_the_current_estimate():
     # odometry holds them, so only centimetre accuracy can be asked of it here
     T0 = odo._anchor.T_heading_pelvis0
     assert pose_error(moved, plant.privileged.pelvis_pose())[0] < 0.015
-    assert np.linalg.norm(moved[:3, 3] - plant.privileged.pelvis_pose()[:3, 3]) < np.linalg.norm(moved[:3, 3] - T0[:3, 3])
+    assert np.linalg.norm(moved[:3, 3] - plant.privileged.pelvis_pose()[:3, 3]) < np.linalg.norm(
+        moved[:3, 3] - T0[:3, 3]
+    )
     odo.reset(obs)  # re-anchored with the soles levelled onto the floor: the estimate moves by micrometres at most
     np.testing.assert_allclose(odo.T_heading_pelvis(obs), moved, atol=1e-5)

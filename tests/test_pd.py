@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hero.control.pd import PDTracker
 from hero.bench.rollout import rollout
+from hero.control.pd import PDTracker
 from hero.control.tracker import TrackerInput
 from hero.control.wbc import WholeBodyController
 from hero.errors import InvalidInputError

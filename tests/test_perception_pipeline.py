@@ -4,8 +4,8 @@ import json
 
 import numpy as np
 import pytest
-from _perception_scene import pipeline_for, rendered, to_world
 
+from _perception_scene import pipeline_for, rendered, to_world
 from hero.cli.main import main
 from hero.errors import NoMatchError
 from hero.robot.g1 import Hand
@@ -68,8 +68,24 @@ def test_hero_perceive_runs_the_transformers_models_from_local_directories(tmp_p
     gd, sm = grounding_dino(tmp_path / "gd"), sam(tmp_path / "sam")
     out = tmp_path / "real"
     # a random Grounding DINO scores its boxes ~1 or ~0: the chain either runs through or refuses cleanly
-    rc = main(["perceive", "red coke can", "--scene", "standard", "--detector", "grounding-dino", "--detector-model",
-               str(gd), "--segmenter", "sam", "--segmenter-model", str(sm), "--out", str(out)])
+    rc = main(
+        [
+            "perceive",
+            "red coke can",
+            "--scene",
+            "standard",
+            "--detector",
+            "grounding-dino",
+            "--detector-model",
+            str(gd),
+            "--segmenter",
+            "sam",
+            "--segmenter-model",
+            str(sm),
+            "--out",
+            str(out),
+        ]
+    )
     rec = json.loads((out / "perception.json").read_text())
     assert "--detector grounding-dino" in rec["command"]
     assert (rc == 0 and rec["success"]) or (rc == 3 and not rec["success"])
@@ -112,7 +128,10 @@ def test_the_other_hand_is_selected_when_no_grasp_suits_the_hand_on_the_objects_
     monkeypatch.setattr(pipeline_module, "select_grasp", refuse_first)
     res = pipe.run(frame, setup.query)
     assert res.dex3.hand is not first and res.selection.hand is res.dex3.hand
-    monkeypatch.setattr(pipeline_module, "select_grasp", lambda g, geo, hand, p, c: (_ for _ in ()).throw(
-        NoGraspError(f"nothing for the {hand.value} hand")))
+    monkeypatch.setattr(
+        pipeline_module,
+        "select_grasp",
+        lambda g, geo, hand, p, c: (_ for _ in ()).throw(NoGraspError(f"nothing for the {hand.value} hand")),
+    )
     with pytest.raises(NoGraspError, match="left hand: nothing for the left hand; right hand|right hand: nothing"):
         pipe.run(frame, setup.query)

@@ -229,8 +229,14 @@ def test_bad_inputs_raise(far_table, start):
 
 @pytest.mark.parametrize(
     "field, value",
-    [("dt", 0.0), ("max_velocity", 7.0), ("max_acceleration", 100.0), ("collision_check_resolution", 0.0),
-     ("ompl_max_checks", 10), ("duration_floor_max", 1.0)],
+    [
+        ("dt", 0.0),
+        ("max_velocity", 7.0),
+        ("max_acceleration", 100.0),
+        ("collision_check_resolution", 0.0),
+        ("ompl_max_checks", 10),
+        ("duration_floor_max", 1.0),
+    ],
 )
 def test_config_validation(field, value):
     with pytest.raises(InvalidInputError, match=field):
@@ -305,7 +311,8 @@ def test_a_failed_plan_names_each_reason_once():
     from hero.planning.planner import _summarise
 
     assert _summarise(["straight: collides", "ompl: sample 3", "ompl: sample 3", "ompl: sample 3"]) == (
-        "straight: collides; ompl: sample 3 (× 3)")
+        "straight: collides; ompl: sample 3 (× 3)"
+    )
 
 
 def test_a_start_resting_on_an_obstacle_is_planned_away_from_without_pressing_deeper(start):

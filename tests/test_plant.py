@@ -9,8 +9,8 @@ import pytest
 from hero.errors import InvalidInputError
 from hero.robot import g1
 from hero.robot.interface import JointCommand
-from hero.sim.imu import ImuConfig
 from hero.sim import Plant, PlantConfig, PushConfig, SceneConfig, TableConfig
+from hero.sim.imu import ImuConfig
 
 STIFF = SceneConfig(gains="stiff")
 
@@ -115,7 +115,7 @@ def test_push_applies_force_only_in_window():
         before = p.time
         p.send(cmd)
         seen.append((before, p.time, p.privileged.data.xfrc_applied[pelvis, :3].copy()))
-    for t0, t1, f in seen:
+    for _t0, t1, f in seen:
         # the force left in xfrc_applied is the one set for the last substep of this control period
         last_substep = t1 - p.privileged.model.opt.timestep
         active = push.start <= last_substep + 1e-12 < push.start + push.duration

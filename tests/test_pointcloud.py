@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from _perception_scene import placed, truth
 
+from _perception_scene import placed, truth
 from hero.errors import InvalidInputError, PerceptionError
 from hero.geometry import make_pose
 from hero.perception.pointcloud import (
@@ -19,8 +19,9 @@ from hero.robot.camera import CameraIntrinsics, RGBDFrame
 def _flat_frame(depth_value=1.0):
     k = CameraIntrinsics()
     depth = np.full((480, 640), depth_value, np.float32)
-    return RGBDFrame(np.zeros((480, 640, 3), np.uint8), depth, k, make_pose(None, [0.1, 0.2, 0.3]),
-                     np.array([0.0, 0.0, 1.0]))
+    return RGBDFrame(
+        np.zeros((480, 640, 3), np.uint8), depth, k, make_pose(None, [0.1, 0.2, 0.3]), np.array([0.0, 0.0, 1.0])
+    )
 
 
 def test_backprojection_inverts_the_pinhole_model():
@@ -57,9 +58,17 @@ def test_voxel_downsample_and_plane_normals():
 
 
 def test_support_height_is_the_table_under_the_object():
-    setup, plant, frame = placed((("coke_can", 0.45, 0.10, 0.0), ("black_can", 0.50, -0.05, 0.0),
-                                  ("chip_can", 0.62, 0.15, 0.0), ("water_bottle", 0.60, -0.15, 0.0)))
+    setup, plant, frame = placed(
+        (
+            ("coke_can", 0.45, 0.10, 0.0),
+            ("black_can", 0.50, -0.05, 0.0),
+            ("chip_can", 0.62, 0.15, 0.0),
+            ("water_bottle", 0.60, -0.15, 0.0),
+        )
+    )
     obj = truth(plant)["coke_can"]
-    h = support_height(cloud_from_frame(frame, ~obj, stride=2).points, cloud_from_frame(frame, obj).points, frame.up_base)
+    h = support_height(
+        cloud_from_frame(frame, ~obj, stride=2).points, cloud_from_frame(frame, obj).points, frame.up_base
+    )
     # along gravity, the table top lies 0.74 m − the pelvis height from the pelvis (the IMU's up, not the base z)
     assert h == pytest.approx(0.74 - plant.privileged.pelvis_pose()[2, 3], abs=0.002)

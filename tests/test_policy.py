@@ -31,13 +31,28 @@ def tiny(tmp_path_factory):
 
 def _input(t: float, q_shift: float = 0.0) -> TrackerInput:
     q = g1.default_body_pose() + q_shift
-    obs = Proprioception(time=t, q=q, dq=np.zeros(29), q_hands={h: np.zeros(7) for h in Hand},
-                         quat_imu=np.array([1.0, 0, 0, 0]), gyro=np.zeros(3))
-    ref = ReferencePoint(q_body=g1.default_body_pose(), dq_body=np.zeros(29), base_height=0.75,
-                         T_pelvis_palm={h: make_pose(np.eye(3), [0.3, 0.2 * h.sign, 0.0]) for h in Hand},
-                         T_heading_pelvis=np.eye(4))
-    return TrackerInput(obs=obs, ref=ref, delta_ee={h: np.eye(4) for h in Hand}, T_heading_pelvis=np.eye(4),
-                        hand_closure={Hand.LEFT: 0.3, Hand.RIGHT: 2.0})
+    obs = Proprioception(
+        time=t,
+        q=q,
+        dq=np.zeros(29),
+        q_hands={h: np.zeros(7) for h in Hand},
+        quat_imu=np.array([1.0, 0, 0, 0]),
+        gyro=np.zeros(3),
+    )
+    ref = ReferencePoint(
+        q_body=g1.default_body_pose(),
+        dq_body=np.zeros(29),
+        base_height=0.75,
+        T_pelvis_palm={h: make_pose(np.eye(3), [0.3, 0.2 * h.sign, 0.0]) for h in Hand},
+        T_heading_pelvis=np.eye(4),
+    )
+    return TrackerInput(
+        obs=obs,
+        ref=ref,
+        delta_ee={h: np.eye(4) for h in Hand},
+        T_heading_pelvis=np.eye(4),
+        hand_closure={Hand.LEFT: 0.3, Hand.RIGHT: 2.0},
+    )
 
 
 def test_step_runs_the_network_on_the_history(tiny):

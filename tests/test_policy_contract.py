@@ -16,19 +16,38 @@ from hero.robot.interface import Proprioception
 
 
 def _obs(time: float = 0.0, q: np.ndarray | None = None) -> Proprioception:
-    return Proprioception(time=time, q=g1.default_body_pose() if q is None else q, dq=np.linspace(-1, 1, 29),
-                          q_hands={h: np.zeros(7) for h in Hand}, quat_imu=np.array([1.0, 0.0, 0.0, 0.0]),
-                          gyro=np.array([0.4, -0.8, 1.2]))
+    return Proprioception(
+        time=time,
+        q=g1.default_body_pose() if q is None else q,
+        dq=np.linspace(-1, 1, 29),
+        q_hands={h: np.zeros(7) for h in Hand},
+        quat_imu=np.array([1.0, 0.0, 0.0, 0.0]),
+        gyro=np.array([0.4, -0.8, 1.2]),
+    )
 
 
-def _input(delta: dict[Hand, np.ndarray] | None = None, ee: dict[Hand, np.ndarray] | None = None,
-           v: tuple[float, float, float] = (0.0, 0.0, 0.0), time: float = 0.0) -> TrackerInput:
+def _input(
+    delta: dict[Hand, np.ndarray] | None = None,
+    ee: dict[Hand, np.ndarray] | None = None,
+    v: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    time: float = 0.0,
+) -> TrackerInput:
     q_ref = g1.default_body_pose() + 0.01 * np.arange(29)
     ee = ee or {h: make_pose(np.eye(3), [0.3, 0.2 * h.sign, 0.1]) for h in Hand}
-    ref = ReferencePoint(q_body=q_ref, dq_body=np.zeros(29), base_height=0.72, T_pelvis_palm=ee,
-                         T_heading_pelvis=make_pose(matrix_from_rpy(0.05, 0.2, 0.3), [0, 0, 0.75]))
-    return TrackerInput(obs=_obs(time), ref=ref, delta_ee=delta or {h: np.eye(4) for h in Hand},
-                        T_heading_pelvis=np.eye(4), velocity_command=np.array(v))
+    ref = ReferencePoint(
+        q_body=q_ref,
+        dq_body=np.zeros(29),
+        base_height=0.72,
+        T_pelvis_palm=ee,
+        T_heading_pelvis=make_pose(matrix_from_rpy(0.05, 0.2, 0.3), [0, 0, 0.75]),
+    )
+    return TrackerInput(
+        obs=_obs(time),
+        ref=ref,
+        delta_ee=delta or {h: np.eye(4) for h in Hand},
+        T_heading_pelvis=np.eye(4),
+        velocity_command=np.array(v),
+    )
 
 
 def test_layout_is_the_authors():
@@ -113,7 +132,7 @@ def test_history_is_frame_major_oldest_first_zero_padded():
     frames = [np.full(n, k + 1.0) for k in range(7)]
     h.push(frames[0])
     v = h.vector()
-    assert v.shape == (5 * n,) and np.all(v[:4 * n] == 0) and np.all(v[4 * n:] == 1)
+    assert v.shape == (5 * n,) and np.all(v[: 4 * n] == 0) and np.all(v[4 * n :] == 1)
     h.push(frames[1])
     v = h.vector().reshape(5, n)
     assert np.all(v[:3] == 0) and np.all(v[3] == 1) and np.all(v[4] == 2)

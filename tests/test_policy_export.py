@@ -19,7 +19,9 @@ def _model(skip: str, hidden=(32, 16)) -> DualActor:
     torch.manual_seed(3)
     m = DualActor(NetworkConfig(hidden=hidden, action_skip=skip))
     rng = np.random.default_rng(0)
-    m.set_normalization(rng.normal(size=pc.OBS_DIM), rng.uniform(0.2, 2, pc.OBS_DIM), rng.normal(size=29), rng.uniform(0.01, 1, 29))
+    m.set_normalization(
+        rng.normal(size=pc.OBS_DIM), rng.uniform(0.2, 2, pc.OBS_DIM), rng.normal(size=29), rng.uniform(0.01, 1, 29)
+    )
     return m.eval()
 
 

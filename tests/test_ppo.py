@@ -43,8 +43,24 @@ def test_trainer_command_carries_every_option(refs, tmp_path):
     parser.add_argument("--seed", type=int)
     student = tmp_path / "student.pt"
     student.write_bytes(b"x")
-    args = parser.parse_args(["--references", refs, "--num-envs", "8", "--max-iterations", "3", "--gpus", "0,1",
-                              "--init-from", str(student), "--out", str(tmp_path / "o"), "--save-interval", "2"])
+    args = parser.parse_args(
+        [
+            "--references",
+            refs,
+            "--num-envs",
+            "8",
+            "--max-iterations",
+            "3",
+            "--gpus",
+            "0,1",
+            "--init-from",
+            str(student),
+            "--out",
+            str(tmp_path / "o"),
+            "--save-interval",
+            "2",
+        ]
+    )
     cfg = ppo.config_from_args(args)
     cmd = ppo.trainer_command(cfg, Path("/py"))
     assert cmd[:3] == ["/py", "-m", "hero.train.mjlab_task.train"]

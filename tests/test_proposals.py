@@ -5,16 +5,20 @@ import dataclasses
 
 import numpy as np
 import pytest
-from _perception_scene import iou, kinematics, placed, truth
 
+from _perception_scene import iou, kinematics, placed, truth
 from hero.errors import InvalidInputError
 from hero.perception.proposals import ProposalConfig, propose_objects
 from hero.perception.table import fit_table
 
 # objects of several parts: a plant's head over its pot, a dog's head and ears over its body, a kettle with its spout
 # behind the lid and its handle, a broccoli lying with its stem beside the floret
-PARTS = (("piranha_plant", 0.45, 0.24, 0.3), ("broccoli", 0.44, 0.0, 0.4), ("toy_dog", 0.47, -0.25, 2.0),
-         ("kettle", 0.70, 0.05, 0.0))
+PARTS = (
+    ("piranha_plant", 0.45, 0.24, 0.3),
+    ("broccoli", 0.44, 0.0, 0.4),
+    ("toy_dog", 0.47, -0.25, 2.0),
+    ("kettle", 0.70, 0.05, 0.0),
+)
 # and two boxes that are no objects on the table: one hangs 9 cm above it, one rests on the near edge, mostly off the
 # table (as the robot's forearm would)
 NOT_OBJECTS = (((0.62, -0.10, 0.86), (0.03, 0.03, 0.03)), ((0.29, 0.12, 0.77), (0.07, 0.03, 0.03)))

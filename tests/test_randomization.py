@@ -67,9 +67,16 @@ def test_nominal_config_leaves_the_robot_as_it_is(spec_info):
     np.testing.assert_allclose(a.body_ipos, b.body_ipos)
 
 
-@pytest.mark.parametrize("bad", [dict(friction=(1.0, 0.5)), dict(control_delay_steps=(0, 3)),
-                                 dict(push_probability=1.5), dict(ee_added_mass=(-1.0, 1.0)),
-                                 dict(base_com_offset=(0.2, 0.0, 0.0))])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(friction=(1.0, 0.5)),
+        dict(control_delay_steps=(0, 3)),
+        dict(push_probability=1.5),
+        dict(ee_added_mass=(-1.0, 1.0)),
+        dict(base_com_offset=(0.2, 0.0, 0.0)),
+    ],
+)
 def test_bad_ranges_are_refused(bad):
     with pytest.raises(InvalidInputError):
         RandomizationConfig(**bad)

@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
-from _perception_scene import iou, kinematics, placed, truth
 
+from _perception_scene import iou, kinematics, placed, truth
 from hero.errors import InvalidInputError, ModelNotFoundError, NoMatchError
 from hero.perception import recognition
 from hero.perception.proposals import propose_objects
@@ -29,8 +29,12 @@ from hero.perception.table import fit_table
 from hero.sim.objects import OBJECTS
 
 # on the table: two cans, two apples (the colour words tell each pair apart)
-CLUTTER = (("coke_can", 0.44, 0.12, 0.4), ("black_can", 0.52, -0.02, 1.0), ("red_apple", 0.62, 0.16, 0.0),
-           ("green_apple", 0.45, -0.16, 0.0))
+CLUTTER = (
+    ("coke_can", 0.44, 0.12, 0.4),
+    ("black_can", 0.52, -0.02, 1.0),
+    ("red_apple", 0.62, 0.16, 0.0),
+    ("green_apple", 0.45, -0.16, 0.0),
+)
 
 
 @pytest.fixture(scope="module")
@@ -74,8 +78,15 @@ def test_the_matcher_reads_descriptions_never_the_catalogue_query_strings(monkey
     assert QueryReading.of(m, "a banana", MatchConfig().temperature).catalogue < 0.5  # a thing outside the catalogue
 
 
-@pytest.mark.parametrize("query,want", [("the red soda can", "coke_can"), ("the black drink can", "black_can"),
-                                        ("the green fruit", "green_apple"), ("a shiny red apple", "red_apple")])
+@pytest.mark.parametrize(
+    "query,want",
+    [
+        ("the red soda can", "coke_can"),
+        ("the black drink can", "black_can"),
+        ("the green fruit", "green_apple"),
+        ("a shiny red apple", "red_apple"),
+    ],
+)
 def test_the_queried_object_is_detected_with_its_mask(detector, query, want):
     setup, plant, frame = placed(CLUTTER)
     found = detector.detect(frame, query, _table(plant, frame))
@@ -84,8 +95,9 @@ def test_the_queried_object_is_detected_with_its_mask(detector, query, want):
     assert all(a.score >= b.score for a, b in zip(found, found[1:])) and 0.0 < found[0].score <= 1.0
 
 
-@pytest.mark.parametrize("query", ["a banana", "the laptop", "a purple elephant", "the electric kettle",
-                                   "the orange mug", "asdf qwerty"])
+@pytest.mark.parametrize(
+    "query", ["a banana", "the laptop", "a purple elephant", "the electric kettle", "the orange mug", "asdf qwerty"]
+)
 def test_what_is_not_in_view_is_refused(detector, query):
     setup, plant, frame = placed(CLUTTER)
     assert detector.detect(frame, query, _table(plant, frame)) == []

@@ -35,7 +35,7 @@ def test_clips_start_standing_and_palm_references_match_fk(library):
     assert library.num_clips == 3 and library.dt == pytest.approx(0.02)
     for c in range(library.num_clips):
         s, n = int(library.clip_start[c]), int(library.clip_length[c])
-        q = library.q_body[s:s + n].astype(float)
+        q = library.q_body[s : s + n].astype(float)
         np.testing.assert_allclose(q[0], g1.default_body_pose(), atol=1e-5)
         for k in (0, n // 2, n - 1):
             for i, h in enumerate(HANDS):
@@ -43,10 +43,11 @@ def test_clips_start_standing_and_palm_references_match_fk(library):
                 np.testing.assert_allclose(library.palm_pos[s + k, i], T[:3, 3], atol=1e-5)
                 q_walk = q[k].copy()
                 q_walk[g1.WAIST_SLICE] = 0.0
-                np.testing.assert_allclose(library.palm_pos_walk[s + k, i], kin.T_pelvis_palm(h, q_walk)[:3, 3],
-                                           atol=1e-5)
-        assert np.abs(np.linalg.norm(library.palm_quat[s:s + n], axis=-1) - 1).max() < 1e-5
-        assert 0.45 < library.base_height[s:s + n].min() and library.base_height[s:s + n].max() < 0.8
+                np.testing.assert_allclose(
+                    library.palm_pos_walk[s + k, i], kin.T_pelvis_palm(h, q_walk)[:3, 3], atol=1e-5
+                )
+        assert np.abs(np.linalg.norm(library.palm_quat[s : s + n], axis=-1) - 1).max() < 1e-5
+        assert 0.45 < library.base_height[s : s + n].min() and library.base_height[s : s + n].max() < 0.8
 
 
 def test_loader_rejects_missing_and_foreign_files(tmp_path):

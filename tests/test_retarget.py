@@ -79,7 +79,11 @@ def test_of_the_two_jaw_orientations_the_one_nearer_neutral_is_kept():
 def test_yaw_is_clipped_to_70_degrees_and_the_grasp_point_kept():
     g = side_grasp(yaw_deg=-80.0)  # approaching from the left, to the right
     d = retarget_to_dex3(g, Hand.RIGHT, None)
-    assert d.yaw_clipped and abs(d.yaw_deg) == pytest.approx(70.0) and abs(math.degrees(palm_yaw(d.T_base_palm[:3, :3]))) == pytest.approx(70.0)
+    assert (
+        d.yaw_clipped
+        and abs(d.yaw_deg) == pytest.approx(70.0)
+        and abs(math.degrees(palm_yaw(d.T_base_palm[:3, :3]))) == pytest.approx(70.0)
+    )
     centre = d.T_base_palm[:3, :3] @ RetargetConfig().grasp_centre(Hand.RIGHT) + d.T_base_palm[:3, 3]
     assert np.allclose(centre, g.position)
     free = retarget_to_dex3(side_grasp(yaw_deg=20.0), Hand.RIGHT, None)

@@ -3,16 +3,20 @@ and SAM through transformers (tiny offline model)."""
 
 import numpy as np
 import pytest
+
 from _perception_scene import iou, kinematics, placed, truth
 from _tiny_models import sam
-
 from hero.errors import InvalidInputError, ModelNotFoundError, PerceptionError
 from hero.perception.oracle import OracleSegmenter, SceneLabels
 from hero.perception.segmenter import BoxSegmenter, SamSegmenter, Segmenter
 from hero.perception.table import fit_table
 
-CANS = (("coke_can", 0.45, 0.10, 0.0), ("black_can", 0.50, -0.05, 0.0), ("chip_can", 0.62, 0.15, 0.0),
-        ("water_bottle", 0.60, -0.15, 0.0))
+CANS = (
+    ("coke_can", 0.45, 0.10, 0.0),
+    ("black_can", 0.50, -0.05, 0.0),
+    ("chip_can", 0.62, 0.15, 0.0),
+    ("water_bottle", 0.60, -0.15, 0.0),
+)
 
 
 def _table(plant, frame):

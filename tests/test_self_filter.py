@@ -30,8 +30,14 @@ def test_the_pixel_mask_covers_the_hand_in_view_and_nothing_else():
     frame = capture_frame_with(plant)
     seg = plant.head_camera.segmentation()  # the simulator's truth, for judging the mask
     model = plant.privileged.model
-    robot_px = np.isin(seg, [g for g in range(model.ngeom) if model.geom_bodyid[g] != 0
-                             and object_of_body(model, int(model.geom_bodyid[g])) is None])
+    robot_px = np.isin(
+        seg,
+        [
+            g
+            for g in range(model.ngeom)
+            if model.geom_bodyid[g] != 0 and object_of_body(model, int(model.geom_bodyid[g])) is None
+        ],
+    )
     robot_px &= frame.depth > 0
     mask = frame.robot_mask
     assert robot_px.sum() > 1000, "precondition: the hand is in view"

@@ -43,8 +43,12 @@ def test_default_twin_moves_the_palm_away_from_analytical_fk(kin):
 
 
 def test_elastic_deflection_follows_the_load():
-    twin = DigitalTwin("twin-a", dataclasses.replace(TwinProfile.nominal(), stiffness_ratio={
-        "leg": 10.0, "waist": 10.0, "arm": 10.0, "wrist": 10.0}))
+    twin = DigitalTwin(
+        "twin-a",
+        dataclasses.replace(
+            TwinProfile.nominal(), stiffness_ratio={"leg": 10.0, "waist": 10.0, "arm": 10.0, "wrist": 10.0}
+        ),
+    )
     q = np.zeros(29)
     tau = np.full(29, 2.0)
     deflection = twin.encoder_reading(q, tau) - q

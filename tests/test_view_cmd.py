@@ -13,8 +13,25 @@ from hero.cli.view_cmd import chain
 @pytest.fixture(scope="module")
 def reach_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("reach")
-    assert main(["reach", "--seconds", "1", "--view", "--view-port", "0", "--view-hold", "0", "--view-speed", "0",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "reach",
+                "--seconds",
+                "1",
+                "--view",
+                "--view-port",
+                "0",
+                "--view-hold",
+                "0",
+                "--view-speed",
+                "0",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     return out
 
 
@@ -34,16 +51,19 @@ def test_view_replays_a_recorded_reach(reach_dir, capfd):
     assert "viser" not in cap.out  # viser's own banner is kept off the command's output
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["view", "/nonexistent/run", "--hold", "0"], "no recorded run at /nonexistent/run"),
-    (["view", "RUN", "--speed", "-1", "--hold", "0"], "speed must lie in [0, 100]"),
-    (["view", "RUN", "--hold", "-3"], "hold must lie in [0, 86400] s"),
-    (["view", "RUN", "--port", "70000"], "port must lie in [0, 65535]"),
-    (["view", "RUN", "--host", "192.0.2.1", "--hold", "0"], "cannot listen on '192.0.2.1'"),
-    (["reach", "--view", "--view-speed", "500"], "speed must lie in [0, 100]"),
-    (["reach", "--view", "--view-host", "192.0.2.1"], "cannot listen on '192.0.2.1'"),
-    (["grasp", "--view", "--view-port", "-2"], "port must lie in [0, 65535]"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["view", "/nonexistent/run", "--hold", "0"], "no recorded run at /nonexistent/run"),
+        (["view", "RUN", "--speed", "-1", "--hold", "0"], "speed must lie in [0, 100]"),
+        (["view", "RUN", "--hold", "-3"], "hold must lie in [0, 86400] s"),
+        (["view", "RUN", "--port", "70000"], "port must lie in [0, 65535]"),
+        (["view", "RUN", "--host", "192.0.2.1", "--hold", "0"], "cannot listen on '192.0.2.1'"),
+        (["reach", "--view", "--view-speed", "500"], "speed must lie in [0, 100]"),
+        (["reach", "--view", "--view-host", "192.0.2.1"], "cannot listen on '192.0.2.1'"),
+        (["grasp", "--view", "--view-port", "-2"], "port must lie in [0, 65535]"),
+    ],
+)
 def test_bad_viewer_options_are_refused_clearly(argv, needle, reach_dir, tmp_path, capsys):
     argv = [str(reach_dir) if a == "RUN" else a for a in argv]
     if argv[0] in ("reach", "grasp"):

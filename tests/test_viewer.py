@@ -60,11 +60,17 @@ def reach_run(viewer, kinematics, tmp_path_factory):
 
 
 # ---------------------------------------------------------------------- configuration and state
-@pytest.mark.parametrize("kw, needle", [
-    ({"port": 70000}, "[0, 65535]"), ({"port": -1}, "[0, 65535]"), ({"host": " "}, "host"),
-    ({"max_rate_hz": 0.0}, "[1, 1000] Hz"), ({"max_rate_hz": float("nan")}, "[1, 1000] Hz"),
-    ({"lighting": "disco"}, "lighting"),
-])
+@pytest.mark.parametrize(
+    "kw, needle",
+    [
+        ({"port": 70000}, "[0, 65535]"),
+        ({"port": -1}, "[0, 65535]"),
+        ({"host": " "}, "host"),
+        ({"max_rate_hz": 0.0}, "[1, 1000] Hz"),
+        ({"max_rate_hz": float("nan")}, "[1, 1000] Hz"),
+        ({"lighting": "disco"}, "lighting"),
+    ],
+)
 def test_config_refuses_bad_values(kw, needle):
     with pytest.raises(InvalidInputError, match=needle.replace("[", r"\[").replace("]", r"\]")):
         ViewerConfig(**kw)
@@ -199,7 +205,9 @@ def test_the_direct_pose_messages_match_mjvisers_update(viewer):
     try:
         viewer._fast_updates = False
         viewer.update_robot(q, {Hand.RIGHT: g1.hand_pose(Hand.RIGHT, 0.7)}, T)
-        reference = {b: viewer.drawn_body_pose(b) for b in ("pelvis", "right_wrist_yaw_link", "right_hand_thumb_2_link")}
+        reference = {
+            b: viewer.drawn_body_pose(b) for b in ("pelvis", "right_wrist_yaw_link", "right_hand_thumb_2_link")
+        }
         viewer.update_robot(g1.default_body_pose(), {}, np.eye(4))
     finally:
         viewer._fast_updates = True
@@ -238,7 +246,9 @@ def test_truth_is_drawn_only_when_asked_and_labelled(viewer, reach_run):
     follower = LoopFollower(viewer, episode.loop, speed=0.0, truth=lambda: simulator_truth(episode.plant))
     follower.draw()
     assert viewer.has_node("/simulator_truth/pelvis") and viewer.has_node("/simulator_truth/pelvis/label")
-    assert np.allclose(viewer._handles["/simulator_truth/pelvis"].position, episode.plant.privileged.pelvis_pose()[:3, 3])
+    assert np.allclose(
+        viewer._handles["/simulator_truth/pelvis"].position, episode.plant.privileged.pelvis_pose()[:3, 3]
+    )
     assert "simulator truth" in viewer._handles["/simulator_truth/palm_right/label"].text
     viewer.remove("/simulator_truth")
 
@@ -267,8 +277,9 @@ def test_replay_of_an_old_log_draws_the_recorded_position_upright(reach_run, tmp
     src = ReplaySource(tmp_path / "log.npz")
     assert not src.estimated_base
     s = src.state(3)
-    assert np.array_equal(s.T_world_pelvis[:3, 3], log.pelvis_world[3]) and np.array_equal(s.T_world_pelvis[:3, :3],
-                                                                                            np.eye(3))
+    assert np.array_equal(s.T_world_pelvis[:3, 3], log.pelvis_world[3]) and np.array_equal(
+        s.T_world_pelvis[:3, :3], np.eye(3)
+    )
     assert np.array_equal(s.q, log.q[3])
 
 
@@ -312,7 +323,9 @@ def test_perception_is_drawn_fixed_in_the_world(viewer):
     cloud = viewer._handles["/perception/object_cloud"]
     expected = transform_points(T_world_base, perception.object_cloud.points)
     assert np.allclose(cloud.points, expected[np.all(np.isfinite(expected), axis=1)], atol=1e-5)
-    assert np.allclose(viewer._handles["/perception/dex3_palm"].position, (T_world_base @ perception.dex3.T_base_palm)[:3, 3])
+    assert np.allclose(
+        viewer._handles["/perception/dex3_palm"].position, (T_world_base @ perception.dex3.T_base_palm)[:3, 3]
+    )
     for name in ("/perception/grasp", "/perception/camera", "/perception/dex3_palm/label"):
         assert viewer.has_node(name), name
     assert viewer._image is not None and viewer._image.image.shape == frame.rgb.shape
@@ -321,7 +334,6 @@ def test_perception_is_drawn_fixed_in_the_world(viewer):
 
 def test_grasp_hooks_draw_perception_when_perceived_and_the_outcome_at_the_end(viewer, reach_run):
     from _perception_scene import pipeline_for, rendered
-
     from hero.deploy.viewer import GraspViewerHooks
 
     setup, _, frame = rendered("standard")

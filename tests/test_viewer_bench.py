@@ -68,10 +68,25 @@ def test_bench_reports_the_rate_of_each_reach(tmp_path):
 
 
 def test_report_marks_a_missed_target():
-    res = {"config": {"seconds": 8.0}, "machine": {"cpus": 2}, "target_hz": 30.0, "browser": True, "command": "",
-           "runs": {"no_viewer": {"wall_s": 1.0, "steps_per_s": 400.0},
-                    "viewer_unpaced": {"wall_s": 2.0, "steps_per_s": 200.0, "updates": 40, "median_hz": 20.0,
-                                       "p10_hz": 10.0, "mean_hz": 20.0, "meets_target": False}}}
+    res = {
+        "config": {"seconds": 8.0},
+        "machine": {"cpus": 2},
+        "target_hz": 30.0,
+        "browser": True,
+        "command": "",
+        "runs": {
+            "no_viewer": {"wall_s": 1.0, "steps_per_s": 400.0},
+            "viewer_unpaced": {
+                "wall_s": 2.0,
+                "steps_per_s": 200.0,
+                "updates": 40,
+                "median_hz": 20.0,
+                "p10_hz": 10.0,
+                "mean_hz": 20.0,
+                "meets_target": False,
+            },
+        },
+    }
     md = report_markdown(res)
     assert "| viewer_unpaced | 2.00 | 200 | 40 | 20.0 | 10.0 | 20.0 | no |" in md
     assert "| no_viewer | 1.00 | 400 | – |" in md

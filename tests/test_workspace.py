@@ -80,8 +80,13 @@ def test_reachable_points_are_really_reached(coarse):
 
 
 def test_narrower_waist_yaw_limits_the_chain_and_the_volume(robot):
-    s = BatchedIK(Hand.LEFT, waist=True, robot=robot, config=BatchedIkConfig(self_collision=False),
-                  narrower_limits={"waist_yaw_joint": (-0.5, 0.5)})
+    s = BatchedIK(
+        Hand.LEFT,
+        waist=True,
+        robot=robot,
+        config=BatchedIkConfig(self_collision=False),
+        narrower_limits={"waist_yaw_joint": (-0.5, 0.5)},
+    )
     i = s.chain.names.index("waist_yaw_joint")
     assert (s.chain.lower[i], s.chain.upper[i]) == (-0.5, 0.5)
     wide = BatchedIK(Hand.LEFT, waist=True, robot=robot, config=BatchedIkConfig(self_collision=False))

@@ -49,6 +49,8 @@ class NoGraspError(PerceptionError):
 
 class MissingEnvironmentError(HeroError):
     """An optional software environment a command needs (e.g. the mjlab one for PPO) is not installed."""
+
+
 class RobotConnectionError(HeroError):
     """The robot (or the simulator server) does not answer: no state on its topics, no reply to a request."""
 

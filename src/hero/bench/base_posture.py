@@ -50,15 +50,21 @@ def leg_prior(height: float, pelvis_pitch: float, legs: LegModel = HERO_BENCH_V1
     lo_len, hi_len = abs(L1 - L2) + 1e-6, L1 + L2 - 1e-6
     in_reach = (L >= lo_len) & (L <= hi_len)
     L = np.clip(L, lo_len, hi_len)
-    knee = np.arccos(np.clip((L ** 2 - L1 ** 2 - L2 ** 2) / (2.0 * L1 * L2), -1.0, 1.0))
+    knee = np.arccos(np.clip((L**2 - L1**2 - L2**2) / (2.0 * L1 * L2), -1.0, 1.0))
     thigh_angle = np.arctan2(-dx, -dz) - np.arctan2(L2 * np.sin(knee), L1 + L2 * np.cos(knee))
     hip = thigh_angle - pelvis_pitch
     ankle = -(pelvis_pitch + hip + knee)  # the sole flat on the floor
     (a_lo, a_hi), (k_lo, _), (h_lo, h_hi) = legs.ankle_pitch_range, legs.knee_range, legs.hip_pitch_range
     violation = np.maximum(0.0, a_lo + m - ankle) + np.maximum(0.0, ankle - (a_hi - m))
-    ok = (in_reach & (violation <= 0.0) & (knee <= legs.knee_soft_max) & (knee >= k_lo + m)
-          & (hip >= h_lo + m) & (hip <= h_hi - m)
-          & (knee - np.abs(hip) + pelvis_pitch <= legs.flat_foot_closure_max + 1e-9))
+    ok = (
+        in_reach
+        & (violation <= 0.0)
+        & (knee <= legs.knee_soft_max)
+        & (knee >= k_lo + m)
+        & (hip >= h_lo + m)
+        & (hip <= h_hi - m)
+        & (knee - np.abs(hip) + pelvis_pitch <= legs.flat_foot_closure_max + 1e-9)
+    )
     if np.any(ok):
         i = int(np.argmin(np.where(ok, (d - legs.pelvis_x_preferred) ** 2 + 1e-4 * knee, np.inf)))
         return LegPrior(float(hip[i]), float(knee[i]), float(ankle[i]), float(d[i]), True)
@@ -81,8 +87,9 @@ class BasePosture:
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.pelvis_drop < self.pelvis_height + self.pelvis_drop):
-            raise InvalidInputError(f"pelvis drop must be ≥ 0 and leave the pelvis above the floor, "
-                                    f"got {self.pelvis_drop}")
+            raise InvalidInputError(
+                f"pelvis drop must be ≥ 0 and leave the pelvis above the floor, got {self.pelvis_drop}"
+            )
 
 
 def _shoulder(pelvis: np.ndarray, pelvis_pitch: float, waist_pitch: float, hand: Hand, p: ReachProtocol) -> np.ndarray:
@@ -100,8 +107,15 @@ def _segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(x - (a + t * ab)))
 
 
-def reach_prefilter(target: np.ndarray, hand: Hand, height: float, pelvis_pitch: float, waist_pitch: float,
-                    legs: LegPrior, p: ReachProtocol = HERO_BENCH_V1) -> bool:
+def reach_prefilter(
+    target: np.ndarray,
+    hand: Hand,
+    height: float,
+    pelvis_pitch: float,
+    waist_pitch: float,
+    legs: LegPrior,
+    p: ReachProtocol = HERO_BENCH_V1,
+) -> bool:
     """The authors' geometric reach check of a palm point ``target`` (heading frame, pelvis above the origin): the
     shoulder within the arm's reach, the point outside the torso column and clear of both legs."""
     f, g = p.prefilter, p.legs
@@ -110,8 +124,10 @@ def reach_prefilter(target: np.ndarray, hand: Hand, height: float, pelvis_pitch:
     shoulder = _shoulder(pelvis, pelvis_pitch, waist_pitch, hand, p)
     if not f.arm_reach[0] <= float(np.linalg.norm(x - shoulder)) <= f.arm_reach[1]:
         return False
-    mid = 0.5 * (_shoulder(pelvis, pelvis_pitch, waist_pitch, Hand.LEFT, p)
-                 + _shoulder(pelvis, pelvis_pitch, waist_pitch, Hand.RIGHT, p))
+    mid = 0.5 * (
+        _shoulder(pelvis, pelvis_pitch, waist_pitch, Hand.LEFT, p)
+        + _shoulder(pelvis, pelvis_pitch, waist_pitch, Hand.RIGHT, p)
+    )
     if pelvis[2] - f.body_column_below_pelvis <= x[2] <= mid[2] + f.body_column_above_shoulders:
         a = float(np.clip((x[2] - pelvis[2]) / max(1e-6, mid[2] - pelvis[2]), 0.0, 1.0)) if x[2] >= pelvis[2] else 0.0
         axis = pelvis + a * (mid - pelvis)
@@ -128,8 +144,9 @@ def reach_prefilter(target: np.ndarray, hand: Hand, height: float, pelvis_pitch:
     return True
 
 
-def bench_base(table_height: float, drop: float, target: np.ndarray, hand: Hand,
-               p: ReachProtocol = HERO_BENCH_V1) -> BasePosture:
+def bench_base(
+    table_height: float, drop: float, target: np.ndarray, hand: Hand, p: ReachProtocol = HERO_BENCH_V1
+) -> BasePosture:
     """The base of one target: its sampled pelvis drop and the first lean of the ramp that passes the prefilter."""
     squat = table_height < p.squat_below
     lean_max = np.deg2rad(p.squat_lean_deg_max if squat else p.stand_lean_deg_max)

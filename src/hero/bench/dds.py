@@ -69,8 +69,12 @@ class DdsBenchConfig:
 def _percentiles(x: np.ndarray) -> dict:
     if x.size == 0:
         return {"n": 0}
-    return {"n": int(x.size), "median": float(np.median(x)), "p99": float(np.percentile(x, 99)),
-            "max": float(np.max(x))}
+    return {
+        "n": int(x.size),
+        "median": float(np.median(x)),
+        "p99": float(np.percentile(x, 99)),
+        "max": float(np.max(x)),
+    }
 
 
 # ---------------------------------------------------------------------------------------------- 1. link
@@ -176,14 +180,23 @@ def run_link(dds, seconds: float, progress=None, rt_priority: int | None = None)
             seen = c
     rtt = np.array(rtt)
     return {
-        "seconds": wall, "writes": int(len(writes)), "rate_hz": float(len(writes) / wall) if wall else 0.0,
-        "period_ms": _percentiles(periods * 1e3), "jitter_ms": _percentiles(jitter * 1e3),
-        "round_trip_ms": _percentiles(rtt * 1e3), "publisher_overruns": overruns,
-        "control_overruns": control_overruns, "echo": echo_counts,
+        "seconds": wall,
+        "writes": int(len(writes)),
+        "rate_hz": float(len(writes) / wall) if wall else 0.0,
+        "period_ms": _percentiles(periods * 1e3),
+        "jitter_ms": _percentiles(jitter * 1e3),
+        "round_trip_ms": _percentiles(rtt * 1e3),
+        "publisher_overruns": overruns,
+        "control_overruns": control_overruns,
+        "echo": echo_counts,
         # holes in the counter sequence at the echo, and commands written but never received at all
-        "lost": (int(echo_counts.get("gaps", 0)) + max(0, len(writes) - int(echo_counts.get("received", 0)))
-                 if echo_counts else None),
-        "trips": trips, "rt_priority": rt_priority,
+        "lost": (
+            int(echo_counts.get("gaps", 0)) + max(0, len(writes) - int(echo_counts.get("received", 0)))
+            if echo_counts
+            else None
+        ),
+        "trips": trips,
+        "rt_priority": rt_priority,
     }
 
 
@@ -194,8 +207,12 @@ class ServerProcess:
     def __init__(self, args: list[str], log_path: Path):
         self.log = log_path.open("w")
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen([sys.executable, "-m", "hero.cli.main", "sim-server", *args], stdout=self.log,
-                                     stderr=subprocess.STDOUT, env=env)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "hero.cli.main", "sim-server", *args],
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
+            env=env,
+        )
 
     def stop(self) -> None:
         if self.proc.poll() is None:
@@ -207,7 +224,7 @@ class ServerProcess:
                 self.proc.wait()
         self.log.close()
 
-    def __enter__(self) -> "ServerProcess":
+    def __enter__(self) -> ServerProcess:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -224,25 +241,36 @@ def run_reach_comparison(dds, seconds: float, out: Path, progress=None) -> dict:
 
     cfg = ReachConfig(position=REACH_TARGET, seconds=seconds, odometry="leg_fk", controller="wbc")
     truth = out / "reach_truth.jsonl"
-    with ServerProcess(["--lockstep", "--domain", str(dds.domain), "--network-interface", dds.interface,
-                        "--truth-log", str(truth)], out / "reach_server.log"):
+    with ServerProcess(
+        ["--lockstep", "--domain", str(dds.domain), "--network-interface", dds.interface, "--truth-log", str(truth)],
+        out / "reach_server.log",
+    ):
         t0 = time.monotonic()
-        rec = run_reach(cfg, RealG1Config(dds=dds, lockstep=True),
-                        BringUpConfig(ramp_seconds=0.0, hold_seconds=0.0, return_seconds=0.0,
-                                      state_timeout=120.0), progress)
+        rec = run_reach(
+            cfg,
+            RealG1Config(dds=dds, lockstep=True),
+            BringUpConfig(ramp_seconds=0.0, hold_seconds=0.0, return_seconds=0.0, state_timeout=120.0),
+            progress,
+        )
         dds_wall = time.monotonic() - t0
     dds_log = judge_reach(cfg, rec, truth)
     t0 = time.monotonic()
     local = ReachEpisode(cfg).run()
     local_wall = time.monotonic() - t0
-    step = 100.0 * np.linalg.norm(dds_log.palm_world - local.palm_world[:len(dds_log.palm_world)], axis=1)
+    step = 100.0 * np.linalg.norm(dds_log.palm_world - local.palm_world[: len(dds_log.palm_world)], axis=1)
     s_dds, s_local = summarise_episode(dds_log), summarise_episode(local)
     return {
-        "target": list(REACH_TARGET), "seconds": seconds, "controller": "wbc", "odometry": "leg_fk",
-        "final_palm_difference_cm": float(step[-1]), "max_palm_difference_cm": float(step.max()),
+        "target": list(REACH_TARGET),
+        "seconds": seconds,
+        "controller": "wbc",
+        "odometry": "leg_fk",
+        "final_palm_difference_cm": float(step[-1]),
+        "max_palm_difference_cm": float(step.max()),
         "dds": {k: s_dds[k] for k in ("translation_error_cm", "rotation_error_deg", "fell", "reached")},
         "in_process": {k: s_local[k] for k in ("translation_error_cm", "rotation_error_deg", "fell", "reached")},
-        "dds_wall_s": dds_wall, "in_process_wall_s": local_wall, "steps": int(len(step)),
+        "dds_wall_s": dds_wall,
+        "in_process_wall_s": local_wall,
+        "steps": int(len(step)),
     }
 
 
@@ -251,8 +279,10 @@ def run_lockstep_round_trip(dds, steps: int, out: Path) -> dict:
     server in the empty scene, the robot damping."""
     from hero.deploy.real_g1 import RealG1, RealG1Config
 
-    with ServerProcess(["--lockstep", "--scene", "empty", "--domain", str(dds.domain), "--network-interface",
-                        dds.interface], out / "lockstep_server.log"):
+    with ServerProcess(
+        ["--lockstep", "--scene", "empty", "--domain", str(dds.domain), "--network-interface", dds.interface],
+        out / "lockstep_server.log",
+    ):
         robot = RealG1(RealG1Config(dds=dds, lockstep=True))
         times = []
         try:
@@ -272,8 +302,10 @@ def run_faults(dds, repeats: int, out: Path, progress=None, rt_priority: int | N
     from hero.deploy.faults import SimControl, run_suite, summarise
     from hero.deploy.real_g1 import RealG1, RealG1Config
 
-    with ServerProcess(["--scene", "empty", "--domain", str(dds.domain), "--network-interface", dds.interface],
-                       out / "faults_server.log"):
+    with ServerProcess(
+        ["--scene", "empty", "--domain", str(dds.domain), "--network-interface", dds.interface],
+        out / "faults_server.log",
+    ):
         control = SimControl(dds)
         robot = RealG1(RealG1Config(dds=dds, rt_priority=rt_priority))
         try:
@@ -283,8 +315,15 @@ def run_faults(dds, repeats: int, out: Path, progress=None, rt_priority: int | N
         finally:
             robot.close()
     summary = summarise(results)
-    summary["injections_detail"] = [{"fault": r.fault, "reason": r.reason, "latency_ms": None if r.latency is None
-                                     else r.latency * 1e3, "caught": r.caught} for r in results]
+    summary["injections_detail"] = [
+        {
+            "fault": r.fault,
+            "reason": r.reason,
+            "latency_ms": None if r.latency is None else r.latency * 1e3,
+            "caught": r.caught,
+        }
+        for r in results
+    ]
     return summary
 
 
@@ -297,13 +336,23 @@ def run_dds_bench(cfg: DdsBenchConfig, command: str, log=print) -> dict:
     from hero.deploy.dds import claim_loopback_domain
 
     dds = DdsConfig(domain=cfg.domain or claim_loopback_domain(), interface="lo")
-    res: dict = {"command": command, "quick": cfg.quick, "domain": dds.domain, "interface": dds.interface,
-                 "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                             "python": platform.python_version(), "load_average_start": list(os.getloadavg())}}
+    res: dict = {
+        "command": command,
+        "quick": cfg.quick,
+        "domain": dds.domain,
+        "interface": dds.interface,
+        "machine": {
+            "cpus": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "load_average_start": list(os.getloadavg()),
+        },
+    }
     log(f"link: {cfg.link_seconds:.0f} s of 500 Hz LowCmd against the echo process")
     with _bar(cfg.link_seconds, "link", "s") as bar:
-        res["link"] = run_link(dds, cfg.link_seconds, lambda f: bar.update(f * cfg.link_seconds - bar.n),
-                               rt_priority=cfg.rt_priority)
+        res["link"] = run_link(
+            dds, cfg.link_seconds, lambda f: bar.update(f * cfg.link_seconds - bar.n), rt_priority=cfg.rt_priority
+        )
     log("lock-step round trip")
     res["lockstep"] = run_lockstep_round_trip(dds, 100 if cfg.quick else 500, out)
     seconds = 4.0 if cfg.quick else cfg.reach_seconds
@@ -326,8 +375,14 @@ def run_dds_bench(cfg: DdsBenchConfig, command: str, log=print) -> dict:
 def _bar(total: float, desc: str, unit: str):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=f"bench dds: {desc}", unit=unit, file=sys.stderr, mininterval=1.0,
-                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} {unit} {elapsed}<{remaining}")
+    return tqdm(
+        total=total,
+        desc=f"bench dds: {desc}",
+        unit=unit,
+        file=sys.stderr,
+        mininterval=1.0,
+        bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} {unit} {elapsed}<{remaining}",
+    )
 
 
 def targets(res: dict) -> dict:
@@ -348,45 +403,74 @@ def targets(res: dict) -> dict:
 
 def report_markdown(res: dict) -> str:
     link, reach, m = res["link"], res["reach"], res["machine"]
-    lines = ["# DDS benchmark", "", f"Command: `{res['command']}`", "",
-             f"Machine: {m['cpus']} CPUs, {m['platform']}, Python {m['python']}; load average "
-             f"{m['load_average_start'][0]:.1f} at the start, {m['load_average_end'][0]:.1f} at the end. Loopback only "
-             f"(domain {res['domain']}, interface {res['interface']}). Wire and echo processes "
-             + (f"at SCHED_FIFO priority {res['link'].get('rt_priority')}." if res["link"].get("rt_priority")
-                else "at normal priority."), "",
-             "| measure | value | target | met |", "|---|---|---|---|"]
-    names = {"round_trip_p99_ms": "LowCmd → LowState round trip p99 (ms)",
-             "jitter_p99_ms": "500 Hz publisher period jitter p99 (ms)", "lost_commands": "lost LowCmd",
-             "reach_difference_cm": "reach over DDS vs in process, final palm (cm)",
-             "faults_caught": "faults in damping within one control period"}
+    lines = [
+        "# DDS benchmark",
+        "",
+        f"Command: `{res['command']}`",
+        "",
+        f"Machine: {m['cpus']} CPUs, {m['platform']}, Python {m['python']}; load average "
+        f"{m['load_average_start'][0]:.1f} at the start, {m['load_average_end'][0]:.1f} at the end. Loopback only "
+        f"(domain {res['domain']}, interface {res['interface']}). Wire and echo processes "
+        + (
+            f"at SCHED_FIFO priority {res['link'].get('rt_priority')}."
+            if res["link"].get("rt_priority")
+            else "at normal priority."
+        ),
+        "",
+        "| measure | value | target | met |",
+        "|---|---|---|---|",
+    ]
+    names = {
+        "round_trip_p99_ms": "LowCmd → LowState round trip p99 (ms)",
+        "jitter_p99_ms": "500 Hz publisher period jitter p99 (ms)",
+        "lost_commands": "lost LowCmd",
+        "reach_difference_cm": "reach over DDS vs in process, final palm (cm)",
+        "faults_caught": "faults in damping within one control period",
+    }
     for k, v in res["targets"].items():
         val = v["value"]
         shown = "–" if val is None else (f"{100 * val:.0f} %" if k == "faults_caught" else f"{val:.3g}")
         target = "100 %" if k == "faults_caught" else f"≤ {v['target']}"
         lines.append(f"| {names[k]} | {shown} | {target} | {'yes' if v['met'] else '**no**'} |")
     rt, jt, pr = link["round_trip_ms"], link["jitter_ms"], link["period_ms"]
-    lines += ["", "## Link", "",
-              f"{link['seconds']:.0f} s, {link['writes']} LowCmd written ({link['rate_hz']:.1f} Hz); period median "
-              f"{pr.get('median', float('nan')):.3f} ms, max {pr.get('max', float('nan')):.2f} ms; jitter median "
-              f"{jt.get('median', float('nan')):.3f} ms, p99 {jt.get('p99', float('nan')):.3f} ms; round trip median "
-              f"{rt.get('median', float('nan')):.3f} ms, p99 {rt.get('p99', float('nan')):.3f} ms, max "
-              f"{rt.get('max', float('nan')):.2f} ms; publisher overruns {link['publisher_overruns']}; echo "
-              f"{link['echo']}; {len(link['trips'])} safety trips (the echo silent for 3 control periods; re-armed)"
-              + (": " + "; ".join(f"{t['at_s']:.0f} s {t['trip']}" for t in link["trips"][:5]) if link["trips"] else "")
-              + ".", ""]
+    lines += [
+        "",
+        "## Link",
+        "",
+        f"{link['seconds']:.0f} s, {link['writes']} LowCmd written ({link['rate_hz']:.1f} Hz); period median "
+        f"{pr.get('median', float('nan')):.3f} ms, max {pr.get('max', float('nan')):.2f} ms; jitter median "
+        f"{jt.get('median', float('nan')):.3f} ms, p99 {jt.get('p99', float('nan')):.3f} ms; round trip median "
+        f"{rt.get('median', float('nan')):.3f} ms, p99 {rt.get('p99', float('nan')):.3f} ms, max "
+        f"{rt.get('max', float('nan')):.2f} ms; publisher overruns {link['publisher_overruns']}; echo "
+        f"{link['echo']}; {len(link['trips'])} safety trips (the echo silent for 3 control periods; re-armed)"
+        + (": " + "; ".join(f"{t['at_s']:.0f} s {t['trip']}" for t in link["trips"][:5]) if link["trips"] else "")
+        + ".",
+        "",
+    ]
     ls = res["lockstep"]["step_round_trip_ms"]
     if ls.get("n"):
-        lines += [f"Lock-step control step (send → acknowledged state, 10 physics steps included): median "
-                  f"{ls['median']:.2f} ms, p99 {ls['p99']:.2f} ms over {ls['n']} steps.", ""]
-    lines += ["## Reach", "",
-              f"wbc, target {reach['target']} (heading frame), {reach['seconds']:.0f} s, leg odometry: final palm "
-              f"{reach['final_palm_difference_cm']:.4f} cm apart (max {reach['max_palm_difference_cm']:.4f} cm over "
-              f"{reach['steps']} steps); final-second error over DDS {reach['dds']['translation_error_cm']:.3f} cm, "
-              f"in process {reach['in_process']['translation_error_cm']:.3f} cm.", ""]
+        lines += [
+            f"Lock-step control step (send → acknowledged state, 10 physics steps included): median "
+            f"{ls['median']:.2f} ms, p99 {ls['p99']:.2f} ms over {ls['n']} steps.",
+            "",
+        ]
+    lines += [
+        "## Reach",
+        "",
+        f"wbc, target {reach['target']} (heading frame), {reach['seconds']:.0f} s, leg odometry: final palm "
+        f"{reach['final_palm_difference_cm']:.4f} cm apart (max {reach['max_palm_difference_cm']:.4f} cm over "
+        f"{reach['steps']} steps); final-second error over DDS {reach['dds']['translation_error_cm']:.3f} cm, "
+        f"in process {reach['in_process']['translation_error_cm']:.3f} cm.",
+        "",
+    ]
     if "faults" in res:
         f = res["faults"]
-        lines += ["## Faults", "", "| fault | injections | caught | trip reasons | latency median (ms) | max (ms) |",
-                  "|---|---|---|---|---|---|"]
+        lines += [
+            "## Faults",
+            "",
+            "| fault | injections | caught | trip reasons | latency median (ms) | max (ms) |",
+            "|---|---|---|---|---|---|",
+        ]
         for name, b in f["by_fault"].items():
             med = "–" if b["latency_ms_median"] is None else f"{b['latency_ms_median']:.1f}"
             mx = "–" if b["latency_ms_max"] is None else f"{b['latency_ms_max']:.1f}"

@@ -25,14 +25,20 @@ import numpy as np
 
 from hero.bench.metrics import wilson_interval
 from hero.bench.paper_numbers import (
-    GRASP_TARGETS, PAPER_GRASP_CLUTTER, PAPER_GRASP_LANGUAGE, PAPER_GRASP_MOVING, PAPER_GRASP_SCENES, PAPER_TABLE1_GRASP,
+    GRASP_TARGETS,
+    PAPER_GRASP_CLUTTER,
+    PAPER_GRASP_LANGUAGE,
+    PAPER_GRASP_MOVING,
+    PAPER_GRASP_SCENES,
+    PAPER_TABLE1_GRASP,
     PERCEPTION_BUDGET_S,
 )
 from hero.bench.report import read_episode_records, write_json
-from hero.errors import InvalidInputError
 from hero.control.registry import TRACKERS
+from hero.errors import InvalidInputError
 from hero.sim.grasp_scenes import CLUTTER_LAYOUTS, LANGUAGE_PAIRS, MOVING_SCENES, TABLE_SETUPS, TESTING_SCENES
-from hero.sim.language_suite import ABSENT_QUERIES, PREFIX as LANGUAGE_PREFIX, language_scene, make_language_setup
+from hero.sim.language_suite import ABSENT_QUERIES, language_scene, make_language_setup
+from hero.sim.language_suite import PREFIX as LANGUAGE_PREFIX
 from hero.sim.objects import TABLE1_OBJECTS, get_object
 from hero.tasks.perceive import PerceptionChoice
 
@@ -137,9 +143,19 @@ def _run_trial(trial: GraspTrial, bench: GraspBenchConfig) -> dict[str, Any]:
     """One trial in this process (the perception models load once per process)."""
     from hero.tasks.grasp import GraspConfig, GraspEpisode
 
-    cfg = GraspConfig(scene=trial.scene, object=trial.object, controller=trial.controller, seed=trial.seed,
-                      perception=bench.perception, odometry=bench.odometry, ee=bench.ee, robot=bench.robot,
-                      models=bench.models, camera_calibration=bench.camera_calibration, query=trial.query)
+    cfg = GraspConfig(
+        scene=trial.scene,
+        object=trial.object,
+        controller=trial.controller,
+        seed=trial.seed,
+        perception=bench.perception,
+        odometry=bench.odometry,
+        ee=bench.ee,
+        robot=bench.robot,
+        models=bench.models,
+        camera_calibration=bench.camera_calibration,
+        query=trial.query,
+    )
     try:
         setup = make_language_setup(trial.scene, trial.seed, trial.query) if trial.query is not None else None
         episode = GraspEpisode(cfg, setup=setup)
@@ -150,10 +166,21 @@ def _run_trial(trial: GraspTrial, bench: GraspBenchConfig) -> dict[str, Any]:
             rec["grasped"] = rec["success"]
             rec["success"] = rec["failure_reason"] == "no_match"
     except Exception as exc:  # recorded, not hidden: the report counts these as failures ("error")
-        rec = {"success": False, "failure_reason": "error", "failure_detail": f"{type(exc).__name__}: {exc}",
-               "timings_s": {}}
-    rec.update(key=trial.key, controller=trial.controller, suite=trial.suite, scene=trial.scene,
-               object=trial.object, seed=trial.seed, query=trial.query or rec.get("query"))
+        rec = {
+            "success": False,
+            "failure_reason": "error",
+            "failure_detail": f"{type(exc).__name__}: {exc}",
+            "timings_s": {},
+        }
+    rec.update(
+        key=trial.key,
+        controller=trial.controller,
+        suite=trial.suite,
+        scene=trial.scene,
+        object=trial.object,
+        seed=trial.seed,
+        query=trial.query or rec.get("query"),
+    )
     return rec
 
 
@@ -165,9 +192,16 @@ def run_grasp_bench(cfg: GraspBenchConfig, out: Path, command: str = "", progres
     jsonl = out / "episodes.jsonl"
     done = read_episode_records(jsonl)
     todo = [t for t in trials if t.key not in done]
-    bar = tqdm(total=len(trials), initial=len(trials) - len(todo), desc="bench grasp", unit="trial",
-               file=sys.stderr, disable=not progress)
+    bar = tqdm(
+        total=len(trials),
+        initial=len(trials) - len(todo),
+        desc="bench grasp",
+        unit="trial",
+        file=sys.stderr,
+        disable=not progress,
+    )
     with jsonl.open("a") as f:
+
         def record(rec: dict[str, Any]) -> None:
             done[rec["key"]] = rec
             f.write(json.dumps(rec) + "\n")
@@ -212,8 +246,12 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
             for k, v in r.get("timings_s", {}).items():
                 stages.setdefault(k, []).append(v)
         timing = {k: float(np.median(v)) for k, v in sorted(stages.items())}
-        res[c] = {"suites": per, "overall": _rate(mine), "timing_median_s": timing,
-                  "failures": dict(Counter(r["failure_reason"] for r in mine if not r["success"]))}
+        res[c] = {
+            "suites": per,
+            "overall": _rate(mine),
+            "timing_median_s": timing,
+            "failures": dict(Counter(r["failure_reason"] for r in mine if not r["success"])),
+        }
     return res
 
 
@@ -235,26 +273,43 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
     ctrls = [c for c in CONTROLLERS if c in summary]
     first = records[0] if records else {}
     oracles = first.get("oracles") or []
-    lines = ["# Grasp benchmark", "", f"Command: `{command}`", "",
-             f"Simulated G1 + Dex-3 ({first.get('setup', {}).get('robot') or 'nominal robot'}), head-camera RGB-D, "
-             f"perception `{first.get('perception', '?')}`, odometry `{first.get('odometry', '?')}`, palm estimate "
-             f"`{first.get('ee', '?')}`"
-             + (f" — **privileged: {', '.join(oracles)}**" if oracles else " — what a real G1 has, nothing more")
-             + "; HERO loop; success = the object ends ≥ 5 cm above its start and touches the hand at every step of "
-               "a 2.5 s hold. The paper's numbers are real-robot trials.", ""]
+    lines = [
+        "# Grasp benchmark",
+        "",
+        f"Command: `{command}`",
+        "",
+        f"Simulated G1 + Dex-3 ({first.get('setup', {}).get('robot') or 'nominal robot'}), head-camera RGB-D, "
+        f"perception `{first.get('perception', '?')}`, odometry `{first.get('odometry', '?')}`, palm estimate "
+        f"`{first.get('ee', '?')}`"
+        + (f" — **privileged: {', '.join(oracles)}**" if oracles else " — what a real G1 has, nothing more")
+        + "; HERO loop; success = the object ends ≥ 5 cm above its start and touches the hand at every step of "
+        "a 2.5 s hold. The paper's numbers are real-robot trials.",
+        "",
+    ]
     if any(r["suite"] == "objects" for r in records):
-        lines += ["## Table 1 — objects on the general (0.74 m) and short (0.56 m) tables", "",
-                  "| language query | paper PD 0.74 / 0.56 | paper HERO 0.74 / 0.56 | "
-                  + " | ".join(f"ours {c} 0.74 / 0.56" for c in ctrls) + " |",
-                  "|---|---|---|" + "---|" * len(ctrls)]
+        lines += [
+            "## Table 1 — objects on the general (0.74 m) and short (0.56 m) tables",
+            "",
+            "| language query | paper PD 0.74 / 0.56 | paper HERO 0.74 / 0.56 | "
+            + " | ".join(f"ours {c} 0.74 / 0.56" for c in ctrls)
+            + " |",
+            "|---|---|---|" + "---|" * len(ctrls),
+        ]
         objs = [o for o in TABLE1_OBJECTS if any(r["object"] == o for r in records)]
         for o in objs:
             p = PAPER_TABLE1_GRASP[o]
             ours = " | ".join(f"{cell(c, 'objects', 'standard', o)} / {cell(c, 'objects', 'short', o)}" for c in ctrls)
-            lines.append(f"| {get_object(o).query} | {p['PD Controller'][0]}/3 / {p['PD Controller'][1]}/3 | "
-                         f"{p['HERO'][0]}/3 / {p['HERO'][1]}/3 | {ours} |")
-        tot = {m: (sum(PAPER_TABLE1_GRASP[o][m][0] for o in TABLE1_OBJECTS), sum(PAPER_TABLE1_GRASP[o][m][1] for o in TABLE1_OBJECTS))
-               for m in ("PD Controller", "HERO")}
+            lines.append(
+                f"| {get_object(o).query} | {p['PD Controller'][0]}/3 / {p['PD Controller'][1]}/3 | "
+                f"{p['HERO'][0]}/3 / {p['HERO'][1]}/3 | {ours} |"
+            )
+        tot = {
+            m: (
+                sum(PAPER_TABLE1_GRASP[o][m][0] for o in TABLE1_OBJECTS),
+                sum(PAPER_TABLE1_GRASP[o][m][1] for o in TABLE1_OBJECTS),
+            )
+            for m in ("PD Controller", "HERO")
+        }
         ours_tot = []
         for c in ctrls:
             parts = []
@@ -262,35 +317,73 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
                 rs = [r for r in records if r["controller"] == c and r["suite"] == "objects" and r["scene"] == t]
                 parts.append(_frac(sum(bool(r["success"]) for r in rs), len(rs)))
             ours_tot.append(" / ".join(parts))
-        lines.append(f"| **total** | {tot['PD Controller'][0]}/30 / {tot['PD Controller'][1]}/30 | "
-                     f"{tot['HERO'][0]}/30 / {tot['HERO'][1]}/30 | " + " | ".join(f"**{x}**" for x in ours_tot) + " |")
+        lines.append(
+            f"| **total** | {tot['PD Controller'][0]}/30 / {tot['PD Controller'][1]}/30 | "
+            f"{tot['HERO'][0]}/30 / {tot['HERO'][1]}/30 | " + " | ".join(f"**{x}**" for x in ours_tot) + " |"
+        )
         lines.append("")
     for suite, title, items, paper in (
-        ("scenes", "Fig. 5 — the ten testing scenes", [(s.name, f"{s.table_height:.2f} m", s.query) for s in TESTING_SCENES], PAPER_GRASP_SCENES),
-        ("clutter", "Fig. 5 — cluttered layouts", [(c.name, f"{c.table_height:.2f} m", c.query) for c in CLUTTER_LAYOUTS], PAPER_GRASP_CLUTTER),
-        ("language", "Language sensitivity — the apple pair", [(n, "0.74 m", q) for n, (q, _, _) in LANGUAGE_PAIRS.items()], PAPER_GRASP_LANGUAGE),
-        ("moving", "Moving objects (appendix) — slid along the table during the reach",
-         [(n, f"{h:.2f} m", get_object(o).query) for n, (o, h) in MOVING_SCENES.items()], PAPER_GRASP_MOVING),
+        (
+            "scenes",
+            "Fig. 5 — the ten testing scenes",
+            [(s.name, f"{s.table_height:.2f} m", s.query) for s in TESTING_SCENES],
+            PAPER_GRASP_SCENES,
+        ),
+        (
+            "clutter",
+            "Fig. 5 — cluttered layouts",
+            [(c.name, f"{c.table_height:.2f} m", c.query) for c in CLUTTER_LAYOUTS],
+            PAPER_GRASP_CLUTTER,
+        ),
+        (
+            "language",
+            "Language sensitivity — the apple pair",
+            [(n, "0.74 m", q) for n, (q, _, _) in LANGUAGE_PAIRS.items()],
+            PAPER_GRASP_LANGUAGE,
+        ),
+        (
+            "moving",
+            "Moving objects (appendix) — slid along the table during the reach",
+            [(n, f"{h:.2f} m", get_object(o).query) for n, (o, h) in MOVING_SCENES.items()],
+            PAPER_GRASP_MOVING,
+        ),
     ):
         if not any(r["suite"] == suite for r in records):
             continue
-        lines += [f"## {title}", "", "| scene | table | query | " + " | ".join(f"ours {c}" for c in ctrls) + " |",
-                  "|---|---|---|" + "---|" * len(ctrls)]
+        lines += [
+            f"## {title}",
+            "",
+            "| scene | table | query | " + " | ".join(f"ours {c}" for c in ctrls) + " |",
+            "|---|---|---|" + "---|" * len(ctrls),
+        ]
         for name, h, q in items:
             if any(r["scene"] == name for r in records):
-                lines.append(f"| {name} | {h} | {q!r} | " + " | ".join(cell(c, suite, name, None) for c in ctrls) + " |")
+                lines.append(
+                    f"| {name} | {h} | {q!r} | " + " | ".join(cell(c, suite, name, None) for c in ctrls) + " |"
+                )
         totals = " | ".join(
             f"**{_frac(summary[c]['suites'][suite]['successes'], summary[c]['suites'][suite]['trials'])}**"
-            if suite in summary[c]["suites"] else "–" for c in ctrls)
+            if suite in summary[c]["suites"]
+            else "–"
+            for c in ctrls
+        )
         lines += [f"| **total** (paper HERO {paper[0]}/{paper[1]}) | | | {totals} |", ""]
-    for suite, title in (("paraphrase", "Language suite — Table 1's objects asked for in other words, distractors in view"),
-                         ("absent", "Language suite — asked for what is not on the table (success: refused, no_match, "
-                                    "before anything moves)")):
+    for suite, title in (
+        ("paraphrase", "Language suite — Table 1's objects asked for in other words, distractors in view"),
+        (
+            "absent",
+            "Language suite — asked for what is not on the table (success: refused, no_match, before anything moves)",
+        ),
+    ):
         recs = [r for r in records if r["suite"] == suite]
         if not recs:
             continue
-        lines += [f"## {title}", "", "| scene | seed | query | " + " | ".join(f"ours {c}" for c in ctrls) + " |",
-                  "|---|---|---|" + "---|" * len(ctrls)]
+        lines += [
+            f"## {title}",
+            "",
+            "| scene | seed | query | " + " | ".join(f"ours {c}" for c in ctrls) + " |",
+            "|---|---|---|" + "---|" * len(ctrls),
+        ]
         for scene, seed, query in dict.fromkeys((r["scene"], r["seed"], r.get("query")) for r in recs):
             cells = []
             for c in ctrls:
@@ -299,7 +392,10 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
             lines.append(f"| {scene} | {seed} | {query!r} | " + " | ".join(cells) + " |")
         totals = " | ".join(
             f"**{_frac(summary[c]['suites'][suite]['successes'], summary[c]['suites'][suite]['trials'])}**"
-            if suite in summary[c]["suites"] else "–" for c in ctrls)
+            if suite in summary[c]["suites"]
+            else "–"
+            for c in ctrls
+        )
         lines += [f"| **total** | | | {totals} |", ""]
     main = ctrls[0] if ctrls else "wbc"
     lines += [f"## Targets ({main})", "", "| suite | ours | target | met |", "|---|---|---|---|"]
@@ -307,17 +403,45 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
     for s in SUITES:
         if s in GRASP_TARGETS:
             lines.append(_target_line(s, wbc["suites"].get(s, {}).get("rate"), GRASP_TARGETS[s]))
-    lines += ["", "## Failure modes", "", "| controller | suite | trials | successes | " + " | ".join(
-        ("no_match", "no_grasp", "unreachable", "not_reached", "knocked_over", "slipped", "robot_fell", "error")) + " |",
-              "|---|---|---|---|" + "---|" * 8]
+    lines += [
+        "",
+        "## Failure modes",
+        "",
+        "| controller | suite | trials | successes | "
+        + " | ".join(
+            ("no_match", "no_grasp", "unreachable", "not_reached", "knocked_over", "slipped", "robot_fell", "error")
+        )
+        + " |",
+        "|---|---|---|---|" + "---|" * 8,
+    ]
     for c in ctrls:
         for s, st in summary[c]["suites"].items():
             f = st["failures"]
-            lines.append(f"| {c} | {s} | {st['trials']} | {st['successes']} | " + " | ".join(
-                str(f.get(k, 0)) for k in ("no_match", "no_grasp", "unreachable", "not_reached", "knocked_over",
-                                           "slipped", "robot_fell", "error")) + " |")
-    lines += ["", "## Timing (medians over trials)", "", "| controller | perception (detect+segment+cloud+propose+select) | "
-              "detect | segment | cloud | propose | select | episode wall | simulated | within 0.5 s |", "|---|---|---|---|---|---|---|---|---|---|"]
+            lines.append(
+                f"| {c} | {s} | {st['trials']} | {st['successes']} | "
+                + " | ".join(
+                    str(f.get(k, 0))
+                    for k in (
+                        "no_match",
+                        "no_grasp",
+                        "unreachable",
+                        "not_reached",
+                        "knocked_over",
+                        "slipped",
+                        "robot_fell",
+                        "error",
+                    )
+                )
+                + " |"
+            )
+    lines += [
+        "",
+        "## Timing (medians over trials)",
+        "",
+        "| controller | perception (detect+segment+cloud+propose+select) | "
+        "detect | segment | cloud | propose | select | episode wall | simulated | within 0.5 s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for c in ctrls:
         t = summary[c]["timing_median_s"]
 
@@ -325,21 +449,39 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
             return f"{1e3 * t[k]:.0f} ms" if k in t else "–"
 
         p = t.get("perception_total")
-        lines.append(f"| {c} | {ms('perception_total')} | {ms('perception_detect')} | {ms('perception_segment')} | "
-                     f"{ms('perception_cloud')} | {ms('perception_propose')} | {ms('perception_select')} | "
-                     f"{t.get('episode_wall', float('nan')):.1f} s | {t.get('simulated', float('nan')):.1f} s | "
-                     f"{'–' if p is None else ('yes' if p <= PERCEPTION_BUDGET_S else '**no**')} |")
+        lines.append(
+            f"| {c} | {ms('perception_total')} | {ms('perception_detect')} | {ms('perception_segment')} | "
+            f"{ms('perception_cloud')} | {ms('perception_propose')} | {ms('perception_select')} | "
+            f"{t.get('episode_wall', float('nan')):.1f} s | {t.get('simulated', float('nan')):.1f} s | "
+            f"{'–' if p is None else ('yes' if p <= PERCEPTION_BUDGET_S else '**no**')} |"
+        )
     return "\n".join(lines) + "\n"
 
 
 def write_outputs(cfg: GraspBenchConfig, out: Path, records: list[dict[str, Any]], command: str) -> dict[str, Any]:
     summary = summarise(records)
     (out / "report.md").write_text(report_markdown(records, summary, command))
-    write_json(out / "results.json", {"command": command, "config": {
-        "controllers": cfg.controllers, "suites": cfg.suites, "trials": cfg.trials, "first_seed": cfg.first_seed,
-        "quick": cfg.quick, "perception": cfg.perception.label, "odometry": cfg.odometry, "ee": cfg.ee,
-        "robot": cfg.robot, "models": cfg.models, "camera_calibration": cfg.camera_calibration,
-        "oracles": cfg.oracles}, "summary": summary})
+    write_json(
+        out / "results.json",
+        {
+            "command": command,
+            "config": {
+                "controllers": cfg.controllers,
+                "suites": cfg.suites,
+                "trials": cfg.trials,
+                "first_seed": cfg.first_seed,
+                "quick": cfg.quick,
+                "perception": cfg.perception.label,
+                "odometry": cfg.odometry,
+                "ee": cfg.ee,
+                "robot": cfg.robot,
+                "models": cfg.models,
+                "camera_calibration": cfg.camera_calibration,
+                "oracles": cfg.oracles,
+            },
+            "summary": summary,
+        },
+    )
     _plot(out / "success_rates.png", summary)
     return summary
 
@@ -350,11 +492,13 @@ def _plot(path: Path, summary: dict[str, Any]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    paper = {"objects": sum(sum(v["HERO"]) for v in PAPER_TABLE1_GRASP.values()) / 60,
-             "scenes": PAPER_GRASP_SCENES[0] / PAPER_GRASP_SCENES[1],
-             "clutter": PAPER_GRASP_CLUTTER[0] / PAPER_GRASP_CLUTTER[1],
-             "language": PAPER_GRASP_LANGUAGE[0] / PAPER_GRASP_LANGUAGE[1],
-             "moving": PAPER_GRASP_MOVING[0] / PAPER_GRASP_MOVING[1]}
+    paper = {
+        "objects": sum(sum(v["HERO"]) for v in PAPER_TABLE1_GRASP.values()) / 60,
+        "scenes": PAPER_GRASP_SCENES[0] / PAPER_GRASP_SCENES[1],
+        "clutter": PAPER_GRASP_CLUTTER[0] / PAPER_GRASP_CLUTTER[1],
+        "language": PAPER_GRASP_LANGUAGE[0] / PAPER_GRASP_LANGUAGE[1],
+        "moving": PAPER_GRASP_MOVING[0] / PAPER_GRASP_MOVING[1],
+    }
     fig, ax = plt.subplots(figsize=(7, 3.5))
     x = np.arange(len(SUITES))
     ctrls = [c for c in CONTROLLERS if c in summary]
@@ -362,8 +506,9 @@ def _plot(path: Path, summary: dict[str, Any]) -> None:
     for i, c in enumerate(ctrls):
         st = summary[c]["suites"]
         rates = [st[s]["rate"] if s in st else np.nan for s in SUITES]
-        err = np.array([[r - st[s]["wilson95"][0], st[s]["wilson95"][1] - r] if s in st else [0, 0]
-                        for s, r in zip(SUITES, rates)]).T
+        err = np.array(
+            [[r - st[s]["wilson95"][0], st[s]["wilson95"][1] - r] if s in st else [0, 0] for s, r in zip(SUITES, rates)]
+        ).T
         ax.bar(x + i * w, rates, w, yerr=err, capsize=3, label=f"ours ({c})")
     ax.bar(x + len(ctrls) * w, [paper.get(s, np.nan) for s in SUITES], w, color="0.7", label="paper HERO (real G1)")
     ax.set_xticks(x + w * len(ctrls) / 2, SUITES)

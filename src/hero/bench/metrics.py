@@ -62,7 +62,7 @@ class Window:
             raise InvalidInputError(f"window needs finite start < end, got [{self.start}, {self.end})")
 
     @classmethod
-    def final(cls, end_time: float, length: float = FINAL_WINDOW_LENGTH) -> "Window":
+    def final(cls, end_time: float, length: float = FINAL_WINDOW_LENGTH) -> Window:
         """The closed-loop final window: the last ``length`` seconds before ``end_time``."""
         return cls(end_time - length, end_time)
 
@@ -76,8 +76,9 @@ def protocol_windows(reach_end: float, protocol: ReachProtocol = HERO_BENCH_V1) 
     return Window(reach_end, reach_end + protocol.hold_s), Window(reach_end + a, reach_end + b)
 
 
-def protocol_failures(pelvis_world: np.ndarray, reference_pelvis_world: np.ndarray,
-                      protocol: ReachProtocol = HERO_BENCH_V1) -> dict[str, np.ndarray]:
+def protocol_failures(
+    pelvis_world: np.ndarray, reference_pelvis_world: np.ndarray, protocol: ReachProtocol = HERO_BENCH_V1
+) -> dict[str, np.ndarray]:
     """Per step, the protocol's fail causes: ``fall`` (pelvis below 0.30 m while the reference pelvis is above
     0.50 m) and ``anchor_xy`` (pelvis xy more than 0.5 m from the reference pelvis)."""
     p = np.asarray(pelvis_world, float)
@@ -196,8 +197,11 @@ def _window_mean(values: np.ndarray, mask: np.ndarray) -> float:
 
 def _means(log: EpisodeLog, window: Window) -> tuple[float, float, float]:
     m = window.mask(log.time)
-    return (_window_mean(log.translation_error, m), _window_mean(log.rotation_error, m),
-            _window_mean(log.joint_error, m))
+    return (
+        _window_mean(log.translation_error, m),
+        _window_mean(log.rotation_error, m),
+        _window_mean(log.joint_error, m),
+    )
 
 
 def episode_metrics(
@@ -216,17 +220,27 @@ def episode_metrics(
         fw = final_window if isinstance(final_window, Window) else Window(*final_window)
         final = _means(log, fw)
         end = fw.end
-    return EpisodeMetrics(*_means(log, hold), *final, fell=log.failed_before(end), meta=dict(meta or {}),
-                          hold_fell=log.failed_before(hold.end), protocol=protocol)
+    return EpisodeMetrics(
+        *_means(log, hold),
+        *final,
+        fell=log.failed_before(end),
+        meta=dict(meta or {}),
+        hold_fell=log.failed_before(hold.end),
+        protocol=protocol,
+    )
 
 
-def protocol_metrics(open_loop: EpisodeMetrics | None, closed_loop: EpisodeMetrics | None,
-                     meta: Mapping[str, Any] | None = None) -> EpisodeMetrics:
+def protocol_metrics(
+    open_loop: EpisodeMetrics | None, closed_loop: EpisodeMetrics | None, meta: Mapping[str, Any] | None = None
+) -> EpisodeMetrics:
     """One target's protocol score: the hold window (and its failure flag) of the open-loop run, the final window
     (and its flag) of the closed-loop run. A missing run leaves its half NaN (never a success)."""
     nan = float("nan")
-    hold = (nan, nan, nan) if open_loop is None else (open_loop.hold_translation, open_loop.hold_rotation,
-                                                        open_loop.hold_joint)
+    hold = (
+        (nan, nan, nan)
+        if open_loop is None
+        else (open_loop.hold_translation, open_loop.hold_rotation, open_loop.hold_joint)
+    )
     hold_fell = True if open_loop is None else open_loop.hold_failed
     if closed_loop is None or not closed_loop.has_final:
         final, fell = (nan, nan, nan), True
@@ -257,11 +271,18 @@ def _rate(flags: Sequence[bool], missing: int = 0) -> dict[str, Any]:
 
 
 def _error_block(eps: list[EpisodeMetrics], final: bool) -> dict[str, Any]:
-    pick = (lambda e: (e.translation_error, e.rotation_error, e.joint_error)) if final else (
-        lambda e: (e.hold_translation, e.hold_rotation, e.hold_joint))
+    pick = (
+        (lambda e: (e.translation_error, e.rotation_error, e.joint_error))
+        if final
+        else (lambda e: (e.hold_translation, e.hold_rotation, e.hold_joint))
+    )
     v = np.array([pick(e) for e in eps], dtype=float).reshape(-1, 3)
-    return {"n": len(eps), "translation_cm": _summary(100.0 * v[:, 0]), "rotation_deg": _summary(np.rad2deg(v[:, 1])),
-            "joint_rad": _summary(v[:, 2])}
+    return {
+        "n": len(eps),
+        "translation_cm": _summary(100.0 * v[:, 0]),
+        "rotation_deg": _summary(np.rad2deg(v[:, 1])),
+        "joint_rad": _summary(v[:, 2]),
+    }
 
 
 def aggregate(

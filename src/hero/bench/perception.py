@@ -101,8 +101,12 @@ def run_perception_bench(cfg: PerceptionBenchConfig, out: Path, command: str = "
                 done[r["key"]] = r
     todo = [j for j in jobs if _key(*j) not in done]
     load_s = None
-    with path.open("a") as f, tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="perception", unit="view",
-                                    disable=not progress) as bar:
+    with (
+        path.open("a") as f,
+        tqdm(
+            total=len(jobs), initial=len(jobs) - len(todo), desc="perception", unit="view", disable=not progress
+        ) as bar,
+    ):
         pipe_cache: dict = {}
         for scene, target, seed in todo:
             row, t_load = _run_view(cfg, scene, target, seed, pipe_cache)
@@ -118,8 +122,9 @@ def run_perception_bench(cfg: PerceptionBenchConfig, out: Path, command: str = "
     return summary
 
 
-def _run_view(cfg: PerceptionBenchConfig, scene: str, target_name: str | None, seed: int, cache: dict
-              ) -> tuple[dict, float]:
+def _run_view(
+    cfg: PerceptionBenchConfig, scene: str, target_name: str | None, seed: int, cache: dict
+) -> tuple[dict, float]:
     """Render one view and run every query of it."""
     from hero.estimation.camera import CameraExtrinsicBelief
     from hero.kinematics.fk import Kinematics
@@ -162,17 +167,27 @@ def _run_view(cfg: PerceptionBenchConfig, scene: str, target_name: str | None, s
     target_pixels = objects == [o.name for o in labels.objects].index(setup.target)
     T_world_pelvis = truth.pelvis_pose()
     place = setup.placement(setup.target)
-    row: dict = {"key": _key(scene, target_name, seed), "scene": scene, "object": target_name, "seed": seed,
-                 "target": setup.target, "perception": cfg.perception, "table_height_m": setup.table.height,
-                 "language": lang is not None}
+    row: dict = {
+        "key": _key(scene, target_name, seed),
+        "scene": scene,
+        "object": target_name,
+        "seed": seed,
+        "target": setup.target,
+        "perception": cfg.perception,
+        "table_height_m": setup.table.height,
+        "language": lang is not None,
+    }
     # the table, once per view
     try:
         from hero.perception.table import fit_table
 
         table = fit_table(frame, pipe.table, floor)
         est = table.in_heading(T_heading_pelvis)
-        row["table"] = {"height_error_m": est.height - setup.table.height, "edge_error_m": est.edge_x - setup.table.edge_x,
-                        "edge_in_view": _edge_in_view(plant, setup)}
+        row["table"] = {
+            "height_error_m": est.height - setup.table.height,
+            "edge_error_m": est.edge_x - setup.table.edge_x,
+            "edge_in_view": _edge_in_view(plant, setup),
+        }
     except PerceptionError as exc:
         table = None
         row["table"] = {"failure": str(exc)}
@@ -195,17 +210,31 @@ def _run_view(cfg: PerceptionBenchConfig, scene: str, target_name: str | None, s
                 r["chosen"] = False
         else:
             p = T_world_pelvis[:3, :3] @ res.selection.grasp.position + T_world_pelvis[:3, 3]
-            on = (np.hypot(p[0] - place.x, p[1] - place.y) <= place.spec.footprint_radius
-                  and place.z <= p[2] <= place.z + place.spec.height)
-            r.update(outcome="ok", label=res.detection.label, **_mask_judgement(res.mask, target_pixels, objects),
-                     perception_s=res.perception_time, timings={k: round(v, 4) for k, v in res.timings.items()},
-                     hand=res.dex3.hand.value, width_m=round(res.selection.grasp.width, 4))
+            on = (
+                np.hypot(p[0] - place.x, p[1] - place.y) <= place.spec.footprint_radius
+                and place.z <= p[2] <= place.z + place.spec.height
+            )
+            r.update(
+                outcome="ok",
+                label=res.detection.label,
+                **_mask_judgement(res.mask, target_pixels, objects),
+                perception_s=res.perception_time,
+                timings={k: round(v, 4) for k, v in res.timings.items()},
+                hand=res.dex3.hand.value,
+                width_m=round(res.selection.grasp.width, 4),
+            )
             r["grasp_on_target"] = bool(on and r["chosen"])
             if cfg.probe and i == 0:  # the view's first query
                 from hero.sim.hand_probe import probe_grasp
 
-                pr = probe_grasp(res.dex3.hand, place, setup.table.height, T_world_pelvis @ res.dex3.T_base_palm,
-                                 T_world_pelvis @ res.dex3.T_base_pregrasp, res.dex3.closure)
+                pr = probe_grasp(
+                    res.dex3.hand,
+                    place,
+                    setup.table.height,
+                    T_world_pelvis @ res.dex3.T_base_palm,
+                    T_world_pelvis @ res.dex3.T_base_pregrasp,
+                    res.dex3.closure,
+                )
                 r.update(probe_lifted=pr.lifted, probe_rise_m=round(pr.rise, 4))
         results.append(r)
     row["queries"] = results
@@ -218,8 +247,9 @@ def _run_view(cfg: PerceptionBenchConfig, scene: str, target_name: str | None, s
     for kind, query in absent:
         try:
             _, det, _ = pipe.perceive(frame, query, table=table, floor_height=floor)
-            refused.append({"kind": kind, "query": query, "refused": False, "detected": det.label,
-                            "score": round(det.score, 3)})
+            refused.append(
+                {"kind": kind, "query": query, "refused": False, "detected": det.label, "score": round(det.score, 3)}
+            )
         except NoMatchError:
             refused.append({"kind": kind, "query": query, "refused": True})
         except PerceptionError as exc:  # no table: refused, but not by the matcher
@@ -265,8 +295,11 @@ def summarise(rows: list[dict], cfg: PerceptionBenchConfig, command: str, load_s
     def rate(items, key):
         return {"k": sum(bool(i.get(key)) for i in items), "n": len(items)}
 
-    groups = {"scene": [q for q in qs if q["kind"] == "scene"], "paraphrase": [q for q in qs if q["kind"] == "paraphrase"],
-              "held_out": [q for q in qs if q["kind"] == "held_out"]}
+    groups = {
+        "scene": [q for q in qs if q["kind"] == "scene"],
+        "paraphrase": [q for q in qs if q["kind"] == "paraphrase"],
+        "held_out": [q for q in qs if q["kind"] == "held_out"],
+    }
     stages = {}
     for k in ("table", "detect", "segment", "cloud", "propose", "select", "retarget"):
         v = [q["timings"][k] for q in ok if k in q["timings"]]
@@ -274,8 +307,19 @@ def summarise(rows: list[dict], cfg: PerceptionBenchConfig, command: str, load_s
     per_scene: dict[str, dict] = {}
     for r in rows:
         name = r["scene"] if r["object"] is None else f"{r['scene']} {r['table_height_m']:.2f} m: {r['object']}"
-        s = per_scene.setdefault(name, {"views": 0, "queries": 0, "chosen": 0, "grasp_on_target": 0, "absent": 0,
-                                        "refused": 0, "ious": [], "failures": {}})
+        s = per_scene.setdefault(
+            name,
+            {
+                "views": 0,
+                "queries": 0,
+                "chosen": 0,
+                "grasp_on_target": 0,
+                "absent": 0,
+                "refused": 0,
+                "ious": [],
+                "failures": {},
+            },
+        )
         s["views"] += 1
         for q in r["queries"]:
             s["queries"] += 1
@@ -297,28 +341,46 @@ def summarise(rows: list[dict], cfg: PerceptionBenchConfig, command: str, load_s
     chosen = rate(groups["scene"] + groups["paraphrase"], "chosen")
     refused = rate(absent, "refused")
     summary = {
-        "command": command, "perception": cfg.perception, "privileged": cfg.perception == "oracle",
-        "seeds": [cfg.seed, cfg.seed + cfg.seeds - 1], "views": len(rows), "queries": len(qs),
-        "chosen": chosen, "chosen_all": rate(qs, "chosen"),
+        "command": command,
+        "perception": cfg.perception,
+        "privileged": cfg.perception == "oracle",
+        "seeds": [cfg.seed, cfg.seed + cfg.seeds - 1],
+        "views": len(rows),
+        "queries": len(qs),
+        "chosen": chosen,
+        "chosen_all": rate(qs, "chosen"),
         "chosen_by_kind": {k: rate(v, "chosen") for k, v in groups.items()},
         "grasp_on_target": rate(qs, "grasp_on_target"),
-        "mask_iou_median": _median(ious), "mask_iou_p10": round(float(np.percentile(ious, 10)), 4) if ious else None,
-        "absent": refused, "absent_by_kind": {k: rate([a for a in absent if a["kind"] == k], "refused")
-                                              for k in ("outside", "outside_held_out", "catalogue")},
+        "mask_iou_median": _median(ious),
+        "mask_iou_p10": round(float(np.percentile(ious, 10)), 4) if ious else None,
+        "absent": refused,
+        "absent_by_kind": {
+            k: rate([a for a in absent if a["kind"] == k], "refused")
+            for k in ("outside", "outside_held_out", "catalogue")
+        },
         "absent_accepted": [f"{a['scene']}: {a['query']!r} → {a.get('detected')}" for a in absent if not a["refused"]],
-        "table": {"fitted": len(fitted), "views": len(tables),
-                  "height_error_max_m": round(max(abs(x["height_error_m"]) for x in fitted), 4) if fitted else None,
-                  "height_error_median_m": _median([abs(x["height_error_m"]) for x in fitted]),
-                  "edge_error_max_m": round(max(edge), 4) if edge else None, "edge_error_median_m": _median(edge),
-                  "edge_in_view": len(edge),
-                  "edge_error_out_of_view_median_m": _median([x["edge_error_m"] for x in fitted if not x["edge_in_view"]])},
+        "table": {
+            "fitted": len(fitted),
+            "views": len(tables),
+            "height_error_max_m": round(max(abs(x["height_error_m"]) for x in fitted), 4) if fitted else None,
+            "height_error_median_m": _median([abs(x["height_error_m"]) for x in fitted]),
+            "edge_error_max_m": round(max(edge), 4) if edge else None,
+            "edge_error_median_m": _median(edge),
+            "edge_in_view": len(edge),
+            "edge_error_out_of_view_median_m": _median([x["edge_error_m"] for x in fitted if not x["edge_in_view"]]),
+        },
         "perception_median_s": _median(times),
         "perception_p90_s": round(float(np.percentile(times, 90)), 4) if times else None,
-        "stage_median_ms": stages, "model_load_s": round(load_s, 2) if load_s is not None else None,
-        "missed": [f"{q['scene']}: {q['query']!r} ({q.get('outcome')}; {q.get('label', '-')})" for q in qs
-                   if not q.get("chosen")],
+        "stage_median_ms": stages,
+        "model_load_s": round(load_s, 2) if load_s is not None else None,
+        "missed": [
+            f"{q['scene']}: {q['query']!r} ({q.get('outcome')}; {q.get('label', '-')})"
+            for q in qs
+            if not q.get("chosen")
+        ],
         "probe_lifted": rate([q for q in qs if "probe_lifted" in q], "probe_lifted") if cfg.probe else None,
-        "targets": asdict(t), "per_scene": per_scene,
+        "targets": asdict(t),
+        "per_scene": per_scene,
     }
     table = summary["table"]
     summary["met"] = {
@@ -342,8 +404,11 @@ def report(s: dict) -> str:
     def yes(k: str) -> str:
         return "met" if met[k] else "**missed**"
 
-    who = ("**privileged: the oracle reads the simulator's segmentation and object identities (an upper bound)**"
-           if s["privileged"] else "what a real G1 has: the head camera's colour and depth, nothing more")
+    who = (
+        "**privileged: the oracle reads the simulator's segmentation and object identities (an upper bound)**"
+        if s["privileged"]
+        else "what a real G1 has: the head camera's colour and depth, nothing more"
+    )
     lines = [
         f"# Perception on the grasping scenes and the language suite — `{s['perception']}`",
         "",
@@ -376,16 +441,21 @@ def report(s: dict) -> str:
         f"{_cm(tab['edge_error_out_of_view_median_m'])} beyond it",
         "- stage medians (ms): " + ", ".join(f"{k} {v}" for k, v in s["stage_median_ms"].items()),
         f"- model load, once per process: {s['model_load_s']} s",
-        *([f"- floating Dex-3 at the chosen palm target lifted the object: {_frac(s['probe_lifted'])}"]
-          if s["probe_lifted"] is not None else []),
+        *(
+            [f"- floating Dex-3 at the chosen palm target lifted the object: {_frac(s['probe_lifted'])}"]
+            if s["probe_lifted"] is not None
+            else []
+        ),
         "",
         "| scene | views | queries | chosen | grasp on target | median IoU | absent refused | failures |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, r in s["per_scene"].items():
         fails = ", ".join(f"{k} {v}" for k, v in r["failures"].items()) or "–"
-        lines.append(f"| {name} | {r['views']} | {r['queries']} | {r['chosen']} | {r['grasp_on_target']} | "
-                     f"{r['median_iou']} | {r['refused']}/{r['absent']} | {fails} |")
+        lines.append(
+            f"| {name} | {r['views']} | {r['queries']} | {r['chosen']} | {r['grasp_on_target']} | "
+            f"{r['median_iou']} | {r['refused']}/{r['absent']} | {fails} |"
+        )
     if s["missed"]:
         lines += ["", "Queries whose chosen object was not the queried one:", ""] + [f"- {m}" for m in s["missed"]]
     if s["absent_accepted"]:

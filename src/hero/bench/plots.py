@@ -41,8 +41,11 @@ def _line_style(i: int) -> dict[str, str]:
 
 
 def plot_cdf(
-    errors_by_method: Mapping[str, np.ndarray], xlabel: str, path: str | os.PathLike,
-    title: str | None = None, marks: Sequence[float] = (0.8, 0.9),
+    errors_by_method: Mapping[str, np.ndarray],
+    xlabel: str,
+    path: str | os.PathLike,
+    title: str | None = None,
+    marks: Sequence[float] = (0.8, 0.9),
 ) -> Path:
     """One step CDF per method; dotted lines at the ``marks`` fractions the paper quotes (80 %, 90 %)."""
     if not errors_by_method:
@@ -53,8 +56,13 @@ def plot_cdf(
         x, y = empirical_cdf(errs)
         if x.size == 0:
             continue
-        ax.step(np.concatenate([[x[0]], x]), np.concatenate([[0.0], y]), where="post", label=f"{name} (n={x.size})",
-                **_line_style(i))
+        ax.step(
+            np.concatenate([[x[0]], x]),
+            np.concatenate([[0.0], y]),
+            where="post",
+            label=f"{name} (n={x.size})",
+            **_line_style(i),
+        )
     for m in marks:
         ax.axhline(m, color="0.6", lw=0.8, ls=":")
     ax.set_xlabel(xlabel)
@@ -70,8 +78,11 @@ def plot_cdf(
 
 
 def plot_error_vs_time(
-    time: np.ndarray, curves_by_method: Mapping[str, np.ndarray], path: str | os.PathLike,
-    replan_times: Sequence[float] | None = None, ylabel: str = "translation error (cm)",
+    time: np.ndarray,
+    curves_by_method: Mapping[str, np.ndarray],
+    path: str | os.PathLike,
+    replan_times: Sequence[float] | None = None,
+    ylabel: str = "translation error (cm)",
     title: str | None = None,
 ) -> Path:
     """Per method: individual episodes as transparent lines, their (NaN-ignoring) mean solid; grey dashed
@@ -109,8 +120,12 @@ def plot_error_vs_time(
 
 
 def plot_episode(
-    time: np.ndarray, translation_err: np.ndarray, rotation_err: np.ndarray, path: str | os.PathLike,
-    events: Sequence[tuple[float, str]] | None = None, title: str | None = None,
+    time: np.ndarray,
+    translation_err: np.ndarray,
+    rotation_err: np.ndarray,
+    path: str | os.PathLike,
+    events: Sequence[tuple[float, str]] | None = None,
+    title: str | None = None,
 ) -> Path:
     """One reach run: palm translation (m → cm, left axis) and rotation (rad → deg, right axis) errors over
     time, with labelled vertical markers for events such as replans or the grasp trigger."""

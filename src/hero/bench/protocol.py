@@ -53,8 +53,9 @@ class LegModel:
             _check_range(f"LegModel.{name}", getattr(self, name), -np.pi, np.pi)
         a, b, step = self.pelvis_x_grid
         if not (a < b and step > 0):
-            raise InvalidInputError(f"LegModel.pelvis_x_grid must be (start < stop, step > 0), "
-                                    f"got {self.pelvis_x_grid}")
+            raise InvalidInputError(
+                f"LegModel.pelvis_x_grid must be (start < stop, step > 0), got {self.pelvis_x_grid}"
+            )
 
 
 @dataclass(frozen=True)
@@ -134,19 +135,30 @@ class ReachProtocol:
 
     def __post_init__(self) -> None:
         if not self.table_heights or not all(0.05 <= h <= 1.5 for h in self.table_heights):
-            raise InvalidInputError(f"table heights must be a non-empty list in [0.05, 1.5] m, "
-                                    f"got {self.table_heights}")
+            raise InvalidInputError(
+                f"table heights must be a non-empty list in [0.05, 1.5] m, got {self.table_heights}"
+            )
         if len(set(self.table_heights)) != len(self.table_heights):
             raise InvalidInputError(f"table heights must differ, got {self.table_heights}")
         if self.per_hand < 1 or 2 * self.per_hand > self.candidates_per_height:
-            raise InvalidInputError(f"per_hand must lie in [1, candidates_per_height / 2], got {self.per_hand} "
-                                    f"of {self.candidates_per_height} candidates")
+            raise InvalidInputError(
+                f"per_hand must lie in [1, candidates_per_height / 2], got {self.per_hand} "
+                f"of {self.candidates_per_height} candidates"
+            )
         if self.lhs_dimensions != 8:
             raise InvalidInputError("the protocol's Latin hypercube has 8 dimensions")
-        for name, lo, hi in (("x_range", -1, 2), ("abs_y_range", 0, 2), ("z_above_range", 0, 1),
-                             ("yaw_deg", -180, 180), ("pitch_deg", -90, 90), ("roll_deg", -180, 180),
-                             ("edge_gap_range", 0, 2), ("stand_drop_range", 0, 0.5), ("squat_drop_range", 0, 0.5),
-                             ("stance_half_width_range", 0.02, 0.5)):
+        for name, lo, hi in (
+            ("x_range", -1, 2),
+            ("abs_y_range", 0, 2),
+            ("z_above_range", 0, 1),
+            ("yaw_deg", -180, 180),
+            ("pitch_deg", -90, 90),
+            ("roll_deg", -180, 180),
+            ("edge_gap_range", 0, 2),
+            ("stand_drop_range", 0, 0.5),
+            ("squat_drop_range", 0, 0.5),
+            ("stance_half_width_range", 0.02, 0.5),
+        ):
             _check_range(f"ReachProtocol.{name}", getattr(self, name), lo, hi)
         for i, r in enumerate(self.hand_box):
             _check_range(f"ReachProtocol.hand_box[{i}]", r, -1, 1)

@@ -24,12 +24,23 @@ from typing import Any
 import numpy as np
 
 from hero.bench.metrics import (
-    EpisodeLog, EpisodeMetrics, Window, aggregate, episode_metrics, protocol_failures, protocol_metrics,
+    EpisodeLog,
+    EpisodeMetrics,
+    Window,
+    aggregate,
+    episode_metrics,
+    protocol_failures,
+    protocol_metrics,
     protocol_windows,
 )
 from hero.bench.paper_numbers import (
-    NOMINAL_REACH_MAX_CM, NOMINAL_REACH_MAX_DEG, PAPER_TABLE2_SIM, PAPER_TABLE4_FORWARD_MODEL, PAPER_TABLE5_ABLATION,
-    TWIN_REACH_MAX_CM, TWIN_REACH_ORACLE_MARGIN,
+    NOMINAL_REACH_MAX_CM,
+    NOMINAL_REACH_MAX_DEG,
+    PAPER_TABLE2_SIM,
+    PAPER_TABLE4_FORWARD_MODEL,
+    PAPER_TABLE5_ABLATION,
+    TWIN_REACH_MAX_CM,
+    TWIN_REACH_ORACLE_MARGIN,
 )
 from hero.bench.plots import plot_cdf, plot_error_vs_time
 from hero.bench.protocol import HERO_BENCH_V1, ReachProtocol
@@ -41,7 +52,13 @@ from hero.errors import HeroError, InvalidInputError
 from hero.kinematics.ik import BaseTarget
 from hero.sim.twin import resolve_seed
 from hero.tasks.reach import (
-    EE_ESTIMATORS, HOLD_SECONDS, LEARNED_ODOMETRY_VARIANTS, ODOMETRIES, ORACLE_ESTIMATORS, ReachConfig, ReachEpisode,
+    EE_ESTIMATORS,
+    HOLD_SECONDS,
+    LEARNED_ODOMETRY_VARIANTS,
+    ODOMETRIES,
+    ORACLE_ESTIMATORS,
+    ReachConfig,
+    ReachEpisode,
     ReachLog,
 )
 
@@ -77,7 +94,8 @@ DEFAULT_TABLES = ("visual",)
 _EE_SHORT = {"fk" if e == "analytical" else e: e for e in EE_ESTIMATORS}
 _ODOMETRY_SHORT = {{"leg_fk": "fk", "ground_truth": "truth"}.get(o, o): o for o in ODOMETRIES}
 ESTIMATOR_SETS: dict[str, tuple[str, str]] = {
-    f"{e}/{o}": (ee, odo) for e, ee in _EE_SHORT.items() for o, odo in _ODOMETRY_SHORT.items()}
+    f"{e}/{o}": (ee, odo) for e, ee in _EE_SHORT.items() for o, odo in _ODOMETRY_SHORT.items()
+}
 NOMINAL_ESTIMATORS = ("fk/fk",)
 
 
@@ -86,8 +104,13 @@ def privileged_set(estimators: str) -> bool:
     return any(x in ORACLE_ESTIMATORS for x in ESTIMATOR_SETS[estimators])
 
 
-_PAPER_TABLE4_NAMES = {"fk/fk": "FK / FK", "learned/fk": "Ours / FK", "fk/learned": "FK / Ours",
-                       "learned/learned": "Ours / Ours", "mocap/mocap": "MoCap / MoCap"}
+_PAPER_TABLE4_NAMES = {
+    "fk/fk": "FK / FK",
+    "learned/fk": "Ours / FK",
+    "fk/learned": "FK / Ours",
+    "learned/learned": "Ours / Ours",
+    "mocap/mocap": "MoCap / MoCap",
+}
 TWIN_ESTIMATORS = tuple(_PAPER_TABLE4_NAMES)  # the default sets on the twin: paper Table 4's rows
 _PAPER_TABLE5_NAMES = {"full": "HERO (full)", "no_replan": "w/o Replan", "no_goal_adjust": "w/o Goal Adj."}
 CURVE_DT = 0.1  # s, resolution of the stored error-vs-time curves
@@ -131,8 +154,10 @@ class ReachBenchConfig:
         if bad or not self.tables or len(set(self.tables)) != len(self.tables):
             raise InvalidInputError(f"tables must be distinct names among {TABLE_MODES}, got {self.tables}")
         if self.per_height < 2 or self.per_height % 2 or self.per_height > HERO_BENCH_V1.candidates_per_height:
-            raise InvalidInputError(f"targets per height must be an even number in [2, "
-                                    f"{HERO_BENCH_V1.candidates_per_height}], got {self.per_height}")
+            raise InvalidInputError(
+                f"targets per height must be an even number in [2, "
+                f"{HERO_BENCH_V1.candidates_per_height}], got {self.per_height}"
+            )
         if not 1 <= self.workers <= 64:
             raise InvalidInputError(f"workers must lie in [1, 64], got {self.workers}")
         _ = self.protocol  # validates the heights and the seed
@@ -140,8 +165,12 @@ class ReachBenchConfig:
     @property
     def protocol(self) -> ReachProtocol:
         """The authors' protocol with this run's heights, seed and targets per height."""
-        return replace(HERO_BENCH_V1, table_heights=tuple(float(h) for h in self.table_heights), seed=int(self.seed),
-                       per_hand=self.per_height // 2)
+        return replace(
+            HERO_BENCH_V1,
+            table_heights=tuple(float(h) for h in self.table_heights),
+            seed=int(self.seed),
+            per_hand=self.per_height // 2,
+        )
 
     def _check_models(self, sets: list[str]) -> None:
         """Every checkpoint the learned estimator sets load exists, before any episode runs."""
@@ -158,9 +187,11 @@ class ReachBenchConfig:
                 need.add(odometry_checkpoint(self.models, **LEARNED_ODOMETRY_VARIANTS[odo]))
         missing = sorted(p.name for p in need if not p.is_file())
         if missing:
-            raise InvalidInputError(f"{self.models} lacks {', '.join(missing)}; train them with "
-                                    "`hero train fk` and `hero train odometry` (--imu for the _imu model, "
-                                    "--both-legs for _legs)")
+            raise InvalidInputError(
+                f"{self.models} lacks {', '.join(missing)}; train them with "
+                "`hero train fk` and `hero train odometry` (--imu for the _imu model, "
+                "--both-legs for _legs)"
+            )
 
     def groups(self) -> list[Group]:
         """(controller, ablation, estimators, table) of every reported row. The ablations run for the first
@@ -168,8 +199,14 @@ class ReachBenchConfig:
         the ablations with the :attr:`ablated_sets` (default: the first set; on the twin the learned estimators,
         paper Tables 4 and 5)."""
         main = self.controllers[0]
-        return [(c, a, e, m) for m in self.tables for c in self.controllers for e in self.estimators
-                for a in self.ablations if a == "full" or (c == main and e in self.ablated_sets)]
+        return [
+            (c, a, e, m)
+            for m in self.tables
+            for c in self.controllers
+            for e in self.estimators
+            for a in self.ablations
+            if a == "full" or (c == main and e in self.ablated_sets)
+        ]
 
     @property
     def ablated_sets(self) -> tuple[str, ...]:
@@ -223,8 +260,13 @@ def judge(log: ReachLog) -> EpisodeMetrics:
     """One `hero reach` run: the hold window [reach end, + 3 s) and the final 1 s of the run; failure = the
     simulator's fall."""
     end = float(log.time[-1]) + 1e-9 if log.time.size else 1.0
-    ep = EpisodeLog(time=log.time, translation_error=log.translation_error, rotation_error=log.rotation_error,
-                    joint_error=log.joint_error, fell=log.fell)
+    ep = EpisodeLog(
+        time=log.time,
+        translation_error=log.translation_error,
+        rotation_error=log.rotation_error,
+        joint_error=log.joint_error,
+        fell=log.fell,
+    )
     hold = Window(log.reach_end_time, max(log.reach_end_time + HOLD_SECONDS, log.reach_end_time + 1e-6))
     return episode_metrics(ep, hold, Window.final(end))
 
@@ -235,20 +277,36 @@ def judge_protocol(log: ReachLog, protocol: ReachProtocol = HERO_BENCH_V1) -> tu
     causes = protocol_failures(log.pelvis_world, log.reference_pelvis_world, protocol)
     failed = np.logical_or.reduce(list(causes.values())) if log.time.size else np.zeros(0, bool)
     first = {k: (float(log.time[np.argmax(v)]) if v.any() else None) for k, v in causes.items()}
-    ep = EpisodeLog(time=log.time, translation_error=log.translation_error, rotation_error=log.rotation_error,
-                    joint_error=log.arm_joint_error, fell=failed)
+    ep = EpisodeLog(
+        time=log.time,
+        translation_error=log.translation_error,
+        rotation_error=log.rotation_error,
+        joint_error=log.arm_joint_error,
+        fell=failed,
+    )
     hold, final = protocol_windows(log.reach_end_time, protocol)
     return episode_metrics(ep, hold, final, protocol=protocol), first
 
 
 def base_target(target: ReachTarget, protocol: ReachProtocol = HERO_BENCH_V1) -> BaseTarget:
     """The IK's base posture of a target: its sampled pelvis drop below the standing height and its lean."""
-    return BaseTarget(pelvis_height=protocol.standing_root_z - target.base_drop, pelvis_pitch=target.pelvis_pitch,
-                      waist_pitch=target.waist_pitch)
+    return BaseTarget(
+        pelvis_height=protocol.standing_root_z - target.base_drop,
+        pelvis_pitch=target.pelvis_pitch,
+        waist_pitch=target.waist_pitch,
+    )
 
 
-def _job(controller: str, ablation: str, estimators: str, table: str, target: ReachTarget, protocol: ReachProtocol,
-         robot: str | None = None, models: str | None = None) -> dict[str, Any]:
+def _job(
+    controller: str,
+    ablation: str,
+    estimators: str,
+    table: str,
+    target: ReachTarget,
+    protocol: ReachProtocol,
+    robot: str | None = None,
+    models: str | None = None,
+) -> dict[str, Any]:
     try:
         return _episode(controller, ablation, estimators, table, target, protocol, robot, models)
     finally:
@@ -257,19 +315,45 @@ def _job(controller: str, ablation: str, estimators: str, table: str, target: Re
         gc.collect()
 
 
-def _episode(controller: str, ablation: str, estimators: str, table: str, target: ReachTarget,
-             protocol: ReachProtocol, robot: str | None, models: str | None) -> dict[str, Any]:
+def _episode(
+    controller: str,
+    ablation: str,
+    estimators: str,
+    table: str,
+    target: ReachTarget,
+    protocol: ReachProtocol,
+    robot: str | None,
+    models: str | None,
+) -> dict[str, Any]:
     ee, odometry = ESTIMATOR_SETS[estimators]
     cfg = ReachConfig(
-        hand=target.hand, position=tuple(target.position), rpy=(target.roll, target.pitch, target.yaw),
-        table_height=target.table_height, table_edge_x=target.table_edge_x, controller=controller,
-        loop=ABLATIONS[ablation], seed=target.index, ee=ee, odometry=odometry, models=models, robot=robot,
-        base=base_target(target, protocol), table_collides=table == "solid", stop_after_fall=False,
+        hand=target.hand,
+        position=tuple(target.position),
+        rpy=(target.roll, target.pitch, target.yaw),
+        table_height=target.table_height,
+        table_edge_x=target.table_edge_x,
+        controller=controller,
+        loop=ABLATIONS[ablation],
+        seed=target.index,
+        ee=ee,
+        odometry=odometry,
+        models=models,
+        robot=robot,
+        base=base_target(target, protocol),
+        table_collides=table == "solid",
+        stop_after_fall=False,
         run_after_reach=protocol.closed_loop_s,
     )
-    record: dict[str, Any] = {"key": _key(controller, ablation, estimators, table, target), "controller": controller,
-                              "ablation": ablation, "estimators": estimators, "table": table, "target": target.name,
-                              "hand": target.hand.value, "table_height": target.table_height}
+    record: dict[str, Any] = {
+        "key": _key(controller, ablation, estimators, table, target),
+        "controller": controller,
+        "ablation": ablation,
+        "estimators": estimators,
+        "table": table,
+        "target": target.name,
+        "hand": target.hand.value,
+        "table_height": target.table_height,
+    }
     try:
         log = ReachEpisode(cfg).run()
     except HeroError as exc:
@@ -280,9 +364,12 @@ def _episode(controller: str, ablation: str, estimators: str, table: str, target
     record["fell_simulator"] = record["fell"]  # the simulator's fall (pelvis low or tilted), for diagnosis
     record["fell"] = m.fell  # the protocol's failure before the end of the closed loop's window
     record["first_fail_s"] = first_fail
-    record["metrics"] = {"hold": [m.hold_translation, m.hold_rotation, m.hold_joint],
-                         "final": [m.final_translation, m.final_rotation, m.final_joint],
-                         "fell": m.fell, "hold_fell": m.hold_failed}
+    record["metrics"] = {
+        "hold": [m.hold_translation, m.hold_rotation, m.hold_joint],
+        "final": [m.final_translation, m.final_rotation, m.final_joint],
+        "fell": m.fell,
+        "hold_fell": m.hold_failed,
+    }
     stride = max(1, int(round(CURVE_DT / (log.time[1] - log.time[0])))) if log.time.size > 1 else 1
     record["curve_t"] = log.time[::stride].round(3).tolist()
     record["curve_translation_cm"] = (100 * log.translation_error[::stride]).round(3).tolist()
@@ -316,8 +403,9 @@ def reach_targets(cfg: ReachBenchConfig, progress: bool = False) -> tuple[list[R
 
     def collides(t: ReachTarget, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> bool:
         if t.table_height not in worlds:  # one world per height; tables differ only in their edge
-            table = TableConfig(t.table_height, edge_x=t.table_edge_x, depth=protocol.table_depth,
-                                width=protocol.table_width)
+            table = TableConfig(
+                t.table_height, edge_x=t.table_edge_x, depth=protocol.table_depth, width=protocol.table_width
+            )
             worlds[t.table_height] = (CollisionWorld(tables=(table,)), t.table_edge_x)
         world, edge0 = worlds[t.table_height]
         T = T_heading_pelvis.copy()
@@ -326,11 +414,15 @@ def reach_targets(cfg: ReachBenchConfig, progress: bool = False) -> tuple[list[R
 
     def accept(t: ReachTarget) -> bool:
         base = base_target(t, protocol)
-        sol = ik.solve(t.T_heading_palm, t.hand, q0, T0, accept=lambda s: not collides(t, s.q_body, s.T_heading_pelvis),
-                       base=base)
+        sol = ik.solve(
+            t.T_heading_palm, t.hand, q0, T0, accept=lambda s: not collides(t, s.q_body, s.T_heading_pelvis), base=base
+        )
         ok = sol.success and not collides(t, sol.q_body, sol.T_heading_pelvis)
-        solved[t.name] = {"ik_residual_cm": 100 * sol.translation_residual,
-                          "pelvis_height_offset_cm": 100 * (sol.base_height - base.pelvis_height), "accepted": ok}
+        solved[t.name] = {
+            "ik_residual_cm": 100 * sol.translation_residual,
+            "pelvis_height_offset_cm": 100 * (sol.base_height - base.pelvis_height),
+            "accepted": ok,
+        }
         return ok
 
     bar = tqdm(desc="targets (IK)", unit="candidate", file=sys.stderr, disable=not progress)
@@ -338,14 +430,22 @@ def reach_targets(cfg: ReachBenchConfig, progress: bool = False) -> tuple[list[R
     bar.close()
     chosen = [solved[t.name] for t in bench.targets]
     info = {
-        "protocol": protocol.name, "seed": protocol.seed,
-        "heights": [{"table_height": h.table_height, "candidates_drawn": h.candidates_drawn,
-                     "accepted": {k.value: v for k, v in h.accepted.items()},
-                     "selected_goal_indices": {k.value: list(v) for k, v in h.selected_goals.items()}}
-                    for h in bench.heights],
-        "candidates_checked": len(solved), "candidates_rejected": sum(not s["accepted"] for s in solved.values()),
+        "protocol": protocol.name,
+        "seed": protocol.seed,
+        "heights": [
+            {
+                "table_height": h.table_height,
+                "candidates_drawn": h.candidates_drawn,
+                "accepted": {k.value: v for k, v in h.accepted.items()},
+                "selected_goal_indices": {k.value: list(v) for k, v in h.selected_goals.items()},
+            }
+            for h in bench.heights
+        ],
+        "candidates_checked": len(solved),
+        "candidates_rejected": sum(not s["accepted"] for s in solved.values()),
         "pelvis_height_offset_cm_mean_abs": float(np.mean([abs(s["pelvis_height_offset_cm"]) for s in chosen]))
-        if chosen else None,
+        if chosen
+        else None,
         "reach_prefilter_failed": sum(not t.reach_prefilter_ok for t in bench.targets),
     }
     return list(bench.targets), info
@@ -363,9 +463,16 @@ def run_reach_bench(cfg: ReachBenchConfig, out: Path, command: str = "", progres
     jsonl = out / "episodes.jsonl"
     done = read_episode_records(jsonl)
     todo = [j for j in jobs if _key(*j) not in done]
-    bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="bench reach", unit="episode",
-               file=sys.stderr, disable=not progress)
+    bar = tqdm(
+        total=len(jobs),
+        initial=len(jobs) - len(todo),
+        desc="bench reach",
+        unit="episode",
+        file=sys.stderr,
+        disable=not progress,
+    )
     with jsonl.open("a") as f:
+
         def keep(rec: dict[str, Any]) -> None:
             done[rec["key"]] = rec
             f.write(json.dumps(rec) + "\n")
@@ -379,8 +486,10 @@ def run_reach_bench(cfg: ReachBenchConfig, out: Path, command: str = "", progres
             batch = WORKER_TASKS * cfg.workers
             for start in range(0, len(todo), batch):  # fresh worker processes for every batch of episodes
                 with ProcessPoolExecutor(max_workers=cfg.workers) as pool:
-                    futures = [pool.submit(_job, c, a, e, m, t, protocol, cfg.robot, cfg.models)
-                               for c, a, e, m, t in todo[start:start + batch]]
+                    futures = [
+                        pool.submit(_job, c, a, e, m, t, protocol, cfg.robot, cfg.models)
+                        for c, a, e, m, t in todo[start : start + batch]
+                    ]
                     for fut in as_completed(futures):
                         keep(fut.result())
     bar.close()
@@ -391,8 +500,9 @@ def _metrics(rec: dict[str, Any] | None) -> EpisodeMetrics | None:
     m = None if rec is None else rec.get("metrics")
     if m is None:
         return None
-    return EpisodeMetrics(*m["hold"], *m["final"], fell=m["fell"], hold_fell=m.get("hold_fell"),
-                          meta={"key": rec["key"]})
+    return EpisodeMetrics(
+        *m["hold"], *m["final"], fell=m["fell"], hold_fell=m.get("hold_fell"), meta={"key": rec["key"]}
+    )
 
 
 def group_name(cfg: ReachBenchConfig, group: Group) -> str:
@@ -403,8 +513,9 @@ def group_name(cfg: ReachBenchConfig, group: Group) -> str:
     return f"{c} {e} ({detail})" + (" — privileged" if privileged_set(e) else "")
 
 
-def protocol_results(cfg: ReachBenchConfig, records: list[dict[str, Any]], targets: list[ReachTarget]
-                     ) -> dict[str, dict[str, Any]]:
+def protocol_results(
+    cfg: ReachBenchConfig, records: list[dict[str, Any]], targets: list[ReachTarget]
+) -> dict[str, dict[str, Any]]:
     """Every reported row's aggregate: per target, the closed loop of the row's own run and the hold window of the
     same controller, estimators and table without replanning."""
     by_key = {r["key"]: r for r in records}
@@ -422,8 +533,10 @@ def protocol_results(cfg: ReachBenchConfig, records: list[dict[str, Any]], targe
             per_height.setdefault(f"{t.table_height:.2f}", []).append(s)
         recs = [by_key[k] for k in (_key(c, a, e, m, t) for t in targets) if k in by_key]
         res = aggregate(scores, n_expected=len(targets))
-        res["by_height"] = {h: aggregate(v, n_expected=sum(1 for t in targets if f"{t.table_height:.2f}" == h))
-                            for h, v in per_height.items()}
+        res["by_height"] = {
+            h: aggregate(v, n_expected=sum(1 for t in targets if f"{t.table_height:.2f}" == h))
+            for h, v in per_height.items()
+        }
         res["not_finite"] = sum(1 for r in recs if r.get("finite") is False)
         res["replans"] = sum(len(r.get("replans_s", [])) for r in recs)
         res["failed_replans"] = sum(len(r.get("failed_replans", [])) for r in recs)
@@ -440,10 +553,22 @@ def _target_checks(cfg: ReachBenchConfig, results: dict[str, dict[str, Any]]) ->
         if r["group"]["ablation"] != "full":
             continue
         t, rot = r["translation_cm"]["mean"], r["rotation_deg"]["mean"]
-        met = bool(np.isfinite(t) and np.isfinite(rot) and t <= NOMINAL_REACH_MAX_CM and rot <= NOMINAL_REACH_MAX_DEG
-                   and r["n_missing"] == 0)
-        checks.append({"row": name, "target": f"≤ {NOMINAL_REACH_MAX_CM} cm and ≤ {NOMINAL_REACH_MAX_DEG:g}°",
-                       "translation_cm": t, "rotation_deg": rot, "met": met})
+        met = bool(
+            np.isfinite(t)
+            and np.isfinite(rot)
+            and t <= NOMINAL_REACH_MAX_CM
+            and rot <= NOMINAL_REACH_MAX_DEG
+            and r["n_missing"] == 0
+        )
+        checks.append(
+            {
+                "row": name,
+                "target": f"≤ {NOMINAL_REACH_MAX_CM} cm and ≤ {NOMINAL_REACH_MAX_DEG:g}°",
+                "translation_cm": t,
+                "rotation_deg": rot,
+                "met": met,
+            }
+        )
     return checks
 
 
@@ -464,16 +589,28 @@ def _height_table(results: dict[str, dict[str, Any]], heights: tuple[float, ...]
     return lines
 
 
-def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]], targets: list[ReachTarget],
-                  selection: dict[str, Any], command: str) -> dict[str, Any]:
+def write_outputs(
+    cfg: ReachBenchConfig,
+    out: Path,
+    records: list[dict[str, Any]],
+    targets: list[ReachTarget],
+    selection: dict[str, Any],
+    command: str,
+) -> dict[str, Any]:
     protocol = cfg.protocol
     results = protocol_results(cfg, records, targets)
     n_targets = len(targets)
-    where = ("the nominal simulation" if cfg.robot is None else
-             f"the digital twin `{cfg.robot}` (hidden deviations; estimators from `{cfg.models}`)")
+    where = (
+        "the nominal simulation"
+        if cfg.robot is None
+        else f"the digital twin `{cfg.robot}` (hidden deviations; estimators from `{cfg.models}`)"
+    )
     lo, hi = protocol.final_window
     lines = [
-        "# Reach benchmark", "", f"Command: `{command}`", "",
+        "# Reach benchmark",
+        "",
+        f"Command: `{command}`",
+        "",
         f"The authors' protocol `{protocol.name}` (seed {protocol.seed}): {n_targets} of {protocol.n_targets} targets "
         f"({', '.join(f'{h:.2f}' for h in protocol.table_heights)} m tables) on {where}. Errors: the true active palm "
         f"against the goal, the closed loop's mean over [{lo:g} s, {hi:g} s) after the first reach ends, over every "
@@ -481,18 +618,25 @@ def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]
         f"[0, {protocol.hold_s:g} s) of the same row's run without replanning; C3: the closed loop's window. A failure "
         f"is the pelvis below {protocol.fall_pelvis_z:.2f} m while the reference is above "
         f"{protocol.fall_reference_pelvis_z:.2f} m, or the pelvis more than {protocol.anchor_xy:g} m (xy) from the "
-        "reference. Rows marked privileged read the simulator's truth or the MOCAP oracle.", "",
+        "reference. Rows marked privileged read the simulator's truth or the MOCAP oracle.",
+        "",
     ]
     checks: list[dict[str, Any]] = []
     if cfg.robot is None:
         # the learned tracker π_t is the paper's HERO: its row stands next to the paper's
-        pair = {group_name(cfg, ("policy", "full", cfg.estimators[0], cfg.tables[0])): "HERO"} \
-            if "policy" in cfg.controllers else {}
+        pair = (
+            {group_name(cfg, ("policy", "full", cfg.estimators[0], cfg.tables[0])): "HERO"}
+            if "policy" in cfg.controllers
+            else {}
+        )
         lines += [reach_table_markdown(results, PAPER_TABLE2_SIM, pair=pair), ""]
         checks = _target_checks(cfg, results)
         lines += ["| row | target | trans. (cm) | orient. (deg) | met |", "|---|---|---|---|---|"]
-        lines += [f"| {k['row']} | {k['target']} | {k['translation_cm']:.2f} | {k['rotation_deg']:.2f} | "
-                  f"{'yes' if k['met'] else '**no**'} |" for k in checks]
+        lines += [
+            f"| {k['row']} | {k['target']} | {k['translation_cm']:.2f} | {k['rotation_deg']:.2f} | "
+            f"{'yes' if k['met'] else '**no**'} |"
+            for k in checks
+        ]
         lines.append("")
     else:
         twin_lines, checks = _twin_tables(cfg, results)
@@ -502,19 +646,38 @@ def write_outputs(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]
     lines += [f"| {name} | {r['replans']} | {r['failed_replans']} | {r['not_finite']} |" for name, r in results.items()]
     lines.append("")
     sel = selection
-    lines += [f"Targets: {sel['candidates_checked']} candidates checked by the IK, "
-              f"{sel['candidates_rejected']} rejected; "
-              + "; ".join(f"{h['table_height']:.2f} m: goal indices up to {h['candidates_drawn'] - 1}, accepted "
-                          f"{h['accepted']['right']} right / {h['accepted']['left']} left" for h in sel["heights"])
-              + (f"; the IK's pelvis within {sel['pelvis_height_offset_cm_mean_abs']:.2f} cm (mean) of the sampled "
-                 "height" if sel.get("pelvis_height_offset_cm_mean_abs") is not None else "") + ".", ""]
+    lines += [
+        f"Targets: {sel['candidates_checked']} candidates checked by the IK, "
+        f"{sel['candidates_rejected']} rejected; "
+        + "; ".join(
+            f"{h['table_height']:.2f} m: goal indices up to {h['candidates_drawn'] - 1}, accepted "
+            f"{h['accepted']['right']} right / {h['accepted']['left']} left"
+            for h in sel["heights"]
+        )
+        + (
+            f"; the IK's pelvis within {sel['pelvis_height_offset_cm_mean_abs']:.2f} cm (mean) of the sampled height"
+            if sel.get("pelvis_height_offset_cm_mean_abs") is not None
+            else ""
+        )
+        + ".",
+        "",
+    ]
     for name, r in results.items():
         if r["errors"]:
             lines += [f"**{name}: {len(r['errors'])} episodes refused before motion**", ""]
             lines += [f"- {e}" for e in r["errors"][:20]] + [""]
     (out / "report.md").write_text("\n".join(lines))
-    write_json(out / "results.json", {"command": command, "config": cfg, "protocol": protocol, "selection": selection,
-                                      "results": results, "targets": checks})
+    write_json(
+        out / "results.json",
+        {
+            "command": command,
+            "config": cfg,
+            "protocol": protocol,
+            "selection": selection,
+            "results": results,
+            "targets": checks,
+        },
+    )
     write_json(out / "targets.json", targets)  # every selected target: pose, table, base, the authors' file stem
     _plots(cfg, out, records)
     return results
@@ -531,36 +694,65 @@ def _twin_tables(cfg: ReachBenchConfig, results: dict[str, dict[str, Any]]) -> t
             name = lambda a, e: group_name(cfg, (c, a, e, m))  # noqa: E731
             t4 = {name("full", e): results[name("full", e)] for e in cfg.estimators}
             paper4 = {n: PAPER_TABLE4_FORWARD_MODEL[n] for e, n in _PAPER_TABLE4_NAMES.items() if e in cfg.estimators}
-            lines += [f"## Forward-model ablation ({c}, full loop, {m} table): EE estimate / base estimate "
-                      "(paper Table 4)", "", reach_table_markdown(t4, paper4, "paper Tab. 4 (real G1)"), ""]
+            lines += [
+                f"## Forward-model ablation ({c}, full loop, {m} table): EE estimate / base estimate (paper Table 4)",
+                "",
+                reach_table_markdown(t4, paper4, "paper Tab. 4 (real G1)"),
+                "",
+            ]
             for e in cfg.ablated_sets if len(cfg.ablations) > 1 and c == cfg.controllers[0] else ():
                 t5 = {name(a, e): results[name(a, e)] for a in cfg.ablations}
-                paper5 = {_PAPER_TABLE5_NAMES[a]: PAPER_TABLE5_ABLATION[_PAPER_TABLE5_NAMES[a]]
-                          for a in cfg.ablations if a in _PAPER_TABLE5_NAMES}
-                lines += [f"## Closed-loop feedback ablation ({c}, {e}, {m} table) (paper Table 5)", "",
-                          reach_table_markdown(t5, paper5, "paper Tab. 5 (real G1)"), ""]
+                paper5 = {
+                    _PAPER_TABLE5_NAMES[a]: PAPER_TABLE5_ABLATION[_PAPER_TABLE5_NAMES[a]]
+                    for a in cfg.ablations
+                    if a in _PAPER_TABLE5_NAMES
+                }
+                lines += [
+                    f"## Closed-loop feedback ablation ({c}, {e}, {m} table) (paper Table 5)",
+                    "",
+                    reach_table_markdown(t5, paper5, "paper Tab. 5 (real G1)"),
+                    "",
+                ]
             oracle = results.get(name("full", "mocap/mocap"))
             mean = lambda r: (r or {}).get("translation_cm", {}).get("mean")  # noqa: E731
             # the paper's η / ξ, then ours with the ξ variants (not in the paper's Table 4)
-            for e, label in (("learned/learned", "learned/ξ both legs + IMU (ours)"),
-                             ("learned/learned_paper", "learned/the paper's ξ"),
-                             ("learned/learned_legs", "learned/ξ both legs (ours)"),
-                             ("learned/learned_imu", "learned/ξ+IMU (ours)")):
+            for e, label in (
+                ("learned/learned", "learned/ξ both legs + IMU (ours)"),
+                ("learned/learned_paper", "learned/the paper's ξ"),
+                ("learned/learned_legs", "learned/ξ both legs (ours)"),
+                ("learned/learned_imu", "learned/ξ+IMU (ours)"),
+            ):
                 learned = results.get(name("full", e))
                 if mean(learned) is None:
                     continue
-                checks.append({"controller": c, "table": m, "target": f"{label} ≤ {TWIN_REACH_MAX_CM} cm",
-                               "ours": mean(learned), "met": mean(learned) <= TWIN_REACH_MAX_CM})
+                checks.append(
+                    {
+                        "controller": c,
+                        "table": m,
+                        "target": f"{label} ≤ {TWIN_REACH_MAX_CM} cm",
+                        "ours": mean(learned),
+                        "met": mean(learned) <= TWIN_REACH_MAX_CM,
+                    }
+                )
                 if mean(oracle) is not None:
                     limit = (1 + TWIN_REACH_ORACLE_MARGIN) * mean(oracle)
-                    checks.append({"controller": c, "table": m,
-                                   "target": f"{label} within {TWIN_REACH_ORACLE_MARGIN:.0%} of the MOCAP oracle "
-                                             f"({mean(oracle):.2f} cm → ≤ {limit:.2f} cm)",
-                                   "ours": mean(learned), "met": mean(learned) <= limit})
+                    checks.append(
+                        {
+                            "controller": c,
+                            "table": m,
+                            "target": f"{label} within {TWIN_REACH_ORACLE_MARGIN:.0%} of the MOCAP oracle "
+                            f"({mean(oracle):.2f} cm → ≤ {limit:.2f} cm)",
+                            "ours": mean(learned),
+                            "met": mean(learned) <= limit,
+                        }
+                    )
     if checks:
         lines += ["| controller | table | target | ours (cm) | met |", "|---|---|---|---|---|"]
-        lines += [f"| {k['controller']} | {k['table']} | {k['target']} | {k['ours']:.2f} | "
-                  f"{'yes' if k['met'] else '**no**'} |" for k in checks]
+        lines += [
+            f"| {k['controller']} | {k['table']} | {k['target']} | {k['ours']:.2f} | "
+            f"{'yes' if k['met'] else '**no**'} |"
+            for k in checks
+        ]
         lines.append("")
     return lines, checks
 
@@ -585,11 +777,20 @@ def _plots(cfg: ReachBenchConfig, out: Path, records: list[dict[str, Any]]) -> N
         groups = {k: v for k, v in groups.items() if v}
         if not groups or (label in ("estimators", "tables") and len(groups) < 2):
             continue
-        plot_cdf({k: np.array([100 * r["metrics"]["final"][0] for r in v]) for k, v in groups.items()},
-                 "translation error (cm), closed loop", out / f"cdf_translation_{label}.png")
-        plot_cdf({k: np.array([np.rad2deg(r["metrics"]["final"][1]) for r in v]) for k, v in groups.items()},
-                 "rotation error (deg), closed loop", out / f"cdf_rotation_{label}.png")
+        plot_cdf(
+            {k: np.array([100 * r["metrics"]["final"][0] for r in v]) for k, v in groups.items()},
+            "translation error (cm), closed loop",
+            out / f"cdf_translation_{label}.png",
+        )
+        plot_cdf(
+            {k: np.array([np.rad2deg(r["metrics"]["final"][1]) for r in v]) for k, v in groups.items()},
+            "rotation error (deg), closed loop",
+            out / f"cdf_rotation_{label}.png",
+        )
         n = min(len(r["curve_t"]) for v in groups.values() for r in v)
         t = np.array(groups[next(iter(groups))][0]["curve_t"][:n])
-        plot_error_vs_time(t, {k: np.array([r["curve_translation_cm"][:n] for r in v]) for k, v in groups.items()},
-                           out / f"error_vs_time_{label}.png")
+        plot_error_vs_time(
+            t,
+            {k: np.array([r["curve_translation_cm"][:n] for r in v]) for k, v in groups.items()},
+            out / f"error_vs_time_{label}.png",
+        )

@@ -74,11 +74,19 @@ def _fails(res: Mapping[str, Any]) -> str:
 
 def _ours_row(name: str, res: Mapping[str, Any]) -> str:
     cells = [
-        "ours", name,
-        _mean_std(res.get("translation_cm"), 2), _mean_std(res.get("rotation_deg"), 2),
-        _mean_std(res.get("joint_rad"), 3), _percentiles(res.get("translation_cm"), 2),
-        _pair(res.get("fail_free")), _pair(res.get("hold")),
-        _rate(res.get("S7.5")), _rate(res.get("S5")), _rate(res.get("C3")), _fails(res), _count(res),
+        "ours",
+        name,
+        _mean_std(res.get("translation_cm"), 2),
+        _mean_std(res.get("rotation_deg"), 2),
+        _mean_std(res.get("joint_rad"), 3),
+        _percentiles(res.get("translation_cm"), 2),
+        _pair(res.get("fail_free")),
+        _pair(res.get("hold")),
+        _rate(res.get("S7.5")),
+        _rate(res.get("S5")),
+        _rate(res.get("C3")),
+        _fails(res),
+        _count(res),
     ]
     return "| " + " | ".join(cells) + " |"
 

@@ -41,7 +41,6 @@ class RobustnessConfig:
 
     def __post_init__(self) -> None:
         from hero.control.registry import TRACKERS
-        from hero.tasks.reach import ODOMETRIES
 
         bad = [c for c in self.controllers if c not in TRACKERS]
         if bad or not self.controllers:
@@ -61,8 +60,13 @@ def palm_mass(mass: float):
     """A scene hook that sets both palms' mass (kg), inertia scaled with it."""
     from hero.sim.randomization import Randomization, palm_bodies
 
-    return Randomization(com_offsets=(), palm_mass=tuple((b, float(mass)) for b in palm_bodies()), friction=1.0,
-                         control_delay_steps=0, push=None)
+    return Randomization(
+        com_offsets=(),
+        palm_mass=tuple((b, float(mass)) for b in palm_bodies()),
+        friction=1.0,
+        control_delay_steps=0,
+        push=None,
+    )
 
 
 def hold_jitter(time: np.ndarray, palm: np.ndarray, start: float, seconds: float = 3.0) -> dict[str, float]:
@@ -80,8 +84,10 @@ def hold_jitter(time: np.ndarray, palm: np.ndarray, start: float, seconds: float
     band = f > JITTER_CUTOFF_HZ
     # Parseval: the band's share of the signal's mean square (one-sided spectrum, doubled but for DC/Nyquist)
     power = 2 * np.sum(np.abs(spec[band]) ** 2, axis=0) / len(x) ** 2
-    return {"d2_rms_mm": 1e3 * float(np.sqrt(np.mean(np.sum(d2**2, axis=1)))),
-            "above_5hz_rms_mm": 1e3 * float(np.sqrt(np.sum(power)))}
+    return {
+        "d2_rms_mm": 1e3 * float(np.sqrt(np.mean(np.sum(d2**2, axis=1)))),
+        "above_5hz_rms_mm": 1e3 * float(np.sqrt(np.sum(power))),
+    }
 
 
 def _job(case: str, controller: str, target, odometry: str) -> dict[str, Any]:
@@ -97,19 +103,36 @@ def _job(case: str, controller: str, target, odometry: str) -> dict[str, Any]:
         extra["scene_builders"] = (palm_mass(PALM_LIGHT_KG),)
     elif case == "palm_heavy":
         extra["scene_builders"] = (palm_mass(PALM_HEAVY_KG),)
-    cfg = ReachConfig(hand=target.hand, position=tuple(target.position), rpy=(target.roll, target.pitch, target.yaw),
-                      table_height=target.table_height, table_edge_x=target.table_edge_x, controller=controller,
-                      pad_horizon=True, seed=target.index, odometry=odometry, **extra)
-    rec: dict[str, Any] = {"key": f"{case}/{controller}/{target.name}", "case": case, "controller": controller,
-                           "target": target.name}
+    cfg = ReachConfig(
+        hand=target.hand,
+        position=tuple(target.position),
+        rpy=(target.roll, target.pitch, target.yaw),
+        table_height=target.table_height,
+        table_edge_x=target.table_edge_x,
+        controller=controller,
+        pad_horizon=True,
+        seed=target.index,
+        odometry=odometry,
+        **extra,
+    )
+    rec: dict[str, Any] = {
+        "key": f"{case}/{controller}/{target.name}",
+        "case": case,
+        "controller": controller,
+        "target": target.name,
+    }
     try:
         log = ReachEpisode(cfg).run()
     except HeroError as exc:
         rec["error"] = f"{type(exc).__name__}: {exc}"
         return rec
     m = judge(log)
-    rec.update(translation_cm=100 * m.final_translation, rotation_deg=float(np.rad2deg(m.final_rotation)),
-               fell=bool(np.any(log.fell)), **hold_jitter(log.time, log.palm_world, log.reach_end_time))
+    rec.update(
+        translation_cm=100 * m.final_translation,
+        rotation_deg=float(np.rad2deg(m.final_rotation)),
+        fell=bool(np.any(log.fell)),
+        **hold_jitter(log.time, log.palm_world, log.reach_end_time),
+    )
     return rec
 
 
@@ -124,8 +147,14 @@ def run_robustness(cfg: RobustnessConfig, out: Path, command: str = "", progress
     path = out / "episodes.jsonl"
     done = read_episode_records(path)
     todo = [j for j in jobs if f"{j[0]}/{j[1]}/{j[2].name}" not in done]
-    bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="bench robustness", unit="episode",
-               file=sys.stderr, disable=not progress)
+    bar = tqdm(
+        total=len(jobs),
+        initial=len(jobs) - len(todo),
+        desc="bench robustness",
+        unit="episode",
+        file=sys.stderr,
+        disable=not progress,
+    )
     with path.open("a") as f, ProcessPoolExecutor(cfg.workers) as pool:
         futures = [pool.submit(_job, c, k, t, cfg.odometry) for c, k, t in todo]
         for fut in as_completed(futures):
@@ -136,15 +165,21 @@ def run_robustness(cfg: RobustnessConfig, out: Path, command: str = "", progress
             bar.update()
     bar.close()
     rows = []
-    lines = ["# Robustness benchmark", "", f"Command: `{command}`", "",
-             f"{len(targets)} reach-benchmark targets per case; odometry `{cfg.odometry}`; final-second errors of the "
-             f"true palm pose (fallen episodes excluded, counted in falls). Push: {PUSH.force[0]:.0f} N forward on the "
-             f"pelvis for {PUSH.duration} s at t = {PUSH.start} s (during the reach). Delay: 2 control steps. Palm mass: "
-             f"{PALM_LIGHT_KG:.2f} / {PALM_HEAVY_KG:.2f} kg per palm (nominal {PALM_NOMINAL_KG} kg), the ends of the "
-             "training randomisation. Jitter over the 3 s hold after the reference ends: RMS of the palm position's "
-             f"second difference at 50 Hz, and the RMS amplitude of its spectrum above {JITTER_CUTOFF_HZ:g} Hz.", "",
-             "| case | controller | trans. (cm) | orient. (deg) | falls | jitter: 2nd diff. RMS (mm) | > 5 Hz RMS (mm) | n |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "# Robustness benchmark",
+        "",
+        f"Command: `{command}`",
+        "",
+        f"{len(targets)} reach-benchmark targets per case; odometry `{cfg.odometry}`; final-second errors of the "
+        f"true palm pose (fallen episodes excluded, counted in falls). Push: {PUSH.force[0]:.0f} N forward on the "
+        f"pelvis for {PUSH.duration} s at t = {PUSH.start} s (during the reach). Delay: 2 control steps. Palm mass: "
+        f"{PALM_LIGHT_KG:.2f} / {PALM_HEAVY_KG:.2f} kg per palm (nominal {PALM_NOMINAL_KG} kg), the ends of the "
+        "training randomisation. Jitter over the 3 s hold after the reference ends: RMS of the palm position's "
+        f"second difference at 50 Hz, and the RMS amplitude of its spectrum above {JITTER_CUTOFF_HZ:g} Hz.",
+        "",
+        "| case | controller | trans. (cm) | orient. (deg) | falls | jitter: 2nd diff. RMS (mm) | > 5 Hz RMS (mm) | n |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for c in cfg.cases:
         for k in cfg.controllers:
             recs = [done[f"{c}/{k}/{t.name}"] for t in targets]
@@ -154,13 +189,22 @@ def run_robustness(cfg: RobustnessConfig, out: Path, command: str = "", progress
                 vals = [r[key] for r in rs if np.isfinite(r.get(key, np.nan))]
                 return float(np.mean(vals)) if vals else float("nan")
 
-            row = {"case": c, "controller": k, "translation_cm": mean("translation_cm"),
-                   "rotation_deg": mean("rotation_deg"), "falls": sum(1 for r in recs if r.get("fell")),
-                   "refused": sum(1 for r in recs if "error" in r), "d2_rms_mm": mean("d2_rms_mm"),
-                   "above_5hz_rms_mm": mean("above_5hz_rms_mm"), "n": len(recs)}
+            row = {
+                "case": c,
+                "controller": k,
+                "translation_cm": mean("translation_cm"),
+                "rotation_deg": mean("rotation_deg"),
+                "falls": sum(1 for r in recs if r.get("fell")),
+                "refused": sum(1 for r in recs if "error" in r),
+                "d2_rms_mm": mean("d2_rms_mm"),
+                "above_5hz_rms_mm": mean("above_5hz_rms_mm"),
+                "n": len(recs),
+            }
             rows.append(row)
-            lines.append(f"| {c} | {k} | {row['translation_cm']:.2f} | {row['rotation_deg']:.2f} | {row['falls']} | "
-                         f"{row['d2_rms_mm']:.3f} | {row['above_5hz_rms_mm']:.3f} | {row['n']} |")
+            lines.append(
+                f"| {c} | {k} | {row['translation_cm']:.2f} | {row['rotation_deg']:.2f} | {row['falls']} | "
+                f"{row['d2_rms_mm']:.3f} | {row['above_5hz_rms_mm']:.3f} | {row['n']} |"
+            )
     report = "\n".join(lines) + "\n"
     (out / "report.md").write_text(report)
     write_json(out / "results.json", {"command": command, "config": cfg, "rows": rows})

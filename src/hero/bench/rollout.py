@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import inspect
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -80,8 +80,13 @@ def rollout(
         fk.set_configuration(np.eye(4), obs.q, obs.q_hands)
         delta = {h: inverse_compose(fk.palm_pose_in_pelvis(h), ref.T_pelvis_palm[h]) for h in ref.T_pelvis_palm}
         inp = TrackerInput(
-            obs=obs, ref=ref, delta_ee=delta, T_heading_pelvis=odo(plant, obs),
-            obs_history=tuple(hist.obs), action_history=tuple(hist.actions), hand_closure=closure,
+            obs=obs,
+            ref=ref,
+            delta_ee=delta,
+            T_heading_pelvis=odo(plant, obs),
+            obs_history=tuple(hist.obs),
+            action_history=tuple(hist.actions),
+            hand_closure=closure,
         )
         t0 = time.perf_counter()
         cmd = tracker.step(inp)
@@ -107,11 +112,18 @@ def rollout(
                 break
     stack = lambda xs: np.array(xs)  # noqa: E731
     return RolloutLog(
-        time=stack(rec["t"]), q=stack(rec["q"]), q_target=stack(rec["qt"]), tau_ff=stack(rec["tau"]),
-        T_world_pelvis=stack(rec["pel"]), T_world_palm={h: stack(v) for h, v in palm_w.items()},
-        T_pelvis_palm={h: stack(v) for h, v in palm_p.items()}, ee_ref={h: stack(v) for h, v in ee.items()},
-        T_heading_pelvis_ref=stack(rec["ref_pel"]), step_seconds=stack(rec["dt"]),
-        fell=fell_at is not None, fell_at=fell_at,
+        time=stack(rec["t"]),
+        q=stack(rec["q"]),
+        q_target=stack(rec["qt"]),
+        tau_ff=stack(rec["tau"]),
+        T_world_pelvis=stack(rec["pel"]),
+        T_world_palm={h: stack(v) for h, v in palm_w.items()},
+        T_pelvis_palm={h: stack(v) for h, v in palm_p.items()},
+        ee_ref={h: stack(v) for h, v in ee.items()},
+        T_heading_pelvis_ref=stack(rec["ref_pel"]),
+        step_seconds=stack(rec["dt"]),
+        fell=fell_at is not None,
+        fell_at=fell_at,
     )
 
 

@@ -10,6 +10,7 @@ import os
 import platform
 import time
 from pathlib import Path
+
 import numpy as np
 
 from hero.bench.report import write_json
@@ -39,8 +40,12 @@ class _Clock:
 
     def stats(self) -> dict[str, float]:
         a, c = 1e3 * np.asarray(self.wall), 1e3 * np.asarray(self.cpu)
-        return {"median_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)),
-                "cpu_median_ms": float(np.median(c)), "n": int(a.size)}
+        return {
+            "median_ms": float(np.median(a)),
+            "p99_ms": float(np.percentile(a, 99)),
+            "cpu_median_ms": float(np.median(c)),
+            "n": int(a.size),
+        }
 
 
 def _targets(n: int) -> list[ReachTarget]:
@@ -144,32 +149,46 @@ def run_speed_bench(out: Path, repeats: int = 300, command: str = "") -> str:
         if controller == "policy":
             results["policy inference"] = _policy_inference(tracker, repeats)
     results["closed-loop real-time factor"] = (
-        dict(rtf) | {f"{c}_cpu": v for c, v in rtf_cpu.items()}
-        | {f"{c}_episode_with_logging": v for c, v in rtf_episode.items()})
+        dict(rtf)
+        | {f"{c}_cpu": v for c, v in rtf_cpu.items()}
+        | {f"{c}_episode_with_logging": v for c, v in rtf_episode.items()}
+    )
     load = {"before": load_before, "after": os.getloadavg()[0], "cpus": os.cpu_count()}
     steps.update()
     steps.close()
 
-    lines = ["# Speed benchmark", "", f"Command: `{command}`", "",
-             f"Machine: {platform.processor() or platform.machine()}, {load['cpus']} cores, Python "
-             f"{platform.python_version()}; load average {load['before']:.1f} before, {load['after']:.1f} after "
-             "(other processes sharing the cores inflate the wall clock, not the CPU time). One process; the "
-             "closed loop includes physics (500 Hz), estimation, the tracker and replanning. Targets are judged "
-             "on the wall-clock median.", "",
-             "| measurement | median (ms) | p99 (ms) | CPU median (ms) | n | target | met |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "# Speed benchmark",
+        "",
+        f"Command: `{command}`",
+        "",
+        f"Machine: {platform.processor() or platform.machine()}, {load['cpus']} cores, Python "
+        f"{platform.python_version()}; load average {load['before']:.1f} before, {load['after']:.1f} after "
+        "(other processes sharing the cores inflate the wall clock, not the CPU time). One process; the "
+        "closed loop includes physics (500 Hz), estimation, the tracker and replanning. Targets are judged "
+        "on the wall-clock median.",
+        "",
+        "| measurement | median (ms) | p99 (ms) | CPU median (ms) | n | target | met |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for name, st in results.items():
         if "median_ms" in st:
             tgt = TARGETS.get(name)
             met = "–" if tgt is None else ("yes" if st["median_ms"] <= tgt else "**no**")
-            lines.append(f"| {name} | {st['median_ms']:.3f} | {st['p99_ms']:.3f} | {st['cpu_median_ms']:.3f} | "
-                         f"{st['n']} | {'–' if tgt is None else f'≤ {tgt:g} ms'} | {met} |")
+            lines.append(
+                f"| {name} | {st['median_ms']:.3f} | {st['p99_ms']:.3f} | {st['cpu_median_ms']:.3f} | "
+                f"{st['n']} | {'–' if tgt is None else f'≤ {tgt:g} ms'} | {met} |"
+            )
     for c, v in rtf.items():
-        lines.append(f"| real-time factor, closed loop ({c}) | {v:.1f}× | – | {rtf_cpu[c]:.1f}× | – | "
-                     f"≥ {RTF_TARGET:g}× | {'yes' if v >= RTF_TARGET else '**no**'} |")
+        lines.append(
+            f"| real-time factor, closed loop ({c}) | {v:.1f}× | – | {rtf_cpu[c]:.1f}× | – | "
+            f"≥ {RTF_TARGET:g}× | {'yes' if v >= RTF_TARGET else '**no**'} |"
+        )
     for c, v in rtf_episode.items():
-        lines.append(f"| real-time factor, whole episode with its per-step judging and log ({c}) | {v:.1f}× | – | – "
-                     f"| – | – | – |")
+        lines.append(
+            f"| real-time factor, whole episode with its per-step judging and log ({c}) | {v:.1f}× | – | – "
+            f"| – | – | – |"
+        )
     report = "\n".join(lines) + "\n"
     (out / "report.md").write_text(report)
     write_json(out / "results.json", {"command": command, "results": results, "load_average": load})

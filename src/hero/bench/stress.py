@@ -56,20 +56,41 @@ def run_stress(n: int, out: Path, seed: int = 0, command: str = "", controller: 
                     break
             te, re = pose_error(truth.palm_pose(t.hand), T_world_heading @ t.T_heading_palm)
             errors.append(te)
-            f.write(json.dumps({"k": k, "target": t.name, "translation_error_cm": 100 * te,
-                                "rotation_error_deg": float(np.rad2deg(re)), "time": plant.time}) + "\n")
+            f.write(
+                json.dumps(
+                    {
+                        "k": k,
+                        "target": t.name,
+                        "translation_error_cm": 100 * te,
+                        "rotation_error_deg": float(np.rad2deg(re)),
+                        "time": plant.time,
+                    }
+                )
+                + "\n"
+            )
             f.flush()
             bar.update()
             if fell or nan:
                 break
-    summary = {"command": command, "targets": n, "completed": len(errors), "refused": refused, "fell": fell,
-               "nan": nan, "simulated_seconds": plant.time,
-               "translation_error_cm": {"mean": 100 * float(np.mean(errors)) if errors else None,
-                                        "p90": 100 * float(np.percentile(errors, 90)) if errors else None}}
+    summary = {
+        "command": command,
+        "targets": n,
+        "completed": len(errors),
+        "refused": refused,
+        "fell": fell,
+        "nan": nan,
+        "simulated_seconds": plant.time,
+        "translation_error_cm": {
+            "mean": 100 * float(np.mean(errors)) if errors else None,
+            "p90": 100 * float(np.percentile(errors, 90)) if errors else None,
+        },
+    }
     write_json(out / "summary.json", summary)
     plot_stress(out / "stress.jsonl", out / "stress.png")
-    print(f"{len(errors)}/{n} targets reached in a row ({refused} refused), fell: {fell}, NaN: {nan}, "
-          f"mean error {summary['translation_error_cm']['mean']} cm; wrote {out}/summary.json")
+    print(
+        f"{len(errors)}/{n} targets reached in a row ({refused} refused), fell: {fell}, NaN: {nan}, "
+        f"mean error {summary['translation_error_cm']['mean']} cm; wrote {out}/summary.json"
+    )
     return 0 if not (fell or nan) else 1
 
 

@@ -145,11 +145,23 @@ def _candidate(u: np.ndarray, goal: int, height_index: int, table: float, p: Rea
     position = np.array([x, y, z])
     base = bench_base(table, drop, position, hand, p)
     return ReachTarget(
-        index=-1, candidate=goal, hand=hand, table_height=float(table), table_edge_x=float(edge),
-        T_heading_palm=make_pose(R, position), roll=float(roll), pitch=float(pitch), yaw=float(yaw),
-        base_drop=float(drop), pelvis_pitch=base.pelvis_pitch, waist_pitch=base.waist_pitch,
-        reach_prefilter_ok=base.reach_prefilter_ok, x_shifted=bool(shifted), clearance_raised=bool(z > z_raw + 1e-12),
-        bank_index=height_index * p.candidates_per_height + goal, protocol_name=p.name,
+        index=-1,
+        candidate=goal,
+        hand=hand,
+        table_height=float(table),
+        table_edge_x=float(edge),
+        T_heading_palm=make_pose(R, position),
+        roll=float(roll),
+        pitch=float(pitch),
+        yaw=float(yaw),
+        base_drop=float(drop),
+        pelvis_pitch=base.pelvis_pitch,
+        waist_pitch=base.waist_pitch,
+        reach_prefilter_ok=base.reach_prefilter_ok,
+        x_shifted=bool(shifted),
+        clearance_raised=bool(z > z_raw + 1e-12),
+        bank_index=height_index * p.candidates_per_height + goal,
+        protocol_name=p.name,
     )
 
 
@@ -163,7 +175,7 @@ def candidate_pool(protocol: ReachProtocol = HERO_BENCH_V1) -> list[ReachTarget]
         for goal in range(p.candidates_per_height):
             c = _candidate(lhs[goal], goal, k, table, p)
             half_width = float(rng.uniform(*p.stance_half_width_range))
-            rng.integers(0, 2 ** 31 - 1)  # the clip seed the authors' sampler draws next (unused here)
+            rng.integers(0, 2**31 - 1)  # the clip seed the authors' sampler draws next (unused here)
             pool.append(replace(c, stance_half_width=half_width))
     return pool
 
@@ -210,8 +222,11 @@ def _levels(accept: Acceptor | Sequence[Acceptor] | None) -> list[Acceptor]:
     return levels
 
 
-def select_reach_benchmark(protocol: ReachProtocol = HERO_BENCH_V1, accept: Acceptor | Sequence[Acceptor] | None = None,
-                           progress: Callable[[], None] | None = None) -> ReachBenchmark:
+def select_reach_benchmark(
+    protocol: ReachProtocol = HERO_BENCH_V1,
+    accept: Acceptor | Sequence[Acceptor] | None = None,
+    progress: Callable[[], None] | None = None,
+) -> ReachBenchmark:
     """Per (height, hand) the first ``protocol.per_hand`` accepted candidates by goal index (see the module
     docstring). A check runs only on candidates the selection still needs; ``progress`` is called after each."""
     levels = _levels(accept)
@@ -240,15 +255,22 @@ def select_reach_benchmark(protocol: ReachProtocol = HERO_BENCH_V1, accept: Acce
         kept = [c for c in cands if c.candidate in chosen]
         targets += [replace(c, index=len(targets) + i, level=chosen[c.candidate]) for i, c in enumerate(kept)]
         goals = {hand: tuple(c.candidate for c in kept if c.hand is hand) for hand in Hand}
-        record.append(HeightSelection(table_height=table, candidates_drawn=drawn, accepted=count, wanted_per_hand=want,
-                                      selected_goals=goals))
+        record.append(
+            HeightSelection(
+                table_height=table, candidates_drawn=drawn, accepted=count, wanted_per_hand=want, selected_goals=goals
+            )
+        )
     return ReachBenchmark(targets=targets, heights=record)
 
 
-def sample_reach_targets(per_height: int = 2 * HERO_BENCH_V1.per_hand, seed: int = HERO_BENCH_V1.seed,
-                         table_heights: Sequence[float] = HERO_BENCH_V1.table_heights,
-                         accept: Acceptor | Sequence[Acceptor] | None = None, max_candidates: int | None = None,
-                         protocol: ReachProtocol = HERO_BENCH_V1) -> list[ReachTarget]:
+def sample_reach_targets(
+    per_height: int = 2 * HERO_BENCH_V1.per_hand,
+    seed: int = HERO_BENCH_V1.seed,
+    table_heights: Sequence[float] = HERO_BENCH_V1.table_heights,
+    accept: Acceptor | Sequence[Acceptor] | None = None,
+    max_candidates: int | None = None,
+    protocol: ReachProtocol = HERO_BENCH_V1,
+) -> list[ReachTarget]:
     """``per_height`` targets per table height, half per hand, drawn as the protocol draws them from
     ``max_candidates`` candidates per height (default: the protocol's, at least ``per_height``). Without ``accept``
     every candidate is kept, so the first ``per_height`` goal indices form the set. Warns (UserWarning) when a height
@@ -258,12 +280,19 @@ def sample_reach_targets(per_height: int = 2 * HERO_BENCH_V1.per_hand, seed: int
     n = max(per_height, protocol.candidates_per_height) if max_candidates is None else max_candidates
     if n < per_height:
         raise InvalidInputError(f"max_candidates ({n}) must be at least per_height ({per_height})")
-    p = replace(protocol, seed=seed, table_heights=tuple(float(h) for h in table_heights), candidates_per_height=n,
-                per_hand=per_height // 2)
+    p = replace(
+        protocol,
+        seed=seed,
+        table_heights=tuple(float(h) for h in table_heights),
+        candidates_per_height=n,
+        per_hand=per_height // 2,
+    )
     bench = select_reach_benchmark(p, accept)
     for h in bench.heights:
         if h.shortfall:
             got = ", ".join(f"{hand.value} {k}/{h.wanted_per_hand}" for hand, k in h.accepted.items())
-            warnings.warn(f"table {h.table_height:.2f} m: only {got} targets accepted from {h.candidates_drawn} "
-                          "candidates", stacklevel=2)
+            warnings.warn(
+                f"table {h.table_height:.2f} m: only {got} targets accepted from {h.candidates_drawn} candidates",
+                stacklevel=2,
+            )
     return bench.targets

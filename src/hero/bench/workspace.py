@@ -19,9 +19,9 @@ the same run. The full four-setting table at the requested resolution is timed i
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import mujoco
 import numpy as np
@@ -69,7 +69,7 @@ class MinkReference:
         self._mink = mink
         self.config = config or ReferenceConfig()
         self.solver = solver
-        keep = set(solver.chain.names[solver.num_virtual:])
+        keep = set(solver.chain.names[solver.num_virtual :])
         spec = build_robot_spec(model_file)
         for j in list(spec.joints):
             if j.type == mujoco.mjtJoint.mjJNT_FREE or j.name not in keep:
@@ -97,12 +97,18 @@ class MinkReference:
         self.names = tuple(self.model.joint(i).name for i in range(self.model.njnt))
         self._to_chain = np.array([self.names.index(n) for n in solver.chain.names])  # chain var -> qpos
         self.configuration = mink.Configuration(self.model)
-        self.task = mink.FrameTask(g1.PALM_SITE[solver.hand], "site", position_cost=1.0, orientation_cost=0.0,
-                                   lm_damping=self.config.damping)
+        self.task = mink.FrameTask(
+            g1.PALM_SITE[solver.hand], "site", position_cost=1.0, orientation_cost=0.0, lm_damping=self.config.damping
+        )
         self.limits = [mink.ConfigurationLimit(self.model)]
-        self.avoiding = self.limits + [mink.CollisionAvoidanceLimit(
-            self.model, [(moving, others)], minimum_distance_from_collisions=self.config.avoidance_distance,
-            collision_detection_distance=self.config.avoidance_distance + 0.05)]
+        self.avoiding = self.limits + [
+            mink.CollisionAvoidanceLimit(
+                self.model,
+                [(moving, others)],
+                minimum_distance_from_collisions=self.config.avoidance_distance,
+                collision_detection_distance=self.config.avoidance_distance + 0.05,
+            )
+        ]
         self._site = self.model.site(g1.PALM_SITE[solver.hand]).id
         # the reference's own seed library (random collision-free configurations; palms by MuJoCo's FK)
         lib_rng = np.random.default_rng(self.config.library_seed)
@@ -211,8 +217,9 @@ def _sample_problems(cfg: WorkspaceBenchConfig, solvers: dict, rng: np.random.Ge
     return out_p, out_k, keys
 
 
-def run_workspace_bench(cfg: WorkspaceBenchConfig, out: Path, command: str,
-                        progress: Callable[[str, int, int], None] | None = None) -> dict:
+def run_workspace_bench(
+    cfg: WorkspaceBenchConfig, out: Path, command: str, progress: Callable[[str, int, int], None] | None = None
+) -> dict:
     """Agreement and throughput against the reference, and the table's wall time; writes results.json and
     report.md into ``out``. Returns the results dictionary."""
     from hero.bench.paper_numbers import PAPER_TABLE7_WORKSPACE_M3
@@ -222,8 +229,9 @@ def run_workspace_bench(cfg: WorkspaceBenchConfig, out: Path, command: str,
     rng = np.random.default_rng(cfg.seed)
     robot = _robot(None)
     spheres = _spheres(None) if cfg.ik.self_collision else None
-    solvers = {(h, w): BatchedIK(h, waist=w, config=cfg.ik, robot=robot, spheres=spheres)
-               for w in (False, True) for h in Hand}
+    solvers = {
+        (h, w): BatchedIK(h, waist=w, config=cfg.ik, robot=robot, spheres=spheres) for w in (False, True) for h in Hand
+    }
     P, K, keys = _sample_problems(cfg, solvers, rng)
 
     # batched solver on the sampled problems (each setting's points in one call, with its bound)
@@ -258,9 +266,12 @@ def run_workspace_bench(cfg: WorkspaceBenchConfig, out: Path, command: str,
     for i, (h, w) in enumerate(keys):
         sel = K == i
         per[f"{h.value}/{'arms_waist' if w else 'arms_only'}"] = {
-            "points": int(sel.sum()), "reference_reachable": int(reference[sel].sum()),
+            "points": int(sel.sum()),
+            "reference_reachable": int(reference[sel].sum()),
             "agreement": float(agree[sel].mean()) if sel.any() else None,
-            "missed": int(missed[sel].sum()), "extra": int(extra[sel].sum())}
+            "missed": int(missed[sel].sum()),
+            "extra": int(extra[sel].sum()),
+        }
     results: dict = {
         "command": command,
         "points": cfg.points,
@@ -272,10 +283,17 @@ def run_workspace_bench(cfg: WorkspaceBenchConfig, out: Path, command: str,
         "missed": int(missed.sum()),
         "missed_fraction_of_reference_reachable": float(missed.sum() / max(1, reference.sum())),
         "extra": int(extra.sum()),
-        "disagreements": [{"point_m": [round(float(v), 4) for v in P[j]], "hand": keys[K[j]][0].value,
-                           "waist": bool(keys[K[j]][1]), "reference_reachable": bool(reference[j]),
-                           "batched_residual_m": float(batched_residual[j]),
-                           "reference_residual_m": float(residual[j])} for j in np.flatnonzero(~agree)],
+        "disagreements": [
+            {
+                "point_m": [round(float(v), 4) for v in P[j]],
+                "hand": keys[K[j]][0].value,
+                "waist": bool(keys[K[j]][1]),
+                "reference_reachable": bool(reference[j]),
+                "batched_residual_m": float(batched_residual[j]),
+                "reference_residual_m": float(residual[j]),
+            }
+            for j in np.flatnonzero(~agree)
+        ],
         "per_setting": per,
         "batched_seconds": t_batched,
         "reference_seconds": t_reference,
@@ -310,6 +328,7 @@ def _loadavg() -> tuple[float, float, float]:
 
 def format_bench_report(r: dict) -> str:
     """Markdown: agreement, misses, timing and (if run) the table's wall time against the targets."""
+
     def mark(ok: bool) -> str:
         return "yes" if ok else "**no**"
 
@@ -336,20 +355,37 @@ def format_bench_report(r: dict) -> str:
         f"{mark(r['throughput_ratio'] >= 50)} |",
     ]
     if "table_wall_seconds" in r:
-        lines.append(f"| full four-setting table at {r['resolution_m']} m, wall | {r['table_wall_seconds']:.1f} s | "
-                     f"≤ 60 s | {mark(r['table_wall_seconds'] <= 60)} |")
+        lines.append(
+            f"| full four-setting table at {r['resolution_m']} m, wall | {r['table_wall_seconds']:.1f} s | "
+            f"≤ 60 s | {mark(r['table_wall_seconds'] <= 60)} |"
+        )
         if "table_cpu_seconds" in r:
-            lines.append(f"| the same, CPU time ({r['table_workers']} worker processes) | "
-                         f"{r['table_cpu_seconds']:.1f} s | – | – |")
-    lines += ["", f"Load average (1, 5, 15 min) at the start: {', '.join(f'{x:.2f}' for x in r['load_average'])}"
-              + (f"; after the table: {', '.join(f'{x:.2f}' for x in r['load_average_after'])}"
-                 if "load_average_after" in r else "") + " (2 cores, shared).", "",
-              "| setting | points | reference reachable | agreement | missed | extra |", "|---|---|---|---|---|---|"]
+            lines.append(
+                f"| the same, CPU time ({r['table_workers']} worker processes) | "
+                f"{r['table_cpu_seconds']:.1f} s | – | – |"
+            )
+    lines += [
+        "",
+        f"Load average (1, 5, 15 min) at the start: {', '.join(f'{x:.2f}' for x in r['load_average'])}"
+        + (
+            f"; after the table: {', '.join(f'{x:.2f}' for x in r['load_average_after'])}"
+            if "load_average_after" in r
+            else ""
+        )
+        + " (2 cores, shared).",
+        "",
+        "| setting | points | reference reachable | agreement | missed | extra |",
+        "|---|---|---|---|---|---|",
+    ]
     for k, v in r["per_setting"].items():
         ag = "–" if v["agreement"] is None else f"{100 * v['agreement']:.2f} %"
         lines.append(f"| {k} | {v['points']} | {v['reference_reachable']} | {ag} | {v['missed']} | {v['extra']} |")
     if "table_m3" in r:
-        lines += ["", "| configuration | single arm (m³) | both arms (m³) | paper single | paper both |", "|---|---|---|---|---|"]
+        lines += [
+            "",
+            "| configuration | single arm (m³) | both arms (m³) | paper single | paper both |",
+            "|---|---|---|---|---|",
+        ]
         for key, label in (("arms_only", "Arms-only (14 DoFs)"), ("arms_waist", "Arms+Waist (17 DoFs)")):
             t, p = r["table_m3"][key], r["paper_table_m3"][key]
             lines.append(f"| {label} | {t['single']:.3f} | {t['both']:.3f} | {p['single']:.3f} | {p['both']:.3f} |")
@@ -365,18 +401,36 @@ def workspace_results(ws, command: str) -> dict:
     return {
         "command": command,
         "frame": "pelvis (robot base link) frame, pelvis fixed upright; x forward, y left, z up",
-        "grid": {"x_range_m": list(g.x_range), "y_range_m": list(g.y_range), "z_range_m": list(g.z_range),
-                 "resolution_m": g.resolution, "shape": list(g.shape), "points": int(np.prod(g.shape))},
-        "reachable_if": {"position_tolerance_m": ws.config.ik.position_tolerance,
-                         "iteration_budget_per_start": ws.config.ik.max_iterations,
-                         "starts": ws.config.ik.starts, "self_collision": ws.config.ik.self_collision,
-                         "collision_clearance_m": ws.config.ik.collision_clearance,
-                         "waist_yaw_limit_rad": ws.config.waist_yaw_limit},
+        "grid": {
+            "x_range_m": list(g.x_range),
+            "y_range_m": list(g.y_range),
+            "z_range_m": list(g.z_range),
+            "resolution_m": g.resolution,
+            "shape": list(g.shape),
+            "points": int(np.prod(g.shape)),
+        },
+        "reachable_if": {
+            "position_tolerance_m": ws.config.ik.position_tolerance,
+            "iteration_budget_per_start": ws.config.ik.max_iterations,
+            "starts": ws.config.ik.starts,
+            "self_collision": ws.config.ik.self_collision,
+            "collision_clearance_m": ws.config.ik.collision_clearance,
+            "waist_yaw_limit_rad": ws.config.waist_yaw_limit,
+        },
         "volumes_m3": ws.table(),
         "paper_table7_m3": {k: dict(v) for k, v in PAPER_TABLE7_WORKSPACE_M3.items()},
-        "settings": [{"hand": s.hand.value, "waist": s.waist, "reachable_points": int(s.reachable.sum()),
-                      "bound_kept_points": s.candidates, "seconds": s.seconds, "iterations": s.iterations,
-                      "reachable_by_start": list(s.by_start)} for s in ws.settings.values()],
+        "settings": [
+            {
+                "hand": s.hand.value,
+                "waist": s.waist,
+                "reachable_points": int(s.reachable.sum()),
+                "bound_kept_points": s.candidates,
+                "seconds": s.seconds,
+                "iterations": s.iterations,
+                "reachable_by_start": list(s.by_start),
+            }
+            for s in ws.settings.values()
+        ],
         "wall_seconds": ws.seconds,
         "cpu_seconds": ws.cpu_seconds,
         "workers": ws.config.workers,
@@ -406,20 +460,38 @@ def workspace_markdown(res: dict) -> str:
         "|---|---|---|---|---|",
     ]
     for key, label in (("arms_only", "Arms-only (14 DoFs)"), ("arms_waist", "Arms+Waist (17 DoFs)")):
-        lines.append(f"| {label} | {t[key]['single']:.3f} (L {t[key]['single_left']:.3f} / R "
-                     f"{t[key]['single_right']:.3f}) | {t[key]['both']:.3f} | {p[key]['single']:.3f} | {p[key]['both']:.3f} |")
+        lines.append(
+            f"| {label} | {t[key]['single']:.3f} (L {t[key]['single_left']:.3f} / R "
+            f"{t[key]['single_right']:.3f}) | {t[key]['both']:.3f} | {p[key]['single']:.3f} | {p[key]['both']:.3f} |"
+        )
     a, w = t["arms_only"], t["arms_waist"]
-    lines += ["", f"Waist gain: single arm ×{w['single'] / max(a['single'], 1e-12):.2f} (paper ×"
-              f"{p['arms_waist']['single'] / p['arms_only']['single']:.2f}), both arms ×"
-              f"{w['both'] / max(a['both'], 1e-12):.2f} (paper ×{p['arms_waist']['both'] / p['arms_only']['both']:.2f}).",
-              "", "| hand | waist | bound kept | reachable | seconds | IK iterations |", "|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        f"Waist gain: single arm ×{w['single'] / max(a['single'], 1e-12):.2f} (paper ×"
+        f"{p['arms_waist']['single'] / p['arms_only']['single']:.2f}), both arms ×"
+        f"{w['both'] / max(a['both'], 1e-12):.2f} (paper ×{p['arms_waist']['both'] / p['arms_only']['both']:.2f}).",
+        "",
+        "| hand | waist | bound kept | reachable | seconds | IK iterations |",
+        "|---|---|---|---|---|---|",
+    ]
     for s in res["settings"]:
-        lines.append(f"| {s['hand']} | {'on' if s['waist'] else 'off'} | {s['bound_kept_points']} | "
-                     f"{s['reachable_points']} | {s['seconds']:.1f} | {s['iterations']} |")
+        lines.append(
+            f"| {s['hand']} | {'on' if s['waist'] else 'off'} | {s['bound_kept_points']} | "
+            f"{s['reachable_points']} | {s['seconds']:.1f} | {s['iterations']} |"
+        )
     load = res.get("load_average")
-    lines += ["", f"Wall time of the analysis: {res['wall_seconds']:.1f} s"
-              + (f"; CPU time {res['cpu_seconds']:.1f} s over {res['workers']} worker processes" if "cpu_seconds" in res else "")
-              + ("" if not load else f"; load average {load[0]:.2f} on 2 cores") + ".", ""]
+    lines += [
+        "",
+        f"Wall time of the analysis: {res['wall_seconds']:.1f} s"
+        + (
+            f"; CPU time {res['cpu_seconds']:.1f} s over {res['workers']} worker processes"
+            if "cpu_seconds" in res
+            else ""
+        )
+        + ("" if not load else f"; load average {load[0]:.2f} on 2 cores")
+        + ".",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -441,13 +513,23 @@ def plot_workspace(ws, out: Path, heights: tuple[float, ...] = (-0.1, 0.1, 0.3, 
         img = np.zeros((len(xs), len(ys)))
         img[waist[:, :, k]] = 1
         img[arms[:, :, k]] = 2
-        ax.imshow(img.T, origin="lower", extent=(xs[0], xs[-1], ys[0], ys[-1]), cmap=matplotlib.colors.ListedColormap(
-            ["white", "tab:orange", "tab:blue"]), vmin=0, vmax=2, interpolation="nearest", aspect="equal")
+        ax.imshow(
+            img.T,
+            origin="lower",
+            extent=(xs[0], xs[-1], ys[0], ys[-1]),
+            cmap=matplotlib.colors.ListedColormap(["white", "tab:orange", "tab:blue"]),
+            vmin=0,
+            vmax=2,
+            interpolation="nearest",
+            aspect="equal",
+        )
         ax.set_title(f"z = {zs[k]:+.2f} m")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-    handles = [matplotlib.patches.Patch(color="tab:blue", label="arms-only (14 DoF)"),
-               matplotlib.patches.Patch(color="tab:orange", label="added by the waist (17 DoF)")]
+    handles = [
+        matplotlib.patches.Patch(color="tab:blue", label="arms-only (14 DoF)"),
+        matplotlib.patches.Patch(color="tab:orange", label="added by the waist (17 DoF)"),
+    ]
     fig.legend(handles=handles, loc="lower center", ncol=2)
     fig.suptitle("Reachable palm positions, both arms (pelvis frame; slices at heights z)")
     fig.tight_layout(rect=(0, 0.07, 1, 0.95))
@@ -456,8 +538,9 @@ def plot_workspace(ws, out: Path, heights: tuple[float, ...] = (-0.1, 0.1, 0.3, 
     plt.close(fig)
 
     fig = plt.figure(figsize=(11, 5))
-    for i, (mask, title, color) in enumerate(((arms, "arms-only (14 DoF)", "tab:blue"),
-                                             (waist, "arms + waist (17 DoF)", "tab:orange"))):
+    for i, (mask, title, color) in enumerate(
+        ((arms, "arms-only (14 DoF)", "tab:blue"), (waist, "arms + waist (17 DoF)", "tab:orange"))
+    ):
         ax = fig.add_subplot(1, 2, i + 1, projection="3d")
         # the outer shell only: reachable voxels with an unreachable 6-neighbour
         inner = mask.copy()
@@ -494,8 +577,9 @@ def write_workspace_outputs(ws, out: Path, command: str) -> dict:
     (out / "report.md").write_text(workspace_markdown(res))
     g = ws.config.grid
     masks = {f"{s.hand.value}_{'arms_waist' if s.waist else 'arms_only'}": s.reachable for s in ws.settings.values()}
-    np.savez_compressed(out / "voxels.npz", x=g.axis(0), y=g.axis(1), z=g.axis(2), resolution=g.resolution,
-                        command=command, **masks)
+    np.savez_compressed(
+        out / "voxels.npz", x=g.axis(0), y=g.axis(1), z=g.axis(2), resolution=g.resolution, command=command, **masks
+    )
     if all(k in ws.settings for k in ((h, w) for h in Hand for w in (False, True))):
         plot_workspace(ws, out)
     return res

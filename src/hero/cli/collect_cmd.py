@@ -16,8 +16,12 @@ def add_parser(sub) -> None:
     p.add_argument("--hours", type=finite_float, default=PAPER_HOURS, help="simulated hours (paper: 3)")
     p.add_argument("--minutes", type=finite_float, default=None, help="simulated minutes instead of --hours")
     p.add_argument("--quick", action="store_true", help="two 10 s chunks (one train, one validation), for tests")
-    p.add_argument("--train-fraction", type=finite_float, default=PAPER_TRAIN_FRACTION,
-                   help="leading share of the run used for training (paper: 2 h of 3)")
+    p.add_argument(
+        "--train-fraction",
+        type=finite_float,
+        default=PAPER_TRAIN_FRACTION,
+        help="leading share of the run used for training (paper: 2 h of 3)",
+    )
     p.add_argument("--chunk-seconds", type=finite_float, default=60.0, help="simulated seconds per chunk file")
     p.add_argument("--robot", default="twin-a", help="twin-a | twin-b | twin-c | twin:<seed> | nominal (no deviations)")
     p.add_argument("--seed", type=int, default=0, help="seed of the target sweep")
@@ -38,8 +42,14 @@ def run(args: argparse.Namespace) -> int:
         hours, chunk = 20.0 / 3600, 10.0
     elif args.minutes is not None:
         hours = args.minutes / 60
-    cfg = CollectConfig(hours=hours, train_fraction=args.train_fraction, chunk_seconds=chunk, robot=args.robot,
-                        seed=args.seed, sensor_noise=args.noise)
+    cfg = CollectConfig(
+        hours=hours,
+        train_fraction=args.train_fraction,
+        chunk_seconds=chunk,
+        robot=args.robot,
+        seed=args.seed,
+        sensor_noise=args.noise,
+    )
     out = Path(args.out)
     command = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     run_collect(cfg, out, workers=args.workers, command=command)

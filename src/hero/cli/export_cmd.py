@@ -12,8 +12,11 @@ def add_parser(sub) -> None:
     p = sub.add_parser("export", help="export a trained model for deployment")
     esub = p.add_subparsers(dest="model", required=True, parser_class=type(p))
     e = esub.add_parser("policy", help="π_t as ONNX with its contract in the metadata (and policy.json)")
-    e.add_argument("--checkpoint", default=None,
-                   help="a student.pt from `hero train policy` (default: the policy shipped with HERO)")
+    e.add_argument(
+        "--checkpoint",
+        default=None,
+        help="a student.pt from `hero train policy` (default: the policy shipped with HERO)",
+    )
     e.add_argument("--out", required=True, help="folder for policy.onnx and policy.json")
     e.set_defaults(func=run)
 

@@ -19,26 +19,49 @@ def add_robot_options(p, controller: bool = True) -> None:
     from hero.tasks.perceive import PERCEPTIONS, SEGMENTERS
     from hero.tasks.reach import EE_ESTIMATORS, ODOMETRIES
 
-    p.add_argument("--perception", choices=PERCEPTIONS, default="embedded",
-                   help="embedded (default): objects from pixels and depth, recognised by the shipped model; "
-                        "grounding-dino / owlv2: open-vocabulary detectors from --detector-model; oracle: the "
-                        "simulator's segmentation and object names (an upper bound)")
+    p.add_argument(
+        "--perception",
+        choices=PERCEPTIONS,
+        default="embedded",
+        help="embedded (default): objects from pixels and depth, recognised by the shipped model; "
+        "grounding-dino / owlv2: open-vocabulary detectors from --detector-model; oracle: the "
+        "simulator's segmentation and object names (an upper bound)",
+    )
     p.add_argument("--detector-model", default=None, help="local weights folder of the detector (save_pretrained)")
-    p.add_argument("--segmenter", choices=SEGMENTERS, default="default",
-                   help="default: the chain's own masks; sam: SAM from --segmenter-model")
+    p.add_argument(
+        "--segmenter",
+        choices=SEGMENTERS,
+        default="default",
+        help="default: the chain's own masks; sam: SAM from --segmenter-model",
+    )
     p.add_argument("--segmenter-model", default=None, help="local weights folder of SAM (save_pretrained)")
-    p.add_argument("--odometry", choices=list(ODOMETRIES), default="leg_fk",
-                   help="base odometry: leg_fk (default, analytical leg odometry with the IMU's tilt), learned ξ "
-                        "variants (--models), or an oracle: mocap, ground_truth (the simulator's pelvis)")
-    p.add_argument("--ee", choices=list(EE_ESTIMATORS), default="analytical",
-                   help="palm estimate: analytical FK (default), learned η (--models), or the mocap oracle")
+    p.add_argument(
+        "--odometry",
+        choices=list(ODOMETRIES),
+        default="leg_fk",
+        help="base odometry: leg_fk (default, analytical leg odometry with the IMU's tilt), learned ξ "
+        "variants (--models), or an oracle: mocap, ground_truth (the simulator's pelvis)",
+    )
+    p.add_argument(
+        "--ee",
+        choices=list(EE_ESTIMATORS),
+        default="analytical",
+        help="palm estimate: analytical FK (default), learned η (--models), or the mocap oracle",
+    )
     p.add_argument("--models", default=None, help="`hero train` folder with the learned η / ξ")
     p.add_argument("--robot", default=None, help="the digital twin to drive (twin-a | twin-b | twin-c | twin:<seed>)")
-    p.add_argument("--camera-calibration", default=None,
-                   help="`hero calibrate camera` output (folder or extrinsic.json): the believed camera mount")
+    p.add_argument(
+        "--camera-calibration",
+        default=None,
+        help="`hero calibrate camera` output (folder or extrinsic.json): the believed camera mount",
+    )
     if controller:
-        p.add_argument("--controller", choices=list(TRACKERS), default="wbc",
-                       help="tracker (default: wbc; policy: the learned π_t shipped with HERO, or $HERO_POLICY)")
+        p.add_argument(
+            "--controller",
+            choices=list(TRACKERS),
+            default="wbc",
+            help="tracker (default: wbc; policy: the learned π_t shipped with HERO, or $HERO_POLICY)",
+        )
 
 
 def perception_choice(args: argparse.Namespace):
@@ -49,13 +72,16 @@ def perception_choice(args: argparse.Namespace):
 
 def add_parser(sub) -> None:
     from hero.cli.main import finite_float
-    from hero.control.registry import TRACKERS
 
     p = sub.add_parser("grasp", help="pick up the object named in words with the head camera and the HERO loop")
-    p.add_argument("query", nargs="?", default=None,
-                   help='what to pick up, e.g. "red coke can" (default: the scene\'s own query)')
-    p.add_argument("--scene", default="standard",
-                   help="scene (`hero scenes` lists them; default: standard, the 0.74 m table with one object)")
+    p.add_argument(
+        "query", nargs="?", default=None, help='what to pick up, e.g. "red coke can" (default: the scene\'s own query)'
+    )
+    p.add_argument(
+        "--scene",
+        default="standard",
+        help="scene (`hero scenes` lists them; default: standard, the 0.74 m table with one object)",
+    )
     p.add_argument("--object", default=None, help="object on the standard / short table (default: coke_can)")
     p.add_argument("--table-height", type=finite_float, default=None, help="override the scene's table height (m)")
     add_robot_options(p)
@@ -97,10 +123,20 @@ def list_scenes(args: argparse.Namespace) -> int:
 def run(args: argparse.Namespace) -> int:
     from hero.tasks.grasp import GraspConfig
 
-    cfg = GraspConfig(scene=args.scene, query=args.query, object=args.object, table_height=args.table_height,
-                      controller=args.controller, seed=args.seed, robot=args.robot,
-                      perception=perception_choice(args), odometry=args.odometry, ee=args.ee, models=args.models,
-                      camera_calibration=args.camera_calibration)  # validates before anything runs
+    cfg = GraspConfig(
+        scene=args.scene,
+        query=args.query,
+        object=args.object,
+        table_height=args.table_height,
+        controller=args.controller,
+        seed=args.seed,
+        robot=args.robot,
+        perception=perception_choice(args),
+        odometry=args.odometry,
+        ee=args.ee,
+        models=args.models,
+        camera_calibration=args.camera_calibration,
+    )  # validates before anything runs
     out = Path(args.out)
     viewer = view_cmd.open_task_viewer(args)
     try:
@@ -117,10 +153,12 @@ def _run(args: argparse.Namespace, cfg, out: Path, viewer) -> int:
     print(f"setting up {cfg.scene} (loading the perception models) …", file=sys.stderr)
     episode = GraspEpisode(cfg)
     setup = episode.setup
-    print(f"scene {setup.name}: table {setup.table.height:.2f} m, objects {', '.join(p.name for p in setup.placements)}; "
-          f"query {episode.query!r}; controller {cfg.controller}; perception {cfg.perception.label}; "
-          f"odometry {cfg.odometry}; palm estimate {cfg.ee}"
-          + (f"; privileged: {', '.join(cfg.oracles)}" if cfg.oracles else ""))
+    print(
+        f"scene {setup.name}: table {setup.table.height:.2f} m, objects {', '.join(p.name for p in setup.placements)}; "
+        f"query {episode.query!r}; controller {cfg.controller}; perception {cfg.perception.label}; "
+        f"odometry {cfg.odometry}; palm estimate {cfg.ee}"
+        + (f"; privileged: {', '.join(cfg.oracles)}" if cfg.oracles else "")
+    )
     out.mkdir(parents=True, exist_ok=True)
     recorder = None
     if args.video:
@@ -131,29 +169,40 @@ def _run(args: argparse.Namespace, cfg, out: Path, viewer) -> int:
     def on_phase(name: str, info: dict) -> None:
         if name == "perceive":
             stages = ", ".join(f"{k} {1e3 * v:.0f} ms" for k, v in info["timings"].items())
-            print(f"  perceive: {info['object']} with the {info['hand']} hand ({stages}; "
-                  f"{1e3 * info['seconds']:.0f} ms in all)")
+            print(
+                f"  perceive: {info['object']} with the {info['hand']} hand ({stages}; "
+                f"{1e3 * info['seconds']:.0f} ms in all)"
+            )
         elif name == "pregrasp":
             print(f"  pre-grasp reached at t = {info['seconds']:.1f} s")
         elif name == "approach":
             why = " (the approach stalled against the object)" if info.get("trigger") == "stall" else ""
-            print(f"  grasp trigger at t = {info['seconds']:.1f} s{why}, palm {info['translation_error_cm']:.2f} cm "
-                  f"from the grasp; closing")
+            print(
+                f"  grasp trigger at t = {info['seconds']:.1f} s{why}, palm {info['translation_error_cm']:.2f} cm "
+                f"from the grasp; closing"
+            )
         elif name == "hold":
             lift = info["object_lift_m"]
-            print(f"  lifted and held to t = {info['seconds']:.1f} s; object "
-                  f"{'?' if lift is None else f'{100 * lift:.1f} cm'} above its start")
+            print(
+                f"  lifted and held to t = {info['seconds']:.1f} s; object "
+                f"{'?' if lift is None else f'{100 * lift:.1f} cm'} above its start"
+            )
 
     hooks = None
     if viewer is not None:
         from hero.deploy.viewer import GraspViewerHooks, simulator_truth
 
-        hooks = GraspViewerHooks(viewer, episode.loop, args.view_speed,
-                                 truth=(lambda: simulator_truth(episode.plant)) if args.view_truth else None)
+        hooks = GraspViewerHooks(
+            viewer,
+            episode.loop,
+            args.view_speed,
+            truth=(lambda: simulator_truth(episode.plant)) if args.view_truth else None,
+        )
     try:
         result, log, perception, frame = episode.run(
             on_step=view_cmd.chain(recorder, hooks and hooks.on_step),
-            on_phase=view_cmd.chain(on_phase, hooks and hooks.on_phase))
+            on_phase=view_cmd.chain(on_phase, hooks and hooks.on_phase),
+        )
     finally:
         if recorder is not None:
             recorder.close()
@@ -173,14 +222,22 @@ def _run(args: argparse.Namespace, cfg, out: Path, viewer) -> int:
 
         imageio.imwrite(out / "perception.png", annotate(frame, perception))
     t = result.timings_s
-    print(f"episode: {t['simulated']:.1f} s simulated in {t['episode_wall']:.1f} s wall "
-          f"(model loading {t.get('model_load', 0.0):.1f} s before)")
+    print(
+        f"episode: {t['simulated']:.1f} s simulated in {t['episode_wall']:.1f} s wall "
+        f"(model loading {t.get('model_load', 0.0):.1f} s before)"
+    )
     episode.plant.close()
-    files = "summary.json, log.npz" + (", camera.png" if frame is not None else "") + \
-        (", perception.png" if perception is not None else "") + (", grasp.mp4" if args.video else "")
+    files = (
+        "summary.json, log.npz"
+        + (", camera.png" if frame is not None else "")
+        + (", perception.png" if perception is not None else "")
+        + (", grasp.mp4" if args.video else "")
+    )
     if result.success:
-        print(f"success: picked up {result.target} ({100 * result.object_lift_m:.1f} cm up after the hold); "
-              f"wrote {out}/{{{files}}}")
+        print(
+            f"success: picked up {result.target} ({100 * result.object_lift_m:.1f} cm up after the hold); "
+            f"wrote {out}/{{{files}}}"
+        )
     else:
         print(f"failed ({result.failure_reason}): {result.failure_detail}; wrote {out}/{{{files}}}", file=sys.stderr)
     if viewer is not None:

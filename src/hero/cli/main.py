@@ -84,11 +84,15 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_ROBOT
     except (RobotConnectionError, BringUpError) as exc:
         what = "robot" if isinstance(exc, RobotConnectionError) else "bring-up refused"
-        print(f"hero: {what}: {exc} (nothing was commanded)" if isinstance(exc, BringUpError)
-              else f"hero: {what}: {exc}", file=sys.stderr)
+        print(
+            f"hero: {what}: {exc} (nothing was commanded)" if isinstance(exc, BringUpError) else f"hero: {what}: {exc}",
+            file=sys.stderr,
+        )
         return EXIT_ROBOT
     except HeroError as exc:
-        print(f"hero: {type(exc).__name__.removesuffix('Error').lower()}: {exc} (the robot did not move)", file=sys.stderr)
+        print(
+            f"hero: {type(exc).__name__.removesuffix('Error').lower()}: {exc} (the robot did not move)", file=sys.stderr
+        )
         return EXIT_NOT_FEASIBLE
     except KeyboardInterrupt:
         print("hero: interrupted; results recorded so far are kept", file=sys.stderr)

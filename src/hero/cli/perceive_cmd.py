@@ -17,25 +17,39 @@ def add_parser(sub) -> None:
 
     p = sub.add_parser("perceive", help="find the queried object in a simulated scene and choose a Dex-3 grasp")
     p.add_argument("query", nargs="?", help='what to pick up, in words, e.g. "red apple"')
-    p.add_argument("--scene", default="standard",
-                   help="scene name (standard, short, the ten testing scenes, clutter_*, apple_pair_*); "
-                        "`hero perceive --list-scenes` lists them")
+    p.add_argument(
+        "--scene",
+        default="standard",
+        help="scene name (standard, short, the ten testing scenes, clutter_*, apple_pair_*); "
+        "`hero perceive --list-scenes` lists them",
+    )
     p.add_argument("--object", default=None, help="object placed on the standard / short table (default: coke_can)")
     p.add_argument("--table-height", type=finite_float, default=None, help="override the scene's table height (m)")
     p.add_argument("--seed", type=int, default=0, help="placement seed")
     p.add_argument("--out", default="runs/perceive", help="output folder (default: runs/perceive)")
     from hero.tasks.perceive import PERCEPTIONS, SEGMENTERS
 
-    p.add_argument("--perception", choices=PERCEPTIONS, default="embedded",
-                   help="embedded (default): objects from pixels and depth, recognised by the shipped model; "
-                        "grounding-dino / owlv2: open-vocabulary detectors from --detector-model; oracle: the "
-                        "simulator's segmentation and object names (an upper bound)")
+    p.add_argument(
+        "--perception",
+        choices=PERCEPTIONS,
+        default="embedded",
+        help="embedded (default): objects from pixels and depth, recognised by the shipped model; "
+        "grounding-dino / owlv2: open-vocabulary detectors from --detector-model; oracle: the "
+        "simulator's segmentation and object names (an upper bound)",
+    )
     p.add_argument("--detector-model", default=None, help="local directory of the detector's weights (save_pretrained)")
-    p.add_argument("--segmenter", choices=SEGMENTERS, default="default",
-                   help="default: the chain's own masks; sam: SAM from --segmenter-model")
+    p.add_argument(
+        "--segmenter",
+        choices=SEGMENTERS,
+        default="default",
+        help="default: the chain's own masks; sam: SAM from --segmenter-model",
+    )
     p.add_argument("--segmenter-model", default=None, help="local directory of SAM's weights (save_pretrained)")
-    p.add_argument("--camera-calibration", default=None,
-                   help="`hero calibrate camera` output (folder or extrinsic.json): the believed camera mount")
+    p.add_argument(
+        "--camera-calibration",
+        default=None,
+        help="`hero calibrate camera` output (folder or extrinsic.json): the believed camera mount",
+    )
     p.add_argument("--list-scenes", action="store_true", help="list scenes and objects, then exit")
     p.set_defaults(func=run)
 
@@ -73,8 +87,11 @@ def run(args: argparse.Namespace) -> int:
     kin = Kinematics()
     obs = plant.read()
     palms = {h: kin.T_pelvis_palm(h, obs.q)[:3, 3] for h in Hand}  # FK from the encoders
-    belief = (CameraExtrinsicBelief.from_calibration(kin, args.camera_calibration) if args.camera_calibration
-              else CameraExtrinsicBelief(kin))
+    belief = (
+        CameraExtrinsicBelief.from_calibration(kin, args.camera_calibration)
+        if args.camera_calibration
+        else CameraExtrinsicBelief(kin)
+    )
     T_heading_pelvis = kin.standing_pelvis_pose(obs.q)
     t = time.perf_counter()
     frame = capture_frame(plant, belief)
@@ -88,13 +105,24 @@ def run(args: argparse.Namespace) -> int:
     record = {
         "command": _command(args),
         "setup": setup.describe(),
-        "camera": {"width": frame.intrinsics.width, "height": frame.intrinsics.height, "fx": frame.intrinsics.fx,
-                   "fy": frame.intrinsics.fy, "cx": frame.intrinsics.cx, "cy": frame.intrinsics.cy,
-                   "T_base_camera": np.round(frame.T_base_camera, 6).tolist(), "depth_png_unit": "mm"},
-        "render_s": round(t_render, 4), "model_load_s": round(t_load, 3), "perception": choice.label,
+        "camera": {
+            "width": frame.intrinsics.width,
+            "height": frame.intrinsics.height,
+            "fx": frame.intrinsics.fx,
+            "fy": frame.intrinsics.fy,
+            "cx": frame.intrinsics.cx,
+            "cy": frame.intrinsics.cy,
+            "T_base_camera": np.round(frame.T_base_camera, 6).tolist(),
+            "depth_png_unit": "mm",
+        },
+        "render_s": round(t_render, 4),
+        "model_load_s": round(t_load, 3),
+        "perception": choice.label,
     }
-    print(f"scene {setup.name} (table {setup.table.height:.2f} m, seed {setup.seed}): "
-          f"{', '.join(p.name for p in setup.placements)}; query {query!r}")
+    print(
+        f"scene {setup.name} (table {setup.table.height:.2f} m, seed {setup.seed}): "
+        f"{', '.join(p.name for p in setup.placements)}; query {query!r}"
+    )
     print(f"  render        {t_render * 1000:7.1f} ms   (model load {t_load:.2f} s, once)")
     try:
         result = pipe.run(frame, query, palms, floor_height=-float(T_heading_pelvis[2, 3]))
@@ -106,22 +134,35 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {stage:13s} {secs * 1000:7.1f} ms")
     s = result.summary()
     judge = GraspJudge(plant, setup)  # the scene's truth, for the record only
-    record.update({"success": True, **s, "true_target": setup.target,
-                   "detected_target": judge.chose_target(result.selection.grasp.T_base_grasp, T_heading_pelvis,
-                                                         judge.heading_frame()),
-                   "wall_s": round(time.perf_counter() - t_start, 3)})
+    record.update(
+        {
+            "success": True,
+            **s,
+            "true_target": setup.target,
+            "detected_target": judge.chose_target(
+                result.selection.grasp.T_base_grasp, T_heading_pelvis, judge.heading_frame()
+            ),
+            "wall_s": round(time.perf_counter() - t_start, 3),
+        }
+    )
     plant.close()
     imageio.imwrite(out / "annotated.png", annotate(frame, result))
     imageio.imwrite(out / "mask.png", (result.mask * 255).astype(np.uint8))
     (out / "perception.json").write_text(json.dumps(record, indent=2))
     d = result.dex3
     p = d.T_base_palm[:3, 3]
-    print(f"  detected {result.detection.label} (score {result.detection.score:.2f}); "
-          f"{len(result.grasps)} grasps → {s['filter_counts']}")
-    print(f"  {d.hand.value} hand, palm target (base) [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}] m, yaw {d.yaw_deg:.0f}°"
-          f"{' (clipped)' if d.yaw_clipped else ''}, jaw width {result.selection.grasp.width * 100:.1f} cm, "
-          f"pre-grasp {'required' if d.pregrasp_required else 'not needed'}")
-    print(f"  perception {result.perception_time * 1000:.0f} ms; wrote {out}/annotated.png, depth.png, mask.png, perception.json")
+    print(
+        f"  detected {result.detection.label} (score {result.detection.score:.2f}); "
+        f"{len(result.grasps)} grasps → {s['filter_counts']}"
+    )
+    print(
+        f"  {d.hand.value} hand, palm target (base) [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}] m, yaw {d.yaw_deg:.0f}°"
+        f"{' (clipped)' if d.yaw_clipped else ''}, jaw width {result.selection.grasp.width * 100:.1f} cm, "
+        f"pre-grasp {'required' if d.pregrasp_required else 'not needed'}"
+    )
+    print(
+        f"  perception {result.perception_time * 1000:.0f} ms; wrote {out}/annotated.png, depth.png, mask.png, perception.json"
+    )
     return 0
 
 

@@ -20,22 +20,40 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     from hero.deploy.dds import LOOPBACK, SIM_DOMAIN
 
     g = p.add_argument_group("a G1 over DDS (--robot dds)")
-    g.add_argument("--domain", type=int, default=SIM_DOMAIN,
-                   help=f"DDS domain (default {SIM_DOMAIN}: the simulator server; the robot is 0)")
-    g.add_argument("--network-interface", default=LOOPBACK,
-                   help=f"the interface on the robot's network (default {LOOPBACK}: the simulator server)")
+    g.add_argument(
+        "--domain",
+        type=int,
+        default=SIM_DOMAIN,
+        help=f"DDS domain (default {SIM_DOMAIN}: the simulator server; the robot is 0)",
+    )
+    g.add_argument(
+        "--network-interface",
+        default=LOOPBACK,
+        help=f"the interface on the robot's network (default {LOOPBACK}: the simulator server)",
+    )
     g.add_argument("--lockstep", action="store_true", help="drive `hero sim-server --lockstep` step by step")
     g.add_argument("--truth-log", default=None, help="the simulator server's truth log, to judge the reach")
     g.add_argument("--ramp-seconds", type=finite_float, default=3.0, help="ramp to the default pose (s; 0: none)")
     g.add_argument("--hold-seconds", type=finite_float, default=1.0, help="hold the default pose before the task (s)")
     g.add_argument("--return-seconds", type=finite_float, default=3.0, help="return to the default pose after (s)")
-    g.add_argument("--ramp", choices=["tracker", "pd"], default="tracker",
-                   help="tracker (default): the controller balances along the ramps; pd: joint targets, the robot "
-                        "hangs on its hoist")
-    g.add_argument("--debug-mode", action="store_true",
-                   help="the robot is in debug mode (L2+R2 on the remote): do not ask the motion switcher")
-    g.add_argument("--rt-priority", type=int, default=None,
-                   help="run the LowCmd publisher (the wire process) under SCHED_FIFO at this priority (1–99)")
+    g.add_argument(
+        "--ramp",
+        choices=["tracker", "pd"],
+        default="tracker",
+        help="tracker (default): the controller balances along the ramps; pd: joint targets, the robot "
+        "hangs on its hoist",
+    )
+    g.add_argument(
+        "--debug-mode",
+        action="store_true",
+        help="the robot is in debug mode (L2+R2 on the remote): do not ask the motion switcher",
+    )
+    g.add_argument(
+        "--rt-priority",
+        type=int,
+        default=None,
+        help="run the LowCmd publisher (the wire process) under SCHED_FIFO at this priority (1–99)",
+    )
 
 
 def run(args: argparse.Namespace, cfg) -> int:
@@ -51,20 +69,45 @@ def run(args: argparse.Namespace, cfg) -> int:
     from hero.errors import InvalidInputError
 
     check_robot_estimators(cfg.ee, cfg.odometry)
-    sim_only = [flag for flag, on in (("--video", args.video), ("--delay", args.delay), ("--noise", args.noise),
-                                      ("--push", args.push is not None)) if on]
+    sim_only = [
+        flag
+        for flag, on in (
+            ("--video", args.video),
+            ("--delay", args.delay),
+            ("--noise", args.noise),
+            ("--push", args.push is not None),
+        )
+        if on
+    ]
     if sim_only:
-        raise InvalidInputError(f"{', '.join(sim_only)}: for the in-process simulator only; a robot over DDS has no "
-                                "such option (`hero sim-server` has its own)")
-    robot_cfg = RealG1Config(dds=DdsConfig(domain=args.domain, interface=args.network_interface),
-                             lockstep=args.lockstep, model_file=cfg.model_file, rt_priority=args.rt_priority)
-    bring = BringUpConfig(ramp_seconds=args.ramp_seconds, hold_seconds=args.hold_seconds,
-                          return_seconds=args.return_seconds, ramp=args.ramp,
-                          motion_switcher="skip" if args.debug_mode else "release")
+        raise InvalidInputError(
+            f"{', '.join(sim_only)}: for the in-process simulator only; a robot over DDS has no "
+            "such option (`hero sim-server` has its own)"
+        )
+    robot_cfg = RealG1Config(
+        dds=DdsConfig(domain=args.domain, interface=args.network_interface),
+        lockstep=args.lockstep,
+        model_file=cfg.model_file,
+        rt_priority=args.rt_priority,
+    )
+    bring = BringUpConfig(
+        ramp_seconds=args.ramp_seconds,
+        hold_seconds=args.hold_seconds,
+        return_seconds=args.return_seconds,
+        ramp=args.ramp,
+        motion_switcher="skip" if args.debug_mode else "release",
+    )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    with tqdm(total=100, desc=f"reach over DDS ({cfg.controller}, {cfg.hand.value} hand)", unit="%", file=sys.stderr,
-              bar_format="{l_bar}{bar}| {elapsed}<{remaining}", mininterval=0.5) as bar:
+    with tqdm(
+        total=100,
+        desc=f"reach over DDS ({cfg.controller}, {cfg.hand.value} hand)",
+        unit="%",
+        file=sys.stderr,
+        bar_format="{l_bar}{bar}| {elapsed}<{remaining}",
+        mininterval=0.5,
+    ) as bar:
+
         def progress(frac: float) -> None:
             pct = int(frac * 100)
             if pct > bar.n:
@@ -75,14 +118,27 @@ def run(args: argparse.Namespace, cfg) -> int:
 
         rec = run_reach(cfg, robot_cfg, bring, progress, on_phase=phase)
     command = "hero " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    config = {"hand": cfg.hand.value, "target": list(cfg.position), "rpy_deg": list(np.rad2deg(cfg.rpy)),
-              "frame": cfg.frame, "table_height": cfg.table_height, "controller": cfg.controller,
-              "seconds": cfg.seconds, "odometry": cfg.odometry, "ee": cfg.ee, "robot": "dds", "domain": args.domain,
-              "interface": args.network_interface, "lockstep": args.lockstep}
+    config = {
+        "hand": cfg.hand.value,
+        "target": list(cfg.position),
+        "rpy_deg": list(np.rad2deg(cfg.rpy)),
+        "frame": cfg.frame,
+        "table_height": cfg.table_height,
+        "controller": cfg.controller,
+        "seconds": cfg.seconds,
+        "odometry": cfg.odometry,
+        "ee": cfg.ee,
+        "robot": "dds",
+        "domain": args.domain,
+        "interface": args.network_interface,
+        "lockstep": args.lockstep,
+    }
     if args.truth_log is None:
         est = 100.0 * float(np.mean(rec.goal_error_estimated[-50:]))
-        write_json(out / "summary.json", {"command": command, "config": config, "judged": False,
-                                          "estimated_translation_error_cm": est})
+        write_json(
+            out / "summary.json",
+            {"command": command, "config": config, "judged": False, "estimated_translation_error_cm": est},
+        )
         print(f"estimated translation error {est:.2f} cm (the robot's own estimate, final second; no truth log)")
         print(f"wrote {out}/summary.json")
         return 0
@@ -91,10 +147,17 @@ def run(args: argparse.Namespace, cfg) -> int:
     summary = summarise_episode(log)
     summary.update(command=command, config=config, judged=True, final_palm_world=log.palm_world[-1].tolist())
     write_json(out / "summary.json", summary)
-    plot_episode(log.time, log.translation_error, log.rotation_error, out / "error_vs_time.png",
-                 events=[(t, "replan") for t in log.replan_times])
-    print(f"translation error {summary['translation_error_cm']:.2f} cm, rotation error "
-          f"{summary['rotation_error_deg']:.2f}°, joint error {summary['joint_error_rad']:.3f} rad (final-second "
-          f"means, simulator truth); fell: {summary['fell']}; reached: {summary['reached']}")
+    plot_episode(
+        log.time,
+        log.translation_error,
+        log.rotation_error,
+        out / "error_vs_time.png",
+        events=[(t, "replan") for t in log.replan_times],
+    )
+    print(
+        f"translation error {summary['translation_error_cm']:.2f} cm, rotation error "
+        f"{summary['rotation_error_deg']:.2f}°, joint error {summary['joint_error_rad']:.3f} rad (final-second "
+        f"means, simulator truth); fell: {summary['fell']}; reached: {summary['reached']}"
+    )
     print(f"wrote {out}/summary.json, log.npz, error_vs_time.png")
     return 0

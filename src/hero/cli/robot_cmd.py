@@ -15,16 +15,23 @@ def add_parser(sub) -> None:
     p = sub.add_parser("robot", help="a real G1 (or the simulator server) over Unitree's DDS interface")
     rsub = p.add_subparsers(dest="robot_command", required=True, parser_class=type(p))
     c = rsub.add_parser("check", help="listen and report what the robot publishes; commands nothing")
-    c.add_argument("--network-interface", default=None,
-                   help="the PC's interface on the robot's network (e.g. enp3s0; lo: the simulator server)")
+    c.add_argument(
+        "--network-interface",
+        default=None,
+        help="the PC's interface on the robot's network (e.g. enp3s0; lo: the simulator server)",
+    )
     c.add_argument("--domain", type=int, default=ROBOT_DOMAIN, help=f"DDS domain (default {ROBOT_DOMAIN}: the robot)")
     c.add_argument("--seconds", type=finite_float, default=3.0, help="how long to listen (default 3 s)")
     c.add_argument("--json", default=None, help="also write the report as JSON here")
     c.set_defaults(func=run_check)
 
     r = rsub.add_parser("record-camera", help="record head-camera RGB-D frames to an .npz for offline perception")
-    r.add_argument("--source", choices=["realsense", "dds"], default="realsense",
-                   help="realsense (pyrealsense2) or dds (the simulator server's frames)")
+    r.add_argument(
+        "--source",
+        choices=["realsense", "dds"],
+        default="realsense",
+        help="realsense (pyrealsense2) or dds (the simulator server's frames)",
+    )
     r.add_argument("--frames", type=int, default=30)
     r.add_argument("--interval", type=finite_float, default=0.0, help="seconds between frames")
     r.add_argument("--network-interface", default="lo", help="dds source: interface (default lo)")
@@ -52,8 +59,11 @@ def run_record(args: argparse.Namespace) -> int:
     from hero.deploy.camera import DdsCamera, RealSenseCamera, record_frames
     from hero.deploy.dds import DdsConfig
 
-    cam = (RealSenseCamera() if args.source == "realsense"
-           else DdsCamera(DdsConfig(domain=args.domain, interface=args.network_interface)))
+    cam = (
+        RealSenseCamera()
+        if args.source == "realsense"
+        else DdsCamera(DdsConfig(domain=args.domain, interface=args.network_interface))
+    )
     try:
         path = record_frames(cam, args.out, args.frames, args.interval)
     finally:

@@ -27,16 +27,35 @@ def add_view_options(p: argparse.ArgumentParser) -> None:
     from hero.cli.main import finite_float
 
     p.add_argument("--view", action="store_true", help="watch the run live in the web viewer (viser)")
-    p.add_argument("--view-host", default=DEFAULT_HOST,
-                   help="address the viewer listens on (default 127.0.0.1; 0.0.0.0 opens it to the network)")
-    p.add_argument("--view-port", type=_port, default=DEFAULT_PORT,
-                   help="viewer port (default 8080; a busy port moves to the next free one)")
-    p.add_argument("--view-speed", type=finite_float, default=1.0,
-                   help="pace the run to this multiple of real time while viewing (default 1; 0: unpaced)")
-    p.add_argument("--view-truth", action="store_true",
-                   help="also draw the simulator's true pelvis, palms and objects (labelled 'simulator truth')")
-    p.add_argument("--view-hold", type=finite_float, default=None, metavar="SECONDS",
-                   help="keep the viewer open this long after the run (default: until Ctrl+C)")
+    p.add_argument(
+        "--view-host",
+        default=DEFAULT_HOST,
+        help="address the viewer listens on (default 127.0.0.1; 0.0.0.0 opens it to the network)",
+    )
+    p.add_argument(
+        "--view-port",
+        type=_port,
+        default=DEFAULT_PORT,
+        help="viewer port (default 8080; a busy port moves to the next free one)",
+    )
+    p.add_argument(
+        "--view-speed",
+        type=finite_float,
+        default=1.0,
+        help="pace the run to this multiple of real time while viewing (default 1; 0: unpaced)",
+    )
+    p.add_argument(
+        "--view-truth",
+        action="store_true",
+        help="also draw the simulator's true pelvis, palms and objects (labelled 'simulator truth')",
+    )
+    p.add_argument(
+        "--view-hold",
+        type=finite_float,
+        default=None,
+        metavar="SECONDS",
+        help="keep the viewer open this long after the run (default: until Ctrl+C)",
+    )
 
 
 def add_parser(sub) -> None:
@@ -48,10 +67,18 @@ def add_parser(sub) -> None:
     p.add_argument("--port", type=_port, default=DEFAULT_PORT, help="port (default 8080)")
     p.add_argument("--speed", type=finite_float, default=1.0, help="playback speed × real time (default 1; 0: at once)")
     p.add_argument("--repeat", action="store_true", help="loop the replay until Ctrl+C")
-    p.add_argument("--truth", action="store_true",
-                   help="also draw the simulator's palm path the run recorded (labelled 'simulator truth')")
-    p.add_argument("--hold", type=finite_float, default=None, metavar="SECONDS",
-                   help="keep the viewer open this long after the replay (default: until Ctrl+C)")
+    p.add_argument(
+        "--truth",
+        action="store_true",
+        help="also draw the simulator's palm path the run recorded (labelled 'simulator truth')",
+    )
+    p.add_argument(
+        "--hold",
+        type=finite_float,
+        default=None,
+        metavar="SECONDS",
+        help="keep the viewer open this long after the replay (default: until Ctrl+C)",
+    )
     p.set_defaults(func=run)
 
 
@@ -85,8 +112,10 @@ def hold(viewer, seconds: float | None) -> None:
     """Keep serving ``seconds`` (None: until Ctrl+C) so the last state can be looked at."""
     if seconds == 0:
         return
-    print(f"viewer: {viewer.url} stays open " + ("until Ctrl+C" if seconds is None else f"for {seconds:g} s"),
-          file=sys.stderr)
+    print(
+        f"viewer: {viewer.url} stays open " + ("until Ctrl+C" if seconds is None else f"for {seconds:g} s"),
+        file=sys.stderr,
+    )
     try:
         threading.Event().wait(seconds)
     except KeyboardInterrupt:
@@ -119,29 +148,46 @@ def run(args: argparse.Namespace) -> int:
     config = json.loads(summary_path.read_text()).get("config", {}) if summary_path.is_file() else {}
     hand = Hand(config.get("hand", "right"))
     if not source.estimated_base:
-        print("note: this log has no odometry estimate; the pelvis is drawn upright at the simulator's recorded "
-              "position", file=sys.stderr)
+        print(
+            "note: this log has no odometry estimate; the pelvis is drawn upright at the simulator's recorded position",
+            file=sys.stderr,
+        )
     viewer = open_viewer(args.host, args.port)
     try:
         if config.get("table_height"):
             viewer.show_table(TableConfig(height=config["table_height"], edge_x=config.get("table_distance", 0.30)))
         if "T_world_goal" in source.arrays:
-            viewer.show_frame("/plan/palm_target", source.arrays["T_world_goal"], 0.1, label=f"{hand.value} palm target")
+            viewer.show_frame(
+                "/plan/palm_target", source.arrays["T_world_goal"], 0.1, label=f"{hand.value} palm target"
+            )
         viewer.show_path("/estimate/palm_path", source.palm_path(hand))
         if args.truth and "palm_world" in source.arrays:
             viewer.show_path("/simulator_truth/palm_path", source.arrays["palm_world"], color=TRUTH_COLOR)
         viewer.set_status("run", f"replay of {source.path.parent} ({source.time[-1]:.1f} s, {hand.value} hand)")
         stop = threading.Event()
-        with tqdm(total=100, desc="replay", unit="%", file=sys.stderr, mininterval=0.5,
-                  bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
+        with tqdm(
+            total=100,
+            desc="replay",
+            unit="%",
+            file=sys.stderr,
+            mininterval=0.5,
+            bar_format="{l_bar}{bar}| {elapsed}<{remaining}",
+        ) as bar:
+
             def progress(frac: float) -> None:
                 pct = int(frac * 100)
                 if pct > bar.n:
                     bar.update(pct - bar.n)
 
             try:
-                drawn = replay(viewer, source, speed=args.speed, repeat=args.repeat, stop=stop,
-                               progress=None if args.repeat else progress)
+                drawn = replay(
+                    viewer,
+                    source,
+                    speed=args.speed,
+                    repeat=args.repeat,
+                    stop=stop,
+                    progress=None if args.repeat else progress,
+                )
             except KeyboardInterrupt:
                 return 0
         print(f"replayed {drawn} states of {source.path}")

@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hero.control.contact import ContactConfig, ContactWrenchSolver
+from hero.control.stance import StanceModel, flat_sole_poses
 from hero.errors import InvalidInputError
 from hero.geometry.rotations import matrix_from_quat, quat_from_matrix, yaw_of, yaw_rotation
 from hero.planning.trajectory import ReferencePoint
@@ -31,8 +33,6 @@ from hero.robot import g1
 from hero.robot.g1 import Side
 from hero.robot.interface import Proprioception
 from hero.robot.model import RobotModel
-from hero.control.contact import ContactConfig, ContactWrenchSolver
-from hero.control.stance import StanceModel, flat_sole_poses
 
 GRAVITY = 9.81
 
@@ -66,11 +66,20 @@ class BalanceConfig:
 
     def __post_init__(self) -> None:
         checks = [
-            ("com_kp", 0.0, 400.0), ("com_kd", 0.0, 100.0), ("com_kp_z", 0.0, 400.0), ("com_kd_z", 0.0, 100.0),
-            ("max_com_accel", 0.0, 20.0), ("angular_kd", 0.0, 100.0), ("support_margin", 0.0, 0.08),
-            ("com_box_x", 0.0, 0.2), ("com_box_y", 0.0, 0.3), ("rebalance_gain", 0.0, 1.5),
-            ("max_pelvis_shift", 0.0, 0.3), ("max_pelvis_lead", 0.0, 0.3),
-            ("com_integral_gain", 0.0, 50.0), ("max_com_integral", 0.0, 0.2),
+            ("com_kp", 0.0, 400.0),
+            ("com_kd", 0.0, 100.0),
+            ("com_kp_z", 0.0, 400.0),
+            ("com_kd_z", 0.0, 100.0),
+            ("max_com_accel", 0.0, 20.0),
+            ("angular_kd", 0.0, 100.0),
+            ("support_margin", 0.0, 0.08),
+            ("com_box_x", 0.0, 0.2),
+            ("com_box_y", 0.0, 0.3),
+            ("rebalance_gain", 0.0, 1.5),
+            ("max_pelvis_shift", 0.0, 0.3),
+            ("max_pelvis_lead", 0.0, 0.3),
+            ("com_integral_gain", 0.0, 50.0),
+            ("max_com_integral", 0.0, 0.2),
             ("max_leg_velocity", 0.0, 20.0),
         ]
         for name, lo, hi in checks:
@@ -207,8 +216,12 @@ class BalanceLayer:
         # sole velocity = v_base + J_rest·qvel_rest = 0 for both feet (free-joint translation columns are I)
         qvel[f : f + 3] = -0.5 * ((J[Side.LEFT][:3] + J[Side.RIGHT][:3]) @ qvel)
         m = MeasuredState(
-            T_heading_pelvis=T, qvel=qvel, com=st.com() + offset, com_velocity=st.com_jacobian() @ qvel,
-            gravity=st.gravity(), sole_jacobians=J,
+            T_heading_pelvis=T,
+            qvel=qvel,
+            com=st.com() + offset,
+            com_velocity=st.com_jacobian() @ qvel,
+            gravity=st.gravity(),
+            sole_jacobians=J,
         )
         self._measured = (obs, m)
         return m
@@ -269,8 +282,14 @@ class BalanceLayer:
         tau -= m.sole_jacobians[Side.RIGHT].T @ wrenches[Side.RIGHT]
         tau_body = np.clip(tau[self._body_dof], -self._effort, self._effort)
         return BalanceOutput(
-            q_legs=q_legs, dq_legs=dq_legs, tau_gravity=tau_body, com=m.com, com_velocity=m.com_velocity,
-            com_target=goal, T_heading_pelvis_estimate=m.T_heading_pelvis, foot_wrenches=wrenches,
+            q_legs=q_legs,
+            dq_legs=dq_legs,
+            tau_gravity=tau_body,
+            com=m.com,
+            com_velocity=m.com_velocity,
+            com_target=goal,
+            T_heading_pelvis_estimate=m.T_heading_pelvis,
+            foot_wrenches=wrenches,
             pelvis_shift=self._shift.copy(),
         )
 

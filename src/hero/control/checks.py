@@ -54,12 +54,15 @@ def _tracker_arrays(inp: TrackerInput) -> list[tuple[str, object, tuple[int, ...
     """(name, value, shape) of every array in a tracker input, observation first."""
     obs, ref = inp.obs, inp.ref
     out: list[tuple[str, object, tuple[int, ...]]] = [
-        ("obs.q", obs.q, (29,)), ("obs.dq", obs.dq, (29,)), ("obs.quat_imu", obs.quat_imu, (4,)),
+        ("obs.q", obs.q, (29,)),
+        ("obs.dq", obs.dq, (29,)),
+        ("obs.quat_imu", obs.quat_imu, (4,)),
         ("obs.gyro", obs.gyro, (3,)),
     ]
     out += [(f"obs.q_hands[{h.value}]", v, (7,)) for h, v in obs.q_hands.items()]
     out += [
-        ("ref.q_body", ref.q_body, (29,)), ("ref.dq_body", ref.dq_body, (29,)),
+        ("ref.q_body", ref.q_body, (29,)),
+        ("ref.dq_body", ref.dq_body, (29,)),
         ("ref.base_height", np.array([ref.base_height], dtype=float), (1,)),
         ("ref.T_heading_pelvis", ref.T_heading_pelvis, (4, 4)),
     ]

@@ -13,9 +13,8 @@ from dataclasses import dataclass
 import daqp
 import numpy as np
 
-from hero.geometry import skew
-
 from hero.errors import InvalidInputError
+from hero.geometry import skew
 from hero.robot import g1
 from hero.robot.g1 import Side
 
@@ -95,9 +94,7 @@ class ContactWrenchSolver:
         self._sense = np.zeros(2 * n + 2, dtype=np.int32)
         self.last_exitflag = 1
 
-    def solve(
-        self, desired: np.ndarray, point: np.ndarray, soles: dict[Side, np.ndarray]
-    ) -> dict[Side, np.ndarray]:
+    def solve(self, desired: np.ndarray, point: np.ndarray, soles: dict[Side, np.ndarray]) -> dict[Side, np.ndarray]:
         """Foot wrenches [f; m] (heading-frame axes, moment about each sole centre) whose sum about ``point``
         best matches ``desired`` = [F; M] within the contact constraints."""
         G = self._wrench_map(point, soles)

@@ -3,8 +3,8 @@ goal → goal adjustment on translation → grasp trigger when the palm is withi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Callable
 
 import numpy as np
 
@@ -27,7 +27,9 @@ class LoopConfig:
     goal_adjust: bool = True
     goal_adjust_gain: float = 0.6  # paper §3.3: β = 0.6
     goal_adjust_radius: float = 0.15  # paper §3.3: active only when |e| ≤ 15 cm
-    goal_adjust_max_step: float = 0.005  # paper §3.3: clipped to 5 mm per step (the authors' sim2sim/bench/replan.py: 1 cm)
+    goal_adjust_max_step: float = (
+        0.005  # paper §3.3: clipped to 5 mm per step (the authors' sim2sim/bench/replan.py: 1 cm)
+    )
     goal_adjust_stop: float = 0.015  # paper §3.3: stopped once |e| < 1.5 cm
     grasp_threshold: float = 0.015  # appendix "Grasping Threshold": δ = 1.5 cm
     # Goal adjustment corrects a steady-state offset, so it waits until the reference has ended and the
@@ -50,9 +52,12 @@ class LoopConfig:
             raise InvalidInputError(f"replan interval must be ≥ 1 control step, got {self.replan_every_steps}")
         if not 0.0 < self.goal_adjust_gain <= 1.0:
             raise InvalidInputError(f"goal-adjust gain β must lie in (0, 1], got {self.goal_adjust_gain}")
-        if self.replan_only_beyond is not None and not (np.isfinite(self.replan_only_beyond) and self.replan_only_beyond > 0):
-            raise InvalidInputError(f"replan_only_beyond must be a positive distance in metres or None, got "
-                                    f"{self.replan_only_beyond}")
+        if self.replan_only_beyond is not None and not (
+            np.isfinite(self.replan_only_beyond) and self.replan_only_beyond > 0
+        ):
+            raise InvalidInputError(
+                f"replan_only_beyond must be a positive distance in metres or None, got {self.replan_only_beyond}"
+            )
         for name in ("goal_adjust_radius", "goal_adjust_max_step", "goal_adjust_stop", "grasp_threshold"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
@@ -96,7 +101,7 @@ class HeroLoop:
         ik: ReachIK,
         planner: ReferencePlanner,
         config: LoopConfig | None = None,
-        on_grasp_trigger: Callable[["HeroLoop"], None] | None = None,
+        on_grasp_trigger: Callable[[HeroLoop], None] | None = None,
         goal_source: Callable[[Proprioception], np.ndarray | None] | None = None,
     ):
         self.robot = robot
@@ -148,9 +153,15 @@ class HeroLoop:
         T_heading_pelvis = self.odometry.T_heading_pelvis(obs)
         try:
             world = self.planner.world
-            sol = self.ik.solve_or_raise(T_heading_goal, self.hand, obs.q, T_heading_pelvis, waist=self.cfg.waist,
-                                         accept=lambda s: not world.in_collision(s.q_body, s.T_heading_pelvis),
-                                         base=self.base)
+            sol = self.ik.solve_or_raise(
+                T_heading_goal,
+                self.hand,
+                obs.q,
+                T_heading_pelvis,
+                waist=self.cfg.waist,
+                accept=lambda s: not world.in_collision(s.q_body, s.T_heading_pelvis),
+                base=self.base,
+            )
             traj = self.planner.plan(obs.q, T_heading_pelvis, sol.q_body, sol.T_heading_pelvis, self.hand, obs.dq)
         except HeroError as exc:
             if raise_errors:
@@ -209,9 +220,14 @@ class HeroLoop:
             if self.on_grasp_trigger is not None:
                 self.on_grasp_trigger(self)
         inp = TrackerInput(
-            obs=obs, ref=ref, delta_ee=delta_ee, T_heading_pelvis=T_heading_pelvis,
-            obs_history=tuple(self.history.obs), action_history=tuple(self.history.actions),
-            hand_closure=dict(self.hand_closure), reference_restarted=replanned,
+            obs=obs,
+            ref=ref,
+            delta_ee=delta_ee,
+            T_heading_pelvis=T_heading_pelvis,
+            obs_history=tuple(self.history.obs),
+            action_history=tuple(self.history.actions),
+            hand_closure=dict(self.hand_closure),
+            reference_restarted=replanned,
         )
         cmd = self.tracker.step(inp)
         self.robot.send(cmd)
@@ -219,9 +235,16 @@ class HeroLoop:
         self._steps_since_plan += 1
         self._steps_since_replan_attempt += 1
         self.last_step = LoopStep(
-            time=obs.time, ref=ref, command=cmd, obs=obs,
-            T_heading_pelvis_est=T_heading_pelvis, T_heading_palm_est=T_heading_palm,
-            goal_error_est=goal_error, replanned=replanned, goal_adjusted=adjusted, grasp_triggered=triggered,
+            time=obs.time,
+            ref=ref,
+            command=cmd,
+            obs=obs,
+            T_heading_pelvis_est=T_heading_pelvis,
+            T_heading_palm_est=T_heading_palm,
+            goal_error_est=goal_error,
+            replanned=replanned,
+            goal_adjusted=adjusted,
+            grasp_triggered=triggered,
         )
         return self.last_step
 
@@ -278,4 +301,3 @@ class HeroLoop:
         g = self.T_heading_command.copy()
         g[:3, 3] += delta
         return g
-

@@ -49,6 +49,8 @@ class PDTracker:
         dq_target[:12] = finite_or(out.dq_legs, np.zeros(12))
         self._last_q = q_target
         return JointCommand(
-            q_target=q_target, dq_target=dq_target, tau_ff=tau,
+            q_target=q_target,
+            dq_target=dq_target,
+            tau_ff=tau,
             hand_closure={h: float(np.clip(inp.hand_closure.get(h, 0.0), 0.0, 1.0)) for h in Hand},
         )

@@ -16,7 +16,13 @@ import numpy as np
 
 from hero.control.checks import check_observation, check_tracker_input, finite_or
 from hero.control.policy_contract import (
-    ACTION_CLIP, ACTION_DIM, OBS_DIM, PolicyState, check_contract, decode_metadata, joint_targets,
+    ACTION_CLIP,
+    ACTION_DIM,
+    OBS_DIM,
+    PolicyState,
+    check_contract,
+    decode_metadata,
+    joint_targets,
 )
 from hero.control.tracker import TrackerInput
 from hero.errors import InvalidInputError, ModelNotFoundError
@@ -44,8 +50,9 @@ def load_session(path: str | os.PathLike, threads: int = 1):
 
     path = Path(path)
     if not path.is_file():
-        raise ModelNotFoundError(f"policy model not found: {path} (train one with `hero train policy`, export it with "
-                                 "`hero export policy`)")
+        raise ModelNotFoundError(
+            f"policy model not found: {path} (train one with `hero train policy`, export it with `hero export policy`)"
+        )
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = threads
     opts.inter_op_num_threads = 1
@@ -59,12 +66,14 @@ def load_session(path: str | os.PathLike, threads: int = 1):
     inputs, outputs = session.get_inputs(), session.get_outputs()
     if len(inputs) != 1 or inputs[0].name != meta["input_name"] or list(inputs[0].shape) != [1, OBS_DIM]:
         got = [(i.name, i.shape) for i in inputs]
-        raise InvalidInputError(f"the policy must take one input {meta['input_name']!r} of shape [1, {OBS_DIM}], "
-                                f"got {got}")
+        raise InvalidInputError(
+            f"the policy must take one input {meta['input_name']!r} of shape [1, {OBS_DIM}], got {got}"
+        )
     if len(outputs) != 1 or outputs[0].name != meta["output_name"] or list(outputs[0].shape) != [1, ACTION_DIM]:
         got = [(o.name, o.shape) for o in outputs]
-        raise InvalidInputError(f"the policy must give one output {meta['output_name']!r} of shape [1, {ACTION_DIM}], "
-                                f"got {got}")
+        raise InvalidInputError(
+            f"the policy must give one output {meta['output_name']!r} of shape [1, {ACTION_DIM}], got {got}"
+        )
     return session, meta
 
 

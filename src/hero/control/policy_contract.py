@@ -310,13 +310,17 @@ def check_contract(meta: Mapping[str, object]) -> None:
     robot = contract_metadata()
     missing = [k for k in CONTRACT_KEYS if k not in meta]
     if missing:
-        raise InvalidInputError(f"the policy's metadata lacks {', '.join(missing)}; it was not exported by "
-                                f"`hero export policy` (contract {CONTRACT})")
+        raise InvalidInputError(
+            f"the policy's metadata lacks {', '.join(missing)}; it was not exported by "
+            f"`hero export policy` (contract {CONTRACT})"
+        )
     for key in CONTRACT_KEYS:
         mine, theirs = robot[key], meta[key]
         if not _same(mine, theirs):
-            raise InvalidInputError(f"the policy does not match this robot: {key} is {_short(theirs)} in the model "
-                                    f"but {_short(mine)} on the robot")
+            raise InvalidInputError(
+                f"the policy does not match this robot: {key} is {_short(theirs)} in the model "
+                f"but {_short(mine)} on the robot"
+            )
 
 
 def _same(a: object, b: object) -> bool:
@@ -325,7 +329,11 @@ def _same(a: object, b: object) -> bool:
     if isinstance(a, bool) or isinstance(a, str) or a is None:
         return a == b
     if isinstance(a, (int, float)):
-        return isinstance(b, (int, float)) and not isinstance(b, bool) and abs(float(a) - float(b)) <= 1e-6 * max(1.0, abs(float(a)))
+        return (
+            isinstance(b, (int, float))
+            and not isinstance(b, bool)
+            and abs(float(a) - float(b)) <= 1e-6 * max(1.0, abs(float(a)))
+        )
     return a == b
 
 

@@ -51,5 +51,11 @@ def interpolated_reference(
             palms[h][k] = stance.palm_pose_in_pelvis(h)
     dq = np.gradient(q, dt, axis=0)
     return ReferenceTrajectory(
-        dt=dt, q_body=q, dq_body=dq, base_height=height, T_pelvis_palm=palms, T_heading_pelvis=pelvis, hand=hand,
+        dt=dt,
+        q_body=q,
+        dq_body=dq,
+        base_height=height,
+        T_pelvis_palm=palms,
+        T_heading_pelvis=pelvis,
+        hand=hand,
     )

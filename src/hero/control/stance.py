@@ -81,7 +81,9 @@ class StanceModel:
         self, T_heading_pelvis: np.ndarray, q_body: np.ndarray, q_hands: dict[Hand, np.ndarray] | None = None
     ) -> None:
         """Place the model: pelvis pose (heading frame), 29 body joints, optional finger joints."""
-        self.set_configuration_quat(T_heading_pelvis[:3, 3], quat_from_matrix(T_heading_pelvis[:3, :3]), q_body, q_hands)
+        self.set_configuration_quat(
+            T_heading_pelvis[:3, 3], quat_from_matrix(T_heading_pelvis[:3, :3]), q_body, q_hands
+        )
 
     def set_configuration_quat(
         self, position: np.ndarray, quat: np.ndarray, q_body: np.ndarray, q_hands: dict[Hand, np.ndarray] | None = None

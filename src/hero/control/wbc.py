@@ -46,9 +46,14 @@ class WBCConfig:
 
     def __post_init__(self) -> None:
         checks = [
-            ("ee_integral_gain", 0.0, 1.0), ("ee_rotation_weight", 0.0, 10.0), ("damping", 1e-6, 1.0),
-            ("waist_cost", 1e-3, 1e3), ("max_correction", 0.0, 1.5), ("max_residual", 1e-3, 1.0),
-            ("waist_damping", 0.0, 20.0), ("arm_damping", 0.0, 10.0),
+            ("ee_integral_gain", 0.0, 1.0),
+            ("ee_rotation_weight", 0.0, 10.0),
+            ("damping", 1e-6, 1.0),
+            ("waist_cost", 1e-3, 1e3),
+            ("max_correction", 0.0, 1.5),
+            ("max_residual", 1e-3, 1.0),
+            ("waist_damping", 0.0, 20.0),
+            ("arm_damping", 0.0, 10.0),
         ]
         for name, lo, hi in checks:
             v = getattr(self, name)
@@ -160,7 +165,9 @@ class WholeBodyController:
         tau = np.clip(finite_or(tau, np.zeros(29)), -self._effort, self._effort)
         self._last_q = q_target
         return JointCommand(
-            q_target=q_target, dq_target=finite_or(dq_target, np.zeros(29)), tau_ff=tau,
+            q_target=q_target,
+            dq_target=finite_or(dq_target, np.zeros(29)),
+            tau_ff=tau,
             hand_closure={h: min(max(float(inp.hand_closure.get(h, 0.0)), 0.0), 1.0) for h in Hand},
         )
 

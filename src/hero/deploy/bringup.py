@@ -65,10 +65,16 @@ class BringUpConfig:
     no_ramp_tolerance: float = 0.05  # rad: ramp_seconds = 0 is accepted only this close to the default pose
 
     def __post_init__(self) -> None:
-        for name, lo, hi in (("state_timeout", 0.1, 120.0), ("ramp_seconds", 0.0, 30.0), ("hold_seconds", 0.0, 600.0),
-                             ("return_seconds", 0.0, 30.0), ("rpc_timeout", 0.1, 30.0),
-                             ("max_start_tilt", 0.01, 1.0), ("max_start_deviation", 0.05, 3.0),
-                             ("no_ramp_tolerance", 0.0, 0.5)):
+        for name, lo, hi in (
+            ("state_timeout", 0.1, 120.0),
+            ("ramp_seconds", 0.0, 30.0),
+            ("hold_seconds", 0.0, 600.0),
+            ("return_seconds", 0.0, 30.0),
+            ("rpc_timeout", 0.1, 30.0),
+            ("max_start_tilt", 0.01, 1.0),
+            ("max_start_deviation", 0.05, 3.0),
+            ("no_ramp_tolerance", 0.0, 0.5),
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and lo <= v <= hi):
                 raise InvalidInputError(f"bring-up {name} must lie in [{lo}, {hi}], got {v}")
@@ -80,8 +86,9 @@ class BringUpConfig:
             raise InvalidInputError(f"release_tries must lie in [1, 50], got {self.release_tries}")
 
 
-def check_start_state(s: LowStateSample, lower: np.ndarray, upper: np.ndarray, cfg: BringUpConfig,
-                      now: float, stale_after: float) -> None:
+def check_start_state(
+    s: LowStateSample, lower: np.ndarray, upper: np.ndarray, cfg: BringUpConfig, now: float, stale_after: float
+) -> None:
     """Refuse (BringUpError) a state that is stale, not finite, tilted, out of range or far from standing."""
     age = now - s.monotonic
     if age > stale_after:
@@ -94,20 +101,26 @@ def check_start_state(s: LowStateSample, lower: np.ndarray, upper: np.ndarray, c
     R = matrix_from_quat(s.quat / n)
     tilt = math.acos(min(1.0, max(-1.0, R[2, 2])))
     if tilt > cfg.max_start_tilt:
-        raise BringUpError(f"the pelvis is tilted {math.degrees(tilt):.0f}° (at most "
-                           f"{math.degrees(cfg.max_start_tilt):.0f}° to start); stand the robot up or hang it straight "
-                           "on its hoist")
+        raise BringUpError(
+            f"the pelvis is tilted {math.degrees(tilt):.0f}° (at most "
+            f"{math.degrees(cfg.max_start_tilt):.0f}° to start); stand the robot up or hang it straight "
+            "on its hoist"
+        )
     tol = 0.05
     out = np.flatnonzero((s.q < lower - tol) | (s.q > upper + tol))
     if out.size:
         j = int(out[0])
-        raise BringUpError(f"{g1.BODY_JOINTS[j]} reads {s.q[j]:+.3f} rad, outside its range [{lower[j]:+.3f}, "
-                           f"{upper[j]:+.3f}]; check the joint's calibration")
+        raise BringUpError(
+            f"{g1.BODY_JOINTS[j]} reads {s.q[j]:+.3f} rad, outside its range [{lower[j]:+.3f}, "
+            f"{upper[j]:+.3f}]; check the joint's calibration"
+        )
     dev = np.abs(s.q - g1.default_body_pose())
     j = int(np.argmax(dev))
     if dev[j] > cfg.max_start_deviation:
-        raise BringUpError(f"{g1.BODY_JOINTS[j]} is {dev[j]:.2f} rad from the default pose (at most "
-                           f"{cfg.max_start_deviation} rad to start): far from a standing pose")
+        raise BringUpError(
+            f"{g1.BODY_JOINTS[j]} is {dev[j]:.2f} rad from the default pose (at most "
+            f"{cfg.max_start_deviation} rad to start): far from a standing pose"
+        )
 
 
 class ReferenceFollower:
@@ -121,8 +134,13 @@ class ReferenceFollower:
         self.odometry = LegOdometry(kinematics, standing_pelvis_estimate(kinematics, obs))
         self.odometry.reset(obs)
 
-    def follow(self, q_goal: np.ndarray, seconds: float, hold_seconds: float = 0.0,
-               on_step: Callable[[int, JointCommand], JointCommand] | None = None) -> None:
+    def follow(
+        self,
+        q_goal: np.ndarray,
+        seconds: float,
+        hold_seconds: float = 0.0,
+        on_step: Callable[[int, JointCommand], JointCommand] | None = None,
+    ) -> None:
         """Ramp to ``q_goal`` over ``seconds`` and hold it ``hold_seconds`` (``on_step(k, command)`` may replace
         each command before it is sent: fault injection)."""
         from hero.control.ramp import interpolated_reference
@@ -133,8 +151,16 @@ class ReferenceFollower:
         obs = self.robot.read()
         stance = getattr(self, "_stance", None) or StanceModel()
         self._stance = stance
-        ref = interpolated_reference(stance, q_goal, 0.0, Hand.RIGHT, duration=max(seconds, self.robot.control_dt),
-                                     hold=hold_seconds, q_start=obs.q, dt=self.robot.control_dt)
+        ref = interpolated_reference(
+            stance,
+            q_goal,
+            0.0,
+            Hand.RIGHT,
+            duration=max(seconds, self.robot.control_dt),
+            hold=hold_seconds,
+            q_start=obs.q,
+            dt=self.robot.control_dt,
+        )
         self.tracker.reset(obs, self.odometry.T_heading_pelvis(obs))
         hist = History()
         for k in range(len(ref)):
@@ -142,8 +168,16 @@ class ReferenceFollower:
             r = ref.at(k)
             T_hp = self.odometry.T_heading_pelvis(obs)
             delta = {h: inverse_compose(self.kin.T_pelvis_palm(h, obs.q), r.T_pelvis_palm[h]) for h in Hand}
-            cmd = self.tracker.step(TrackerInput(obs=obs, ref=r, delta_ee=delta, T_heading_pelvis=T_hp,
-                                                 obs_history=tuple(hist.obs), action_history=tuple(hist.actions)))
+            cmd = self.tracker.step(
+                TrackerInput(
+                    obs=obs,
+                    ref=r,
+                    delta_ee=delta,
+                    T_heading_pelvis=T_hp,
+                    obs_history=tuple(hist.obs),
+                    action_history=tuple(hist.actions),
+                )
+            )
             if on_step is not None:
                 cmd = on_step(k, cmd)
             self.robot.send(cmd)
@@ -153,8 +187,13 @@ class ReferenceFollower:
 class BringUp:
     """The state machine (module docstring). ``run(task)`` returns what ``task(robot)`` returns."""
 
-    def __init__(self, robot: RealG1, controller: str = "wbc", cfg: BringUpConfig | None = None,
-                 on_phase: Callable[[Phase], None] | None = None):
+    def __init__(
+        self,
+        robot: RealG1,
+        controller: str = "wbc",
+        cfg: BringUpConfig | None = None,
+        on_phase: Callable[[Phase], None] | None = None,
+    ):
         self.robot, self.controller = robot, controller
         self.cfg = cfg or BringUpConfig()
         self.on_phase = on_phase
@@ -206,14 +245,23 @@ class BringUp:
     def _check_start(self) -> None:
         s = self.robot.latest_state()
         lim = self.robot.limits
-        check_start_state(s, lim.lower, lim.upper, self.cfg, time.monotonic(),
-                          self.robot.cfg.safety.stale_periods * self.robot.control_dt if not self.robot.cfg.lockstep
-                          else self.robot.cfg.lockstep_timeout)
+        check_start_state(
+            s,
+            lim.lower,
+            lim.upper,
+            self.cfg,
+            time.monotonic(),
+            self.robot.cfg.safety.stale_periods * self.robot.control_dt
+            if not self.robot.cfg.lockstep
+            else self.robot.cfg.lockstep_timeout,
+        )
         if self.cfg.ramp_seconds == 0:
             dev = float(np.max(np.abs(s.q - g1.default_body_pose())))
             if dev > self.cfg.no_ramp_tolerance:
-                raise BringUpError(f"the robot is {dev:.3f} rad from the default pose; a ramp of at least 1 s is "
-                                   f"needed (ramp 0 only within {self.cfg.no_ramp_tolerance} rad)")
+                raise BringUpError(
+                    f"the robot is {dev:.3f} rad from the default pose; a ramp of at least 1 s is "
+                    f"needed (ramp 0 only within {self.cfg.no_ramp_tolerance} rad)"
+                )
 
     def _release(self) -> None:
         if self.cfg.motion_switcher == "skip":
@@ -225,16 +273,20 @@ class BringUp:
         for _ in range(self.cfg.release_tries):
             mode = client.check_mode()
             if mode is None:
-                raise BringUpError(f"the motion switcher did not answer CheckMode within {self.cfg.rpc_timeout} s. Put "
-                                   "the robot in debug mode (L2+R2 on the remote) and start again with "
-                                   "--debug-mode, or check the network interface")
+                raise BringUpError(
+                    f"the motion switcher did not answer CheckMode within {self.cfg.rpc_timeout} s. Put "
+                    "the robot in debug mode (L2+R2 on the remote) and start again with "
+                    "--debug-mode, or check the network interface"
+                )
             if not mode["name"]:
                 return
             log.warning("bring-up: releasing the built-in motion controller %r", mode["name"])
             client.release_mode()
             time.sleep(1.0 if not self.robot.cfg.lockstep else 0.1)
-        raise BringUpError(f"the built-in motion controller is still active after {self.cfg.release_tries} "
-                           "ReleaseMode requests; put the robot in debug mode (L2+R2) and use --debug-mode")
+        raise BringUpError(
+            f"the built-in motion controller is still active after {self.cfg.release_tries} "
+            "ReleaseMode requests; put the robot in debug mode (L2+R2) and use --debug-mode"
+        )
 
     def _ramp(self, follower: ReferenceFollower, seconds: float) -> None:
         if seconds == 0:
@@ -263,6 +315,7 @@ class BringUp:
 def _signals_trip(robot: RealG1):
     """SIGINT and SIGTERM trip the supervisor: the wire process damps from its next tick, and the task stops at
     its next ``send`` (the handler itself raises nothing, so no shared state is left half-written)."""
+
     def handler(signum, _frame):
         robot.trip(TripReason.SIGNAL, f"{signal.Signals(signum).name} received")
 

@@ -29,18 +29,30 @@ def image_to_msg(image: RGBDImage, seq: int):
     from hero.deploy.messages import RGBDImage_
 
     intr = image.intrinsics
-    return RGBDImage_(seq=seq, stamp=float(image.time), width=intr.width, height=intr.height, fx=intr.fx,
-                      fy=intr.fy, cx=intr.cx, cy=intr.cy, rgb=np.ascontiguousarray(image.rgb, np.uint8).tobytes(),
-                      depth=np.ascontiguousarray(image.depth, "<f4").tobytes())
+    return RGBDImage_(
+        seq=seq,
+        stamp=float(image.time),
+        width=intr.width,
+        height=intr.height,
+        fx=intr.fx,
+        fy=intr.fy,
+        cx=intr.cx,
+        cy=intr.cy,
+        rgb=np.ascontiguousarray(image.rgb, np.uint8).tobytes(),
+        depth=np.ascontiguousarray(image.depth, "<f4").tobytes(),
+    )
 
 
 def msg_to_image(msg) -> RGBDImage:
     w, h = int(msg.width), int(msg.height)
     if len(msg.rgb) != w * h * 3 or len(msg.depth) != w * h * 4:
-        raise InvalidInputError(f"an RGB-D message of {w}×{h} needs {w * h * 3} colour and {w * h * 4} depth bytes, "
-                                f"got {len(msg.rgb)} and {len(msg.depth)}")
-    intr = CameraIntrinsics(width=w, height=h, fy=float(msg.fy), fx_=float(msg.fx), cx_=float(msg.cx),
-                            cy_=float(msg.cy))
+        raise InvalidInputError(
+            f"an RGB-D message of {w}×{h} needs {w * h * 3} colour and {w * h * 4} depth bytes, "
+            f"got {len(msg.rgb)} and {len(msg.depth)}"
+        )
+    intr = CameraIntrinsics(
+        width=w, height=h, fy=float(msg.fy), fx_=float(msg.fx), cx_=float(msg.cx), cy_=float(msg.cy)
+    )
     rgb = np.frombuffer(bytes(msg.rgb), np.uint8).reshape(h, w, 3)
     depth = np.frombuffer(bytes(msg.depth), "<f4").reshape(h, w).astype(np.float32)
     return RGBDImage(rgb, depth, intr, float(msg.stamp))
@@ -74,8 +86,10 @@ class DdsCamera:
             if self._latest is not None and (newer_than is None or self._latest.time > newer_than):
                 return self._latest
             if time.monotonic() > end:
-                raise RobotConnectionError(f"no head-camera frame from the simulator server within "
-                                           f"{self.timeout:.0f} s (is it running with --camera-hz > 0?)")
+                raise RobotConnectionError(
+                    f"no head-camera frame from the simulator server within "
+                    f"{self.timeout:.0f} s (is it running with --camera-hz > 0?)"
+                )
             time.sleep(0.01)
 
     def close(self) -> None:
@@ -96,20 +110,24 @@ class RecordedCamera:
                 intr = np.asarray(z["intrinsics"], float)
                 stamps = np.asarray(z["time"], float) if "time" in z else np.arange(len(rgb)) / FPS
         except (KeyError, ValueError, OSError) as exc:
-            raise InvalidInputError(f"{p} is not an RGB-D recording (needs rgb, depth, intrinsics, time): "
-                                    f"{exc}") from None
+            raise InvalidInputError(
+                f"{p} is not an RGB-D recording (needs rgb, depth, intrinsics, time): {exc}"
+            ) from None
         if rgb.ndim != 4 or rgb.shape[-1] != 3 or rgb.dtype != np.uint8:
             raise InvalidInputError(f"{p}: rgb must be (N, H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
         n, h, w = rgb.shape[:3]
         if n == 0 or depth.shape != (n, h, w) or stamps.shape != (n,):
-            raise InvalidInputError(f"{p}: need N ≥ 1 frames with depth (N, H, W) and time (N,); got rgb {rgb.shape}, "
-                                    f"depth {depth.shape}, time {stamps.shape}")
+            raise InvalidInputError(
+                f"{p}: need N ≥ 1 frames with depth (N, H, W) and time (N,); got rgb {rgb.shape}, "
+                f"depth {depth.shape}, time {stamps.shape}"
+            )
         if intr.shape == (3, 3):
             intr = np.array([intr[0, 0], intr[1, 1], intr[0, 2], intr[1, 2]])
         if intr.shape != (4,):
             raise InvalidInputError(f"{p}: intrinsics must be fx fy cx cy (4,) or K (3, 3), got {intr.shape}")
-        self.intrinsics = CameraIntrinsics(width=w, height=h, fy=float(intr[1]), fx_=float(intr[0]),
-                                           cx_=float(intr[2]), cy_=float(intr[3]))
+        self.intrinsics = CameraIntrinsics(
+            width=w, height=h, fy=float(intr[1]), fx_=float(intr[0]), cx_=float(intr[2]), cy_=float(intr[3])
+        )
         self._rgb, self._depth, self._time = rgb, depth.astype(np.float32), stamps
         self.loop = loop
         self.index = 0
@@ -142,8 +160,13 @@ def record_frames(camera, path: str | Path, frames: int, interval: float = 0.0) 
     i0 = images[0].intrinsics
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(p, rgb=np.stack([im.rgb for im in images]), depth=np.stack([im.depth for im in images]),
-                        intrinsics=np.array([i0.fx, i0.fy, i0.cx, i0.cy]), time=np.array([im.time for im in images]))
+    np.savez_compressed(
+        p,
+        rgb=np.stack([im.rgb for im in images]),
+        depth=np.stack([im.depth for im in images]),
+        intrinsics=np.array([i0.fx, i0.fy, i0.cx, i0.cy]),
+        time=np.array([im.time for im in images]),
+    )
     return p
 
 
@@ -151,8 +174,9 @@ def record_frames(camera, path: str | Path, frames: int, interval: float = 0.0) 
 class RealSenseCamera:
     """An Intel RealSense (the G1's D435i) through pyrealsense2; frames on the host's monotonic clock."""
 
-    def __init__(self, serial: str | None = None, width: int = WIDTH, height: int = HEIGHT, fps: int = FPS,
-                 timeout: float = 5.0):
+    def __init__(
+        self, serial: str | None = None, width: int = WIDTH, height: int = HEIGHT, fps: int = FPS, timeout: float = 5.0
+    ):
         rs = _pyrealsense2()
         self._rs = rs
         self._pipe = rs.pipeline()
@@ -164,13 +188,15 @@ class RealSenseCamera:
         try:
             profile = self._pipe.start(config)
         except RuntimeError as exc:
-            raise RobotConnectionError(f"cannot start the RealSense camera ({exc}); is it plugged in "
-                                       f"(`rs-enumerate-devices`)?") from exc
+            raise RobotConnectionError(
+                f"cannot start the RealSense camera ({exc}); is it plugged in (`rs-enumerate-devices`)?"
+            ) from exc
         self.depth_scale = float(profile.get_device().first_depth_sensor().get_depth_scale())
         self._align = rs.align(rs.stream.color)
         ci = profile.get_stream(rs.stream.color).as_video_stream_profile().get_intrinsics()
-        self.intrinsics = CameraIntrinsics(width=ci.width, height=ci.height, fy=float(ci.fy), fx_=float(ci.fx),
-                                           cx_=float(ci.ppx), cy_=float(ci.ppy))
+        self.intrinsics = CameraIntrinsics(
+            width=ci.width, height=ci.height, fy=float(ci.fy), fx_=float(ci.fx), cx_=float(ci.ppx), cy_=float(ci.ppy)
+        )
         self.timeout_ms = int(timeout * 1000)
         self._lock = threading.Lock()
 
@@ -181,8 +207,13 @@ class RealSenseCamera:
             color, depth = aligned.get_color_frame(), aligned.get_depth_frame()
             if not color or not depth:
                 raise RobotConnectionError("the RealSense delivered a frame set without colour or depth")
-            return frames_to_image(np.asanyarray(color.get_data()), np.asanyarray(depth.get_data()),
-                                   self.depth_scale, self.intrinsics, time.monotonic())
+            return frames_to_image(
+                np.asanyarray(color.get_data()),
+                np.asanyarray(depth.get_data()),
+                self.depth_scale,
+                self.intrinsics,
+                time.monotonic(),
+            )
 
     def close(self) -> None:
         try:
@@ -191,8 +222,9 @@ class RealSenseCamera:
             pass
 
 
-def frames_to_image(color: np.ndarray, depth_z16: np.ndarray, depth_scale: float, intrinsics: CameraIntrinsics,
-                    stamp: float) -> RGBDImage:
+def frames_to_image(
+    color: np.ndarray, depth_z16: np.ndarray, depth_scale: float, intrinsics: CameraIntrinsics, stamp: float
+) -> RGBDImage:
     """An RGBDImage from the driver's arrays: rgb8 colour and z16 depth already aligned to it (metres = z16 × scale)."""
     depth = depth_z16.astype(np.float32) * np.float32(depth_scale)
     return RGBDImage(np.ascontiguousarray(color, dtype=np.uint8), depth, intrinsics, stamp)
@@ -202,6 +234,8 @@ def _pyrealsense2():
     try:
         import pyrealsense2 as rs
     except ImportError:
-        raise HeroError("the RealSense camera needs pyrealsense2: pip install 'hero[realsense]' "
-                        "(or Intel's librealsense Python bindings)") from None
+        raise HeroError(
+            "the RealSense camera needs pyrealsense2: pip install 'hero[realsense]' "
+            "(or Intel's librealsense Python bindings)"
+        ) from None
     return rs

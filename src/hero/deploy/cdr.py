@@ -19,8 +19,16 @@ from hero.deploy.crc import struct_crc
 
 XCDR1_LE_HEADER = b"\x00\x01\x00\x00"
 _PRIMITIVES = {  # annotation tag -> struct code, size
-    "byte": ("B", 1), "uint8": ("B", 1), "int8": ("b", 1), "int16": ("h", 2), "uint16": ("H", 2),
-    "int32": ("i", 4), "uint32": ("I", 4), "int64": ("q", 8), "uint64": ("Q", 8), "float32": ("f", 4),
+    "byte": ("B", 1),
+    "uint8": ("B", 1),
+    "int8": ("b", 1),
+    "int16": ("h", 2),
+    "uint16": ("H", 2),
+    "int32": ("i", 4),
+    "uint32": ("I", 4),
+    "int64": ("q", 8),
+    "uint64": ("Q", 8),
+    "float32": ("f", 4),
     "float64": ("d", 8),
 }
 _SIZE = {code: size for code, size in _PRIMITIVES.values()}
@@ -38,10 +46,13 @@ class Layout:
         self.fields: list[tuple[str, str, Any, int]] = []  # name, kind, struct code or sub-layout, count
         for name, hint in get_type_hints(cls, include_extras=True).items():
             self.fields.append((name, *_kind(hint)))
-        self.fixed = all(k not in ("seq", "octseq") and (not isinstance(s, Layout) or s.fixed)
-                         for _, k, s, _ in self.fields)
-        self.c_align = max(s.c_align if isinstance(s, Layout) else (4 if k in ("seq", "octseq") else _SIZE[s])
-                           for _, k, s, _ in self.fields)
+        self.fixed = all(
+            k not in ("seq", "octseq") and (not isinstance(s, Layout) or s.fixed) for _, k, s, _ in self.fields
+        )
+        self.c_align = max(
+            s.c_align if isinstance(s, Layout) else (4 if k in ("seq", "octseq") else _SIZE[s])
+            for _, k, s, _ in self.fields
+        )
 
     def format(self, pos: int, c: bool, shape: list[int]) -> tuple[str, int]:
         """The struct format from byte ``pos`` on; ``shape`` is consumed (sequence lengths, in flatten order)."""

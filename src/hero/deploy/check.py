@@ -50,17 +50,40 @@ class CheckReport:
 
     def to_dict(self) -> dict:
         lo, hi = _limits()
-        out = {"seconds": self.seconds, "domain": self.domain, "interface": self.interface, "lowstate_count": self.states,
-               "lowstate_rate_hz": round(self.rate_hz, 1), "crc_failures": self.crc_failures,
-               "mode_machine": self.mode_machine, "mode_pr": self.mode_pr, "secondary_imu_count": self.secondary_imu,
-               "hand_state_counts": self.hand_states, "buttons": sorted(self.buttons)}
+        out = {
+            "seconds": self.seconds,
+            "domain": self.domain,
+            "interface": self.interface,
+            "lowstate_count": self.states,
+            "lowstate_rate_hz": round(self.rate_hz, 1),
+            "crc_failures": self.crc_failures,
+            "mode_machine": self.mode_machine,
+            "mode_pr": self.mode_pr,
+            "secondary_imu_count": self.secondary_imu,
+            "hand_state_counts": self.hand_states,
+            "buttons": sorted(self.buttons),
+        }
         if self.q is not None:
-            out["joints"] = [{"name": n, "q": float(self.q[i]), "lower": float(lo[i]), "upper": float(hi[i]),
-                              "status": _joint_status(self.q[i], lo[i], hi[i]), "dq": float(self.dq[i]),
-                              "tau_est": float(self.tau[i]), "temperature": int(self.temperature[i]),
-                              "mode": int(self.motor_mode[i])} for i, n in enumerate(g1.BODY_JOINTS)]
-            out["imu"] = {"quaternion_wxyz": self.quat.tolist(), "rpy_deg": np.degrees(_rpy(self.quat)).tolist(),
-                          "gyro": self.gyro.tolist(), "accel": self.accel.tolist()}
+            out["joints"] = [
+                {
+                    "name": n,
+                    "q": float(self.q[i]),
+                    "lower": float(lo[i]),
+                    "upper": float(hi[i]),
+                    "status": _joint_status(self.q[i], lo[i], hi[i]),
+                    "dq": float(self.dq[i]),
+                    "tau_est": float(self.tau[i]),
+                    "temperature": int(self.temperature[i]),
+                    "mode": int(self.motor_mode[i]),
+                }
+                for i, n in enumerate(g1.BODY_JOINTS)
+            ]
+            out["imu"] = {
+                "quaternion_wxyz": self.quat.tolist(),
+                "rpy_deg": np.degrees(_rpy(self.quat)).tolist(),
+                "gyro": self.gyro.tolist(),
+                "accel": self.accel.tolist(),
+            }
         return out
 
 
@@ -113,7 +136,7 @@ def listen(dds: DdsConfig, seconds: float = 3.0) -> CheckReport:
                 continue
             rep.states += 1
             rep.ticks.append(int(s.tick))
-            m = s.motor_state[:g1.NUM_BODY_JOINTS]
+            m = s.motor_state[: g1.NUM_BODY_JOINTS]
             rep.mode_machine, rep.mode_pr = int(s.mode_machine), int(s.mode_pr)
             rep.q, rep.dq = np.array([x.q for x in m]), np.array([x.dq for x in m])
             rep.tau = np.array([x.tau_est for x in m])
@@ -136,25 +159,38 @@ def listen(dds: DdsConfig, seconds: float = 3.0) -> CheckReport:
 def format_report(rep: CheckReport) -> str:
     where = f"domain {rep.domain}, interface {rep.interface or 'default'}"
     lines = [f"listened {rep.seconds:.1f} s on {where}; nothing was commanded"]
-    lines.append(f"rt/lowstate: {rep.states} messages ({rep.rate_hz:.0f} Hz), {rep.crc_failures} CRC failures (dropped)")
+    lines.append(
+        f"rt/lowstate: {rep.states} messages ({rep.rate_hz:.0f} Hz), {rep.crc_failures} CRC failures (dropped)"
+    )
     if rep.states == 0:
-        lines.append("NO STATE: is the robot on, the cable in, and the interface right (robot subnet 192.168.123.0/24)?")
+        lines.append(
+            "NO STATE: is the robot on, the cable in, and the interface right (robot subnet 192.168.123.0/24)?"
+        )
         return "\n".join(lines)
     if len(rep.ticks) > 1:
         span = (rep.ticks[-1] - rep.ticks[0]) / 1000.0
         lines.append(f"tick: {rep.ticks[-1]} ms, advanced {span:.2f} s in {rep.seconds:.2f} s")
-    lines.append(f"mode_machine {rep.mode_machine} ({MODE_MACHINES.get(rep.mode_machine, 'unknown')}), "
-                 f"mode_pr {rep.mode_pr} ({'PR' if rep.mode_pr == 0 else 'AB'})")
+    lines.append(
+        f"mode_machine {rep.mode_machine} ({MODE_MACHINES.get(rep.mode_machine, 'unknown')}), "
+        f"mode_pr {rep.mode_pr} ({'PR' if rep.mode_pr == 0 else 'AB'})"
+    )
     d = rep.to_dict()
     lines.append(f"{'joint':<28}{'q':>9}{'range':>20}  {'status':<13}{'dq':>8}{'tau':>8}{'temp':>6}{'mode':>5}")
     for j in d["joints"]:
         rng = f"[{j['lower']:+.2f}, {j['upper']:+.2f}]"
-        lines.append(f"{j['name']:<28}{j['q']:>+9.3f}{rng:>20}  {j['status']:<13}{j['dq']:>+8.2f}{j['tau_est']:>+8.1f}"
-                     f"{j['temperature']:>6d}{j['mode']:>5d}")
+        lines.append(
+            f"{j['name']:<28}{j['q']:>+9.3f}{rng:>20}  {j['status']:<13}{j['dq']:>+8.2f}{j['tau_est']:>+8.1f}"
+            f"{j['temperature']:>6d}{j['mode']:>5d}"
+        )
     imu = d["imu"]
-    lines.append("IMU: rpy " + " ".join(f"{v:+.1f}°" for v in imu["rpy_deg"]) + ", gyro "
-                 + " ".join(f"{v:+.3f}" for v in imu["gyro"]) + " rad/s, |accel| "
-                 + f"{np.linalg.norm(imu['accel']):.2f} m/s², |q| {np.linalg.norm(imu['quaternion_wxyz']):.4f}")
+    lines.append(
+        "IMU: rpy "
+        + " ".join(f"{v:+.1f}°" for v in imu["rpy_deg"])
+        + ", gyro "
+        + " ".join(f"{v:+.3f}" for v in imu["gyro"])
+        + " rad/s, |accel| "
+        + f"{np.linalg.norm(imu['accel']):.2f} m/s², |q| {np.linalg.norm(imu['quaternion_wxyz']):.4f}"
+    )
     lines.append(f"rt/secondary_imu: {rep.secondary_imu} messages ({rep.secondary_imu / rep.seconds:.0f} Hz)")
     for h in Hand:
         n = rep.hand_states[h.value]
@@ -164,5 +200,7 @@ def format_report(rep: CheckReport) -> str:
     lines.append("remote buttons pressed: " + (", ".join(sorted(rep.buttons)) or "none"))
     bad = [j["name"] for j in d["joints"] if j["status"] in ("OUT OF RANGE", "NOT FINITE")]
     if bad:
-        lines.append("WARNING: " + ", ".join(bad) + " outside the model's range: check the calibration before any command")
+        lines.append(
+            "WARNING: " + ", ".join(bad) + " outside the model's range: check the calibration before any command"
+        )
     return "\n".join(lines)

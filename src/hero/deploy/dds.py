@@ -62,14 +62,19 @@ class DdsConfig:
         if self.interface is None:
             general = ""
         elif self.loopback:
-            general = ("<General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
-                       "<AllowMulticast>false</AllowMulticast></General>")
+            general = (
+                '<General><Interfaces><NetworkInterface name="lo"/></Interfaces>'
+                "<AllowMulticast>false</AllowMulticast></General>"
+            )
         else:
-            general = f"<General><Interfaces><NetworkInterface name=\"{self.interface}\"/></Interfaces></General>"
-        discovery = ("<Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>30"
-                     "</MaxAutoParticipantIndex><Peers><Peer Address=\"127.0.0.1\"/></Peers></Discovery>"
-                     if self.loopback else "")
-        return f"<CycloneDDS><Domain id=\"{self.domain}\">{general}{discovery}</Domain></CycloneDDS>"
+            general = f'<General><Interfaces><NetworkInterface name="{self.interface}"/></Interfaces></General>'
+        discovery = (
+            "<Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>30"
+            '</MaxAutoParticipantIndex><Peers><Peer Address="127.0.0.1"/></Peers></Discovery>'
+            if self.loopback
+            else ""
+        )
+        return f'<CycloneDDS><Domain id="{self.domain}">{general}{discovery}</Domain></CycloneDDS>'
 
 
 _lock = threading.Lock()
@@ -133,8 +138,9 @@ def qos_latest_frame():
     from cyclonedds.qos import Qos
     from cyclonedds.util import duration
 
-    return Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(1),
-               Policy.Durability.TransientLocal)
+    return Qos(
+        Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(1), Policy.Durability.TransientLocal
+    )
 
 
 def qos_history(depth: int):

@@ -31,9 +31,13 @@ from hero.robot import g1
 from hero.robot.interface import JointCommand
 
 FAULTS = ("stale_state", "nan_command", "limit_violation", "stop_button", "fall")
-EXPECTED = {"stale_state": TripReason.STALE_STATE, "nan_command": TripReason.NONFINITE_COMMAND,
-            "limit_violation": TripReason.LIMIT_VIOLATION, "stop_button": TripReason.STOP_BUTTON,
-            "fall": TripReason.FALL}
+EXPECTED = {
+    "stale_state": TripReason.STALE_STATE,
+    "nan_command": TripReason.NONFINITE_COMMAND,
+    "limit_violation": TripReason.LIMIT_VIOLATION,
+    "stop_button": TripReason.STOP_BUTTON,
+    "fall": TripReason.FALL,
+}
 FALL_TILT = math.radians(60.0)
 KNEE = g1.BODY_JOINTS.index("left_knee_joint")
 
@@ -48,8 +52,9 @@ class FaultResult:
 
     @property
     def caught(self) -> bool:
-        return (self.reason == EXPECTED[self.fault].value and self.latency is not None
-                and self.latency <= self.control_dt)
+        return (
+            self.reason == EXPECTED[self.fault].value and self.latency is not None and self.latency <= self.control_dt
+        )
 
 
 class SimControl:
@@ -155,13 +160,19 @@ class FaultInjector:
                 onset["t"] = time.monotonic()
                 return bad
             pause = robot.cfg.lockstep_timeout + 1.0 if robot.cfg.lockstep else 0.5  # longer than the staleness limit
-            control.send(*{"stale_state": ("pause_state", pause), "stop_button": ("stop_button", 1.0),
-                           "fall": ("imu_tilt", FALL_TILT)}[fault])
+            control.send(
+                *{
+                    "stale_state": ("pause_state", pause),
+                    "stop_button": ("stop_button", 1.0),
+                    "fall": ("imu_tilt", FALL_TILT),
+                }[fault]
+            )
             return cmd
 
         try:
             ReferenceFollower(robot, self.tracker, self.kinematics).follow(
-                g1.default_body_pose(), dt, hold_seconds=(self.lead_steps + 100) * dt, on_step=on_step)
+                g1.default_body_pose(), dt, hold_seconds=(self.lead_steps + 100) * dt, on_step=on_step
+            )
         except SafetyTripError:
             pass
         robot.hold(5 * dt)  # lock-step: the server steps on, with the damping command the wire process now sends
@@ -171,8 +182,9 @@ class FaultInjector:
             if fault == "stale_state":
                 onset["t"] = control.wait("pause_state", t_start).value + robot.cfg.safety.stale_periods * dt
             elif fault in ("stop_button", "fall"):
-                onset["t"] = control.wait("fault:" + ("stop_button" if fault == "stop_button" else "imu_tilt"),
-                                          t_start).monotonic
+                onset["t"] = control.wait(
+                    "fault:" + ("stop_button" if fault == "stop_button" else "imu_tilt"), t_start
+                ).monotonic
             if trip is not None and "t" in onset:
                 latency = control.wait("damping", t_start, timeout=2.0).monotonic - onset["t"]
         except RobotConnectionError:
@@ -199,10 +211,13 @@ def summarise(results: list[FaultResult]) -> dict:
     for f in FAULTS:
         rs = [r for r in results if r.fault == f]
         lat = [r.latency for r in rs if r.latency is not None]
-        by[f] = {"injections": len(rs), "caught": sum(r.caught for r in rs),
-                 "reasons": sorted({r.reason or "none" for r in rs}),
-                 "latency_ms_median": float(np.median(lat) * 1e3) if lat else None,
-                 "latency_ms_max": float(np.max(lat) * 1e3) if lat else None}
+        by[f] = {
+            "injections": len(rs),
+            "caught": sum(r.caught for r in rs),
+            "reasons": sorted({r.reason or "none" for r in rs}),
+            "latency_ms_median": float(np.median(lat) * 1e3) if lat else None,
+            "latency_ms_max": float(np.max(lat) * 1e3) if lat else None,
+        }
     n = len(results)
     caught = sum(r.caught for r in results)
     return {"injections": n, "caught": caught, "caught_fraction": caught / n if n else 0.0, "by_fault": by}

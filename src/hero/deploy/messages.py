@@ -49,7 +49,8 @@ class LowCmd_(IdlStruct, typename="unitree_hg.msg.dds_.LowCmd_"):
     mode_pr: types.byte = 0  # 0 = PR (pitch/roll serial ankle and waist control), 1 = AB (parallel motors)
     mode_machine: types.byte = 0  # the robot type, echoed from LowState_
     motor_cmd: types.array[MotorCmd_, NUM_MOTOR_SLOTS] = field(
-        default_factory=lambda: [MotorCmd_() for _ in range(NUM_MOTOR_SLOTS)])
+        default_factory=lambda: [MotorCmd_() for _ in range(NUM_MOTOR_SLOTS)]
+    )
     reserve: types.array[types.uint32, 4] = field(default_factory=lambda: [0, 0, 0, 0])
     crc: types.uint32 = 0
 
@@ -94,7 +95,8 @@ class LowState_(IdlStruct, typename="unitree_hg.msg.dds_.LowState_"):
     tick: types.uint32 = 0  # ms counter
     imu_state: IMUState_ = field(default_factory=IMUState_)
     motor_state: types.array[MotorState_, NUM_MOTOR_SLOTS] = field(
-        default_factory=lambda: [MotorState_() for _ in range(NUM_MOTOR_SLOTS)])
+        default_factory=lambda: [MotorState_() for _ in range(NUM_MOTOR_SLOTS)]
+    )
     wireless_remote: types.array[types.byte, REMOTE_BYTES] = bytes(REMOTE_BYTES)
     reserve: types.array[types.uint32, 4] = field(default_factory=lambda: [0, 0, 0, 0])
     crc: types.uint32 = 0
@@ -105,8 +107,7 @@ class LowState_(IdlStruct, typename="unitree_hg.msg.dds_.LowState_"):
 @annotate.final
 @annotate.autoid("sequential")
 class HandCmd_(IdlStruct, typename="unitree_hg.msg.dds_.HandCmd_"):
-    motor_cmd: types.sequence[MotorCmd_] = field(
-        default_factory=lambda: [MotorCmd_() for _ in range(NUM_HAND_MOTORS)])
+    motor_cmd: types.sequence[MotorCmd_] = field(default_factory=lambda: [MotorCmd_() for _ in range(NUM_HAND_MOTORS)])
     reserve: types.array[types.uint32, 4] = field(default_factory=lambda: [0, 0, 0, 0])
 
 
@@ -126,9 +127,11 @@ class PressSensorState_(IdlStruct, typename="unitree_hg.msg.dds_.PressSensorStat
 @annotate.autoid("sequential")
 class HandState_(IdlStruct, typename="unitree_hg.msg.dds_.HandState_"):
     motor_state: types.sequence[MotorState_] = field(
-        default_factory=lambda: [MotorState_() for _ in range(NUM_HAND_MOTORS)])
+        default_factory=lambda: [MotorState_() for _ in range(NUM_HAND_MOTORS)]
+    )
     press_sensor_state: types.sequence[PressSensorState_] = field(
-        default_factory=lambda: [PressSensorState_() for _ in range(NUM_PRESS_SENSORS)])
+        default_factory=lambda: [PressSensorState_() for _ in range(NUM_PRESS_SENSORS)]
+    )
     imu_state: IMUState_ = field(default_factory=IMUState_)
     power_v: types.float32 = 0.0
     power_a: types.float32 = 0.0

@@ -39,8 +39,10 @@ class MotionSwitcherClient:
 
     def _call(self, api_id: int, parameter: dict | None = None) -> Response_ | None:
         ident = time.monotonic_ns()
-        request = Request_(header=RequestHeader_(identity=RequestIdentity_(id=ident, api_id=api_id)),
-                           parameter=json.dumps(parameter or {}))
+        request = Request_(
+            header=RequestHeader_(identity=RequestIdentity_(id=ident, api_id=api_id)),
+            parameter=json.dumps(parameter or {}),
+        )
         end = time.monotonic() + self.timeout
         sent = False
         while time.monotonic() < end:
@@ -98,5 +100,6 @@ class MotionSwitcherService:
                     code = STATUS_NOT_IMPLEMENTED
             else:
                 code = STATUS_NOT_IMPLEMENTED
-        return Response_(header=ResponseHeader_(identity=request.header.identity, status=ResponseStatus_(code=code)),
-                         data=data)
+        return Response_(
+            header=ResponseHeader_(identity=request.header.identity, status=ResponseStatus_(code=code)), data=data
+        )

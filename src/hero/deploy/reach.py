@@ -50,8 +50,10 @@ class RobotReachRecord:
 
 def check_robot_estimators(ee: str, odometry: str) -> None:
     if odometry not in ROBOT_ODOMETRIES:
-        raise InvalidInputError(f"a robot over DDS has no {odometry!r} odometry (it needs the simulator's state or a "
-                                f"MOCAP room); choose one of {ROBOT_ODOMETRIES}")
+        raise InvalidInputError(
+            f"a robot over DDS has no {odometry!r} odometry (it needs the simulator's state or a "
+            f"MOCAP room); choose one of {ROBOT_ODOMETRIES}"
+        )
     if ee not in ROBOT_EE_ESTIMATORS:
         raise InvalidInputError(f"a robot over DDS has no {ee!r} palm estimate; choose one of {ROBOT_EE_ESTIMATORS}")
 
@@ -72,8 +74,12 @@ def reach_task(cfg, progress: Callable[[float], None] | None = None) -> Callable
         loop = make_hero_loop(robot, cfg.controller, tables, cfg.loop, cfg.odometry, kin, ee=cfg.ee, models=cfg.models)
         T_goal = robot_goal(cfg, T0)  # the heading frame of the start plays the world's part
         sol = loop.start(T_goal, cfg.hand)
-        rec = RobotReachRecord(lockstep=robot.cfg.lockstep, T_heading_goal=T_goal, ik_translation_residual=sol.translation_residual,
-                               ik_rotation_residual=sol.rotation_residual)
+        rec = RobotReachRecord(
+            lockstep=robot.cfg.lockstep,
+            T_heading_goal=T_goal,
+            ik_translation_residual=sol.translation_residual,
+            ik_rotation_residual=sol.rotation_residual,
+        )
         state = robot.latest_state()
         rec.start_tick = state.tick
         rec.reach_end_tick = state.tick + round(1000 * loop.trajectory.duration)
@@ -144,8 +150,10 @@ def judge_reach(cfg, rec: RobotReachRecord, truth_path: str | Path):
             k = int(np.searchsorted(ticks, tick + 20))
             row = truth[k] if k < len(truth) else None
         if row is None:
-            raise InvalidInputError(f"the truth log {truth_path} has no line for step seq={seq} tick={tick}; was it "
-                                    "written by the server this reach ran against?")
+            raise InvalidInputError(
+                f"the truth log {truth_path} has no line for step seq={seq} tick={tick}; was it "
+                "written by the server this reach ran against?"
+            )
         rows.append(row)
     T_goal = rec.T_heading_goal
     if cfg.frame == "pelvis":  # as ReachEpisode: the goal rides on the true pelvis pose of the start
@@ -169,21 +177,32 @@ def judge_reach(cfg, rec: RobotReachRecord, truth_path: str | Path):
     t = np.array([r["t"] for r in rows])
     t0 = rec.start_tick / 1000.0
     return ReachLog(
-        time=t - t0, translation_error=np.array(te), rotation_error=np.array(re),
+        time=t - t0,
+        translation_error=np.array(te),
+        rotation_error=np.array(re),
         joint_error=np.mean(np.abs(q_ref[:, UPPER_BODY_SLICE] - q[:, UPPER_BODY_SLICE]), axis=1),
-        palm_world=np.array(palm), pelvis_world=np.array(pelvis),
-        goal_error_estimated=np.array(rec.goal_error_estimated), q=q, q_ref=q_ref, tau_ff=np.array(rec.tau_ff),
-        fell=np.array(fell), reach_end_time=(rec.reach_end_tick - rec.start_tick) / 1000.0,
-        replan_times=[(k - rec.start_tick) / 1000.0 for k in rec.replan_ticks], failed_replans=rec.failed_replans,
+        palm_world=np.array(palm),
+        pelvis_world=np.array(pelvis),
+        goal_error_estimated=np.array(rec.goal_error_estimated),
+        q=q,
+        q_ref=q_ref,
+        tau_ff=np.array(rec.tau_ff),
+        fell=np.array(fell),
+        reach_end_time=(rec.reach_end_tick - rec.start_tick) / 1000.0,
+        replan_times=[(k - rec.start_tick) / 1000.0 for k in rec.replan_ticks],
+        failed_replans=rec.failed_replans,
         goal_adjust_times=[(k - rec.start_tick) / 1000.0 for k in rec.goal_adjust_ticks],
         grasp_trigger_time=None if rec.grasp_trigger_tick is None else (rec.grasp_trigger_tick - rec.start_tick) / 1000,
-        T_world_goal=T_goal, ik_translation_residual=rec.ik_translation_residual,
-        ik_rotation_residual=rec.ik_rotation_residual, max_velocity_ratio=rec.max_velocity_ratio,
+        T_world_goal=T_goal,
+        ik_translation_residual=rec.ik_translation_residual,
+        ik_rotation_residual=rec.ik_rotation_residual,
+        max_velocity_ratio=rec.max_velocity_ratio,
     )
 
 
-def run_reach(cfg, robot_cfg, bringup_cfg, progress: Callable[[float], None] | None = None,
-              on_phase=None) -> RobotReachRecord:
+def run_reach(
+    cfg, robot_cfg, bringup_cfg, progress: Callable[[float], None] | None = None, on_phase=None
+) -> RobotReachRecord:
     """Connect, bring up, reach, return, damp; the robot side's record (judge it with :func:`judge_reach`)."""
     from hero.deploy.bringup import BringUp
     from hero.deploy.real_g1 import RealG1
@@ -191,4 +210,3 @@ def run_reach(cfg, robot_cfg, bringup_cfg, progress: Callable[[float], None] | N
     check_robot_estimators(cfg.ee, cfg.odometry)
     with RealG1(robot_cfg) as robot:
         return BringUp(robot, cfg.controller, bringup_cfg, on_phase=on_phase).run(reach_task(cfg, progress))
-

@@ -94,14 +94,22 @@ class LowStateSample:
 
 
 def parse_low_state(msg: LowState_, now: float) -> LowStateSample:
-    m = msg.motor_state[:g1.NUM_BODY_JOINTS]
+    m = msg.motor_state[: g1.NUM_BODY_JOINTS]
     imu = msg.imu_state
     return LowStateSample(
-        monotonic=now, tick=int(msg.tick), mode_machine=int(msg.mode_machine), mode_pr=int(msg.mode_pr),
-        q=np.array([s.q for s in m]), dq=np.array([s.dq for s in m]), tau_est=np.array([s.tau_est for s in m]),
-        motor_mode=np.array([s.mode for s in m]), motor_temperature=np.array([max(s.temperature) for s in m]),
-        quat=np.array(imu.quaternion, float), gyro=np.array(imu.gyroscope, float),
-        accel=np.array(imu.accelerometer, float), remote=decode_remote(msg.wireless_remote),
+        monotonic=now,
+        tick=int(msg.tick),
+        mode_machine=int(msg.mode_machine),
+        mode_pr=int(msg.mode_pr),
+        q=np.array([s.q for s in m]),
+        dq=np.array([s.dq for s in m]),
+        tau_est=np.array([s.tau_est for s in m]),
+        motor_mode=np.array([s.mode for s in m]),
+        motor_temperature=np.array([max(s.temperature) for s in m]),
+        quat=np.array(imu.quaternion, float),
+        gyro=np.array(imu.gyroscope, float),
+        accel=np.array(imu.accelerometer, float),
+        remote=decode_remote(msg.wireless_remote),
         reserve=tuple(int(r) for r in msg.reserve),
     )
 
@@ -138,8 +146,9 @@ class RealG1:
         self._reasons = list(TripReason)
         dp = participant(self.cfg.dds)
         self._reader = DataReader(dp, Topic(dp, TOPIC_LOWSTATE, LowState_), qos=qos_history(16))
-        self._hand_readers = {h: DataReader(dp, Topic(dp, TOPIC_HAND_STATE[h.value], HandState_), qos=qos_history(4))
-                              for h in Hand}
+        self._hand_readers = {
+            h: DataReader(dp, Topic(dp, TOPIC_HAND_STATE[h.value], HandState_), qos=qos_history(4)) for h in Hand
+        }
         mask = SampleState.Any | ViewState.Any | InstanceState.Any
         self._waitset = WaitSet(dp)
         self._conditions = []
@@ -160,8 +169,9 @@ class RealG1:
 
         ctx = mp.get_context("spawn")
         self.link = SharedLink(ctx)
-        self._wire = ctx.Process(target=run_wire, args=(self.link, self.cfg, os.getpid()), name="hero-wire",
-                                 daemon=True)
+        self._wire = ctx.Process(
+            target=run_wire, args=(self.link, self.cfg, os.getpid()), name="hero-wire", daemon=True
+        )
         self._wire.start()
         self._reader_thread = threading.Thread(target=self._read_loop, name="g1-reader", daemon=True)
         self._reader_thread.start()
@@ -177,8 +187,15 @@ class RealG1:
         if s is None:
             raise RobotConnectionError(self._no_state_message())
         q_hands = {h: (hands[h] if hands[h] is not None else g1.hand_pose(h, self._closure[h])) for h in Hand}
-        return Proprioception(time=s.tick * 1e-3, q=s.q.copy(), dq=s.dq.copy(), q_hands=q_hands,
-                              quat_imu=s.quat.copy(), gyro=s.gyro.copy(), accel=s.accel.copy())
+        return Proprioception(
+            time=s.tick * 1e-3,
+            q=s.q.copy(),
+            dq=s.dq.copy(),
+            q_hands=q_hands,
+            quat_imu=s.quat.copy(),
+            gyro=s.gyro.copy(),
+            accel=s.accel.copy(),
+        )
 
     def send(self, command: JointCommand) -> None:
         """Supervise, hand to the wire process, and return one control period later (lock-step: once the server
@@ -188,8 +205,10 @@ class RealG1:
         if state is None:
             raise RobotConnectionError(self._no_state_message())
         if self.cfg.lockstep and state.reserve[2] != 1:
-            raise RobotConnectionError("the DDS peer is not a lock-step simulator server (LowState reserve[2] != 1): "
-                                       "start `hero sim-server --lockstep` or run without lock-step")
+            raise RobotConnectionError(
+                "the DDS peer is not a lock-step simulator server (LowState reserve[2] != 1): "
+                "start `hero sim-server --lockstep` or run without lock-step"
+            )
         now = time.monotonic()
         safe = self.supervisor.filter(command, state.q, now)
         if safe is None:
@@ -322,16 +341,22 @@ class RealG1:
         end = time.monotonic() + self.cfg.lockstep_timeout
         with self._state_cv:
             ok = self._state_cv.wait_for(
-                lambda: (self._state is not None and self._state.reserve[0] >= seq)
-                or (stop_on_trip and self.tripped is not None), self.cfg.lockstep_timeout)
+                lambda: (
+                    (self._state is not None and self._state.reserve[0] >= seq)
+                    or (stop_on_trip and self.tripped is not None)
+                ),
+                self.cfg.lockstep_timeout,
+            )
         while ok and self.link.state_seq < seq and not (stop_on_trip and self.tripped is not None):
             if time.monotonic() > end:
                 ok = False
                 break
             time.sleep(0.0001)
         if not ok and self.tripped is None:
-            self.trip(TripReason.STALE_STATE, f"no LowState acknowledged lock-step command {seq} within "
-                      f"{self.cfg.lockstep_timeout:.1f} s")
+            self.trip(
+                TripReason.STALE_STATE,
+                f"no LowState acknowledged lock-step command {seq} within {self.cfg.lockstep_timeout:.1f} s",
+            )
         return ok
 
     def _report_main_trip(self) -> None:
@@ -352,8 +377,10 @@ class RealG1:
         d = self.cfg.dds
         where = f"domain {d.domain}, interface {d.interface or 'default'}"
         after = f" within {waited:.1f} s" if waited is not None else " yet"
-        return (f"no LowState on {TOPIC_LOWSTATE}{after} ({where}); is the robot (or `hero sim-server`) running "
-                "on that domain and interface?")
+        return (
+            f"no LowState on {TOPIC_LOWSTATE}{after} ({where}); is the robot (or `hero sim-server`) running "
+            "on that domain and interface?"
+        )
 
     def _pace(self) -> None:
         now = time.monotonic()

@@ -41,8 +41,9 @@ def decode_remote(raw: bytes) -> RemoteState:
     return RemoteState(frozenset(b for i, b in enumerate(BUTTONS) if bits >> i & 1), lx=lx, ly=ly, rx=rx, ry=ry)
 
 
-def encode_remote(buttons: frozenset[str] | set[str] = frozenset(), lx: float = 0.0, ly: float = 0.0,
-                  rx: float = 0.0, ry: float = 0.0) -> bytes:
+def encode_remote(
+    buttons: frozenset[str] | set[str] = frozenset(), lx: float = 0.0, ly: float = 0.0, rx: float = 0.0, ry: float = 0.0
+) -> bytes:
     """The 40 bytes for a remote state (the simulator server publishes these)."""
     bits = 0
     for b in buttons:

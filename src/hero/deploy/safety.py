@@ -111,8 +111,14 @@ class MotorLimits:
 
         robot = RobotModel.load(model_file)
         m = g1.BODY_MOTORS
-        return cls(robot.body_lower_limits, robot.body_upper_limits, np.array([x.velocity for x in m]),
-                   np.array([x.effort for x in m]), np.array([x.kp for x in m]), np.array([x.kd for x in m]))
+        return cls(
+            robot.body_lower_limits,
+            robot.body_upper_limits,
+            np.array([x.velocity for x in m]),
+            np.array([x.effort for x in m]),
+            np.array([x.kp for x in m]),
+            np.array([x.kd for x in m]),
+        )
 
 
 @dataclass
@@ -169,42 +175,62 @@ class SafetySupervisor:
         """``age``: seconds since the last LowState arrived."""
         limit = self.cfg.stale_periods * self.control_dt
         if age > limit:
-            return self.trip(TripReason.STALE_STATE, f"no LowState for {age * 1e3:.0f} ms (limit {limit * 1e3:.0f} ms)",
-                             now)
+            return self.trip(
+                TripReason.STALE_STATE, f"no LowState for {age * 1e3:.0f} ms (limit {limit * 1e3:.0f} ms)", now
+            )
         return None
 
-    def check_state(self, q: np.ndarray, dq: np.ndarray, quat_wxyz: np.ndarray, buttons: frozenset[str],
-                    now: float) -> Trip | None:
+    def check_state(
+        self, q: np.ndarray, dq: np.ndarray, quat_wxyz: np.ndarray, buttons: frozenset[str], now: float
+    ) -> Trip | None:
         """One received state: finite, inside the joint limits, below the velocity limits, upright, pelvis high
         enough, stop button not pressed."""
         c, lim = self.cfg, self.limits
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq)) and np.all(np.isfinite(quat_wxyz))
-                and np.linalg.norm(quat_wxyz) > 0.5):
+        if not (
+            np.all(np.isfinite(q))
+            and np.all(np.isfinite(dq))
+            and np.all(np.isfinite(quat_wxyz))
+            and np.linalg.norm(quat_wxyz) > 0.5
+        ):
             return self.trip(TripReason.NONFINITE_STATE, "the state has NaN/Inf joints or no valid IMU quaternion", now)
         if c.stop_button in buttons:
             return self.trip(TripReason.STOP_BUTTON, f"the remote's {c.stop_button} button is pressed", now)
         beyond = np.maximum(lim.lower - q, q - lim.upper)
         j = int(np.argmax(beyond))
         if beyond[j] > c.limit_tolerance:
-            return self.trip(TripReason.LIMIT_VIOLATION, f"{g1.BODY_JOINTS[j]} measured at {q[j]:+.3f} rad, outside "
-                             f"[{lim.lower[j]:+.3f}, {lim.upper[j]:+.3f}] by more than {c.limit_tolerance} rad", now)
+            return self.trip(
+                TripReason.LIMIT_VIOLATION,
+                f"{g1.BODY_JOINTS[j]} measured at {q[j]:+.3f} rad, outside "
+                f"[{lim.lower[j]:+.3f}, {lim.upper[j]:+.3f}] by more than {c.limit_tolerance} rad",
+                now,
+            )
         ratio = np.abs(dq) / lim.velocity
         j = int(np.argmax(ratio))
         if ratio[j] > c.velocity_factor:
-            return self.trip(TripReason.LIMIT_VIOLATION, f"{g1.BODY_JOINTS[j]} moves at {dq[j]:+.2f} rad/s, above "
-                             f"{c.velocity_factor * lim.velocity[j]:.1f} rad/s", now)
+            return self.trip(
+                TripReason.LIMIT_VIOLATION,
+                f"{g1.BODY_JOINTS[j]} moves at {dq[j]:+.2f} rad/s, above "
+                f"{c.velocity_factor * lim.velocity[j]:.1f} rad/s",
+                now,
+            )
         R = _rotation(quat_wxyz)
         tilt = float(np.arccos(np.clip(R[2, 2], -1.0, 1.0)))
         self.last_check.tilt = tilt
         if tilt > c.max_tilt:
-            return self.trip(TripReason.FALL, f"pelvis tilted {np.degrees(tilt):.0f}° (limit "
-                             f"{np.degrees(c.max_tilt):.0f}°, IMU)", now)
+            return self.trip(
+                TripReason.FALL,
+                f"pelvis tilted {np.degrees(tilt):.0f}° (limit {np.degrees(c.max_tilt):.0f}°, IMU)",
+                now,
+            )
         if self.kinematics is not None:
             height = pelvis_height(self.kinematics, q, R)
             self.last_check.pelvis_height = height
             if height < c.min_pelvis_height:
-                return self.trip(TripReason.FALL, f"pelvis {height:.2f} m above the lower sole (limit "
-                                 f"{c.min_pelvis_height} m, leg kinematics)", now)
+                return self.trip(
+                    TripReason.FALL,
+                    f"pelvis {height:.2f} m above the lower sole (limit {c.min_pelvis_height} m, leg kinematics)",
+                    now,
+                )
         return None
 
     # ------------------------------------------------------------------ commands
@@ -220,8 +246,11 @@ class SafetySupervisor:
             self.trip(TripReason.MALFORMED_COMMAND, f"not a JointCommand with 29 joints and both hands ({exc})", now)
             return None
         if any(a.shape != (g1.NUM_BODY_JOINTS,) for a in (q, dq, tau)):
-            self.trip(TripReason.MALFORMED_COMMAND, f"command arrays must have shape ({g1.NUM_BODY_JOINTS},), got "
-                      f"{q.shape}, {dq.shape}, {tau.shape}", now)
+            self.trip(
+                TripReason.MALFORMED_COMMAND,
+                f"command arrays must have shape ({g1.NUM_BODY_JOINTS},), got {q.shape}, {dq.shape}, {tau.shape}",
+                now,
+            )
             return None
         bad = [n for n, a in (("q_target", q), ("dq_target", dq), ("tau_ff", tau)) if not np.all(np.isfinite(a))]
         bad += [f"hand_closure[{h.value}]" for h, v in closure.items() if not math.isfinite(v)]
@@ -231,8 +260,12 @@ class SafetySupervisor:
         beyond = np.maximum(lim.lower - q, q - lim.upper)
         j = int(np.argmax(beyond))
         if beyond[j] > c.limit_tolerance:
-            self.trip(TripReason.LIMIT_VIOLATION, f"{g1.BODY_JOINTS[j]} target {q[j]:+.3f} rad is outside "
-                      f"[{lim.lower[j]:+.3f}, {lim.upper[j]:+.3f}] by more than {c.limit_tolerance} rad", now)
+            self.trip(
+                TripReason.LIMIT_VIOLATION,
+                f"{g1.BODY_JOINTS[j]} target {q[j]:+.3f} rad is outside "
+                f"[{lim.lower[j]:+.3f}, {lim.upper[j]:+.3f}] by more than {c.limit_tolerance} rad",
+                now,
+            )
             return None
         q_safe = self._clip("position target", q, self._target_lo, self._target_hi)
         previous = self._last_q_target if self._last_q_target is not None else np.asarray(q_measured, float)
@@ -247,8 +280,15 @@ class SafetySupervisor:
     def damping(self) -> SafeCommand:
         """Damping mode: kp 0, kd = damping_kd_scale × the configured kd, no torque; fingers relaxed likewise."""
         n = g1.NUM_BODY_JOINTS
-        return SafeCommand(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n),
-                           self.cfg.damping_kd_scale * self.limits.kd, {h: 0.0 for h in Hand}, damping=True)
+        return SafeCommand(
+            np.zeros(n),
+            np.zeros(n),
+            np.zeros(n),
+            np.zeros(n),
+            self.cfg.damping_kd_scale * self.limits.kd,
+            {h: 0.0 for h in Hand},
+            damping=True,
+        )
 
     def clear(self) -> None:
         """Forget the trip, the rate limit's memory and the clip counts (fault benchmarks re-arm between faults)."""
@@ -266,8 +306,11 @@ class SafetySupervisor:
         if np.any(out != v):
             n = self.clip_counts.get(what, 0)
             if n == 0:
-                log.warning("safety: %s clipped (%s); further clips of this kind are only counted", what,
-                            ", ".join(g1.BODY_JOINTS[i] for i in np.flatnonzero(out != v)[:4]))
+                log.warning(
+                    "safety: %s clipped (%s); further clips of this kind are only counted",
+                    what,
+                    ", ".join(g1.BODY_JOINTS[i] for i in np.flatnonzero(out != v)[:4]),
+                )
             self.clip_counts[what] = n + 1
         return out
 
@@ -284,4 +327,3 @@ def pelvis_height(kinematics, q: np.ndarray, R_world_pelvis: np.ndarray) -> floa
     tilt (its yaw does not matter for a height)."""
     z = [float((R_world_pelvis @ kinematics.T_pelvis_sole(h, q)[:3, 3])[2]) for h in Hand]
     return -min(z)
-

@@ -63,8 +63,8 @@ def _camera_main(conn, server_cfg) -> None:
     from hero.deploy.messages import RGBDImage_
     from hero.robot.camera import CameraIntrinsics, RGBDImage
     from hero.sim import Plant
-    from hero.sim.rendering import offscreen_renderer
     from hero.sim.camera import CAMERA_NAME, HeadCameraConfig
+    from hero.sim.rendering import offscreen_renderer
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server stops this process
     plant = Plant(server_cfg.plant_config())

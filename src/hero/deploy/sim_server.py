@@ -122,8 +122,9 @@ class SimServerConfig:
         from hero.sim.twin import DigitalTwin
 
         if self.scene == "reach":
-            tables = () if self.table_height is None else (TableConfig(height=self.table_height,
-                                                                       edge_x=self.table_edge_x),)
+            tables = (
+                () if self.table_height is None else (TableConfig(height=self.table_height, edge_x=self.table_edge_x),)
+            )
             scene = SceneConfig(tables=tables, model_file=self.model_file)
         elif self.scene == "empty":
             scene = SceneConfig(model_file=self.model_file)
@@ -159,8 +160,14 @@ class SimulatorTruth:
         if self._file is None:
             return
         pl = self.plant
-        line = {"t": round(pl.time, 6), "tick": tick, "seq": seq, "command": kind, "fell": pl.privileged.fell(),
-                "pelvis": _pose_list(pl.privileged.pelvis_pose())}
+        line = {
+            "t": round(pl.time, 6),
+            "tick": tick,
+            "seq": seq,
+            "command": kind,
+            "fell": pl.privileged.fell(),
+            "pelvis": _pose_list(pl.privileged.pelvis_pose()),
+        }
         if faults:
             line["faults"] = faults
         for h in Hand:
@@ -236,8 +243,9 @@ class SimServer:
         self._lowcmd = DataReader(dp, Topic(dp, TOPIC_LOWCMD, LowCmd_), qos=qos_history(64))
         self._lowstate = DataWriter(dp, Topic(dp, TOPIC_LOWSTATE, LowState_))
         self._imu2 = DataWriter(dp, Topic(dp, TOPIC_SECONDARY_IMU, IMUState_))
-        self._hand_cmd = {h: DataReader(dp, Topic(dp, TOPIC_HAND_CMD[h.value], HandCmd_), qos=qos_history(8))
-                          for h in Hand}
+        self._hand_cmd = {
+            h: DataReader(dp, Topic(dp, TOPIC_HAND_CMD[h.value], HandCmd_), qos=qos_history(8)) for h in Hand
+        }
         self._hand_state = {h: DataWriter(dp, Topic(dp, TOPIC_HAND_STATE[h.value], HandState_)) for h in Hand}
         req, resp = rpc_topics("motion_switcher")
         self._rpc_req = DataReader(dp, Topic(dp, req, Request_), qos=qos_reliable(8))
@@ -248,8 +256,15 @@ class SimServer:
 
         self._state_msg = LowState_()
         self._hand_msgs = {h: HandState_() for h in Hand}
-        self.counts = {"lowcmd": 0, "crc_dropped": 0, "wrong_mode_machine": 0, "lost": 0, "states": 0,
-                       "overruns": 0, "ignored": 0}
+        self.counts = {
+            "lowcmd": 0,
+            "crc_dropped": 0,
+            "wrong_mode_machine": 0,
+            "lost": 0,
+            "states": 0,
+            "overruns": 0,
+            "ignored": 0,
+        }
         self._event_seq = 0
         self._last_publish = 0.0
         self._camera = None
@@ -321,8 +336,9 @@ class SimServer:
                 nxt = time.monotonic()
 
     def _run_lockstep(self) -> None:
-        camera_every = (max(1, round(1.0 / (self.cfg.camera_hz * self.cfg.control_dt)))
-                        if self.cfg.camera_hz > 0 else None)
+        camera_every = (
+            max(1, round(1.0 / (self.cfg.camera_hz * self.cfg.control_dt))) if self.cfg.camera_hz > 0 else None
+        )
         controls = 0
         last_publish = 0.0
         if camera_every is not None:
@@ -389,16 +405,22 @@ class SimServer:
         return got
 
     def _accept(self, m) -> None:
-        motors = m.motor_cmd[:g1.NUM_BODY_JOINTS]
+        motors = m.motor_cmd[: g1.NUM_BODY_JOINTS]
         cmd = {
             "enabled": np.array([x.mode == 1 for x in motors]),
-            "q": np.array([x.q for x in motors]), "dq": np.array([x.dq for x in motors]),
-            "tau": np.array([x.tau for x in motors]), "kp": np.array([x.kp for x in motors]),
-            "kd": np.array([x.kd for x in motors]), "seq": int(m.reserve[0]),
+            "q": np.array([x.q for x in motors]),
+            "dq": np.array([x.dq for x in motors]),
+            "tau": np.array([x.tau for x in motors]),
+            "kp": np.array([x.kp for x in motors]),
+            "kd": np.array([x.kd for x in motors]),
+            "seq": int(m.reserve[0]),
         }
         kind = _classify(cmd)
-        cmd["exact"] = bool(np.all(cmd["enabled"]) and np.allclose(cmd["kp"], self._kp, rtol=1e-5, atol=0)
-                            and np.allclose(cmd["kd"], self._kd, rtol=1e-5, atol=0))
+        cmd["exact"] = bool(
+            np.all(cmd["enabled"])
+            and np.allclose(cmd["kp"], self._kp, rtol=1e-5, atol=0)
+            and np.allclose(cmd["kd"], self._kd, rtol=1e-5, atol=0)
+        )
         if not self.motion.released:
             self.counts["ignored"] += 1
             kind = "ignored"
@@ -456,11 +478,22 @@ class SimServer:
 
     def _timeout_check(self) -> None:
         t = self.cfg.command_timeout
-        if (t is not None and self._last_cmd_monotonic is not None and self._kind not in ("damping", "hold")
-                and time.monotonic() - self._last_cmd_monotonic > t):
+        if (
+            t is not None
+            and self._last_cmd_monotonic is not None
+            and self._kind not in ("damping", "hold")
+            and time.monotonic() - self._last_cmd_monotonic > t
+        ):
             n = g1.NUM_BODY_JOINTS
-            self._cmd = {"enabled": np.ones(n, bool), "q": np.zeros(n), "dq": np.zeros(n), "tau": np.zeros(n),
-                         "kp": np.zeros(n), "kd": self._kd.copy(), "seq": self._stepped_seq}
+            self._cmd = {
+                "enabled": np.ones(n, bool),
+                "q": np.zeros(n),
+                "dq": np.zeros(n),
+                "tau": np.zeros(n),
+                "kp": np.zeros(n),
+                "kd": self._kd.copy(),
+                "seq": self._stepped_seq,
+            }
             self._kind = "damping"
             self._event("command_timeout")
 
@@ -470,7 +503,9 @@ class SimServer:
         c = self._cmd
         if c.get("exact"):
             self._tau_est = None
-            return JointCommand(q_target=c["q"], dq_target=c["dq"], tau_ff=c["tau"], hand_closure=dict(self._hand_closure))
+            return JointCommand(
+                q_target=c["q"], dq_target=c["dq"], tau_ff=c["tau"], hand_closure=dict(self._hand_closure)
+            )
         obs = self.plant.read()
         cmd = motor_law_command(c, obs.q, obs.dq, self._effort, self._hand_closure)
         self._tau_est = cmd.tau_ff
@@ -552,23 +587,26 @@ class SimServer:
         c = self._cmd
         if c is None:
             return np.zeros(g1.NUM_BODY_JOINTS)
-        return np.clip(c["kp"] * (c["q"] - obs.q) + c["kd"] * (c["dq"] - obs.dq) + c["tau"], -self._effort,
-                       self._effort)
+        return np.clip(
+            c["kp"] * (c["q"] - obs.q) + c["kd"] * (c["dq"] - obs.dq) + c["tau"], -self._effort, self._effort
+        )
 
     def _event(self, name: str, value: float = 0.0) -> None:
         self._event_seq += 1
         self._events.write(self._SimEvent(seq=self._event_seq, name=name, monotonic=time.monotonic(), value=value))
 
 
-def motor_law_command(c: dict, q: np.ndarray, dq: np.ndarray, effort: np.ndarray,
-                      hand_closure: dict[Hand, float]) -> JointCommand:
+def motor_law_command(
+    c: dict, q: np.ndarray, dq: np.ndarray, effort: np.ndarray, hand_closure: dict[Hand, float]
+) -> JointCommand:
     """A LowCmd_ whose gains are not the plant's as a command the plant's PD applies: the torque of the motor law
     τ = kp(q* − q) + kd(q̇* − q̇) + τ_ff at the encoders (0 for a disabled motor), clipped to the effort limit, as
     feed-forward around the measured state (exact at the start of the physics step)."""
     en = c["enabled"]
     torque = np.where(en, c["kp"] * (c["q"] - q) + c["kd"] * (c["dq"] - dq) + c["tau"], 0.0)
-    return JointCommand(q_target=q, dq_target=dq, tau_ff=np.clip(torque, -effort, effort),
-                        hand_closure=dict(hand_closure))
+    return JointCommand(
+        q_target=q, dq_target=dq, tau_ff=np.clip(torque, -effort, effort), hand_closure=dict(hand_closure)
+    )
 
 
 def closure_from_targets(hand: Hand, q_wire: np.ndarray) -> float:

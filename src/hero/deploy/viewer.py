@@ -120,9 +120,11 @@ def check_bindable(host: str) -> None:
         try:
             sock.bind(address)
         except OSError as exc:
-            raise InvalidInputError(f"the viewer cannot listen on {host!r}: {exc.strerror}; use 127.0.0.1 (this "
-                                    f"computer only), 0.0.0.0 (every network) or one of this computer's "
-                                    f"addresses") from exc
+            raise InvalidInputError(
+                f"the viewer cannot listen on {host!r}: {exc.strerror}; use 127.0.0.1 (this "
+                f"computer only), 0.0.0.0 (every network) or one of this computer's "
+                f"addresses"
+            ) from exc
 
 
 def visual_robot_model(model_file: str | None = None) -> mujoco.MjModel:
@@ -172,7 +174,8 @@ class Viewer:
         self._robot_nodes = tuple(group.handle.name for group in self._scene._mesh_groups)
         self._update_message = _scene_update_message()
         self._fast_updates = self._update_message is not None and all(
-            group.mocap_ids is None and hasattr(group.handle, "_impl") for group in self._scene._mesh_groups)
+            group.mocap_ids is None and hasattr(group.handle, "_impl") for group in self._scene._mesh_groups
+        )
         self._status = self.server.gui.add_markdown("**HERO** — waiting for the robot")
         self._image = None
         self.update_robot(g1.default_body_pose(), {}, self._standing_pelvis())
@@ -222,11 +225,13 @@ class Viewer:
         T[:3, 3] = qpos[self._robot.free_qpos : self._robot.free_qpos + 3]
         return T
 
-    def update_robot(self, q: np.ndarray, q_hands: Mapping[Hand, np.ndarray], T_world_pelvis: np.ndarray,
-                     time_s: float | None = None) -> None:
+    def update_robot(
+        self, q: np.ndarray, q_hands: Mapping[Hand, np.ndarray], T_world_pelvis: np.ndarray, time_s: float | None = None
+    ) -> None:
         """Pose the robot: body joints, fingers (missing hands stay open) and the pelvis in the world."""
-        self.update(RobotState(time=np.nan if time_s is None else time_s, q=q, q_hands=q_hands,
-                               T_world_pelvis=T_world_pelvis))
+        self.update(
+            RobotState(time=np.nan if time_s is None else time_s, q=q, q_hands=q_hands, T_world_pelvis=T_world_pelvis)
+        )
 
     def update(self, state: RobotState) -> None:
         r, d = self._robot, self._data
@@ -265,7 +270,8 @@ class Viewer:
                     continue
                 impl.props.batched_positions, impl.props.batched_wxyzs = pos, wxyz
                 impl.api._queue_scene_message(
-                    self._update_message(impl.name, {"batched_positions": pos, "batched_wxyzs": wxyz}))
+                    self._update_message(impl.name, {"batched_positions": pos, "batched_wxyzs": wxyz})
+                )
         self.server.flush()
 
     def drawn_body_pose(self, body: str) -> tuple[np.ndarray, np.ndarray]:
@@ -274,8 +280,10 @@ class Viewer:
         for group in self._scene._mesh_groups:
             hit = np.flatnonzero(group.body_ids == body_id)
             if hit.size:
-                return (np.asarray(group.handle.batched_positions[hit[0]], float),
-                        np.asarray(group.handle.batched_wxyzs[hit[0]], float))
+                return (
+                    np.asarray(group.handle.batched_positions[hit[0]], float),
+                    np.asarray(group.handle.batched_wxyzs[hit[0]], float),
+                )
         raise InvalidInputError(f"the viewer draws no meshes for body {body!r}")
 
     def set_robot_visible(self, visible: bool) -> None:
@@ -296,13 +304,21 @@ class Viewer:
         """Robot updates per second of wall time from update number ``since`` on: the median and the 10th
         percentile of 1 / interval, and the mean (updates over elapsed time)."""
         first_kept = self._updates - len(self._update_times)
-        t = np.array(self._update_times)[max(0, since - first_kept):]
+        t = np.array(self._update_times)[max(0, since - first_kept) :]
         if len(t) < 3:
-            return {"updates": float(len(t)), "median_hz": float("nan"), "p10_hz": float("nan"),
-                    "mean_hz": float("nan")}
+            return {
+                "updates": float(len(t)),
+                "median_hz": float("nan"),
+                "p10_hz": float("nan"),
+                "mean_hz": float("nan"),
+            }
         dt = np.diff(t)
-        return {"updates": float(len(t)), "median_hz": float(1.0 / np.median(dt)),
-                "p10_hz": float(1.0 / np.percentile(dt, 90)), "mean_hz": float(len(dt) / (t[-1] - t[0]))}
+        return {
+            "updates": float(len(t)),
+            "median_hz": float(1.0 / np.median(dt)),
+            "p10_hz": float(1.0 / np.percentile(dt, 90)),
+            "mean_hz": float(len(dt) / (t[-1] - t[0])),
+        }
 
     # ------------------------------------------------------------------ overlays
     def set_status(self, key: str, text: str) -> None:
@@ -336,39 +352,55 @@ class Viewer:
                 if not any(key.startswith(other + "/") for other in doomed):  # viser removes the children itself
                     handle.remove()
 
-    def show_frame(self, name: str, T_world_frame: np.ndarray, axes_length: float = 0.08,
-                   label: str | None = None) -> None:
+    def show_frame(
+        self, name: str, T_world_frame: np.ndarray, axes_length: float = 0.08, label: str | None = None
+    ) -> None:
         """Axes at a pose (x red, y green, z blue), optionally with a text label."""
         T = _check_pose(T_world_frame, name)
         wxyz, pos = quat_from_matrix(T[:3, :3]), T[:3, 3]
         with self._lock:
             handle = self._handles.get(name)
             if handle is None:
-                handle = self._replace(name, self.server.scene.add_frame(
-                    name, axes_length=axes_length, axes_radius=axes_length / 20, wxyz=wxyz, position=pos))
+                handle = self._replace(
+                    name,
+                    self.server.scene.add_frame(
+                        name, axes_length=axes_length, axes_radius=axes_length / 20, wxyz=wxyz, position=pos
+                    ),
+                )
             else:
                 handle.wxyz, handle.position = wxyz, pos
             if label is not None and f"{name}/label" not in self._handles:
-                self._replace(f"{name}/label", self.server.scene.add_label(
-                    f"{name}/label", label, position=(0.0, 0.0, 0.02), font_screen_scale=0.7))
+                self._replace(
+                    f"{name}/label",
+                    self.server.scene.add_label(
+                        f"{name}/label", label, position=(0.0, 0.0, 0.02), font_screen_scale=0.7
+                    ),
+                )
 
-    def show_cloud(self, name: str, points_world: np.ndarray, colors: np.ndarray | tuple[int, int, int],
-                   point_size: float = 0.004) -> None:
+    def show_cloud(
+        self, name: str, points_world: np.ndarray, colors: np.ndarray | tuple[int, int, int], point_size: float = 0.004
+    ) -> None:
         """A point cloud (N×3, m) with per-point (N×3 uint8) or one colour; kept in float32 (metric)."""
         pts = np.asarray(points_world, dtype=np.float32).reshape(-1, 3)
         keep = np.all(np.isfinite(pts), axis=1)
         cols = np.asarray(colors, dtype=np.uint8)
         if cols.ndim == 2:
             if cols.shape != (len(pts), 3):
-                raise InvalidInputError(f"cloud {name}: colours must be N×3 for N = {len(pts)} points, got "
-                                        f"{cols.shape}")
+                raise InvalidInputError(
+                    f"cloud {name}: colours must be N×3 for N = {len(pts)} points, got {cols.shape}"
+                )
             cols = cols[keep]
         with self._lock:
-            self._replace(name, self.server.scene.add_point_cloud(
-                name, pts[keep], cols, point_size=point_size, precision="float32", point_shape="circle"))
+            self._replace(
+                name,
+                self.server.scene.add_point_cloud(
+                    name, pts[keep], cols, point_size=point_size, precision="float32", point_shape="circle"
+                ),
+            )
 
-    def show_path(self, name: str, points_world: np.ndarray, color: tuple[int, int, int] = PATH_COLOR,
-                  thickness: float = 0.006) -> None:
+    def show_path(
+        self, name: str, points_world: np.ndarray, color: tuple[int, int, int] = PATH_COLOR, thickness: float = 0.006
+    ) -> None:
         """A polyline through the points (N×3, m)."""
         pts = np.asarray(points_world, dtype=float).reshape(-1, 3)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
@@ -379,16 +411,26 @@ class Viewer:
         with self._lock:
             self._replace(name, self.server.scene.add_line_segments(name, segments, color, thickness=thickness))
 
-    def show_boxes(self, name: str, boxes: Iterable[Box], color: tuple[int, int, int] = OBSTACLE_COLOR,
-                   opacity: float = 0.8) -> None:
+    def show_boxes(
+        self, name: str, boxes: Iterable[Box], color: tuple[int, int, int] = OBSTACLE_COLOR, opacity: float = 0.8
+    ) -> None:
         """Boxes given as (centre, half size) in the world, e.g. the planner's obstacles."""
         with self._lock:
             self.remove(name)
             for k, (center, half) in enumerate(boxes):
                 node = f"{name}/box{k}"
-                self._replace(node, self.server.scene.add_box(
-                    node, color=color, dimensions=tuple(2.0 * np.asarray(half, float)), position=tuple(center),
-                    opacity=opacity, cast_shadow=False, receive_shadow=False))
+                self._replace(
+                    node,
+                    self.server.scene.add_box(
+                        node,
+                        color=color,
+                        dimensions=tuple(2.0 * np.asarray(half, float)),
+                        position=tuple(center),
+                        opacity=opacity,
+                        cast_shadow=False,
+                        receive_shadow=False,
+                    ),
+                )
 
     def show_table(self, table: TableConfig, name: str = "/obstacles/table") -> None:
         self.show_boxes(name, [table_box(table)])
@@ -409,13 +451,28 @@ class Viewer:
         T = _check_pose(T_world_camera, name)
         fov = 2.0 * np.arctan2(intrinsics.height / 2.0, intrinsics.fy)
         with self._lock:
-            self._replace(name, self.server.scene.add_camera_frustum(
-                name, fov=float(fov), aspect=intrinsics.width / intrinsics.height, scale=scale, thickness=0.004,
-                color=(60, 60, 200), wxyz=quat_from_matrix(T[:3, :3]), position=T[:3, 3]))
+            self._replace(
+                name,
+                self.server.scene.add_camera_frustum(
+                    name,
+                    fov=float(fov),
+                    aspect=intrinsics.width / intrinsics.height,
+                    scale=scale,
+                    thickness=0.004,
+                    color=(60, 60, 200),
+                    wxyz=quat_from_matrix(T[:3, :3]),
+                    position=T[:3, 3],
+                ),
+            )
 
     # ------------------------------------------------------------------ following a source
-    def follow(self, source: RobotStateSource, rate_hz: float = 50.0, stop: threading.Event | None = None,
-               duration: float | None = None) -> int:
+    def follow(
+        self,
+        source: RobotStateSource,
+        rate_hz: float = 50.0,
+        stop: threading.Event | None = None,
+        duration: float | None = None,
+    ) -> int:
         """Poll ``source`` at ``rate_hz`` and draw each new state until ``stop`` is set or ``duration`` seconds
         have passed; returns the number of states drawn."""
         if not (np.isfinite(rate_hz) and 1.0 <= rate_hz <= 1000.0):
@@ -507,9 +564,10 @@ def simulator_truth(plant) -> SimulatorTruth:
         if name.startswith(BODY_PREFIX):
             T = np.eye(4)
             T[:3, :3], T[:3, 3] = d.xmat[b].reshape(3, 3), d.xpos[b]
-            objects[name[len(BODY_PREFIX):]] = T
-    return SimulatorTruth(T_world_pelvis=truth.pelvis_pose(),
-                          T_world_palm={h: truth.palm_pose(h) for h in Hand}, T_world_object=objects)
+            objects[name[len(BODY_PREFIX) :]] = T
+    return SimulatorTruth(
+        T_world_pelvis=truth.pelvis_pose(), T_world_palm={h: truth.palm_pose(h) for h in Hand}, T_world_object=objects
+    )
 
 
 def show_truth(viewer: Viewer, truth: SimulatorTruth) -> None:
@@ -540,8 +598,9 @@ class ProprioceptionSource:
         elif obs.time <= self._last_time:
             return None  # no new reading since the last call
         self._last_time = obs.time
-        return RobotState(time=obs.time, q=obs.q, q_hands=obs.q_hands,
-                          T_world_pelvis=self.odometry.T_heading_pelvis(obs))
+        return RobotState(
+            time=obs.time, q=obs.q, q_hands=obs.q_hands, T_world_pelvis=self.odometry.T_heading_pelvis(obs)
+        )
 
 
 REPLAY_REQUIRED = ("time", "q", "pelvis_world")
@@ -558,8 +617,9 @@ class ReplaySource:
         if path.is_dir():
             path = path / "log.npz"
         if not path.is_file():
-            raise InvalidInputError(f"no recorded run at {path}: `hero view` replays a `hero reach` output folder "
-                                    f"(its log.npz)")
+            raise InvalidInputError(
+                f"no recorded run at {path}: `hero view` replays a `hero reach` output folder (its log.npz)"
+            )
         try:
             with np.load(path, allow_pickle=False) as z:
                 self.arrays = {k: z[k] for k in z.files}
@@ -567,14 +627,18 @@ class ReplaySource:
             raise InvalidInputError(f"{path} is not a readable NPZ log: {exc}") from exc
         missing = [k for k in REPLAY_REQUIRED if k not in self.arrays]
         if missing:
-            raise InvalidInputError(f"{path} lacks {', '.join(missing)}: `hero view` replays `hero reach` logs "
-                                    f"(grasp logs record no joint angles; watch a grasp live with `hero grasp --view`)")
+            raise InvalidInputError(
+                f"{path} lacks {', '.join(missing)}: `hero view` replays `hero reach` logs "
+                f"(grasp logs record no joint angles; watch a grasp live with `hero grasp --view`)"
+            )
         a = self.arrays
         self.time = np.asarray(a["time"], float)
         n = len(self.time)
         q = a.get("q_measured", a["q"])
         if n < 1 or q.shape != (n, g1.NUM_BODY_JOINTS):
-            raise InvalidInputError(f"{path}: q must be (T, {g1.NUM_BODY_JOINTS}) for T = {n} time steps, got {q.shape}")
+            raise InvalidInputError(
+                f"{path}: q must be (T, {g1.NUM_BODY_JOINTS}) for T = {n} time steps, got {q.shape}"
+            )
         self.q = np.asarray(q, float)
         self.path = path
         self.estimated_base = "pelvis_estimated" in a and a["pelvis_estimated"].shape == (n, 4, 4)
@@ -593,8 +657,12 @@ class ReplaySource:
 
     def state(self, i: int) -> RobotState:
         nh = len(g1.HAND_JOINTS[Hand.LEFT])
-        return RobotState(time=float(self.time[i]), q=self.q[i], T_world_pelvis=self.T_world_pelvis[i],
-                          q_hands={Hand.LEFT: self.q_hands[i, :nh], Hand.RIGHT: self.q_hands[i, nh:]})
+        return RobotState(
+            time=float(self.time[i]),
+            q=self.q[i],
+            T_world_pelvis=self.T_world_pelvis[i],
+            q_hands={Hand.LEFT: self.q_hands[i, :nh], Hand.RIGHT: self.q_hands[i, nh:]},
+        )
 
     def __call__(self) -> RobotState | None:
         """The next recorded state (None once the recording has ended)."""
@@ -608,12 +676,19 @@ class ReplaySource:
         from hero.kinematics.fk import Kinematics
 
         kin = kinematics or Kinematics()
-        return np.array([compose(self.T_world_pelvis[i], kin.T_pelvis_palm(hand, self.q[i]))[:3, 3]
-                         for i in range(len(self))])
+        return np.array(
+            [compose(self.T_world_pelvis[i], kin.T_pelvis_palm(hand, self.q[i]))[:3, 3] for i in range(len(self))]
+        )
 
 
-def replay(viewer: Viewer, source: ReplaySource, speed: float = 1.0, repeat: bool = False,
-           stop: threading.Event | None = None, progress: Callable[[float], None] | None = None) -> int:
+def replay(
+    viewer: Viewer,
+    source: ReplaySource,
+    speed: float = 1.0,
+    repeat: bool = False,
+    stop: threading.Event | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> int:
     """Play a recording at ``speed`` × real time (0: as fast as possible), once or until ``stop``; returns the
     number of states drawn."""
     stop = stop or threading.Event()
@@ -642,8 +717,9 @@ class LoopFollower:
     ``max_rate_hz`` times a second and paced to ``speed`` × real time. ``truth`` (a callable returning
     :class:`SimulatorTruth`) adds the simulator's true poses, labelled."""
 
-    def __init__(self, viewer: Viewer, loop: HeroLoop, speed: float = 1.0,
-                 truth: Callable[[], SimulatorTruth] | None = None):
+    def __init__(
+        self, viewer: Viewer, loop: HeroLoop, speed: float = 1.0, truth: Callable[[], SimulatorTruth] | None = None
+    ):
         self.viewer, self.loop, self.truth = viewer, loop, truth
         self.pacer = Pacer(speed)
         self._trajectory = None
@@ -695,8 +771,12 @@ def show_perception(viewer: Viewer, perception, frame, T_world_base: np.ndarray)
     T = _check_pose(T_world_base, "T_world_base")
     cloud = perception.object_cloud
     viewer.show_cloud("/perception/object_cloud", transform_points(T, cloud.points), cloud.colors)
-    viewer.show_frame("/perception/grasp", T @ perception.selection.grasp.T_base_grasp, 0.05,
-                      label=f"grasp ({perception.detection.label})")
+    viewer.show_frame(
+        "/perception/grasp",
+        T @ perception.selection.grasp.T_base_grasp,
+        0.05,
+        label=f"grasp ({perception.detection.label})",
+    )
     dex3 = perception.dex3
     viewer.show_frame("/perception/dex3_palm", T @ dex3.T_base_palm, 0.08, label=f"{dex3.hand.value} palm target")
     if dex3.pregrasp_required:
@@ -709,8 +789,9 @@ class GraspViewerHooks:
     """``on_step`` and ``on_phase`` for ``GraspEpisode.run``: the loop follower, the perception result when the
     robot has perceived, the phase in the status panel."""
 
-    def __init__(self, viewer: Viewer, loop: HeroLoop, speed: float = 1.0,
-                 truth: Callable[[], SimulatorTruth] | None = None):
+    def __init__(
+        self, viewer: Viewer, loop: HeroLoop, speed: float = 1.0, truth: Callable[[], SimulatorTruth] | None = None
+    ):
         self.viewer = viewer
         self.follower = LoopFollower(viewer, loop, speed, truth)
 

@@ -23,8 +23,16 @@ from hero.errors import HeroError, InvalidInputError
 
 # Debian's chromium headless with software WebGL (SwiftShader), no sandbox (containers, CI), nothing that
 # reaches out to the network
-CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync")
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)
 CHROMIUM_CANDIDATES = ("/usr/bin/chromium", "chromium", "chromium-browser")
 VIEWPORT = (960, 600)  # as viser's own end-to-end suite on software WebGL
 TARGET_HZ = 30.0  # the viewer's target: ≥ 30 scene updates per second while a reach runs
@@ -45,11 +53,15 @@ def check_browser() -> None:
     try:
         import playwright.sync_api  # noqa: F401
     except ImportError as exc:
-        raise InvalidInputError("the headless browser needs Playwright (pip install 'hero[test]'); or measure "
-                                "without a browser: --no-browser") from exc
+        raise InvalidInputError(
+            "the headless browser needs Playwright (pip install 'hero[test]'); or measure "
+            "without a browser: --no-browser"
+        ) from exc
     if find_chromium() is None:
-        raise InvalidInputError("no Chromium found: install Debian's chromium (scripts/system-deps.sh, or apt-get "
-                                "install chromium), set HERO_CHROMIUM to a Chromium binary, or pass --no-browser")
+        raise InvalidInputError(
+            "no Chromium found: install Debian's chromium (scripts/system-deps.sh, or apt-get "
+            "install chromium), set HERO_CHROMIUM to a Chromium binary, or pass --no-browser"
+        )
 
 
 class HeadlessClient:
@@ -63,19 +75,26 @@ class HeadlessClient:
             raise HeroError("the headless browser needs Playwright: pip install 'hero[test]'") from exc
         executable = executable or find_chromium()
         if executable is None:
-            raise HeroError("no Chromium found: install Debian's chromium (apt-get install chromium) or set "
-                            "HERO_CHROMIUM to a Chromium binary")
+            raise HeroError(
+                "no Chromium found: install Debian's chromium (apt-get install chromium) or set "
+                "HERO_CHROMIUM to a Chromium binary"
+            )
         self._cdp = None
         self._profile = tempfile.TemporaryDirectory(prefix="hero-chromium-")
         self._pw = sync_playwright().start()
         try:
             self._context = self._pw.chromium.launch_persistent_context(
-                self._profile.name, executable_path=executable, args=list(CHROMIUM_FLAGS), headless=True,
-                viewport={"width": VIEWPORT[0], "height": VIEWPORT[1]})
+                self._profile.name,
+                executable_path=executable,
+                args=list(CHROMIUM_FLAGS),
+                headless=True,
+                viewport={"width": VIEWPORT[0], "height": VIEWPORT[1]},
+            )
             self.page = self._context.new_page()
             self.page.goto(url, timeout=timeout_s * 1e3)
-            self.page.wait_for_function("() => !document.body.innerText.includes('Connecting...')",
-                                        timeout=timeout_s * 1e3)
+            self.page.wait_for_function(
+                "() => !document.body.innerText.includes('Connecting...')", timeout=timeout_s * 1e3
+            )
         except Exception:
             self.close()
             raise
@@ -98,8 +117,14 @@ class HeadlessClient:
             Path(path).write_bytes(png)
         return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
 
-    def settled_screenshot(self, path: str | Path | None = None, timeout_s: float = 60.0, period_s: float = 0.5,
-                           tolerance: float = 0.5, stable: int = 3) -> np.ndarray:
+    def settled_screenshot(
+        self,
+        path: str | Path | None = None,
+        timeout_s: float = 60.0,
+        period_s: float = 0.5,
+        tolerance: float = 0.5,
+        stable: int = 3,
+    ) -> np.ndarray:
         """A screenshot once the page has stopped changing: ``stable`` captures in a row, ``period_s`` apart,
         each within ``tolerance`` (mean absolute difference, 0–255) of the one before. Software WebGL takes
         seconds to load the meshes and the lighting. Raises HeroError when the page still changes after
@@ -168,8 +193,13 @@ def run_view_bench(cfg: ViewBenchConfig, out: str | Path, command: str = "") -> 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     kinematics = Kinematics()
-    results: dict = {"command": command, "config": asdict(cfg), "target_hz": TARGET_HZ,
-                     "machine": {"cpus": os.cpu_count(), "platform": platform.platform()}, "runs": {}}
+    results: dict = {
+        "command": command,
+        "config": asdict(cfg),
+        "target_hz": TARGET_HZ,
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+        "runs": {},
+    }
     with tqdm(total=3, desc="bench view", unit="reach") as bar:
         wall, steps = _reach(cfg.seconds, kinematics)
         results["runs"]["no_viewer"] = {"wall_s": wall, "control_steps": steps, "steps_per_s": steps / wall}
@@ -185,12 +215,18 @@ def run_view_bench(cfg: ViewBenchConfig, out: str | Path, command: str = "") -> 
             try:
                 for name, speed in (("viewer_unpaced", 0.0), ("viewer_real_time", 1.0)):
                     since = viewer.update_count
-                    wall, steps = _reach(cfg.seconds, kinematics,
-                                         lambda ep, s=speed: LoopFollower(viewer, ep.loop, speed=s))
+                    wall, steps = _reach(
+                        cfg.seconds, kinematics, lambda ep, s=speed: LoopFollower(viewer, ep.loop, speed=s)
+                    )
                     rate = viewer.update_rate(since)
-                    results["runs"][name] = {"speed": speed, "wall_s": wall, "control_steps": steps,
-                                             "steps_per_s": steps / wall, **rate,
-                                             "meets_target": bool(rate["median_hz"] >= TARGET_HZ)}
+                    results["runs"][name] = {
+                        "speed": speed,
+                        "wall_s": wall,
+                        "control_steps": steps,
+                        "steps_per_s": steps / wall,
+                        **rate,
+                        "meets_target": bool(rate["median_hz"] >= TARGET_HZ),
+                    }
                     bar.update()
                 if client is not None:
                     client.screenshot(out / "viewer.png")
@@ -207,17 +243,21 @@ def report_markdown(results: dict) -> str:
     lines = [
         "# Viewer scene-update rate during a reach",
         "",
-        (f"{results['config']['seconds']:.0f} s simulated reach, {results['machine']['cpus']} CPUs, headless browser "
-        f"connected: {'yes' if results.get('browser') else 'no'}; target ≥ {results['target_hz']:.0f} Hz (median)."),
+        (
+            f"{results['config']['seconds']:.0f} s simulated reach, {results['machine']['cpus']} CPUs, headless browser "
+            f"connected: {'yes' if results.get('browser') else 'no'}; target ≥ {results['target_hz']:.0f} Hz (median)."
+        ),
         "",
         "| run | wall (s) | control steps / s | robot updates | median (Hz) | p10 (Hz) | mean (Hz) | ≥ target |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, r in runs.items():
         if "median_hz" in r:
-            lines.append(f"| {name} | {r['wall_s']:.2f} | {r['steps_per_s']:.0f} | {r['updates']:.0f} | "
-                         f"{r['median_hz']:.1f} | {r['p10_hz']:.1f} | {r['mean_hz']:.1f} | "
-                         f"{'yes' if r['meets_target'] else 'no'} |")
+            lines.append(
+                f"| {name} | {r['wall_s']:.2f} | {r['steps_per_s']:.0f} | {r['updates']:.0f} | "
+                f"{r['median_hz']:.1f} | {r['p10_hz']:.1f} | {r['mean_hz']:.1f} | "
+                f"{'yes' if r['meets_target'] else 'no'} |"
+            )
         else:
             lines.append(f"| {name} | {r['wall_s']:.2f} | {r['steps_per_s']:.0f} | – | – | – | – | – |")
     if results.get("command"):

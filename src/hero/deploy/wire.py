@@ -30,8 +30,26 @@ N = g1.NUM_BODY_JOINTS
 DETAIL_BYTES = 300
 RING = 1 << 19  # write times kept: 17 min at 500 Hz
 # header slots (int64)
-(_VERSION, _SEQ, _ACTIVE, _TRIP_MAIN, _TRIP_WIRE, _WRITES, _OVERRUNS, _RING_POS, _STATES, _CRC_FAIL, _STOP,
- _KICKS, _REARM, _STATE_SEQ, _REARM_ACK, _KICK_REQ, _ARR_POS, _HEADER) = range(18)
+(
+    _VERSION,
+    _SEQ,
+    _ACTIVE,
+    _TRIP_MAIN,
+    _TRIP_WIRE,
+    _WRITES,
+    _OVERRUNS,
+    _RING_POS,
+    _STATES,
+    _CRC_FAIL,
+    _STOP,
+    _KICKS,
+    _REARM,
+    _STATE_SEQ,
+    _REARM_ACK,
+    _KICK_REQ,
+    _ARR_POS,
+    _HEADER,
+) = range(18)
 # float slots
 _Q, _DQ, _TAU, _KP, _KD = (slice(i * N, (i + 1) * N) for i in range(5))
 _HANDS = slice(5 * N, 5 * N + 2)
@@ -83,8 +101,17 @@ class SharedLink:
         self._views()
 
     # ------------------------------------------------------------------ command (control process writes)
-    def put_command(self, active: int, seq: int, q=None, dq=None, tau=None, kp=None, kd=None,
-                    hand_closure: dict[Hand, float] | None = None) -> None:
+    def put_command(
+        self,
+        active: int,
+        seq: int,
+        q=None,
+        dq=None,
+        tau=None,
+        kp=None,
+        kd=None,
+        hand_closure: dict[Hand, float] | None = None,
+    ) -> None:
         h, f = self.h, self.f
         h[_VERSION] += 1  # odd: being written
         if active == ACTIVE_COMMAND:
@@ -101,21 +128,29 @@ class SharedLink:
         while True:
             v = int(h[_VERSION])
             if v % 2 == 0:
-                out = WireCommand(int(h[_ACTIVE]), int(h[_SEQ]), f[_Q].copy(), f[_DQ].copy(), f[_TAU].copy(),
-                                  f[_KP].copy(), f[_KD].copy(), {Hand.LEFT: float(f[_HANDS][0]),
-                                                                 Hand.RIGHT: float(f[_HANDS][1])})
+                out = WireCommand(
+                    int(h[_ACTIVE]),
+                    int(h[_SEQ]),
+                    f[_Q].copy(),
+                    f[_DQ].copy(),
+                    f[_TAU].copy(),
+                    f[_KP].copy(),
+                    f[_KD].copy(),
+                    {Hand.LEFT: float(f[_HANDS][0]), Hand.RIGHT: float(f[_HANDS][1])},
+                )
                 if int(h[_VERSION]) == v:
                     return out
             if time.monotonic() > give_up:
-                return WireCommand(ACTIVE_DAMPING, int(h[_SEQ]), *(np.zeros(N) for _ in range(5)),
-                                   {Hand.LEFT: 0.0, Hand.RIGHT: 0.0})
+                return WireCommand(
+                    ACTIVE_DAMPING, int(h[_SEQ]), *(np.zeros(N) for _ in range(5)), {Hand.LEFT: 0.0, Hand.RIGHT: 0.0}
+                )
             time.sleep(0)
 
     # ------------------------------------------------------------------ trips (each process its own slot)
     def set_trip(self, wire: bool, code: int, detail: str) -> None:
         slot = 1 if wire else 0
-        raw = detail.encode("utf-8", "replace")[:DETAIL_BYTES - 1]
-        self._detail[slot * DETAIL_BYTES:(slot + 1) * DETAIL_BYTES] = raw.ljust(DETAIL_BYTES, b"\0")
+        raw = detail.encode("utf-8", "replace")[: DETAIL_BYTES - 1]
+        self._detail[slot * DETAIL_BYTES : (slot + 1) * DETAIL_BYTES] = raw.ljust(DETAIL_BYTES, b"\0")
         self.h[_TRIP_WIRE if wire else _TRIP_MAIN] = code
 
     def get_trip(self, wire: bool) -> tuple[int, str] | None:
@@ -123,7 +158,7 @@ class SharedLink:
         if code == 0:
             return None
         slot = 1 if wire else 0
-        return code, bytes(self._detail[slot * DETAIL_BYTES:(slot + 1) * DETAIL_BYTES]).split(b"\0")[0].decode()
+        return code, bytes(self._detail[slot * DETAIL_BYTES : (slot + 1) * DETAIL_BYTES]).split(b"\0")[0].decode()
 
     # ------------------------------------------------------------------ counters
     @property
@@ -245,8 +280,13 @@ def run_wire(link: SharedLink, cfg, parent_pid: int) -> None:
             h[_ARR_POS] = k + 1
             if watch:
                 m = s.motor_state[:N]
-                sup.check_state(np.array([x.q for x in m]), np.array([x.dq for x in m]),
-                                np.array(s.imu_state.quaternion, float), decode_remote(s.wireless_remote).buttons, t)
+                sup.check_state(
+                    np.array([x.q for x in m]),
+                    np.array([x.dq for x in m]),
+                    np.array(s.imu_state.quaternion, float),
+                    decode_remote(s.wireless_remote).buttons,
+                    t,
+                )
             st["mode_machine"], st["last"] = int(s.mode_machine), t
             h[_STATES] += 1
             if sup.tripped is not None and not reported:
@@ -304,8 +344,17 @@ def run_wire(link: SharedLink, cfg, parent_pid: int) -> None:
         version = -2 if damp else int(h[_VERSION])
         if version != composed_version:
             src = damping if damp else cmd
-            _compose(msg, hand_msgs, src.q, src.dq, src.tau, src.kp, src.kd,
-                     damping.hand_closure if damp else cmd.hand_closure, damp)
+            _compose(
+                msg,
+                hand_msgs,
+                src.q,
+                src.dq,
+                src.tau,
+                src.kp,
+                src.kd,
+                damping.hand_closure if damp else cmd.hand_closure,
+                damp,
+            )
             composed_version = version
         tick += 1
         if kicked or tick % cfg.hand_publish_every == 0:

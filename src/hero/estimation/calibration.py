@@ -52,9 +52,15 @@ class CalibrationResult:
 
     def to_json(self) -> dict:
         p = self.params
-        return {"joints": list(self.chain.joints), "joint_offset_rad": p.joint_offset.tolist(),
-                "body_offset_m": p.body_offset.tolist(), "site_offset_m": p.site_offset.tolist(),
-                "cost_before": self.cost_before, "cost_after": self.cost_after, "iterations": self.iterations}
+        return {
+            "joints": list(self.chain.joints),
+            "joint_offset_rad": p.joint_offset.tolist(),
+            "body_offset_m": p.body_offset.tolist(),
+            "site_offset_m": p.site_offset.tolist(),
+            "cost_before": self.cost_before,
+            "cost_after": self.cost_after,
+            "iterations": self.iterations,
+        }
 
 
 def _solve(chain: CalibratedChain, residual, max_iterations: int) -> CalibrationResult:
@@ -76,16 +82,25 @@ def calibrate_arm(x: NDArray, T_true: NDArray, hand: Hand, max_iterations: int =
     """Fit the arm chain of ``hand`` to MOCAP poses: x (N, 10) waist + arm encoders, T_true (N, 4, 4)."""
     x, T_true = np.asarray(x, float), np.asarray(T_true, float)
     if x.ndim != 2 or x.shape[1] != 10 or T_true.shape != (len(x), 4, 4) or len(x) < 20:
-        raise InvalidInputError(f"arm calibration needs ≥ 20 samples of x (N, 10) and poses (N, 4, 4), got "
-                                f"{x.shape} and {T_true.shape}")
+        raise InvalidInputError(
+            f"arm calibration needs ≥ 20 samples of x (N, 10) and poses (N, 4, 4), got {x.shape} and {T_true.shape}"
+        )
     chain = arm_chain(hand)
     return _solve(chain, lambda p: pose_residuals(chain.forward(x, p), T_true), max_iterations)
 
 
-def calibrate_leg(y_t: NDArray, y_0: NDArray, O_true: NDArray, leg: Side, max_iterations: int = 50) -> CalibrationResult:
+def calibrate_leg(
+    y_t: NDArray, y_0: NDArray, O_true: NDArray, leg: Side, max_iterations: int = 50
+) -> CalibrationResult:
     """Fit the leg chain to MOCAP pelvis motion over pairs: y_t, y_0 (N, 6), O_true = T_pelvis0_pelvist."""
     y_t, y_0, O_true = (np.asarray(a, float) for a in (y_t, y_0, O_true))
-    if y_t.shape != y_0.shape or y_t.ndim != 2 or y_t.shape[1] != 6 or O_true.shape != (len(y_t), 4, 4) or len(y_t) < 20:
+    if (
+        y_t.shape != y_0.shape
+        or y_t.ndim != 2
+        or y_t.shape[1] != 6
+        or O_true.shape != (len(y_t), 4, 4)
+        or len(y_t) < 20
+    ):
         raise InvalidInputError("leg calibration needs ≥ 20 pairs of y_t, y_0 (N, 6) and O_true (N, 4, 4)")
     chain = leg_chain(leg)
 

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from hero.errors import InvalidInputError, ModelNotFoundError
-from hero.geometry import matrix_from_quat
 from hero.estimation.self_filter import SelfFilter
+from hero.geometry import matrix_from_quat
 from hero.kinematics.fk import Kinematics
 from hero.robot import g1
 from hero.robot.camera import RGBDFrame, RGBDImage, d435i_mount
@@ -25,11 +25,20 @@ from hero.robot.interface import Proprioception
 class CameraExtrinsicBelief:
     """The camera's pose in the base frame as the robot computes it (see the module docstring)."""
 
-    def __init__(self, kinematics: Kinematics, T_parent_camera: np.ndarray | None = None,
-                 parent_body: str = g1.TORSO_BODY, source: str = "nominal", mask_robot: bool = True):
+    def __init__(
+        self,
+        kinematics: Kinematics,
+        T_parent_camera: np.ndarray | None = None,
+        parent_body: str = g1.TORSO_BODY,
+        source: str = "nominal",
+        mask_robot: bool = True,
+    ):
         T = d435i_mount() if T_parent_camera is None else np.asarray(T_parent_camera, dtype=float)
-        if T.shape != (4, 4) or not np.all(np.isfinite(T)) or not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3),
-                                                                               atol=1e-6):
+        if (
+            T.shape != (4, 4)
+            or not np.all(np.isfinite(T))
+            or not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6)
+        ):
             raise InvalidInputError("the camera mount must be a finite rigid 4×4 pose")
         self.kinematics = kinematics
         self.T_parent_camera = T
@@ -39,7 +48,7 @@ class CameraExtrinsicBelief:
         self._self_filter: SelfFilter | None = None
 
     @classmethod
-    def from_calibration(cls, kinematics: Kinematics, path: str | os.PathLike) -> "CameraExtrinsicBelief":
+    def from_calibration(cls, kinematics: Kinematics, path: str | os.PathLike) -> CameraExtrinsicBelief:
         """The mount ``hero calibrate camera`` wrote (``extrinsic.json``: ``T_torso_camera``)."""
         p = Path(path).expanduser()
         if p.is_dir():
@@ -49,7 +58,9 @@ class CameraExtrinsicBelief:
         try:
             T = np.asarray(json.loads(p.read_text())["T_torso_camera"], dtype=float)
         except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError) as exc:
-            raise InvalidInputError(f"{p} is not a camera calibration (a JSON file with T_torso_camera): {exc}") from None
+            raise InvalidInputError(
+                f"{p} is not a camera calibration (a JSON file with T_torso_camera): {exc}"
+            ) from None
         return cls(kinematics, T, source=str(p))
 
     def T_base_camera(self, obs: Proprioception) -> np.ndarray:

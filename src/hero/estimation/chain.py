@@ -71,7 +71,7 @@ class CalibratedChain:
         if x.shape != (self.n_params,):
             raise InvalidInputError(f"expected {self.n_params} chain parameters, got shape {x.shape}")
         n = self.n
-        return ChainParameters(x[:n], x[n:4 * n].reshape(n, 3), x[4 * n:])
+        return ChainParameters(x[:n], x[n : 4 * n].reshape(n, 3), x[4 * n :])
 
     def forward(self, q: NDArray, params: ChainParameters | None = None) -> NDArray:
         """(N, 4, 4) site poses in the pelvis frame for joint angles ``q`` (N, n_joints)."""
@@ -82,9 +82,13 @@ class CalibratedChain:
         if params is not None:
             q = q + params.joint_offset
             if np.any(params.body_offset) or np.any(params.site_offset):
-                chain = SerialChain(self.robot, self.site, self.joints,
-                                    body_offsets=dict(zip(self.bodies, params.body_offset)),
-                                    site_offset=params.site_offset)
+                chain = SerialChain(
+                    self.robot,
+                    self.site,
+                    self.joints,
+                    body_offsets=dict(zip(self.bodies, params.body_offset)),
+                    site_offset=params.site_offset,
+                )
         fk = chain.fk(q)
         T = np.zeros((len(q), 4, 4))
         T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = fk.R, fk.p, 1.0

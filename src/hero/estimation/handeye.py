@@ -55,8 +55,10 @@ def solve_camera_extrinsic(T_base_board: list[NDArray], T_camera_grid: list[NDAr
         raise CalibrationError(f"hand–eye calibration needs at least {MIN_VIEWS} views, got {len(T_base_board)}")
     T_board_base = [inverse(T) for T in T_base_board]
     R, t = cv2.calibrateHandEye(
-        [T[:3, :3] for T in T_board_base], [T[:3, 3] for T in T_board_base],
-        [T[:3, :3] for T in T_camera_grid], [T[:3, 3] for T in T_camera_grid],
+        [T[:3, :3] for T in T_board_base],
+        [T[:3, 3] for T in T_board_base],
+        [T[:3, :3] for T in T_camera_grid],
+        [T[:3, 3] for T in T_camera_grid],
         method=cv2.CALIB_HAND_EYE_TSAI,
     )
     return make_pose(R, np.asarray(t).ravel())

@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -208,9 +208,12 @@ class LearnedModel:
 
         n = self.net
         blob = {
-            "format": "hero-learned-1", "config": asdict(self.config), "history": self.history,
+            "format": "hero-learned-1",
+            "config": asdict(self.config),
+            "history": self.history,
             "hidden": [(torch.tensor(W), torch.tensor(b)) for W, b in n.weights],
-            "head_t": tuple(torch.tensor(a) for a in n.head_t), "head_r": tuple(torch.tensor(a) for a in n.head_r),
+            "head_t": tuple(torch.tensor(a) for a in n.head_t),
+            "head_r": tuple(torch.tensor(a) for a in n.head_r),
             "norm": {k: torch.tensor(getattr(n, k)) for k in ("in_mean", "in_std", "out_mean", "out_std")},
         }
         Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -233,8 +236,10 @@ def load_model(path: str | os.PathLike) -> LearnedModel:
     cfg = ModelConfig(**blob["config"])
     np_ = lambda t: t.detach().cpu().numpy().astype(np.float64)  # noqa: E731
     net = NumpyMLP(
-        weights=[(np_(W), np_(b)) for W, b in blob["hidden"]], head_t=tuple(np_(a) for a in blob["head_t"]),
-        head_r=tuple(np_(a) for a in blob["head_r"]), **{k: np_(v) for k, v in blob["norm"].items()},
+        weights=[(np_(W), np_(b)) for W, b in blob["hidden"]],
+        head_t=tuple(np_(a) for a in blob["head_t"]),
+        head_r=tuple(np_(a) for a in blob["head_r"]),
+        **{k: np_(v) for k, v in blob["norm"].items()},
     )
     return LearnedModel(cfg, net, blob.get("history", {}))
 
@@ -288,8 +293,9 @@ class OdometryData:
         first = np.r_[True, self.traj[idx][1:] != self.traj[idx][:-1]]
         return idx[first]
 
-    def pairs(self, idx: NDArray, n: int, rng: np.random.Generator, start_fraction: float = 0.0
-              ) -> tuple[NDArray, NDArray]:
+    def pairs(
+        self, idx: NDArray, n: int, rng: np.random.Generator, start_fraction: float = 0.0
+    ) -> tuple[NDArray, NDArray]:
         """``n`` pairs with both ends in ``idx`` and in the same trajectory; ``start_fraction`` of them begin
         at a trajectory's start."""
         m = rng.choice(idx, size=n)
@@ -301,16 +307,18 @@ class OdometryData:
         ok = self.traj[k] == self.traj[m]
         return m[ok], k[ok]
 
-    def samples(self, idx: NDArray, rng: np.random.Generator, n: int | None = None, start_fraction: float = 0.0
-                ) -> Samples:
+    def samples(
+        self, idx: NDArray, rng: np.random.Generator, n: int | None = None, start_fraction: float = 0.0
+    ) -> Samples:
         m, k = self.pairs(idx, n or self.cfg.pairs_per_epoch, rng, start_fraction)
         return self.pair_samples(m, k)
 
     def features(self, m: NDArray, k: NDArray, cfg: ModelConfig | None = None) -> NDArray:
         """ξ's state inputs of pairs (m, k) for ``cfg`` (default: this data's): y_t = step k, y_0 = step m."""
         cfg = cfg or self.cfg
-        return odometry_inputs(odometry_parts(self.q[k], self.quat_imu[k], cfg),
-                               odometry_parts(self.q[m], self.quat_imu[m], cfg))
+        return odometry_inputs(
+            odometry_parts(self.q[k], self.quat_imu[k], cfg), odometry_parts(self.q[m], self.quat_imu[m], cfg)
+        )
 
     def pair_samples(self, m: NDArray, k: NDArray) -> Samples:
         O_fk = odometry_fk(self.T_pelvis_sole[m], self.T_pelvis_sole[k])
@@ -333,8 +341,9 @@ def _build_torch(cfg: ModelConfig):
     class Net(nn.Module):
         def __init__(self):
             super().__init__()
-            self.body = nn.Sequential(nn.Linear(cfg.input_dim, cfg.hidden), nn.ELU(),
-                                      nn.Linear(cfg.hidden, cfg.hidden), nn.ELU())
+            self.body = nn.Sequential(
+                nn.Linear(cfg.input_dim, cfg.hidden), nn.ELU(), nn.Linear(cfg.hidden, cfg.hidden), nn.ELU()
+            )
             self.head_t = nn.Linear(cfg.hidden, 3)
             self.head_r = nn.Linear(cfg.hidden, 6)
 
@@ -351,7 +360,10 @@ def build_network(cfg: ModelConfig):
 
 
 def train_model(
-    ds, cfg: ModelConfig, progress: Callable[[int, dict], None] | None = None, data=None,
+    ds,
+    cfg: ModelConfig,
+    progress: Callable[[int, dict], None] | None = None,
+    data=None,
 ) -> LearnedModel:
     """Train η / ξ (or a direct model) on the dataset's train split; validation loss every epoch."""
     import torch
@@ -360,7 +372,12 @@ def train_model(
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     data = data or make_data(ds, cfg)
-    val = data.samples(data.val, np.random.default_rng(cfg.seed + 1)) if cfg.kind == "odometry" else data.samples(data.val)
+    val = (
+        data.samples(data.val, np.random.default_rng(cfg.seed + 1))
+        if cfg.kind == "odometry"
+        else data.samples(data.val)
+    )
+
     def train_samples() -> Samples:
         if cfg.kind == "fk":
             return data.samples(data.train)
@@ -383,7 +400,12 @@ def train_model(
         return ((pred - y) ** 2 * w).mean()
 
     xv, yv = tensors(val)
-    history: dict[str, list[float]] = {"train_loss": [], "val_loss": [], "val_translation_m": [], "val_rotation_rad": []}
+    history: dict[str, list[float]] = {
+        "train_loss": [],
+        "val_loss": [],
+        "val_translation_m": [],
+        "val_rotation_rad": [],
+    }
     val_start = None
     if cfg.kind == "odometry":  # also judged as the HERO loop uses ξ: anchored where the robot stands
         val_start = data.samples(data.val, np.random.default_rng(cfg.seed + 2), start_fraction=1.0)
@@ -396,7 +418,7 @@ def train_model(
         net.train()
         total, count = 0.0, 0
         for i in range(0, len(x), cfg.batch_size):
-            b = perm[i:i + cfg.batch_size]
+            b = perm[i : i + cfg.batch_size]
             loss = loss_fn(net(x[b]), y[b])
             opt.zero_grad()
             loss.backward()
@@ -425,8 +447,12 @@ def train_model(
     sd = {k: v.detach().numpy().astype(np.float64) for k, v in net.state_dict().items()}
     mlp = NumpyMLP(
         weights=[(sd["body.0.weight"], sd["body.0.bias"]), (sd["body.2.weight"], sd["body.2.bias"])],
-        head_t=(sd["head_t.weight"], sd["head_t.bias"]), head_r=(sd["head_r.weight"], sd["head_r.bias"]),
-        in_mean=in_mean, in_std=in_std, out_mean=out_mean, out_std=out_std,
+        head_t=(sd["head_t.weight"], sd["head_t.bias"]),
+        head_r=(sd["head_r.weight"], sd["head_r.bias"]),
+        in_mean=in_mean,
+        in_std=in_std,
+        out_mean=out_mean,
+        out_std=out_std,
     )
     return LearnedModel(cfg, mlp, history)
 
@@ -451,12 +477,14 @@ class LearnedEndEffector:
         self.kinematics = kinematics
         for h, m in models.items():
             if m.config.kind != "fk" or m.config.hand is not h:
-                raise InvalidInputError(f"the {h.value}-hand estimator needs an fk model for that hand, got "
-                                        f"{m.config.kind} / {m.config.side}")
+                raise InvalidInputError(
+                    f"the {h.value}-hand estimator needs an fk model for that hand, got "
+                    f"{m.config.kind} / {m.config.side}"
+                )
         self.models = dict(models)
 
     @classmethod
-    def load(cls, kinematics: Kinematics, paths: dict[Hand, str | os.PathLike]) -> "LearnedEndEffector":
+    def load(cls, kinematics: Kinematics, paths: dict[Hand, str | os.PathLike]) -> LearnedEndEffector:
         return cls(kinematics, {h: load_model(p) for h, p in paths.items()})
 
     def T_pelvis_palm(self, hand: Hand, obs: Proprioception) -> NDArray:
@@ -483,8 +511,9 @@ class LearnedLegOdometry:
         self._y0: NDArray | None = None
 
     @classmethod
-    def load(cls, kinematics: Kinematics, path: str | os.PathLike, T_heading_pelvis0: NDArray | None = None
-             ) -> "LearnedLegOdometry":
+    def load(
+        cls, kinematics: Kinematics, path: str | os.PathLike, T_heading_pelvis0: NDArray | None = None
+    ) -> LearnedLegOdometry:
         return cls(kinematics, load_model(path), T_heading_pelvis0)
 
     def reset(self, obs: Proprioception, T_heading_pelvis0: NDArray | None = None) -> None:
@@ -496,8 +525,14 @@ class LearnedLegOdometry:
     def T_pelvis0_pelvis(self, obs: Proprioception) -> NDArray:
         if self._y0 is None:
             raise RuntimeError("LearnedLegOdometry.reset() must be called before use")
-        O_fk = odometry_fk(self._S0, self.kinematics.T_pelvis_sole(self.leg, obs.q)) if self.model.config.residual else None
-        return self.model.predict(odometry_inputs(odometry_parts(obs.q, obs.quat_imu, self.model.config), self._y0), O_fk)
+        O_fk = (
+            odometry_fk(self._S0, self.kinematics.T_pelvis_sole(self.leg, obs.q))
+            if self.model.config.residual
+            else None
+        )
+        return self.model.predict(
+            odometry_inputs(odometry_parts(obs.q, obs.quat_imu, self.model.config), self._y0), O_fk
+        )
 
     def T_heading_pelvis(self, obs: Proprioception) -> NDArray:
         return compose(self._T_heading_pelvis0, self.T_pelvis0_pelvis(obs))
@@ -539,8 +574,9 @@ def end_effector_checkpoints(models: str | os.PathLike) -> dict[Hand, Path]:
     return {h: Path(models) / f"{checkpoint_name('fk', h.value, True)}.pt" for h in Hand}
 
 
-def odometry_checkpoint(models: str | os.PathLike, leg: Side = Side.LEFT, imu: bool = False,
-                        both_legs: bool = False) -> Path:
+def odometry_checkpoint(
+    models: str | os.PathLike, leg: Side = Side.LEFT, imu: bool = False, both_legs: bool = False
+) -> Path:
     """Where ξ for one leg lies in a `hero train` folder (odometry_left.pt; odometry_imu_left.pt with ``imu``,
     odometry_legs_left.pt with ``both_legs``)."""
     return Path(models) / f"{checkpoint_name('odometry', leg.value, True, imu, both_legs)}.pt"
@@ -551,8 +587,13 @@ def load_learned_end_effector(models: str | os.PathLike, kinematics: Kinematics)
     return LearnedEndEffector.load(kinematics, end_effector_checkpoints(models))
 
 
-def load_learned_odometry(models: str | os.PathLike, kinematics: Kinematics, leg: Side = Side.LEFT,
-                          T_heading_pelvis0: NDArray | None = None, imu: bool = False, both_legs: bool = False
-                          ) -> LearnedLegOdometry:
+def load_learned_odometry(
+    models: str | os.PathLike,
+    kinematics: Kinematics,
+    leg: Side = Side.LEFT,
+    T_heading_pelvis0: NDArray | None = None,
+    imu: bool = False,
+    both_legs: bool = False,
+) -> LearnedLegOdometry:
     """ξ for one leg from a `hero train` folder."""
     return LearnedLegOdometry.load(kinematics, odometry_checkpoint(models, leg, imu, both_legs), T_heading_pelvis0)

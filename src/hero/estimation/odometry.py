@@ -7,7 +7,8 @@ FK alone gives the pelvis pose in the heading frame (:func:`standing_pelvis_esti
 
 from __future__ import annotations
 
-from typing import Callable, Protocol
+from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 
@@ -40,8 +41,9 @@ class OdometryAnchor:
         self.T_heading_pelvis0 = None if T_heading_pelvis0 is None else np.asarray(T_heading_pelvis0, float)
         self.anchored = False
 
-    def reset(self, obs: Proprioception, T_heading_pelvis0: np.ndarray | None,
-              current: Callable[[Proprioception], np.ndarray]) -> np.ndarray:
+    def reset(
+        self, obs: Proprioception, T_heading_pelvis0: np.ndarray | None, current: Callable[[Proprioception], np.ndarray]
+    ) -> np.ndarray:
         """The start pose for this reset (``current`` is the odometry's estimate, used once it has been anchored)."""
         if T_heading_pelvis0 is not None:
             self.T_heading_pelvis0 = np.asarray(T_heading_pelvis0, float)

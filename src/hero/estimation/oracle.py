@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from hero.errors import InvalidInputError
 from hero.estimation.odometry import OdometryAnchor
 from hero.geometry import compose, inverse
 from hero.kinematics.fk import Kinematics
 from hero.robot.g1 import Hand
 from hero.robot.interface import Proprioception
-from hero.errors import InvalidInputError
 from hero.sim.mocap import Mocap, MocapConfig
 from hero.sim.privileged import PrivilegedState
 
@@ -54,8 +54,10 @@ class MocapEndEffector:
         # one MOCAP frame per control step: both palms come from the same pelvis fit
         if self._cache is None or self._cache[0] != obs.time:
             T_pelvis_room = inverse(self.mocap.link_pose("pelvis").T_room_link)
-            self._cache = (obs.time, {h: T_pelvis_room @ self.mocap.link_pose(f"palm_{h.value}").T_room_link
-                                      for h in Hand})
+            self._cache = (
+                obs.time,
+                {h: T_pelvis_room @ self.mocap.link_pose(f"palm_{h.value}").T_room_link for h in Hand},
+            )
         return self._cache[1][hand]
 
 
@@ -100,8 +102,9 @@ def oracle_end_effector(name: str, plant, mocap_seed: int = 0) -> MocapEndEffect
     return MocapEndEffector(Mocap(_simulated(plant, name), MocapConfig(seed=mocap_seed)))
 
 
-def oracle_odometry(name: str, plant, kinematics: Kinematics, T_heading_pelvis0: np.ndarray,
-                    mocap_seed: int = 0) -> MocapOdometry | GroundTruthOdometry:
+def oracle_odometry(
+    name: str, plant, kinematics: Kinematics, T_heading_pelvis0: np.ndarray, mocap_seed: int = 0
+) -> MocapOdometry | GroundTruthOdometry:
     """The odometry oracle ``name`` (``mocap``, ``ground_truth``) on a simulated plant."""
     plant = _simulated(plant, name)
     if name == "mocap":

@@ -34,9 +34,15 @@ def matrix_from_quat(quat_wxyz: ArrayLike) -> NDArray[np.float64]:
     w, x, y, z = np.moveaxis(q / n, -1, 0)
     R = np.stack(
         [
-            1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+            1 - 2 * (y * y + z * z),
+            2 * (x * y - w * z),
+            2 * (x * z + w * y),
+            2 * (x * y + w * z),
+            1 - 2 * (x * x + z * z),
+            2 * (y * z - w * x),
+            2 * (x * z - w * y),
+            2 * (y * z + w * x),
+            1 - 2 * (x * x + y * y),
         ],
         axis=-1,
     )
@@ -167,9 +173,14 @@ def matrix_from_rotvec(w: ArrayLike) -> NDArray[np.float64]:
     angle = np.linalg.norm(w, axis=-1)[..., None, None]
     k = w / np.where(angle[..., 0] > 1e-12, angle[..., 0], 1.0)
     zero = np.zeros(k.shape[:-1])
-    K = np.stack([np.stack([zero, -k[..., 2], k[..., 1]], -1),
-                  np.stack([k[..., 2], zero, -k[..., 0]], -1),
-                  np.stack([-k[..., 1], k[..., 0], zero], -1)], -2)
+    K = np.stack(
+        [
+            np.stack([zero, -k[..., 2], k[..., 1]], -1),
+            np.stack([k[..., 2], zero, -k[..., 0]], -1),
+            np.stack([-k[..., 1], k[..., 0], zero], -1),
+        ],
+        -2,
+    )
     return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
 
 
@@ -210,5 +221,11 @@ def quat_multiply(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     """The Hamilton product a ⊗ b of two (w, x, y, z) quaternions (the rotation b, then a)."""
     w1, x1, y1, z1 = np.asarray(a, dtype=float)
     w2, x2, y2, z2 = np.asarray(b, dtype=float)
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )

@@ -19,9 +19,9 @@ for one palm varies the waist (when enabled) and that arm's 7 joints, the other 
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -61,17 +61,30 @@ class BatchedIkConfig:
     chunk: int = 4096  # targets per vectorised block (cache-sized)
 
     def __post_init__(self) -> None:
-        for name in ("position_tolerance", "rotation_tolerance", "rotation_weight", "damping", "max_step",
-                     "stall_improvement", "nullspace_step"):
+        for name in (
+            "position_tolerance",
+            "rotation_tolerance",
+            "rotation_weight",
+            "damping",
+            "max_step",
+            "stall_improvement",
+            "nullspace_step",
+        ):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise InvalidInputError(f"BatchedIkConfig.{name} must be a finite number > 0, got {v}")
         if not self.position_tolerance <= 0.1:
-            raise InvalidInputError(f"BatchedIkConfig.position_tolerance must lie in (0, 0.1] m, got {self.position_tolerance}")
-        for name, lo, hi in (("max_iterations", 1, 10_000), ("starts", 1, 64), ("collision_retry_starts", 0, 64),
-                             ("nullspace_starts", 0, 64),
-                             ("stall_iterations", 1, 1000),
-                             ("chunk", 16, 1_000_000)):
+            raise InvalidInputError(
+                f"BatchedIkConfig.position_tolerance must lie in (0, 0.1] m, got {self.position_tolerance}"
+            )
+        for name, lo, hi in (
+            ("max_iterations", 1, 10_000),
+            ("starts", 1, 64),
+            ("collision_retry_starts", 0, 64),
+            ("nullspace_starts", 0, 64),
+            ("stall_iterations", 1, 1000),
+            ("chunk", 16, 1_000_000),
+        ):
             v = getattr(self, name)
             if int(v) != v or not lo <= v <= hi:
                 raise InvalidInputError(f"BatchedIkConfig.{name} must be an integer in [{lo}, {hi}], got {v}")
@@ -79,7 +92,9 @@ class BatchedIkConfig:
         if not (0 < a <= self.damping <= b):
             raise InvalidInputError(f"BatchedIkConfig.damping must lie in damping_range {self.damping_range}")
         if not 0.0 <= self.collision_clearance <= 0.1:
-            raise InvalidInputError(f"BatchedIkConfig.collision_clearance must lie in [0, 0.1] m, got {self.collision_clearance}")
+            raise InvalidInputError(
+                f"BatchedIkConfig.collision_clearance must lie in [0, 0.1] m, got {self.collision_clearance}"
+            )
 
 
 @dataclass(frozen=True)
@@ -131,10 +146,17 @@ class BatchedIK:
     idle-arm pose, the legs at the default pose (they only matter for self-collision).
     """
 
-    def __init__(self, hand: Hand, waist: bool = True, config: BatchedIkConfig | None = None,
-                 robot: RobotModel | None = None, virtual: Sequence[VirtualJoint] = (),
-                 spheres: SphereSet | None = None, model_file: str | None = None,
-                 narrower_limits: Mapping[str, tuple[float, float]] | None = None):
+    def __init__(
+        self,
+        hand: Hand,
+        waist: bool = True,
+        config: BatchedIkConfig | None = None,
+        robot: RobotModel | None = None,
+        virtual: Sequence[VirtualJoint] = (),
+        spheres: SphereSet | None = None,
+        model_file: str | None = None,
+        narrower_limits: Mapping[str, tuple[float, float]] | None = None,
+    ):
         """``narrower_limits`` intersects the model's range of named chain joints with the given one."""
         self.hand = Hand(hand)
         self.waist = bool(waist)
@@ -157,12 +179,17 @@ class BatchedIK:
         self.collision = None
         if self.config.self_collision:
             s = spheres if spheres is not None else _spheres(model_file)
-            self.collision = SelfCollision(self.robot, self.chain, self.hand, self.q_body_ref,
-                                           clearance=self.config.collision_clearance, spheres=s)
-        q0 = np.clip(self.q_body_ref[self.body_index], self.chain.lower[self.num_virtual:],
-                     self.chain.upper[self.num_virtual:])
-        self.q_default = np.concatenate([np.clip(0.0, [v.lower for v in virtual], [v.upper for v in virtual]),
-                                         q0]) if self.num_virtual else q0.copy()
+            self.collision = SelfCollision(
+                self.robot, self.chain, self.hand, self.q_body_ref, clearance=self.config.collision_clearance, spheres=s
+            )
+        q0 = np.clip(
+            self.q_body_ref[self.body_index], self.chain.lower[self.num_virtual :], self.chain.upper[self.num_virtual :]
+        )
+        self.q_default = (
+            np.concatenate([np.clip(0.0, [v.lower for v in virtual], [v.upper for v in virtual]), q0])
+            if self.num_virtual
+            else q0.copy()
+        )
 
     @property
     def dof(self) -> int:
@@ -172,7 +199,7 @@ class BatchedIK:
         """(N, 29) body configurations of chain solutions (virtual joints dropped)."""
         q = self.chain.check_q(q)
         out = np.tile(self.q_body_ref, (q.shape[0], 1))
-        out[:, self.body_index] = q[:, self.num_virtual:]
+        out[:, self.body_index] = q[:, self.num_virtual :]
         return out
 
     def in_collision(self, q: ArrayLike) -> NDArray[np.bool_]:
@@ -188,8 +215,13 @@ class BatchedIK:
             return out
 
     # ------------------------------------------------------------------ one start per target
-    def solve(self, p_target: ArrayLike, q0: ArrayLike, R_target: ArrayLike | None = None,
-              position_tolerance: float | None = None) -> BatchResult:
+    def solve(
+        self,
+        p_target: ArrayLike,
+        q0: ArrayLike,
+        R_target: ArrayLike | None = None,
+        position_tolerance: float | None = None,
+    ) -> BatchResult:
         """One start per target: targets (N, 3) [and rotations (N, 3, 3)] in the pelvis frame from q0 (N, n);
         ``position_tolerance`` overrides the configured one for this call."""
         p_t, R_t = self._check_targets(p_target, R_target)
@@ -206,7 +238,8 @@ class BatchedIK:
             for a in range(0, N, self.config.chunk):
                 sl = slice(a, a + self.config.chunk)
                 q[sl], pe[sl], re[sl], conv[sl], its[sl] = self._solve_block(
-                    p_t[sl], None if R_t is None else R_t[sl], q0[sl], position_tolerance)
+                    p_t[sl], None if R_t is None else R_t[sl], q0[sl], position_tolerance
+                )
         return BatchResult(q, pe, re, conv, its, np.where(conv, 0, -1))
 
     def _check_targets(self, p_target, R_target):
@@ -263,7 +296,8 @@ class BatchedIK:
                 q_out[k], pe_out[k], re_out[k], conv_out[k], it_out[k] = q[stop], pe[stop], re[stop], done[stop], it
                 keep = ~stop
                 act, q, e, pe, re, J, cost, lam, best, since = (
-                    x[keep] for x in (act, q, e, pe, re, J, cost, lam, best, since))
+                    x[keep] for x in (act, q, e, pe, re, J, cost, lam, best, since)
+                )
                 if act.size == 0:
                     break
             # active set: a joint at a bound whose descent direction (Jᵀe) points outward does not move
@@ -293,8 +327,13 @@ class BatchedIK:
         return q_out, pe_out, re_out, conv_out, it_out
 
     # ------------------------------------------------------------------ several starts per target
-    def solve_multistart(self, p_target: ArrayLike, seeds: ArrayLike, R_target: ArrayLike | None = None,
-                         rng: np.random.Generator | None = None) -> BatchResult:
+    def solve_multistart(
+        self,
+        p_target: ArrayLike,
+        seeds: ArrayLike,
+        R_target: ArrayLike | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> BatchResult:
         """Targets (N, 3) from the starts ``seeds`` (K, N, n): a target is done at its first start that
         converges to a collision-free configuration; the best residual is kept otherwise. Starts beyond
         ``config.starts`` are tried only for targets whose converged solutions all collided; those still
@@ -342,8 +381,13 @@ class BatchedIK:
                 shifted = p_t[tt] + 0.7 * tol * u
                 r = self.solve(shifted, q0, None if R_t is None else R_t[tt], position_tolerance=0.25 * tol)
                 pe_true = np.linalg.norm(self.chain.fk(r.q).p - p_t[tt], axis=1)
-                r = BatchResult(r.q, pe_true, r.rotation_error,
-                                (pe_true <= tol) & (r.rotation_error <= self.config.rotation_tolerance), r.iterations)
+                r = BatchResult(
+                    r.q,
+                    pe_true,
+                    r.rotation_error,
+                    (pe_true <= tol) & (r.rotation_error <= self.config.rotation_tolerance),
+                    r.iterations,
+                )
             good = r.converged.copy()
             if np.any(good):
                 good[good] = ~self.in_collision(r.q[good])
@@ -366,8 +410,9 @@ class BatchedIK:
             todo = todo[~ok[todo]]
         return BatchResult(q, pe, re, ok, its, start)
 
-    def _self_motion(self, q: NDArray[np.float64], p_t: NDArray[np.float64], full: bool,
-                     rng: np.random.Generator) -> NDArray[np.float64]:
+    def _self_motion(
+        self, q: NDArray[np.float64], p_t: NDArray[np.float64], full: bool, rng: np.random.Generator
+    ) -> NDArray[np.float64]:
         """Random steps of ``config.nullspace_step`` rad along the null space of the palm task at q."""
         J = self.chain.fk(q, jacobian=True).jacobian[:, : (6 if full else 3)]
         xi = rng.normal(size=q.shape)
@@ -379,7 +424,7 @@ class BatchedIK:
         return self.chain.clip(q + step)
 
     # ------------------------------------------------------------------ seeds
-    def seed_library(self, samples: int, rng: np.random.Generator) -> "SeedLibrary":
+    def seed_library(self, samples: int, rng: np.random.Generator) -> SeedLibrary:
         """Random collision-free configurations and their palm positions, for nearest-neighbour starts."""
         if not 1 <= samples <= 5_000_000:
             raise InvalidInputError(f"seed samples must lie in [1, 5000000], got {samples}")
@@ -388,7 +433,9 @@ class BatchedIK:
         if len(q) == 0:
             q = self.q_default[None].copy()
         with threadpool_limits(1):
-            p = np.concatenate([self.chain.fk(q[a:a + self.config.chunk]).p for a in range(0, len(q), self.config.chunk)])
+            p = np.concatenate(
+                [self.chain.fk(q[a : a + self.config.chunk]).p for a in range(0, len(q), self.config.chunk)]
+            )
         return SeedLibrary(q, p, self.q_default.copy())
 
 
@@ -412,7 +459,7 @@ class SeedLibrary:
         nn = np.asarray(nn).reshape(len(t), k)
         near = [self.q[nn[:, j]] for j in range(k)]
         default = np.broadcast_to(self.q_default, (len(t), self.q.shape[1]))
-        out = near[: starts - 1] + [default] + near[starts - 1:]
+        out = near[: starts - 1] + [default] + near[starts - 1 :]
         while len(out) < starts + retry:  # fewer samples than starts: repeat the default
             out.append(default)
         return np.stack(out[: starts + retry])
@@ -505,9 +552,13 @@ def _quick_solver(hand: Hand, model_file: str | None, cfg: QuickReachConfig) -> 
     ik = IkConfig()
     robot = _robot(model_file)
     joints, pelvis = _base_joints(robot, ik)
-    bcfg = BatchedIkConfig(position_tolerance=ik.translation_tolerance + cfg.position_margin,
-                           rotation_tolerance=ik.rotation_tolerance + cfg.rotation_margin,
-                           max_iterations=cfg.max_iterations, starts=cfg.starts, self_collision=False)
+    bcfg = BatchedIkConfig(
+        position_tolerance=ik.translation_tolerance + cfg.position_margin,
+        rotation_tolerance=ik.rotation_tolerance + cfg.rotation_margin,
+        max_iterations=cfg.max_iterations,
+        starts=cfg.starts,
+        self_collision=False,
+    )
     solver = BatchedIK(hand, waist=True, config=bcfg, robot=robot, virtual=joints)
     rng = np.random.default_rng(cfg.seed)
     q0 = solver.q_default.copy()
@@ -517,8 +568,9 @@ def _quick_solver(hand: Hand, model_file: str | None, cfg: QuickReachConfig) -> 
     return solver, starts
 
 
-def quick_reachability(hand: Hand, target: ArrayLike, *, config: QuickReachConfig | None = None,
-                       model_file: str | None = None) -> Reachability:
+def quick_reachability(
+    hand: Hand, target: ArrayLike, *, config: QuickReachConfig | None = None, model_file: str | None = None
+) -> Reachability:
     """Whether a palm target in the heading frame can possibly be reached by the whole-body reach.
 
     ``target`` is a 4×4 pose (position and orientation) or a position (3,). Used by ``hero reach`` before
@@ -545,9 +597,13 @@ def quick_reachability(hand: Hand, target: ArrayLike, *, config: QuickReachConfi
     k = int(np.argmin(np.where(r.converged, -1.0, score)))
     ok = bool(r.converged.any())
     pe, re = float(r.position_error[k]), float(r.rotation_error[k])
-    reason = ("a relaxed whole-body solve reached it" if ok else
-              f"no IK solution even with a free base (quick check): best residual {100 * pe:.1f} cm"
-              + ("" if R is None else f" / {np.rad2deg(re):.1f}°") + f" from {n} starts")
+    reason = (
+        "a relaxed whole-body solve reached it"
+        if ok
+        else f"no IK solution even with a free base (quick check): best residual {100 * pe:.1f} cm"
+        + ("" if R is None else f" / {np.rad2deg(re):.1f}°")
+        + f" from {n} starts"
+    )
     return Reachability(ok, pe, re, time.perf_counter() - t0, reason)
 
 
@@ -556,5 +612,5 @@ def standing_T_heading_pelvis(model_file: str | None = None) -> NDArray[np.float
     robot = _robot(model_file)
     qpos = robot.standing_qpos()
     T = np.eye(4)
-    T[:3, 3] = qpos[robot.free_qpos:robot.free_qpos + 3]
+    T[:3, 3] = qpos[robot.free_qpos : robot.free_qpos + 3]
     return T

@@ -15,10 +15,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hero.errors import InvalidInputError
+from hero.geometry import make_pose, matrix_from_quat
 from hero.kinematics.serial_chain import SerialChain
 from hero.robot import g1
 from hero.robot.g1 import Hand, Side
-from hero.geometry import make_pose, matrix_from_quat
 from hero.robot.model import RobotModel, standing_base_pose
 
 

@@ -16,8 +16,8 @@ met to tolerance instead of being traded against posture.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import daqp
 import mujoco
@@ -157,32 +157,54 @@ class IkConfig:
             if not (np.isfinite(v) and v > 0):
                 raise InvalidInputError(f"IkConfig.{name} must be a finite number > 0, got {v}")
 
-        for name in ("translation_tolerance", "rotation_tolerance", "com_margin", "pelvis_roll_max",
-                     "pelvis_yaw_max", "sole_tolerance", "palm_position_weight", "palm_orientation_weight",
-                     "max_joint_step", "max_base_step", "damping", "max_palm_position_error",
-                     "max_palm_rotation_error"):
+        for name in (
+            "translation_tolerance",
+            "rotation_tolerance",
+            "com_margin",
+            "pelvis_roll_max",
+            "pelvis_yaw_max",
+            "sole_tolerance",
+            "palm_position_weight",
+            "palm_orientation_weight",
+            "max_joint_step",
+            "max_base_step",
+            "damping",
+            "max_palm_position_error",
+            "max_palm_rotation_error",
+        ):
             positive(name)
-        for name in ("com_weight", "pelvis_orientation_weight", "pelvis_pitch_weight", "base_height_weight",
-                     "base_pitch_weight", "posture_weight_legs",
-                     "posture_weight_waist", "posture_weight_active_arm", "posture_weight_idle_arm"):
+        for name in (
+            "com_weight",
+            "pelvis_orientation_weight",
+            "pelvis_pitch_weight",
+            "base_height_weight",
+            "base_pitch_weight",
+            "posture_weight_legs",
+            "posture_weight_waist",
+            "posture_weight_active_arm",
+            "posture_weight_idle_arm",
+        ):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise InvalidInputError(f"IkConfig.{name} must be a finite number ≥ 0, got {v}")
         if not (np.isfinite(self.com_tolerance) and self.com_tolerance >= self.com_margin):
             raise InvalidInputError(
-                f"IkConfig.com_tolerance must be finite and ≥ com_margin ({self.com_margin}), "
-                f"got {self.com_tolerance}")
+                f"IkConfig.com_tolerance must be finite and ≥ com_margin ({self.com_margin}), got {self.com_tolerance}"
+            )
         if self.min_shoulder_abduction is not None and not (
-                np.isfinite(self.min_shoulder_abduction) and -0.5 <= self.min_shoulder_abduction <= 0.5):
+            np.isfinite(self.min_shoulder_abduction) and -0.5 <= self.min_shoulder_abduction <= 0.5
+        ):
             raise InvalidInputError(
-                f"IkConfig.min_shoulder_abduction must lie in [-0.5, 0.5] rad or be None, got {self.min_shoulder_abduction}")
+                f"IkConfig.min_shoulder_abduction must lie in [-0.5, 0.5] rad or be None, got {self.min_shoulder_abduction}"
+            )
         if not 0 < self.stop_fraction <= 1:
             raise InvalidInputError(f"IkConfig.stop_fraction must lie in (0, 1], got {self.stop_fraction}")
         if not (np.isfinite(self.min_knee_flexion) and 0.0 <= self.min_knee_flexion <= 1.0):
             raise InvalidInputError(f"IkConfig.min_knee_flexion must lie in [0, 1] rad, got {self.min_knee_flexion}")
         if not 0.5 <= self.joint_limit_fraction <= 1.0:
             raise InvalidInputError(
-                f"IkConfig.joint_limit_fraction must lie in [0.5, 1], got {self.joint_limit_fraction}")
+                f"IkConfig.joint_limit_fraction must lie in [0.5, 1], got {self.joint_limit_fraction}"
+            )
         if int(self.max_iterations) != self.max_iterations or self.max_iterations < 1:
             raise InvalidInputError(f"IkConfig.max_iterations must be an integer ≥ 1, got {self.max_iterations}")
         if int(self.stall_iterations) != self.stall_iterations or self.stall_iterations < 1:
@@ -197,11 +219,14 @@ class IkConfig:
         plo, phi = self.pelvis_pitch_range
         if not (-np.pi / 2 < plo < phi < np.pi / 2):
             raise InvalidInputError(
-                f"IkConfig.pelvis_pitch_range must satisfy -π/2 < low < high < π/2, got {(plo, phi)}")
+                f"IkConfig.pelvis_pitch_range must satisfy -π/2 < low < high < π/2, got {(plo, phi)}"
+            )
         if len(self.pelvis_position_weight) != 3 or not all(
-                np.isfinite(w) and w >= 0 for w in self.pelvis_position_weight):
+            np.isfinite(w) and w >= 0 for w in self.pelvis_position_weight
+        ):
             raise InvalidInputError(
-                f"IkConfig.pelvis_position_weight must be 3 finite numbers ≥ 0, got {self.pelvis_position_weight}")
+                f"IkConfig.pelvis_position_weight must be 3 finite numbers ≥ 0, got {self.pelvis_position_weight}"
+            )
 
 
 @dataclass(frozen=True)
@@ -280,8 +305,11 @@ class ReachIK:
         if np.abs(R_t.T @ R_t - np.eye(3)).max() > 1e-6 or np.linalg.det(R_t) < 0:
             raise InvalidInputError("T_heading_palm_target's rotation must be orthonormal with det +1")
         q0 = self._q_default if q_body_start is None else _check_q_body(q_body_start)
-        T_p0 = (self.kin.standing_pelvis_pose(q0) if T_heading_pelvis_start is None
-                else _check_pose(T_heading_pelvis_start, "T_heading_pelvis_start"))
+        T_p0 = (
+            self.kin.standing_pelvis_pose(q0)
+            if T_heading_pelvis_start is None
+            else _check_pose(T_heading_pelvis_start, "T_heading_pelvis_start")
+        )
         sol = _Solve(self, T_t, hand, q0, T_p0, waist, base).run()
         if sol.success and (accept is None or accept(sol)):
             return sol
@@ -315,7 +343,8 @@ class ReachIK:
                 f" / {np.rad2deg(self.cfg.rotation_tolerance):.1f}°: best residual "
                 f"{sol.translation_residual * 1e3:.1f} mm, {np.rad2deg(sol.rotation_residual):.1f}° "
                 f"after {sol.iterations} iterations (CoM offset {sol.com_offset * 1e3:.1f} mm)",
-                sol.translation_residual, sol.rotation_residual,
+                sol.translation_residual,
+                sol.rotation_residual,
             )
         return sol
 
@@ -323,17 +352,25 @@ class ReachIK:
 class _Solve:
     """State of one solve: the working MjData, fixed targets, and the per-iteration QP."""
 
-    def __init__(self, ik: ReachIK, T_t: NDArray, hand: Hand, q0: NDArray, T_p0: NDArray, waist: bool,
-                 base: BaseTarget | None = None):
+    def __init__(
+        self,
+        ik: ReachIK,
+        T_t: NDArray,
+        hand: Hand,
+        q0: NDArray,
+        T_p0: NDArray,
+        waist: bool,
+        base: BaseTarget | None = None,
+    ):
         self.ik, self.cfg, self.m, self.d, self.r = ik, ik.cfg, ik.model, ik._data, ik.robot
         r, m, d = self.r, self.m, self.d
         self.hand, self.p_t, self.R_t = hand, T_t[:3, 3].copy(), T_t[:3, :3].copy()
         self.q0 = q0
         d.qpos[:] = 0.0
-        d.qpos[r.free_qpos:r.free_qpos + 3] = T_p0[:3, 3]
+        d.qpos[r.free_qpos : r.free_qpos + 3] = T_p0[:3, 3]
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T_p0[:3, :3]).ravel())
-        d.qpos[r.free_qpos + 3:r.free_qpos + 7] = quat
+        d.qpos[r.free_qpos + 3 : r.free_qpos + 7] = quat
         d.qpos[r.body.qpos] = q0
         mujoco.mj_kinematics(m, d)
         self.sole_p0 = {h: d.site_xpos[r.sole_site[h]].copy() for h in Hand}
@@ -377,13 +414,19 @@ class _Solve:
         waist_pitch = g1.BODY_JOINTS.index("waist_pitch_joint")
         if base is not None and waist_pitch in joints:
             self.q0_active[int(np.flatnonzero(joints == waist_pitch)[0])] = base.waist_pitch
-        w_o, w_p = c.pelvis_orientation_weight ** 2, c.pelvis_pitch_weight ** 2
-        self.w_task = np.concatenate([
-            np.full(3, c.palm_position_weight ** 2), np.full(3, c.palm_orientation_weight ** 2),
-            np.zeros(12), np.full(2, c.com_weight ** 2), [w_o, w_o, w_p]])
+        w_o, w_p = c.pelvis_orientation_weight**2, c.pelvis_pitch_weight**2
+        self.w_task = np.concatenate(
+            [
+                np.full(3, c.palm_position_weight**2),
+                np.full(3, c.palm_orientation_weight**2),
+                np.zeros(12),
+                np.full(2, c.com_weight**2),
+                [w_o, w_o, w_p],
+            ]
+        )
         self.w_task_weighted = self.w_task.copy()
         if base is not None:
-            self.w_task_weighted[22] = c.base_pitch_weight ** 2
+            self.w_task_weighted[22] = c.base_pitch_weight**2
         sr, sy = np.sin(c.pelvis_roll_max), np.sin(c.pelvis_yaw_max)
         sp_lo, sp_hi = np.sin(c.pelvis_pitch_range)
         self._box_hi = np.array([c.com_margin, c.com_margin, sr, sy, sp_hi - self._pitch0])
@@ -395,7 +438,7 @@ class _Solve:
         self._b_hi = np.empty(self.n + 17)
         self._b_lo = np.empty(self.n + 17)
         self.sense = np.zeros(self.n + 17, dtype=np.int32)
-        self.sense[self.n:self.n + 12] = _EQ
+        self.sense[self.n : self.n + 12] = _EQ
 
     # ------------------------------------------------------------------ evaluation
     # Rows of the stacked Jacobian / error: palm position 0:3, palm rotation 3:6, soles 6:18 (left
@@ -412,8 +455,8 @@ class _Solve:
         e[3:6] = rotvec_from_matrix(d.site_xmat[ps].reshape(3, 3) @ self.R_t.T)
         for i, h in enumerate(Hand):
             s = r.sole_site[h]
-            e[6 + 6 * i:9 + 6 * i] = d.site_xpos[s] - self.sole_p0[h]
-            e[9 + 6 * i:12 + 6 * i] = rotvec_from_matrix(d.site_xmat[s].reshape(3, 3) @ self.sole_R0[h].T)
+            e[6 + 6 * i : 9 + 6 * i] = d.site_xpos[s] - self.sole_p0[h]
+            e[9 + 6 * i : 12 + 6 * i] = rotvec_from_matrix(d.site_xmat[s].reshape(3, 3) @ self.sole_R0[h].T)
         e[18:20] = d.subtree_com[r.pelvis_body][:2] - self.com_target
         R_p = d.xmat[r.pelvis_body].reshape(3, 3)
         e[20] = R_p[2, 1]  # roll: the pelvis y-axis' height component → 0
@@ -423,14 +466,22 @@ class _Solve:
 
     def _residuals(self, e: NDArray[np.float64]) -> tuple[float, float, float, float]:
         """(palm translation, palm rotation, worst sole component, worst CoM xy component)."""
-        return (float(np.linalg.norm(e[0:3])), float(np.linalg.norm(e[3:6])),
-                float(np.abs(e[6:18]).max()), float(np.abs(e[18:20]).max()))
+        return (
+            float(np.linalg.norm(e[0:3])),
+            float(np.linalg.norm(e[3:6])),
+            float(np.abs(e[6:18]).max()),
+            float(np.abs(e[18:20]).max()),
+        )
 
     def _converged(self, e: NDArray[np.float64], fraction: float) -> bool:
         c = self.cfg
         t, rot, sole, com = self._residuals(e)
-        return (t <= fraction * c.translation_tolerance and rot <= fraction * c.rotation_tolerance
-                and sole <= c.sole_tolerance and com <= c.com_tolerance)
+        return (
+            t <= fraction * c.translation_tolerance
+            and rot <= fraction * c.rotation_tolerance
+            and sole <= c.sole_tolerance
+            and com <= c.com_tolerance
+        )
 
     # ------------------------------------------------------------------ one QP step
     def _step(self, e: NDArray[np.float64], polish: bool) -> NDArray[np.float64] | None:
@@ -439,7 +490,7 @@ class _Solve:
         J = self._J
         mujoco.mj_jacSite(m, d, J[0:3], J[3:6], r.palm_site[self.hand])
         for i, h in enumerate(Hand):
-            mujoco.mj_jacSite(m, d, J[6 + 6 * i:9 + 6 * i], J[9 + 6 * i:12 + 6 * i], r.sole_site[h])
+            mujoco.mj_jacSite(m, d, J[6 + 6 * i : 9 + 6 * i], J[9 + 6 * i : 12 + 6 * i], r.sole_site[h])
         mujoco.mj_jacSubtreeCom(m, d, self._jcom, r.pelvis_body)
         J[18:20] = self._jcom[:2]
         # pelvis orientation rows: d(e) = a · ω_local on the free joint's angular dofs
@@ -463,10 +514,10 @@ class _Solve:
         # penalise the step instead (a Levenberg–Marquardt metric), so the palm error can reach zero
         H[self._diag] += self.w_reg
         if not polish:
-            f[:3] += self.w_reg[:3] * (d.qpos[r.free_qpos:r.free_qpos + 3] - self.pelvis_p0)
+            f[:3] += self.w_reg[:3] * (d.qpos[r.free_qpos : r.free_qpos + 3] - self.pelvis_p0)
             f[6:] += self.w_reg[6:] * (d.qpos[self._qadr] - self.q0_active)
             if self.base is not None:
-                w_z = c.base_height_weight ** 2
+                w_z = c.base_height_weight**2
                 H[2, 2] += w_z
                 f[2] += w_z * (d.qpos[r.free_qpos + 2] - self.base.pelvis_height)
 
@@ -483,9 +534,9 @@ class _Solve:
         # general rows: sole equalities, then CoM / pelvis-orientation boxes; a bound already violated is
         # pulled back by at most half a base step per iteration, so the QP stays feasible
         g = n
-        b_lo[g:g + 12] = b_hi[g:g + 12] = -e[6:18]
-        np.maximum(self._box_hi - e[18:23], -0.5 * c.max_base_step, out=b_hi[g + 12:])
-        np.minimum(self._box_lo - e[18:23], 0.5 * c.max_base_step, out=b_lo[g + 12:])
+        b_lo[g : g + 12] = b_hi[g : g + 12] = -e[6:18]
+        np.maximum(self._box_hi - e[18:23], -0.5 * c.max_base_step, out=b_hi[g + 12 :])
+        np.minimum(self._box_lo - e[18:23], 0.5 * c.max_base_step, out=b_lo[g + 12 :])
         A = M[6:]
         x, _, flag, _ = daqp.solve(H, f, A, b_hi, b_lo, self.sense)
         if flag < 1:  # infeasible with the balance rows: keep feet and limits, relax the rest

@@ -11,8 +11,8 @@ Tests compare positions and Jacobians with :class:`hero.kinematics.fk.Kinematics
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence
 
 import mujoco
 import numpy as np
@@ -47,7 +47,9 @@ class VirtualJoint:
         if self.kind not in (HINGE, SLIDE):
             raise InvalidInputError(f"virtual joint {self.name!r}: kind must be {HINGE!r} or {SLIDE!r}")
         if not (np.isfinite(self.lower) and np.isfinite(self.upper) and self.lower <= self.upper):
-            raise InvalidInputError(f"virtual joint {self.name!r}: need finite lower ≤ upper, got {self.lower, self.upper}")
+            raise InvalidInputError(
+                f"virtual joint {self.name!r}: need finite lower ≤ upper, got {self.lower, self.upper}"
+            )
         if np.linalg.norm(self.axis) < 1e-9:
             raise InvalidInputError(f"virtual joint {self.name!r}: axis must be non-zero")
 

@@ -21,10 +21,10 @@ from numpy.typing import NDArray
 from scipy.spatial import ConvexHull
 
 from hero.errors import InvalidInputError
+from hero.kinematics.serial_chain import ChainFK, SerialChain
 from hero.robot import g1
 from hero.robot.g1 import Hand
 from hero.robot.model import RobotModel
-from hero.kinematics.serial_chain import ChainFK, SerialChain
 
 _SURFACE_SAMPLES = 400  # random points per hull, besides its vertices
 
@@ -155,9 +155,9 @@ class _DistanceGrid:
         for c, r in zip(centers, radii):
             a = np.maximum(np.floor((c - r - margin - self.lo) / step).astype(int) - 1, 0)
             b = np.minimum(np.ceil((c + r + margin - self.lo) / step).astype(int) + 2, self.shape)
-            X, Y, Z = np.meshgrid(*(axes[k][a[k]:b[k]] - c[k] for k in range(3)), indexing="ij")
+            X, Y, Z = np.meshgrid(*(axes[k][a[k] : b[k]] - c[k] for k in range(3)), indexing="ij")
             d = np.sqrt(X * X + Y * Y + Z * Z) - r
-            view = self.values[a[0]:b[0], a[1]:b[1], a[2]:b[2]]
+            view = self.values[a[0] : b[0], a[1] : b[1], a[2] : b[2]]
             np.minimum(view, d, out=view)
         self.band = step * np.sqrt(3.0) / 2.0
 
@@ -197,9 +197,17 @@ class SelfCollision:
     ``clearance`` (m) is added to every pair.
     """
 
-    def __init__(self, robot: RobotModel, chain: SerialChain, hand: Hand, q_body_ref: NDArray[np.float64] | None = None,
-                 clearance: float = 0.0, spheres: SphereSet | None = None, reference_slack: float = 0.005,
-                 grid_step: float = 0.01):
+    def __init__(
+        self,
+        robot: RobotModel,
+        chain: SerialChain,
+        hand: Hand,
+        q_body_ref: NDArray[np.float64] | None = None,
+        clearance: float = 0.0,
+        spheres: SphereSet | None = None,
+        reference_slack: float = 0.005,
+        grid_step: float = 0.01,
+    ):
         if not (np.isfinite(clearance) and 0.0 <= clearance <= 0.1):
             raise InvalidInputError(f"clearance must lie in [0, 0.1] m, got {clearance}")
         m = robot.model
@@ -253,8 +261,10 @@ class SelfCollision:
         moving = [i for i in range(len(s)) if groups[i] == active]
         if waist_moves:
             moving += [i for i in range(len(s)) if groups[i] == "torso"]
-        frames = {torso: [j for j in range(len(s)) if anchors[j] == torso and groups[j] != active],
-                  -1: [j for j in range(len(s)) if anchors[j] < 0]}
+        frames = {
+            torso: [j for j in range(len(s)) if anchors[j] == torso and groups[j] != active],
+            -1: [j for j in range(len(s)) if anchors[j] < 0],
+        }
         max_r = float(s.radius[moving].max()) if moving else 0.0
         margin = max_r + self.clearance + 2 * grid_step
         grids: dict[tuple[int, tuple[int, ...]], _DistanceGrid] = {}
@@ -282,10 +292,16 @@ class SelfCollision:
         for key, mov in plan.items():
             frame, partners = key
             idx = np.array(partners)
-            grids[key] = _grid(tuple(map(tuple, np.round(local[idx], 9))), tuple(np.round(s.radius[idx], 9)),
-                               round(margin, 9), grid_step)
+            grids[key] = _grid(
+                tuple(map(tuple, np.round(local[idx], 9))),
+                tuple(np.round(s.radius[idx], 9)),
+                round(margin, 9),
+                grid_step,
+            )
             self._tests.append((frame, np.array([col[i] for i in mov]), grids[key]))
-        self._by_anchor = [(int(a), np.flatnonzero(anchors[self._moving] == a)) for a in sorted(set(anchors[self._moving]))]
+        self._by_anchor = [
+            (int(a), np.flatnonzero(anchors[self._moving] == a)) for a in sorted(set(anchors[self._moving]))
+        ]
         if any(a < 0 for a, _ in self._by_anchor):
             raise InvalidInputError("a moving sphere is not carried by the chain")
         self._anchor, self._local, self._radius = anchors, local, s.radius

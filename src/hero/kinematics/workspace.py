@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -86,7 +86,9 @@ class WorkspaceConfig:
             raise InvalidInputError(f"seed_samples must be an integer in [1, 2000000], got {self.seed_samples}")
         if not (np.isfinite(self.bound_step) and 0.005 <= self.bound_step <= 0.5):
             raise InvalidInputError(f"bound_step must lie in [0.005, 0.5] rad, got {self.bound_step}")
-        if self.waist_yaw_limit is not None and not (np.isfinite(self.waist_yaw_limit) and 0 < self.waist_yaw_limit <= np.pi):
+        if self.waist_yaw_limit is not None and not (
+            np.isfinite(self.waist_yaw_limit) and 0 < self.waist_yaw_limit <= np.pi
+        ):
             raise InvalidInputError(f"waist_yaw_limit must lie in (0, π] rad, got {self.waist_yaw_limit}")
         if int(self.workers) != self.workers or not 1 <= self.workers <= 64:
             raise InvalidInputError(f"workers must be an integer in [1, 64], got {self.workers}")
@@ -105,7 +107,7 @@ class OuterBound:
     radius: float
     slack: float
     yaw_range: tuple[float, float] | None = None
-    coarse: "OuterBound | None" = None
+    coarse: OuterBound | None = None
 
     def _min_d2(self, pts: NDArray[np.float64]) -> NDArray[np.float64]:
         """Squared distance from each point to the nearest (yawed) anchor."""
@@ -113,7 +115,7 @@ class OuterBound:
         out = np.empty(len(pts))
         if self.yaw_range is None:
             for a in range(0, len(pts), 4096):
-                out[a:a + 4096] = ((pts[a:a + 4096, None] - A[None]) ** 2).sum(axis=2).min(axis=1)
+                out[a : a + 4096] = ((pts[a : a + 4096, None] - A[None]) ** 2).sum(axis=2).min(axis=1)
             return out
         lo, hi = self.yaw_range
         rho_a, alpha_a, z_a = np.hypot(A[:, 0], A[:, 1]), np.arctan2(A[:, 1], A[:, 0]), A[:, 2]
@@ -199,8 +201,10 @@ def _yaw_through_origin(solver: BatchedIK) -> bool:
     f = solver.chain.fk(q, bodies=True)
     b = solver.chain.path_bodies[0]
     Rz = np.array([[np.cos(0.7), -np.sin(0.7), 0], [np.sin(0.7), np.cos(0.7), 0], [0, 0, 1]])
-    return bool(np.allclose(Rz @ f.body_p[b][0], f.body_p[b][1], atol=1e-9)
-                and np.allclose(Rz @ f.body_R[b][0], f.body_R[b][1], atol=1e-9))
+    return bool(
+        np.allclose(Rz @ f.body_p[b][0], f.body_p[b][1], atol=1e-9)
+        and np.allclose(Rz @ f.body_R[b][0], f.body_R[b][1], atol=1e-9)
+    )
 
 
 @dataclass(frozen=True)
@@ -240,20 +244,34 @@ class WorkspaceResult:
         out = {}
         for key, waist in (("arms_only", False), ("arms_waist", True)):
             left, right = self.volume(waist, (Hand.LEFT,)), self.volume(waist, (Hand.RIGHT,))
-            out[key] = {"single_left": left, "single_right": right, "single": 0.5 * (left + right),
-                        "both": self.volume(waist, (Hand.LEFT, Hand.RIGHT))}
+            out[key] = {
+                "single_left": left,
+                "single_right": right,
+                "single": 0.5 * (left + right),
+                "both": self.volume(waist, (Hand.LEFT, Hand.RIGHT)),
+            }
         return out
 
 
-def solve_points(solver: BatchedIK, points: NDArray[np.float64], samples: int, rng: np.random.Generator,
-                 block: int = 16_384, progress: Callable[[int], None] | None = None,
-                 candidates: NDArray[np.bool_] | None = None, bound_step: float = 0.05):
+def solve_points(
+    solver: BatchedIK,
+    points: NDArray[np.float64],
+    samples: int,
+    rng: np.random.Generator,
+    block: int = 16_384,
+    progress: Callable[[int], None] | None = None,
+    candidates: NDArray[np.bool_] | None = None,
+    bound_step: float = 0.05,
+):
     """Reachability of ``points`` (N, 3) for one solver: bound (unless ``candidates`` is given),
     nearest-sample starts, multistart IK. Returns (reachable (N,), candidates (N,), iterations, reachable
     count per start, best palm residual (N,) in m, inf where the bound rejected)."""
     cfg = solver.config
-    cand = (outer_bound(solver, bound_step).may_reach(points, cfg.position_tolerance)
-            if candidates is None else np.asarray(candidates, dtype=bool)).copy()
+    cand = (
+        outer_bound(solver, bound_step).may_reach(points, cfg.position_tolerance)
+        if candidates is None
+        else np.asarray(candidates, dtype=bool)
+    ).copy()
     if solver.collision is not None and cand.any():  # targets deep inside the static body: no IK needed
         k = np.flatnonzero(cand)
         cand[k[solver.collision.surely_colliding(points[k], cfg.position_tolerance)]] = False
@@ -265,8 +283,10 @@ def solve_points(solver: BatchedIK, points: NDArray[np.float64], samples: int, r
     if idx.size:
         lib = solver.seed_library(samples, rng)
         for a in range(0, idx.size, block):
-            k = idx[a:a + block]
-            r = solver.solve_multistart(points[k], lib.seeds(points[k], cfg.starts, cfg.collision_retry_starts), rng=rng)
+            k = idx[a : a + block]
+            r = solver.solve_multistart(
+                points[k], lib.seeds(points[k], cfg.starts, cfg.collision_retry_starts), rng=rng
+            )
             reach[k] = r.converged
             residual[k] = r.position_error
             iters += int(r.iterations.sum())
@@ -276,9 +296,12 @@ def solve_points(solver: BatchedIK, points: NDArray[np.float64], samples: int, r
     return reach, cand, iters, by_start, residual
 
 
-def analyse_workspace(config: WorkspaceConfig | None = None, hands: tuple[Hand, ...] = (Hand.LEFT, Hand.RIGHT),
-                      waist_modes: tuple[bool, ...] = (False, True),
-                      progress: Callable[[int, int], None] | None = None) -> WorkspaceResult:
+def analyse_workspace(
+    config: WorkspaceConfig | None = None,
+    hands: tuple[Hand, ...] = (Hand.LEFT, Hand.RIGHT),
+    waist_modes: tuple[bool, ...] = (False, True),
+    progress: Callable[[int, int], None] | None = None,
+) -> WorkspaceResult:
     """Reachable masks of every (hand, waist) setting on the grid. ``progress(done, total)`` counts
     candidate points solved."""
     cfg = config or WorkspaceConfig()
@@ -286,9 +309,11 @@ def analyse_workspace(config: WorkspaceConfig | None = None, hands: tuple[Hand, 
     pts = cfg.grid.points()
     robot, spheres = _robot(cfg.model_file), _spheres(cfg.model_file) if cfg.ik.self_collision else None
     yaw = None if cfg.waist_yaw_limit is None else {"waist_yaw_joint": (-cfg.waist_yaw_limit, cfg.waist_yaw_limit)}
-    solvers = {(h, w): BatchedIK(h, waist=w, config=cfg.ik, robot=robot, spheres=spheres,
-                                 narrower_limits=yaw if w else None)
-               for w in waist_modes for h in hands}
+    solvers = {
+        (h, w): BatchedIK(h, waist=w, config=cfg.ik, robot=robot, spheres=spheres, narrower_limits=yaw if w else None)
+        for w in waist_modes
+        for h in hands
+    }
     cands = {k: outer_bound(s, cfg.bound_step).may_reach(pts, cfg.ik.position_tolerance) for k, s in solvers.items()}
     total = int(sum(c.sum() for c in cands.values()))
     done = [0]
@@ -334,7 +359,15 @@ def _solve_setting(i: int, key, tick) -> SettingResult:
     solvers, pts, cands, cfg = _FORK_STATE
     t = time.perf_counter()
     rng = np.random.default_rng([cfg.seed, i])
-    reach, cand, iters, by_start, _ = solve_points(solvers[key], pts, cfg.seed_samples, rng, cfg.block, tick,
-                                                candidates=cands[key])
-    return SettingResult(key[0], key[1], reach.reshape(cfg.grid.shape), int(cand.sum()),
-                         time.perf_counter() - t, iters, tuple(int(b) for b in by_start))
+    reach, cand, iters, by_start, _ = solve_points(
+        solvers[key], pts, cfg.seed_samples, rng, cfg.block, tick, candidates=cands[key]
+    )
+    return SettingResult(
+        key[0],
+        key[1],
+        reach.reshape(cfg.grid.shape),
+        int(cand.sum()),
+        time.perf_counter() - t,
+        iters,
+        tuple(int(b) for b in by_start),
+    )

@@ -28,7 +28,7 @@ def check_query(query: str) -> str:
         raise InvalidInputError(f"the query must be text, got {type(query).__name__}")
     q = " ".join(query.split())
     if not q or not any(c.isalpha() for c in q):
-        raise InvalidInputError("the query must name an object in words, e.g. \"red apple\"")
+        raise InvalidInputError('the query must name an object in words, e.g. "red apple"')
     if len(q) > MAX_QUERY_CHARS:
         raise InvalidInputError(f"the query must be at most {MAX_QUERY_CHARS} characters, got {len(q)}")
     return q
@@ -49,7 +49,7 @@ class Detection:
         if not (np.all(np.isfinite(self.box)) and x1 > x0 and y1 > y0):
             raise InvalidInputError(f"a detection box needs x1 > x0 and y1 > y0, got {self.box}")
 
-    def clipped(self, width: int, height: int) -> "Detection":
+    def clipped(self, width: int, height: int) -> Detection:
         x0, y0, x1, y1 = self.box
         box = (max(0.0, x0), max(0.0, y0), min(float(width), x1), min(float(height), y1))
         return Detection(box, self.score, self.label, self.mask)
@@ -77,8 +77,12 @@ def _to_detections(boxes, scores, labels, width: int, height: int) -> list[Detec
     out = []
     for box, score, label in zip(boxes, scores, labels):
         b = [float(v) for v in box]
-        b = [min(max(b[0], 0.0), width), min(max(b[1], 0.0), height), min(max(b[2], 0.0), width),
-             min(max(b[3], 0.0), height)]
+        b = [
+            min(max(b[0], 0.0), width),
+            min(max(b[1], 0.0), height),
+            min(max(b[2], 0.0), width),
+            min(max(b[3], 0.0), height),
+        ]
         if b[2] - b[0] < 1.0 or b[3] - b[1] < 1.0:
             continue  # degenerate after clipping to the image
         out.append(Detection((b[0], b[1], b[2], b[3]), float(score), str(label)))
@@ -106,7 +110,9 @@ class GroundingDinoDetector:
         from transformers import AutoModelForZeroShotObjectDetection, AutoProcessor
 
         self.processor = AutoProcessor.from_pretrained(d, local_files_only=True)
-        self.model = AutoModelForZeroShotObjectDetection.from_pretrained(d, local_files_only=True).to(self.device).eval()
+        self.model = (
+            AutoModelForZeroShotObjectDetection.from_pretrained(d, local_files_only=True).to(self.device).eval()
+        )
 
     def detect(self, frame: RGBDFrame, query: str) -> list[Detection]:
         import torch
@@ -120,7 +126,10 @@ class GroundingDinoDetector:
         with warnings.catch_warnings():  # transformers warns that the `labels` key will change meaning
             warnings.simplefilter("ignore", FutureWarning)
             res = self.processor.post_process_grounded_object_detection(
-                outputs, inputs["input_ids"], threshold=self.box_threshold, text_threshold=self.text_threshold,
+                outputs,
+                inputs["input_ids"],
+                threshold=self.box_threshold,
+                text_threshold=self.text_threshold,
                 target_sizes=[(h, w)],
             )[0]
         labels = res["text_labels"] if "text_labels" in res else res["labels"]
@@ -156,7 +165,10 @@ class Owlv2Detector:
         # OWLv2 pads the image to a square before resizing: boxes are relative to the padded square
         side = max(h, w)
         res = self.processor.post_process_grounded_object_detection(
-            outputs, threshold=self.threshold, target_sizes=[(side, side)], text_labels=[[q]],
+            outputs,
+            threshold=self.threshold,
+            target_sizes=[(side, side)],
+            text_labels=[[q]],
         )[0]
         labels = res.get("text_labels") or [q] * len(res["scores"])
         return _to_detections(res["boxes"].cpu().numpy(), res["scores"].cpu().numpy(), labels, w, h)

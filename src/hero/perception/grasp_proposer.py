@@ -51,7 +51,7 @@ class Grasp:
     def closing_axis(self) -> NDArray[np.float64]:
         return self.T_base_grasp[:3, 1]
 
-    def pitched_down(self, angle: float, up: NDArray) -> "Grasp":
+    def pitched_down(self, angle: float, up: NDArray) -> Grasp:
         """The same jaw contacts approached ``angle`` (rad) further downwards: the grasp frame turned about
         its closing axis through the grasp point, the gripper rising behind it."""
         u = np.asarray(up, float) / np.linalg.norm(up)
@@ -154,24 +154,58 @@ class AntipodalConfig:
             raise InvalidInputError(f"need 0 < min_width < max_width ≤ 0.3 m, got {self.min_width}, {self.max_width}")
         if not 0 < self.friction_coefficient <= 2:
             raise InvalidInputError(f"friction coefficient must lie in (0, 2], got {self.friction_coefficient}")
-        for name in ("voxel", "collision_voxel", "finger_back", "finger_tip", "finger_thickness", "finger_half_height",
-                     "palm_depth", "palm_half_height", "approach_corridor", "context_radius"):
+        for name in (
+            "voxel",
+            "collision_voxel",
+            "finger_back",
+            "finger_tip",
+            "finger_thickness",
+            "finger_half_height",
+            "palm_depth",
+            "palm_half_height",
+            "approach_corridor",
+            "context_radius",
+        ):
             if not getattr(self, name) > 0:
                 raise InvalidInputError(f"{name} must be positive, got {getattr(self, name)}")
         cone_sin = math.sin(math.atan(self.friction_coefficient))
         if not 0.0 <= self.round_height_penalty <= 1.0:
             raise InvalidInputError(f"round_height_penalty must lie in [0, 1], got {self.round_height_penalty}")
         if not all(0.0 <= f <= cone_sin + 1e-9 for f in self.round_offsets):
-            raise InvalidInputError(f"round_offsets must lie in [0, sin(atan μ) = {cone_sin:.3f}] (chord contacts "
-                                    f"inside the friction cone), got {self.round_offsets}")
-        if not (self.round_slice > 0 and self.round_step > 0 and self.round_max_rms > 0 and 0 < self.round_min_arc_deg <= 360):
+            raise InvalidInputError(
+                f"round_offsets must lie in [0, sin(atan μ) = {cone_sin:.3f}] (chord contacts "
+                f"inside the friction cone), got {self.round_offsets}"
+            )
+        if not (
+            self.round_slice > 0
+            and self.round_step > 0
+            and self.round_max_rms > 0
+            and 0 < self.round_min_arc_deg <= 360
+        ):
             raise InvalidInputError("round completion: slice, step and RMS must be positive, the arc in (0, 360]°")
-        if not (0 < self.box_top_band <= 0.05 and 0 < self.box_min_fill <= 1 and 0 < self.box_inside <= 1
-                and 0 < self.box_weight <= 1 and all(0 < f < 1 for f in self.box_heights)):
-            raise InvalidInputError("box completion: the top band must lie in (0, 0.05] m, fill, inside share and "
-                                    "weight in (0, 1], heights in (0, 1) of the object's height")
-        if min(self.max_points, self.max_pairs, self.approaches_per_pair, self.max_grasps, self.round_axes,
-               self.round_min_points, self.box_min_points) < 1:
+        if not (
+            0 < self.box_top_band <= 0.05
+            and 0 < self.box_min_fill <= 1
+            and 0 < self.box_inside <= 1
+            and 0 < self.box_weight <= 1
+            and all(0 < f < 1 for f in self.box_heights)
+        ):
+            raise InvalidInputError(
+                "box completion: the top band must lie in (0, 0.05] m, fill, inside share and "
+                "weight in (0, 1], heights in (0, 1) of the object's height"
+            )
+        if (
+            min(
+                self.max_points,
+                self.max_pairs,
+                self.approaches_per_pair,
+                self.max_grasps,
+                self.round_axes,
+                self.round_min_points,
+                self.box_min_points,
+            )
+            < 1
+        ):
             raise InvalidInputError("point, pair, approach and grasp counts must be at least 1")
 
     @property
@@ -280,8 +314,9 @@ class AntipodalGraspProposer:
             obj = obj[np.sort(rng.choice(len(obj), c.max_points, replace=False))]
         normals, _ = estimate_normals(obj, np.asarray(ctx.camera_position, float), k=c.normal_neighbours)
 
-        centre, axis, width, quality = (np.concatenate(parts) for parts in
-                                        zip(self._pairs(obj, normals, up, rng), rounds, boxes))
+        centre, axis, width, quality = (
+            np.concatenate(parts) for parts in zip(self._pairs(obj, normals, up, rng), rounds, boxes)
+        )
         if box is not None:
             # a pair across a box side the jaw cannot span (the prism completion's far side came short of it)
             keep = np.abs(axis @ box.axes.T) @ (2 * box.half) <= c.max_width
@@ -294,7 +329,9 @@ class AntipodalGraspProposer:
         k = c.approaches_per_pair
         # u is horizontal (perpendicular to the axis and to z), so angle 0 and π are table-parallel approaches
         ang = np.arange(k) * (2 * np.pi / k)
-        approach = (np.cos(ang)[None, :, None] * u[:, None, :] + np.sin(ang)[None, :, None] * v[:, None, :]).reshape(-1, 3)
+        approach = (np.cos(ang)[None, :, None] * u[:, None, :] + np.sin(ang)[None, :, None] * v[:, None, :]).reshape(
+            -1, 3
+        )
         centre = np.repeat(centre, k, axis=0)
         axis = np.repeat(axis, k, axis=0)
         width = np.repeat(width, k)
@@ -302,7 +339,13 @@ class AntipodalGraspProposer:
         view = centre - np.asarray(ctx.camera_position, float)
         view /= np.linalg.norm(view, axis=1, keepdims=True)
         front = np.einsum("ij,ij->i", approach, view) > 0.0
-        centre, axis, width, quality, approach = centre[front], axis[front], width[front], quality[front], approach[front]
+        centre, axis, width, quality, approach = (
+            centre[front],
+            axis[front],
+            width[front],
+            quality[front],
+            approach[front],
+        )
         if len(centre) == 0:
             return []
         R = np.stack([approach, axis, np.cross(approach, axis)], axis=2)  # columns x, y, z
@@ -318,8 +361,9 @@ class AntipodalGraspProposer:
             grasps.append(Grasp(T, float(width[n]), float(quality[n])))
         return grasps
 
-    def _pairs(self, obj: NDArray, normals: NDArray, up: NDArray, rng: np.random.Generator
-               ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    def _pairs(
+        self, obj: NDArray, normals: NDArray, up: NDArray, rng: np.random.Generator
+    ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """Contact pairs (centre, unit axis, width, quality in [0, 1]).
 
         Visible pairs: the segment i→j leaves the surface at i against n_i and at j along n_j, both inside
@@ -367,8 +411,9 @@ class AntipodalGraspProposer:
             centre, axis, width, quality = centre[keep], axis[keep], width[keep], quality[keep]
         return centre, axis, width, quality
 
-    def _round_pairs(self, obj: NDArray, up: NDArray, camera: NDArray, support_height: float
-                     ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    def _round_pairs(
+        self, obj: NDArray, up: NDArray, camera: NDArray, support_height: float
+    ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """Pairs through the centres of round horizontal cross-sections (centre, unit axis, width, quality).
 
         Each slice of the visible points is fitted with a circle; a slice whose points lie on it (RMS ≤
@@ -430,8 +475,13 @@ class AntipodalGraspProposer:
         local = np.abs((xy - centre) @ axes.T)
         if np.mean(np.all(local <= half + c.completion_tube, axis=1)) < c.box_inside:
             return None
-        return UprightBox(centre[0] * e1 + centre[1] * e2 + support_height * up, axes @ np.stack([e1, e2]), half,
-                          float(h.max() - support_height), fill)
+        return UprightBox(
+            centre[0] * e1 + centre[1] * e2 + support_height * up,
+            axes @ np.stack([e1, e2]),
+            half,
+            float(h.max() - support_height),
+            fill,
+        )
 
     def _box_pairs(self, box: UprightBox | None, up: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """Pairs across ``box`` (centre, unit axis, width, quality): each side the jaw spans gives pairs through
@@ -446,8 +496,9 @@ class AntipodalGraspProposer:
             end = box.half[1 - side] - c.box_end_inset
             for f, t in itertools.product(c.box_heights, (0.0, -end, end) if end > 0 else (0.0,)):
                 q = c.box_weight * box.fill * (1.0 - c.round_height_penalty * abs(2 * f - 1))
-                out.append((box.base + f * box.height * up + t * box.axes[1 - side], box.axes[side],
-                            2 * box.half[side], q))
+                out.append(
+                    (box.base + f * box.height * up + t * box.axes[1 - side], box.axes[side], 2 * box.half[side], q)
+                )
         return _pair_arrays(out)
 
     def _gripper_boxes(self, width: NDArray) -> tuple[NDArray, NDArray]:
@@ -460,17 +511,21 @@ class AntipodalGraspProposer:
         hi = np.zeros((n, 4, 3))
         lo[:, 0] = np.stack([np.full(n, -c.finger_back), half, np.full(n, -c.finger_half_height)], 1)
         hi[:, 0] = np.stack([np.full(n, c.finger_tip), half + c.finger_thickness, np.full(n, c.finger_half_height)], 1)
-        lo[:, 1] = np.stack([np.full(n, -c.finger_back), -half - c.finger_thickness, np.full(n, -c.finger_half_height)], 1)
+        lo[:, 1] = np.stack(
+            [np.full(n, -c.finger_back), -half - c.finger_thickness, np.full(n, -c.finger_half_height)], 1
+        )
         hi[:, 1] = np.stack([np.full(n, c.finger_tip), -half, np.full(n, c.finger_half_height)], 1)
-        lo[:, 2] = np.stack([np.full(n, -c.finger_back - c.palm_depth), -half - c.finger_thickness,
-                             np.full(n, -c.palm_half_height)], 1)
+        lo[:, 2] = np.stack(
+            [np.full(n, -c.finger_back - c.palm_depth), -half - c.finger_thickness, np.full(n, -c.palm_half_height)], 1
+        )
         hi[:, 2] = np.stack([np.full(n, -c.finger_back), half + c.finger_thickness, np.full(n, c.palm_half_height)], 1)
         lo[:, 3] = lo[:, 2] - np.array([c.approach_corridor, 0.0, 0.0])
         hi[:, 3] = np.stack([lo[:, 2, 0], hi[:, 2, 1], hi[:, 2, 2]], 1)
         return lo, hi
 
-    def _collision_free(self, R: NDArray, centre: NDArray, width: NDArray, obj: NDArray, ctx: GraspContext,
-                        up: NDArray) -> NDArray[np.bool_]:
+    def _collision_free(
+        self, R: NDArray, centre: NDArray, width: NDArray, obj: NDArray, ctx: GraspContext, up: NDArray
+    ) -> NDArray[np.bool_]:
         c = self.cfg
         lo, hi = self._gripper_boxes(width)
         # support plane: every corner of every box above it by the clearance
@@ -500,10 +555,21 @@ class AntipodalGraspProposer:
             inside = np.zeros(x.shape, bool)
             for k in range(lo.shape[1]):
                 l, h = lo32[b, k], hi32[b, k]
-                inside |= ((x >= l[:, None, 0]) & (x <= h[:, None, 0]) & (y >= l[:, None, 1]) & (y <= h[:, None, 1])
-                           & (z >= l[:, None, 2]) & (z <= h[:, None, 2]))
+                inside |= (
+                    (x >= l[:, None, 0])
+                    & (x <= h[:, None, 0])
+                    & (y >= l[:, None, 1])
+                    & (y <= h[:, None, 1])
+                    & (z >= l[:, None, 2])
+                    & (z <= h[:, None, 2])
+                )
             # the volume the open fingers sweep while closing: nothing but the object may be in it
-            swept = (x >= -c.finger_back) & (x <= c.finger_tip) & (np.abs(y) <= reach_y) & (np.abs(z) <= c.finger_half_height)
+            swept = (
+                (x >= -c.finger_back)
+                & (x <= c.finger_tip)
+                & (np.abs(y) <= reach_y)
+                & (np.abs(z) <= c.finger_half_height)
+            )
             hits = (inside & is_obj[None]).sum(axis=1) + ((inside | swept) & ~is_obj[None]).sum(axis=1)
             ok[b] = hits <= c.collision_tolerance
         return ok
@@ -540,8 +606,13 @@ class AnyGraspProposer:
             raise HeroError(f"AnyGrasp checkpoint not found: {ck}")
         from types import SimpleNamespace
 
-        cfg = SimpleNamespace(checkpoint_path=str(ck), max_gripper_width=self.max_gripper_width,
-                              gripper_height=0.03, top_down_grasp=False, debug=False)
+        cfg = SimpleNamespace(
+            checkpoint_path=str(ck),
+            max_gripper_width=self.max_gripper_width,
+            gripper_height=0.03,
+            top_down_grasp=False,
+            debug=False,
+        )
         net = AnyGrasp(cfg)
         net.load_net()
         self._net = net
@@ -556,8 +627,14 @@ class AnyGraspProposer:
         pts_cam = ((pts_base - T[:3, 3]) @ T[:3, :3]).astype(np.float32)
         colors = np.full_like(pts_cam, 0.5)
         h = self.workspace_half
-        gg, _ = net.get_grasp(pts_cam, colors, lims=[-h, h, -h, h, 0.0, 2 * h], apply_object_mask=True,
-                              dense_grasp=False, collision_detection=True)
+        gg, _ = net.get_grasp(
+            pts_cam,
+            colors,
+            lims=[-h, h, -h, h, 0.0, 2 * h],
+            apply_object_mask=True,
+            dense_grasp=False,
+            collision_detection=True,
+        )
         if gg is None or len(gg) == 0:
             return []
         tree = cKDTree(ctx.object_points)

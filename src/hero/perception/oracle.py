@@ -28,7 +28,7 @@ class SceneLabels:
     objects: tuple[ObjectSpec, ...]
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel) -> "SceneLabels":
+    def from_model(cls, model: mujoco.MjModel) -> SceneLabels:
         names: list[str] = []
         geom_object = np.full(model.ngeom, -1, dtype=np.int64)
         for g in range(model.ngeom):
@@ -95,7 +95,7 @@ class OracleDetector:
         specs = [self.labels.objects[i] for i, _, _ in cands]
         texts = [s.description for s in specs] + [s.query for s in specs]
         sim = self.embedder.similarity(q, texts)
-        score = np.maximum(sim[: len(specs)], sim[len(specs):])
+        score = np.maximum(sim[: len(specs)], sim[len(specs) :])
         ranked = sorted(zip([s.name for s in specs], score, [b for _, b, _ in cands]), key=lambda t: -t[1])
         return [(n, float(s), b) for n, s, b in ranked]
 
@@ -136,5 +136,6 @@ def oracle_pipeline(plant, **kw):
 
     labels = SceneLabels.from_model(plant.privileged.model)
     camera = plant.head_camera
-    return PerceptionPipeline(OracleDetector(labels, camera), OracleSegmenter(labels, camera),
-                              AntipodalGraspProposer(), **kw)
+    return PerceptionPipeline(
+        OracleDetector(labels, camera), OracleSegmenter(labels, camera), AntipodalGraspProposer(), **kw
+    )

@@ -21,8 +21,8 @@ from hero.perception.retarget import Dex3Grasp, RetargetConfig, retarget_to_dex3
 from hero.perception.segmenter import Segmenter
 from hero.perception.selection import ObjectGeometry, Selection, SelectionConfig, choose_hand, select_grasp
 from hero.perception.table import TableEstimate, TableFitConfig, fit_table
-from hero.robot.g1 import Hand
 from hero.robot.camera import RGBDFrame
+from hero.robot.g1 import Hand
 
 
 @dataclass(eq=False)
@@ -51,7 +51,10 @@ class PerceptionResult:
         return {
             "query": self.query,
             "object": self.detection.label,
-            "detection": {"box_xyxy": [round(v, 1) for v in self.detection.box], "score": round(self.detection.score, 4)},
+            "detection": {
+                "box_xyxy": [round(v, 1) for v in self.detection.box],
+                "score": round(self.detection.score, 4),
+            },
             "candidates": [{"label": x.label, "score": round(x.score, 4)} for x in self.detections],
             "mask_pixels": int(self.mask.sum()),
             "object_points": len(self.object_cloud),
@@ -91,9 +94,14 @@ class PerceptionPipeline:
         if warm is not None:
             warm()
 
-    def perceive(self, frame: RGBDFrame, query: str, timings: dict[str, float] | None = None,
-                 table: TableEstimate | None = None, floor_height: float | None = None
-                 ) -> tuple[list[Detection], Detection, NDArray[np.bool_]]:
+    def perceive(
+        self,
+        frame: RGBDFrame,
+        query: str,
+        timings: dict[str, float] | None = None,
+        table: TableEstimate | None = None,
+        floor_height: float | None = None,
+    ) -> tuple[list[Detection], Detection, NDArray[np.bool_]]:
         """Detection and mask of the queried object; NoMatchError when nothing in view matches.
 
         Stages that work on the table (the embedded detector, the box segmenter from depth: ``uses_table``) get
@@ -116,8 +124,11 @@ class PerceptionPipeline:
                 ranked = scores(frame, q)
                 best = ranked[0] if ranked else None
             hint = f" (best candidate: {best[0]}, score {best[1]:.2f})" if best else " (no object in view)"
-            raise NoMatchError(f"no object in view matches {q!r}{hint}",
-                               best_score=best[1] if best else None, best_label=best[0] if best else None)
+            raise NoMatchError(
+                f"no object in view matches {q!r}{hint}",
+                best_score=best[1] if best else None,
+                best_label=best[0] if best else None,
+            )
         det = dets[0]
         t = time.perf_counter()
         if self.segmenter is None:
@@ -131,8 +142,13 @@ class PerceptionPipeline:
         timings["segment"] = time.perf_counter() - t
         return dets, det, mask
 
-    def run(self, frame: RGBDFrame, query: str, palm_positions_base: dict[Hand, NDArray] | None = None,
-            floor_height: float | None = None) -> PerceptionResult:
+    def run(
+        self,
+        frame: RGBDFrame,
+        query: str,
+        palm_positions_base: dict[Hand, NDArray] | None = None,
+        floor_height: float | None = None,
+    ) -> PerceptionResult:
         """The whole chain. ``palm_positions_base`` (where each palm is now, e.g. from FK) informs the side
         filter and the pre-grasp; without it a palm 0.25 m to the hand's side of the base is assumed.
         ``floor_height``: the floor along up in the base frame, when the robot knows it (the table fit)."""

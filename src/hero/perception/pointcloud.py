@@ -27,7 +27,7 @@ class PointCloud:
     def __len__(self) -> int:
         return int(self.points.shape[0])
 
-    def subset(self, keep: NDArray) -> "PointCloud":
+    def subset(self, keep: NDArray) -> PointCloud:
         return PointCloud(self.points[keep], self.colors[keep], self.pixels[keep])
 
 
@@ -103,8 +103,9 @@ def estimate_normals(points: NDArray, viewpoint: NDArray, k: int = 12) -> tuple[
     return normals, variation
 
 
-def support_height(scene_points: NDArray, object_points: NDArray, up: NDArray, radius: float = 0.25,
-                   bin_size: float = 0.004) -> float:
+def support_height(
+    scene_points: NDArray, object_points: NDArray, up: NDArray, radius: float = 0.25, bin_size: float = 0.004
+) -> float:
     """Gravity-aligned height (along ``up``, base frame) of the surface the object stands on.
 
     The most populated height bin among the non-object points within ``radius`` (horizontally) of the

@@ -60,15 +60,25 @@ class ProposalConfig:
 
     def __post_init__(self) -> None:
         if not 0.0 < self.min_height < self.max_height <= 2.0:
-            raise InvalidInputError(f"proposals need 0 < min_height < max_height ≤ 2 m, got {self.min_height}, "
-                                    f"{self.max_height}")
-        for name in ("join_distance", "support_gap", "touch_gap", "attach_distance", "occlusion_step",
-                     "footprint_cell", "table_margin"):
+            raise InvalidInputError(
+                f"proposals need 0 < min_height < max_height ≤ 2 m, got {self.min_height}, {self.max_height}"
+            )
+        for name in (
+            "join_distance",
+            "support_gap",
+            "touch_gap",
+            "attach_distance",
+            "occlusion_step",
+            "footprint_cell",
+            "table_margin",
+        ):
             if not 0.0 < getattr(self, name) <= 0.5:
                 raise InvalidInputError(f"proposal {name} must lie in (0, 0.5] m, got {getattr(self, name)}")
         if not 0.0 < self.colour_step <= 2.0 or not 0.0 <= self.chroma_offset <= 255.0:
-            raise InvalidInputError(f"colour_step must lie in (0, 2] and chroma_offset in [0, 255], got "
-                                    f"{self.colour_step}, {self.chroma_offset}")
+            raise InvalidInputError(
+                f"colour_step must lie in (0, 2] and chroma_offset in [0, 255], got "
+                f"{self.colour_step}, {self.chroma_offset}"
+            )
         for name in ("footprint_overlap", "max_outside"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise InvalidInputError(f"proposal {name} must lie in [0, 1], got {getattr(self, name)}")
@@ -204,8 +214,9 @@ def propose_objects(frame: RGBDFrame, table: TableEstimate, cfg: ProposalConfig 
     uf = _UnionFind(n_regions)
     cont = cross & (kinds == 1)
     on_table = base <= cfg.touch_gap
-    edges, length = np.unique(np.stack([np.r_[ra[cont], rb[cont]], np.r_[rb[cont], ra[cont]]], axis=1), axis=0,
-                              return_counts=True)
+    edges, length = np.unique(
+        np.stack([np.r_[ra[cont], rb[cont]], np.r_[rb[cont], ra[cont]]], axis=1), axis=0, return_counts=True
+    )
     best: dict[int, tuple[int, int]] = {}
     for (a, b), k in zip(edges, length):
         if not on_table[a] and k > best.get(int(a), (0, -1))[0]:
@@ -248,9 +259,18 @@ def propose_objects(frame: RGBDFrame, table: TableEstimate, cfg: ProposalConfig 
         ev = np.linalg.eigh(centred.T @ centred)[1]
         proj = centred @ ev
         span = np.ptp(proj, axis=0)
-        out.append(Proposal(mask, box, pts, float(h.reshape(-1)[pix].max()), g_base,
-                            (float(span.max()), float(span.min())), float(np.median(d_win.reshape(-1)[pix])),
-                            g_hidden))
+        out.append(
+            Proposal(
+                mask,
+                box,
+                pts,
+                float(h.reshape(-1)[pix].max()),
+                g_base,
+                (float(span.max()), float(span.min())),
+                float(np.median(d_win.reshape(-1)[pix])),
+                g_hidden,
+            )
+        )
     return sorted(out, key=lambda p: -p.pixels)
 
 
@@ -261,8 +281,9 @@ def _colour_step(chroma, r, c, dy, dx):
     a, b = chroma[r, c], chroma[r + dy, c + dx]
     before = chroma[np.maximum(r - dy, 0), np.maximum(c - dx, 0)]
     after = chroma[np.minimum(r + 2 * dy, H - 1), np.minimum(c + 2 * dx, W - 1)]
-    return np.maximum(np.linalg.norm(a - b, axis=1), np.maximum(np.linalg.norm(before - b, axis=1),
-                                                                np.linalg.norm(a - after, axis=1)))
+    return np.maximum(
+        np.linalg.norm(a - b, axis=1), np.maximum(np.linalg.norm(before - b, axis=1), np.linalg.norm(a - after, axis=1))
+    )
 
 
 def _hidden_by_non_candidates(d, cand, index, region, n_regions: int, cfg: ProposalConfig):
@@ -270,10 +291,10 @@ def _hidden_by_non_candidates(d, cand, index, region, n_regions: int, cfg: Propo
     H, W = cand.shape
     hidden = np.zeros(n_regions, bool)
     for dy, dx in ((0, 1), (1, 0), (0, -1), (-1, 0)):
-        a = cand[max(0, -dy): H - max(0, dy), max(0, -dx): W - max(0, dx)]
-        b_cand = cand[max(0, dy): H - max(0, -dy) or None, max(0, dx): W - max(0, -dx) or None]
-        za = d[max(0, -dy): H - max(0, dy), max(0, -dx): W - max(0, dx)]
-        zb = d[max(0, dy): H - max(0, -dy) or None, max(0, dx): W - max(0, -dx) or None]
+        a = cand[max(0, -dy) : H - max(0, dy), max(0, -dx) : W - max(0, dx)]
+        b_cand = cand[max(0, dy) : H - max(0, -dy) or None, max(0, dx) : W - max(0, -dx) or None]
+        za = d[max(0, -dy) : H - max(0, dy), max(0, -dx) : W - max(0, dx)]
+        zb = d[max(0, dy) : H - max(0, -dy) or None, max(0, dx) : W - max(0, -dx) or None]
         sel = a & ~b_cand & (zb > 0) & (zb < za - cfg.occlusion_step)
         r, c = np.nonzero(sel)
         if len(r):

@@ -51,15 +51,78 @@ WEIGHTS_FILE = "recognizer.pt"
 # description names something else (ours: the 80 COCO class names without those that name a catalogue object's
 # kind — apple, orange, broccoli, carrot, book, bottle, cup, dog).
 NOT_IN_CATALOGUE: tuple[str, ...] = (
-    "a person", "a bicycle", "a car", "a motorcycle", "an airplane", "a bus", "a train", "a truck", "a boat",
-    "a traffic light", "a fire hydrant", "a stop sign", "a parking meter", "a bench", "a bird", "a cat", "a horse",
-    "a sheep", "a cow", "an elephant", "a bear", "a zebra", "a giraffe", "a backpack", "an umbrella", "a handbag",
-    "a tie", "a suitcase", "a frisbee", "skis", "a snowboard", "a sports ball", "a kite", "a baseball bat",
-    "a baseball glove", "a skateboard", "a surfboard", "a tennis racket", "a wine glass", "a fork", "a knife",
-    "a spoon", "a bowl", "a banana", "a sandwich", "a hot dog", "a pizza", "a donut", "a cake", "a chair", "a couch",
-    "a potted plant", "a bed", "a dining table", "a toilet", "a tv", "a laptop", "a mouse", "a remote", "a keyboard",
-    "a cell phone", "a microwave", "an oven", "a toaster", "a sink", "a refrigerator", "a clock", "a vase",
-    "scissors", "a teddy bear", "a hair drier", "a toothbrush",
+    "a person",
+    "a bicycle",
+    "a car",
+    "a motorcycle",
+    "an airplane",
+    "a bus",
+    "a train",
+    "a truck",
+    "a boat",
+    "a traffic light",
+    "a fire hydrant",
+    "a stop sign",
+    "a parking meter",
+    "a bench",
+    "a bird",
+    "a cat",
+    "a horse",
+    "a sheep",
+    "a cow",
+    "an elephant",
+    "a bear",
+    "a zebra",
+    "a giraffe",
+    "a backpack",
+    "an umbrella",
+    "a handbag",
+    "a tie",
+    "a suitcase",
+    "a frisbee",
+    "skis",
+    "a snowboard",
+    "a sports ball",
+    "a kite",
+    "a baseball bat",
+    "a baseball glove",
+    "a skateboard",
+    "a surfboard",
+    "a tennis racket",
+    "a wine glass",
+    "a fork",
+    "a knife",
+    "a spoon",
+    "a bowl",
+    "a banana",
+    "a sandwich",
+    "a hot dog",
+    "a pizza",
+    "a donut",
+    "a cake",
+    "a chair",
+    "a couch",
+    "a potted plant",
+    "a bed",
+    "a dining table",
+    "a toilet",
+    "a tv",
+    "a laptop",
+    "a mouse",
+    "a remote",
+    "a keyboard",
+    "a cell phone",
+    "a microwave",
+    "an oven",
+    "a toaster",
+    "a sink",
+    "a refrigerator",
+    "a clock",
+    "a vase",
+    "scissors",
+    "a teddy bear",
+    "a hair drier",
+    "a toothbrush",
 )
 
 
@@ -77,12 +140,21 @@ def build_network(n_classes: int = len(CLASSES), n_features: int = len(FEATURES)
     class RecognizerNet(nn.Module):
         def __init__(self) -> None:
             super().__init__()
-            self.image = nn.Sequential(*conv(4, 16, 2), nn.MaxPool2d(2), *conv(16, 32), nn.MaxPool2d(2),
-                                       *conv(32, 64), nn.MaxPool2d(2), *conv(64, 128), nn.AdaptiveAvgPool2d(1),
-                                       nn.Flatten())
+            self.image = nn.Sequential(
+                *conv(4, 16, 2),
+                nn.MaxPool2d(2),
+                *conv(16, 32),
+                nn.MaxPool2d(2),
+                *conv(32, 64),
+                nn.MaxPool2d(2),
+                *conv(64, 128),
+                nn.AdaptiveAvgPool2d(1),
+                nn.Flatten(),
+            )
             self.geometry = nn.Sequential(nn.Linear(n_features, 32), nn.ReLU(inplace=True))
-            self.head = nn.Sequential(nn.Linear(160, 128), nn.ReLU(inplace=True), nn.Dropout(0.2),
-                                      nn.Linear(128, n_classes))
+            self.head = nn.Sequential(
+                nn.Linear(160, 128), nn.ReLU(inplace=True), nn.Dropout(0.2), nn.Linear(128, n_classes)
+            )
 
         def forward(self, images: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
             x = images.float() / 255.0 - 0.5
@@ -118,8 +190,14 @@ def crop_proposal(rgb: NDArray[np.uint8], proposal: Proposal, size: int = CROP_S
 
 def proposal_features(proposal: Proposal) -> NDArray[np.float32]:
     """The geometric inputs (``FEATURES``), scaled."""
-    raw = (proposal.height, proposal.base, proposal.extent[0], proposal.extent[1], proposal.distance,
-           float(proposal.occluded))
+    raw = (
+        proposal.height,
+        proposal.base,
+        proposal.extent[0],
+        proposal.extent[1],
+        proposal.distance,
+        float(proposal.occluded),
+    )
     return (np.asarray(raw, np.float32) / np.asarray(FEATURE_SCALE, np.float32)).astype(np.float32)
 
 
@@ -144,8 +222,10 @@ class Recognizer:
         except (RuntimeError, ValueError, EOFError, pickle.UnpicklingError) as exc:  # not a torch checkpoint
             raise InvalidInputError(f"{p} is not a recogniser checkpoint: {exc}") from None
         if tuple(ckpt.get("classes", ())) != CLASSES or tuple(ckpt.get("features", ())) != FEATURES:
-            raise InvalidInputError(f"{p} was trained for other classes or inputs than this catalogue's "
-                                    f"({len(CLASSES)} classes, features {FEATURES}); retrain with `hero train recognizer`")
+            raise InvalidInputError(
+                f"{p} was trained for other classes or inputs than this catalogue's "
+                f"({len(CLASSES)} classes, features {FEATURES}); retrain with `hero train recognizer`"
+            )
         self.path = p
         self.crop_size = int(ckpt["crop_size"])
         self.meta = dict(ckpt.get("meta", {}))
@@ -216,7 +296,7 @@ class DescriptionMatcher:
         sim = self.embedder.similarity(check_query(query), flat + list(self.others))
         cat, k = [], 0
         for ps in self.phrases:
-            cat.append(sim[k:k + len(ps)].max())
+            cat.append(sim[k : k + len(ps)].max())
             k += len(ps)
         return np.array(cat), sim[k:]
 
@@ -329,15 +409,18 @@ class EmbeddedDetector:
         out = []
         for p, pr, j in zip(props, probs, joint):
             c = int(np.argmax(j))
-            out.append(Candidate(p, pr, OBJECTS[c].name, float(j.sum()) / top, float(words.similarity[c]),
-                                 words.catalogue))
+            out.append(
+                Candidate(p, pr, OBJECTS[c].name, float(j.sum()) / top, float(words.similarity[c]), words.catalogue)
+            )
         return sorted(out, key=lambda c: -c.score)
 
     def detect(self, frame: RGBDFrame, query: str, table: TableEstimate | None = None) -> list[Detection]:
         m = self.match
-        return [Detection(c.proposal.box, c.score, c.label, c.proposal.mask)
-                for c in self.candidates(frame, query, table)
-                if c.score >= m.min_score and c.similarity >= m.min_similarity and c.catalogue >= m.min_catalogue]
+        return [
+            Detection(c.proposal.box, c.score, c.label, c.proposal.mask)
+            for c in self.candidates(frame, query, table)
+            if c.score >= m.min_score and c.similarity >= m.min_similarity and c.catalogue >= m.min_catalogue
+        ]
 
     def scores(self, frame: RGBDFrame, query: str) -> list[tuple[str, float, tuple[float, float, float, float]]]:
         """(label, score, box) of every proposal, best first (the refusal's hint)."""
@@ -360,5 +443,3 @@ def read_meta(path: str | Path | None = None) -> dict:
     """The training record stored beside the weights (``recognizer.json``), or {} if there is none."""
     p = (Path(path) if path is not None else shipped_weights()).with_suffix(".json")
     return json.loads(p.read_text()) if p.is_file() else {}
-
-

@@ -89,8 +89,9 @@ def palm_yaw(R_base_palm: NDArray) -> float:
     return float(rpy_from_matrix(R_base_palm)[2])
 
 
-def retarget_to_dex3(grasp: Grasp, hand: Hand, palm_position_base: NDArray | None = None,
-                     cfg: RetargetConfig | None = None) -> Dex3Grasp:
+def retarget_to_dex3(
+    grasp: Grasp, hand: Hand, palm_position_base: NDArray | None = None, cfg: RetargetConfig | None = None
+) -> Dex3Grasp:
     """The Dex-3 palm target for a parallel-jaw grasp; ``palm_position_base`` is where the palm is now
     (for the pre-grasp decision; None = always visit the pre-grasp)."""
     cfg = cfg or RetargetConfig()
@@ -117,5 +118,7 @@ def retarget_to_dex3(grasp: Grasp, hand: Hand, palm_position_base: NDArray | Non
     else:
         path = p - np.asarray(palm_position_base, float)
         n = np.linalg.norm(path)
-        required = bool(n > 1e-6 and math.degrees(math.acos(np.clip(path @ approach / n, -1, 1))) > cfg.pregrasp_angle_deg)
+        required = bool(
+            n > 1e-6 and math.degrees(math.acos(np.clip(path @ approach / n, -1, 1))) > cfg.pregrasp_angle_deg
+        )
     return Dex3Grasp(hand, T_palm, T_pre, bool(required), cfg.closure, grasp, float(math.degrees(yaw)), clipped)

@@ -45,19 +45,23 @@ class BoxSegmenter:
 
     def __post_init__(self) -> None:
         if self.margin_px < 0 or not 0.0 < self.min_fill <= 1.0:
-            raise InvalidInputError(f"margin_px must be ≥ 0 and min_fill in (0, 1], got {self.margin_px}, {self.min_fill}")
+            raise InvalidInputError(
+                f"margin_px must be ≥ 0 and min_fill in (0, 1], got {self.margin_px}, {self.min_fill}"
+            )
         self._last: tuple[object, list[Proposal]] | None = None
 
-    def segment(self, frame: RGBDFrame, box: tuple[float, float, float, float],
-                table: TableEstimate | None = None) -> NDArray[np.bool_]:
+    def segment(
+        self, frame: RGBDFrame, box: tuple[float, float, float, float], table: TableEstimate | None = None
+    ) -> NDArray[np.bool_]:
         x0, y0, x1, y1 = (float(v) for v in box)
         if not (x1 > x0 and y1 > y0):
             raise InvalidInputError(f"the box needs x1 > x0 and y1 > y0, got {box}")
         if self._last is not None and self._last[0] is frame.depth:
             props = self._last[1]
         else:
-            props = propose_objects(frame, table if table is not None else fit_table(frame, self.table_fit),
-                                    self.proposals)
+            props = propose_objects(
+                frame, table if table is not None else fit_table(frame, self.table_fit), self.proposals
+            )
             self._last = (frame.depth, props)
         h, w = frame.depth.shape
         inside = box_mask(box, w, h)
@@ -95,13 +99,15 @@ class SamSegmenter:
         x0, y0, x1, y1 = (float(v) for v in box)
         if not (x1 > x0 and y1 > y0):
             raise InvalidInputError(f"the box needs x1 > x0 and y1 > y0, got {box}")
-        inputs = self.processor(images=Image.fromarray(frame.rgb), input_boxes=[[[x0, y0, x1, y1]]],
-                                return_tensors="pt").to(self.device)
+        inputs = self.processor(
+            images=Image.fromarray(frame.rgb), input_boxes=[[[x0, y0, x1, y1]]], return_tensors="pt"
+        ).to(self.device)
         with torch.inference_mode():
             out = self.model(**inputs, multimask_output=True)
         # undo SAM's resize and padding: needs the resized (unpadded) input size
-        masks = self.processor.post_process_masks(out.pred_masks.cpu(), inputs["original_sizes"].cpu(),
-                                                  inputs["reshaped_input_sizes"].cpu())[0]
+        masks = self.processor.post_process_masks(
+            out.pred_masks.cpu(), inputs["original_sizes"].cpu(), inputs["reshaped_input_sizes"].cpu()
+        )[0]
         masks = masks.reshape(-1, *masks.shape[-2:]).numpy().astype(bool)  # candidates × H × W
         iou = out.iou_scores.cpu().numpy().reshape(-1)
         if masks.shape[0] != iou.shape[0] or masks.shape[1:] != frame.depth.shape:

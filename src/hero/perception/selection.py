@@ -66,7 +66,7 @@ class ObjectGeometry:
         return self.top_height - self.support_height
 
     @classmethod
-    def from_points(cls, object_points: NDArray, up: NDArray, support_height: float) -> "ObjectGeometry":
+    def from_points(cls, object_points: NDArray, up: NDArray, support_height: float) -> ObjectGeometry:
         up = np.asarray(up, float) / np.linalg.norm(up)
         pts = np.asarray(object_points, float)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
@@ -89,8 +89,13 @@ class Selection:
     counts: dict[str, int] = field(default_factory=dict)  # grasps left after each filter
 
 
-def select_grasp(grasps: list[Grasp], geometry: ObjectGeometry, hand: Hand, hand_position_base: NDArray,
-                 cfg: SelectionConfig | None = None) -> Selection:
+def select_grasp(
+    grasps: list[Grasp],
+    geometry: ObjectGeometry,
+    hand: Hand,
+    hand_position_base: NDArray,
+    cfg: SelectionConfig | None = None,
+) -> Selection:
     """The selected grasp for ``hand`` (whose palm is at ``hand_position_base``); NoGraspError when a filter
     leaves nothing, naming the filter."""
     cfg = cfg or SelectionConfig()

@@ -37,10 +37,16 @@ class TableFitConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if (self.stride < 1 or self.iterations < 1 or self.min_points < 3 or not 1 <= self.max_planes <= 10
-                or self.score_sample < 100):
-            raise InvalidInputError("table fit: stride, iterations ≥ 1, min_points ≥ 3, max_planes in [1, 10], "
-                                    "score_sample ≥ 100")
+        if (
+            self.stride < 1
+            or self.iterations < 1
+            or self.min_points < 3
+            or not 1 <= self.max_planes <= 10
+            or self.score_sample < 100
+        ):
+            raise InvalidInputError(
+                "table fit: stride, iterations ≥ 1, min_points ≥ 3, max_planes in [1, 10], score_sample ≥ 100"
+            )
         for name in ("inlier_distance", "grid", "min_height_above_floor", "min_area"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise InvalidInputError(f"table fit {name} must lie in (0, 1) m, got {getattr(self, name)}")
@@ -70,7 +76,7 @@ class TableEstimate:
     floor: Plane | None
     up: NDArray[np.float64]
 
-    def in_heading(self, T_heading_pelvis: NDArray) -> "HeadingTable":
+    def in_heading(self, T_heading_pelvis: NDArray) -> HeadingTable:
         """The table in the heading frame: top height above the floor z = 0, near edge and extent of the patch."""
         T = np.asarray(T_heading_pelvis, float)
         p = self.patch @ T[:3, :3].T + T[:3, 3]

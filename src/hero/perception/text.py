@@ -47,8 +47,9 @@ class SentenceEmbedder:
             torch.set_num_threads(self.num_threads)
             try:
                 with torch.inference_mode():
-                    vecs = model.encode(todo, normalize_embeddings=True, convert_to_numpy=True, batch_size=32,
-                                        show_progress_bar=False)
+                    vecs = model.encode(
+                        todo, normalize_embeddings=True, convert_to_numpy=True, batch_size=32, show_progress_bar=False
+                    )
             finally:
                 torch.set_num_threads(threads)
             self._cache.update(zip(todo, vecs))

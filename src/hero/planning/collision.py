@@ -11,10 +11,10 @@ construction. The floor is not part of the world: feet on the floor are not coll
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Iterable, Iterator
 
 import mujoco
 import numpy as np
@@ -77,15 +77,18 @@ def table_box(table: TableConfig) -> Box:
     )
 
 
-def column_boxes(points: np.ndarray, floor_z: float, cell: float = 0.03, min_points: int = 3,
-                 margin: float = 0.0) -> tuple[Box, ...]:
+def column_boxes(
+    points: np.ndarray, floor_z: float, cell: float = 0.03, min_points: int = 3, margin: float = 0.0
+) -> tuple[Box, ...]:
     """Boxes standing on ``floor_z`` that cover a point cloud (heading frame, m): the points are binned into
     ``cell``-wide columns, and each column with at least ``min_points`` points becomes a box spanning its
     points horizontally and reaching from the floor to its highest point — an object seen from above, whose
     hidden side is taken to go down to its support. ``margin`` grows each box sideways and upwards."""
     if not (np.isfinite(floor_z) and cell > 0 and 0.0 <= margin <= 0.2):
-        raise InvalidInputError(f"column_boxes needs a finite floor, a positive cell and a margin in [0, 0.2] m, "
-                                f"got {floor_z}, {cell}, {margin}")
+        raise InvalidInputError(
+            f"column_boxes needs a finite floor, a positive cell and a margin in [0, 0.2] m, "
+            f"got {floor_z}, {cell}, {margin}"
+        )
     pts = np.asarray(points, float).reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1) & (pts[:, 2] > floor_z)]
     if not len(pts):
@@ -218,7 +221,7 @@ class _SphereFilter:
     box_radius: np.ndarray  # (B,)
 
     @staticmethod
-    def build(model: mujoco.MjModel, obstacles: tuple[Box, ...], clearance: dict[frozenset, float]) -> "_SphereFilter":
+    def build(model: mujoco.MjModel, obstacles: tuple[Box, ...], clearance: dict[frozenset, float]) -> _SphereFilter:
         """``clearance`` maps each pair's two geom ids to its clearance (the compiled pairs' order may differ
         from the order they were added in)."""
         boxes = {int(model.geom(f"obstacle_{k}").id): box for k, box in enumerate(obstacles)}
@@ -236,8 +239,12 @@ class _SphereFilter:
         return _SphereFilter(
             pair_geoms=np.array([(a, b) for a, b, _ in rows], dtype=int).reshape(-1, 2),
             clearance=np.array([c for _, _, c in rows], dtype=float),
-            self_a=sa, self_b=sb, self_reach2=(rb[sa] + rb[sb] + S[:, 2]) ** 2, self_radii=rb[sa] + rb[sb],
-            box_geom=bg, box_radius=rb[bg].copy(),
+            self_a=sa,
+            self_b=sb,
+            self_reach2=(rb[sa] + rb[sb] + S[:, 2]) ** 2,
+            self_radii=rb[sa] + rb[sb],
+            box_geom=bg,
+            box_radius=rb[bg].copy(),
             box_center=np.array([boxes[int(b)][0] for b in B[:, 1]], dtype=float).reshape(-1, 3),
             box_half=np.array([boxes[int(b)][1] for b in B[:, 1]], dtype=float).reshape(-1, 3),
             box_reach2=(rb[bg] + B[:, 2]) ** 2,
@@ -260,7 +267,9 @@ class _SphereFilter:
         if within is None:
             slack = np.concatenate((d2_self - self.self_reach2, d2_box - self.box_reach2))
         else:
-            slack = np.concatenate((d2_self - (self.self_radii + within) ** 2, d2_box - (self.box_radius + within) ** 2))
+            slack = np.concatenate(
+                (d2_self - (self.self_radii + within) ** 2, d2_box - (self.box_radius + within) ** 2)
+            )
         close = np.flatnonzero(slack < 0.0)
         return close[np.argsort(slack[close])]
 
@@ -314,7 +323,7 @@ class CollisionWorld:
         self._filter = _SphereFilter.build(self.model, self.obstacles, clearance)
 
     @classmethod
-    def from_scene(cls, scene: SceneConfig, config: CollisionConfig | None = None) -> "CollisionWorld":
+    def from_scene(cls, scene: SceneConfig, config: CollisionConfig | None = None) -> CollisionWorld:
         """The tables and boxes of a simulation scene (its floor is not an obstacle)."""
         return cls(tables=scene.tables, boxes=scene.boxes, config=config, model_file=scene.model_file)
 
@@ -351,8 +360,9 @@ class CollisionWorld:
         return False
 
     @contextmanager
-    def tolerating(self, reports: list[ContactReport], slack: float = 0.002,
-                   max_penetration: float = 0.0) -> Iterator[None]:
+    def tolerating(
+        self, reports: list[ContactReport], slack: float = 0.002, max_penetration: float = 0.0
+    ) -> Iterator[None]:
         """Within the block, the reported pairs need only (their distance − ``slack``) instead of their
         clearance: a start that tracking left inside a clearance, or touching (fingers resting on the table
         top), can still be planned away from without coming any nearer. Pairs that would then be allowed to
@@ -364,8 +374,9 @@ class CollisionWorld:
         if not 0.0 <= max_penetration <= 0.05:
             raise InvalidInputError(f"max_penetration must lie in [0, 0.05] m, got {max_penetration}")
         if any(r.distance - slack <= -max_penetration for r in reports):
-            raise InvalidInputError(f"pairs that touch or penetrate deeper than {100 * max_penetration:.1f} cm "
-                                    "cannot be tolerated")
+            raise InvalidInputError(
+                f"pairs that touch or penetrate deeper than {100 * max_penetration:.1f} cm cannot be tolerated"
+            )
         saved = (f.clearance[ks].copy(), f.self_reach2.copy(), f.box_reach2.copy())
         try:
             for r in reports:
@@ -395,7 +406,9 @@ class CollisionWorld:
             out[h] = T
         return out
 
-    def contacts(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray, within: float | None = None) -> list[ContactReport]:
+    def contacts(
+        self, q_body: np.ndarray, T_heading_pelvis: np.ndarray, within: float | None = None
+    ) -> list[ContactReport]:
         """Checked pairs closer than their clearance (``within=None``) or than ``within`` metres, nearest first,
         with MuJoCo's exact distance (the same test as :meth:`in_collision`)."""
         self._pose(q_body, T_heading_pelvis)

@@ -109,8 +109,11 @@ class PlannerConfig:
     start_max_penetration: float = 0.005
     seed: int = 0  # OMPL is reseeded from this at every plan, so plans are deterministic
     # Lift detours, tried in order after the straight segment (our choice, measured on the benchmark goals).
-    lift_detours: tuple[LiftDetour, ...] = (LiftDetour(), LiftDetour(height=0.2, lateral=0.06),
-                                            LiftDetour(height=0.15, lateral=0.06, retreat=0.10))
+    lift_detours: tuple[LiftDetour, ...] = (
+        LiftDetour(),
+        LiftDetour(height=0.2, lateral=0.06),
+        LiftDetour(height=0.15, lateral=0.06, retreat=0.10),
+    )
     lift_steps: int = 4  # waypoints along each traced palm line (rising, lowering)
     # Waypoints of a straight palm line from the start to the goal, tried after the straight joint-space
     # segment and before the lift detours; 0 = not tried. A short move near the table (a grasp's final
@@ -141,8 +144,9 @@ class PlannerConfig:
         check("time_scale", 0.1, 10.0)
         check("collision_check_resolution", 1e-3, 0.5)
         if int(self.ompl_max_checks) != self.ompl_max_checks or not 100 <= self.ompl_max_checks <= 10_000_000:
-            raise InvalidInputError(f"PlannerConfig.ompl_max_checks must be an integer in [100, 1e7], got "
-                                    f"{self.ompl_max_checks}")
+            raise InvalidInputError(
+                f"PlannerConfig.ompl_max_checks must be an integer in [100, 1e7], got {self.ompl_max_checks}"
+            )
         check("start_limit_tolerance", 0.0, 0.5)
         check("lift_orientation_weight", 0.0, 10.0)
         check("idle_arm_abduction", 0.0, 1.0)
@@ -150,7 +154,8 @@ class PlannerConfig:
             raise InvalidInputError(f"PlannerConfig.lift_steps must be an integer in [1, 50], got {self.lift_steps}")
         if int(self.palm_line_steps) != self.palm_line_steps or not 0 <= self.palm_line_steps <= 50:
             raise InvalidInputError(
-                f"PlannerConfig.palm_line_steps must be an integer in [0, 50], got {self.palm_line_steps}")
+                f"PlannerConfig.palm_line_steps must be an integer in [0, 50], got {self.palm_line_steps}"
+            )
         if int(self.seed) != self.seed or self.seed < 0:
             raise InvalidInputError(f"PlannerConfig.seed must be an integer ≥ 0, got {self.seed}")
         if not all(isinstance(d, LiftDetour) for d in self.lift_detours):
@@ -374,8 +379,9 @@ class ReferencePlanner:
             # a start velocity towards a limit can make the jerk-limited profile overshoot it: start from rest
             return self._plan_checked(q0, T0, q1, T1, hand, np.zeros_like(dq0))
 
-    def _plan_checked(self, q0: NDArray, T0: NDArray, q1: NDArray, T1: NDArray, hand: Hand, dq0: NDArray
-                      ) -> ReferenceTrajectory:
+    def _plan_checked(
+        self, q0: NDArray, T0: NDArray, q1: NDArray, T1: NDArray, hand: Hand, dq0: NDArray
+    ) -> ReferenceTrajectory:
         cfg = self.config
         path = _WholeBodyPath(q0, T0, q1, T1, cfg)
         a, b = np.append(q0[_UPPER], 0.0), np.append(q1[_UPPER], 1.0)  # (upper joints, progress s)
@@ -425,8 +431,13 @@ class ReferencePlanner:
         q0, q1 = np.asarray(qs, dtype=float), np.asarray(qg, dtype=float)
         T0, T1 = np.asarray(Ts, dtype=float), np.asarray(Tg, dtype=float)
         dq0 = np.zeros(29) if dqs is None else np.asarray(dqs, dtype=float)
-        for name, v, shape in (("q_body_start", q0, (29,)), ("q_body_goal", q1, (29,)), ("dq_body_start", dq0, (29,)),
-                               ("T_heading_pelvis_start", T0, (4, 4)), ("T_heading_pelvis_goal", T1, (4, 4))):
+        for name, v, shape in (
+            ("q_body_start", q0, (29,)),
+            ("q_body_goal", q1, (29,)),
+            ("dq_body_start", dq0, (29,)),
+            ("T_heading_pelvis_start", T0, (4, 4)),
+            ("T_heading_pelvis_goal", T1, (4, 4)),
+        ):
             if v.shape != shape or not np.all(np.isfinite(v)):
                 raise InvalidInputError(f"{name} must be finite with shape {shape}, got {v.shape}")
         for name, T in (("T_heading_pelvis_start", T0), ("T_heading_pelvis_goal", T1)):
@@ -486,7 +497,9 @@ class ReferencePlanner:
         idle = _ARM[hand.other]
         up = a + d.s_up * (b - a)
         up[idle] = b[idle]
-        up[idle.start + _SHOULDER_ROLL] += self.config.idle_arm_abduction * (1.0 if hand is Hand.RIGHT else -1.0)  # outwards
+        up[idle.start + _SHOULDER_ROLL] += self.config.idle_arm_abduction * (
+            1.0 if hand is Hand.RIGHT else -1.0
+        )  # outwards
         over = a + d.s_over * (b - a)
         over[idle] = b[idle]
         rising = self._trace(path, a, up, hand, np.array([p_start[0] - d.retreat, outward, z]), R_goal)
@@ -502,8 +515,11 @@ class ReferencePlanner:
 
     def _table_top_under(self, p: NDArray) -> float:
         """Highest obstacle top whose footprint holds the point's xy (within _TABLE_MARGIN); −inf if none."""
-        tops = [c[2] + h[2] for c, h in self.world.obstacles
-                if abs(p[0] - c[0]) <= h[0] + _TABLE_MARGIN and abs(p[1] - c[1]) <= h[1] + _TABLE_MARGIN]
+        tops = [
+            c[2] + h[2]
+            for c, h in self.world.obstacles
+            if abs(p[0] - c[0]) <= h[0] + _TABLE_MARGIN and abs(p[1] - c[1]) <= h[1] + _TABLE_MARGIN
+        ]
         return max(tops, default=-np.inf)
 
     def _palm(self, path: _WholeBodyPath, x: NDArray, hand: Hand) -> tuple[NDArray, NDArray]:
@@ -512,8 +528,16 @@ class ReferencePlanner:
         T = path.pelvis(s) @ self.kinematics.T_pelvis_palm(hand, path.body(x[:_N_UPPER], s))
         return T[:3, 3], T[:3, :3]
 
-    def _trace(self, path: _WholeBodyPath, x_from: NDArray, x_to: NDArray, hand: Hand,
-               p_end: NDArray, R_end: NDArray, steps: int | None = None) -> NDArray:
+    def _trace(
+        self,
+        path: _WholeBodyPath,
+        x_from: NDArray,
+        x_to: NDArray,
+        hand: Hand,
+        p_end: NDArray,
+        R_end: NDArray,
+        steps: int | None = None,
+    ) -> NDArray:
         """(steps, 18), by default lift_steps: the active arm moves the palm along the straight line to p_end
         (rotation slerped to R_end) by damped least squares, while every other coordinate goes linearly to
         x_to."""
@@ -618,7 +642,7 @@ class ReferencePlanner:
         so a straight segment needs no separate check."""
         waypoints = _distinct(waypoints, path.scale)
         reason = ""
-        for smooth in ((True, False) if len(waypoints) > 2 else (True,)):
+        for smooth in (True, False) if len(waypoints) > 2 else (True,):
             if not smooth and not (polyline_checked or self._polyline_free(path, waypoints)):
                 return None, reason + "; the waypoint polyline collides"
             try:
@@ -656,7 +680,9 @@ class ReferencePlanner:
             stretch *= ratio * 1.02
         raise PlanningError(f"the path could not be timed within the limits in {_STRETCH_TRIES} stretches")
 
-    def _straight_samples(self, spline: "_Spline", scale: NDArray, u_dot0: float, floor: float) -> tuple[NDArray, NDArray]:
+    def _straight_samples(
+        self, spline: _Spline, scale: NDArray, u_dot0: float, floor: float
+    ) -> tuple[NDArray, NDArray]:
         """Ruckig along a straight segment: joint limits divided by the largest coordinate change."""
         cfg = self.config
         p1 = spline.speed_bound(scale)
@@ -727,8 +753,13 @@ class ReferencePlanner:
             return None, reason
         return (
             ReferenceTrajectory(
-                dt=self.config.dt, q_body=q, dq_body=dq, base_height=T_pelvis[:, 2, 3].copy(),
-                T_pelvis_palm=palms, T_heading_pelvis=T_pelvis, hand=hand,
+                dt=self.config.dt,
+                q_body=q,
+                dq_body=dq,
+                base_height=T_pelvis[:, 2, 3].copy(),
+                T_pelvis_palm=palms,
+                T_heading_pelvis=T_pelvis,
+                hand=hand,
             ),
             "",
         )
@@ -737,7 +768,6 @@ class ReferencePlanner:
         """Length (m) of the active palm's polyline through the waypoints, in the heading frame."""
         pts = np.array([self._palm(path, x, hand)[0] for x in xs])
         return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-
 
     # ------------------------------------------------------------------ verification
     def _verify(self, q: NDArray, T_pelvis: NDArray, palms: dict[Hand, NDArray]) -> str:
@@ -809,4 +839,6 @@ def _summarise(reasons: list[str]) -> str:
 
 
 def _describe(hits) -> str:
-    return "; ".join(f"{h.geom1} – {h.geom2} at {h.distance * 100:.1f} cm (needs {h.clearance * 100:.1f} cm)" for h in hits[:3])
+    return "; ".join(
+        f"{h.geom1} – {h.geom2} at {h.distance * 100:.1f} cm (needs {h.clearance * 100:.1f} cm)" for h in hits[:3]
+    )

@@ -125,7 +125,9 @@ class RGBDFrame:
         if self.robot_mask is not None and np.shape(self.robot_mask) != (h, w):
             raise InvalidInputError(f"robot_mask must be {h}×{w}, got {np.shape(self.robot_mask)}")
         if np.shape(self.rgb) != (h, w, 3) or np.shape(self.depth) != (h, w):
-            raise InvalidInputError(f"frame arrays must be {h}×{w}: rgb {np.shape(self.rgb)}, depth {np.shape(self.depth)}")
+            raise InvalidInputError(
+                f"frame arrays must be {h}×{w}: rgb {np.shape(self.rgb)}, depth {np.shape(self.depth)}"
+            )
         T = np.asarray(self.T_base_camera, dtype=float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise InvalidInputError("T_base_camera must be a finite 4×4 pose")
@@ -135,8 +137,9 @@ class RGBDFrame:
         self.T_base_camera, self.up_base = T, up / np.linalg.norm(up)
 
     @classmethod
-    def from_image(cls, image: RGBDImage, T_base_camera: np.ndarray, up_base: np.ndarray,
-                   robot_mask: np.ndarray | None = None) -> "RGBDFrame":
+    def from_image(
+        cls, image: RGBDImage, T_base_camera: np.ndarray, up_base: np.ndarray, robot_mask: np.ndarray | None = None
+    ) -> RGBDFrame:
         return cls(image.rgb, image.depth, image.intrinsics, T_base_camera, up_base, image.time, robot_mask)
 
 

@@ -24,7 +24,7 @@ class Side(str, Enum):
         return 1.0 if self is Hand.LEFT else -1.0
 
     @property
-    def other(self) -> "Side":
+    def other(self) -> Side:
         """The other side."""
         return Side.RIGHT if self is Side.LEFT else Side.LEFT
 

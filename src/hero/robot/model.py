@@ -60,8 +60,10 @@ def build_robot_spec(model_file: str | os.PathLike | None = None, self_collision
     try:
         spec = mujoco.MjSpec.from_file(str(path))
     except (ValueError, RuntimeError, UnicodeDecodeError) as exc:
-        raise InvalidInputError(f"{path} is not a MuJoCo model file (MJCF or URDF) MuJoCo can load: "
-                                f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+        raise InvalidInputError(
+            f"{path} is not a MuJoCo model file (MJCF or URDF) MuJoCo can load: "
+            f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+        ) from None
     for act in list(spec.actuators):
         spec.delete(act)
     for key in list(spec.keys):
@@ -131,8 +133,11 @@ class RobotModel:
         self.legs = {s: self._index(g1.LEG_JOINTS[s]) for s in Side}
         self.waist = self._index(g1.WAIST_JOINTS)
         pelvis = model.body(g1.PELVIS_BODY).id  # scenes may add free-floating objects; the robot's is the pelvis's
-        free = [j for j in range(model.njnt)
-                if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE and model.jnt_bodyid[j] == pelvis]
+        free = [
+            j
+            for j in range(model.njnt)
+            if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE and model.jnt_bodyid[j] == pelvis
+        ]
         if len(free) != 1:
             raise ModelNotFoundError("the G1 model must have exactly one free joint (the pelvis)")
         self.free_qpos = int(model.jnt_qposadr[free[0]])
@@ -145,7 +150,7 @@ class RobotModel:
         self.joint_range = model.jnt_range[[model.joint(n).id for n in g1.BODY_JOINTS]].copy()
 
     @classmethod
-    def load(cls, model_file: str | os.PathLike | None = None, self_collision: bool = False) -> "RobotModel":
+    def load(cls, model_file: str | os.PathLike | None = None, self_collision: bool = False) -> RobotModel:
         return cls(build_robot_spec(model_file, self_collision).compile())
 
     def _index(self, names: tuple[str, ...]) -> JointIndex:

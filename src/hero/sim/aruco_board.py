@@ -78,12 +78,18 @@ class ArucoBoardMount:
         path = Path(tempfile.mkdtemp(prefix="hero_board_")) / "aruco_board.png"
         cv2.imwrite(str(path), np.ascontiguousarray(img))
         spec.add_texture(name="aruco_board_tex", type=mujoco.mjtTexture.mjTEXTURE_2D, file=str(path))
-        spec.add_material(name="aruco_board_mat", textures=["", "aruco_board_tex"], texuniform=False,
-                          texrepeat=[1, 1])
+        spec.add_material(name="aruco_board_mat", textures=["", "aruco_board_tex"], texuniform=False, texrepeat=[1, 1])
         w, h = self.cfg.size
         body = spec.worldbody.add_body(name=BOARD_BODY, mocap=True, pos=[1.0, 0.0, 1.0])
-        body.add_geom(name=BOARD_GEOM, type=mujoco.mjtGeom.mjGEOM_BOX, size=[w / 2, h / 2, self.thickness / 2],
-                      material="aruco_board_mat", contype=0, conaffinity=0, rgba=[1, 1, 1, 1])
+        body.add_geom(
+            name=BOARD_GEOM,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[w / 2, h / 2, self.thickness / 2],
+            material="aruco_board_mat",
+            contype=0,
+            conaffinity=0,
+            rgba=[1, 1, 1, 1],
+        )
 
 
 def set_board_pose(model: mujoco.MjModel, data: mujoco.MjData, T_world_board: np.ndarray) -> None:

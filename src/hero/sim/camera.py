@@ -42,7 +42,9 @@ class HeadCameraConfig:
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise InvalidInputError("T_parent_camera must be a finite 4×4 pose")
         if not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6) or not np.allclose(T[3], [0, 0, 0, 1]):
-            raise InvalidInputError("T_parent_camera must be a rigid transform (orthonormal rotation, last row 0 0 0 1)")
+            raise InvalidInputError(
+                "T_parent_camera must be a rigid transform (orthonormal rotation, last row 0 0 0 1)"
+            )
         if not 0.0 < self.depth_min < self.depth_max:
             raise InvalidInputError(f"need 0 < depth_min < depth_max, got {self.depth_min}, {self.depth_max}")
 
@@ -66,7 +68,10 @@ class HeadCameraMount:
     def __call__(self, spec: mujoco.MjSpec) -> None:
         pos, quat = _mj_cam_pose(self.cfg.T)
         spec.body(self.cfg.parent_body).add_camera(
-            name=CAMERA_NAME, pos=list(pos), quat=list(quat), fovy=self.cfg.intrinsics.fovy_deg,
+            name=CAMERA_NAME,
+            pos=list(pos),
+            quat=list(quat),
+            fovy=self.cfg.intrinsics.fovy_deg,
         )
         spec.visual.global_.offwidth = max(spec.visual.global_.offwidth, self.cfg.intrinsics.width)
         spec.visual.global_.offheight = max(spec.visual.global_.offheight, self.cfg.intrinsics.height)
@@ -136,7 +141,9 @@ class HeadCamera:
             r.update_scene(self._data, camera=self.cam_id)
             seg = r.render()
             r.disable_segmentation_rendering()
-            self._segmentation = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1).astype(np.int32)
+            self._segmentation = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1).astype(
+                np.int32
+            )
         return self._segmentation
 
     def T_world_camera(self) -> np.ndarray:
@@ -160,7 +167,7 @@ class HeadCamera:
             self._renderer.close()
             self._renderer = None
 
-    def __enter__(self) -> "HeadCamera":
+    def __enter__(self) -> HeadCamera:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -18,13 +18,21 @@ import numpy as np
 from hero.errors import InvalidInputError
 from hero.sim.camera import HeadCameraConfig, HeadCameraMount
 from hero.sim.object_motion import ObjectSlide
-from hero.sim.objects import (GRASP_FRICTION_CONE, GRASP_IMPRATIO, TABLE1_OBJECTS, ObjectPlacement, ObjectsBuilder,
-                              get_object)
+from hero.sim.objects import (
+    GRASP_FRICTION_CONE,
+    GRASP_IMPRATIO,
+    TABLE1_OBJECTS,
+    ObjectPlacement,
+    ObjectsBuilder,
+    get_object,
+)
 from hero.sim.scene import SceneConfig, TableConfig
 
 TABLE_STANDARD = 0.74  # m, paper §5 Fig. 4 (a): standard table
 TABLE_SHORT = 0.56  # m, paper §5 Fig. 4 (b): short table
-TOE_LINE = 0.12  # m ahead of the heading origin (authors' data_tools/reach_specs.py: table edge = toe line 0.12 m + gap)
+TOE_LINE = (
+    0.12  # m ahead of the heading origin (authors' data_tools/reach_specs.py: table edge = toe line 0.12 m + gap)
+)
 ROBOT_TABLE_GAP = (0.10, 0.20)  # m from the toes to the table edge (paper §5.1)
 # The default pose holds the fingertips 0.29 m ahead of the heading origin (the ankles), 0.58–0.70 m high: a table edge
 # nearer than that would start the trial with the fingers inside the table, so the edge keeps this gap (ours).
@@ -56,19 +64,37 @@ class TestingScene:
 TESTING_SCENES: tuple[TestingScene, ...] = (
     TestingScene("corridor", "CSL Studio @ UIUC", 0.43, "kettle", "kettle", ("orange", "book")),
     TestingScene("office_lounge", "CSL Studio @ UIUC", 0.48, "toy dog", "toy_dog", ("broccoli", "black_can")),
-    TestingScene("building_cafe", "Siebel CS Building @ UIUC", 0.72, "Starbucks coffee", "starbucks_coffee",
-                 ("water_bottle", "orange")),
+    TestingScene(
+        "building_cafe",
+        "Siebel CS Building @ UIUC",
+        0.72,
+        "Starbucks coffee",
+        "starbucks_coffee",
+        ("water_bottle", "orange"),
+    ),
     TestingScene("office", "CSL Studio @ UIUC", 0.74, "orange mug", "orange_mug", ("book", "green_apple")),
-    TestingScene("building_lounge", "Siebel CS Building @ UIUC", 0.74, "water bottle", "water_bottle",
-                 ("black_can", "carrot")),
-    TestingScene("office_kitchenette", "CSL Studio @ UIUC", 0.74, "green apple", "green_apple",
-                 ("orange_mug", "spam")),
-    TestingScene("building_den", "Siebel CS Building (RM 3333) @ UIUC", 0.74, "purple book", "purple_book",
-                 ("orange", "starbucks_coffee")),
+    TestingScene(
+        "building_lounge", "Siebel CS Building @ UIUC", 0.74, "water bottle", "water_bottle", ("black_can", "carrot")
+    ),
+    TestingScene("office_kitchenette", "CSL Studio @ UIUC", 0.74, "green apple", "green_apple", ("orange_mug", "spam")),
+    TestingScene(
+        "building_den",
+        "Siebel CS Building (RM 3333) @ UIUC",
+        0.74,
+        "purple book",
+        "purple_book",
+        ("orange", "starbucks_coffee"),
+    ),
     TestingScene("robotics_lab", "CSL Studio @ UIUC", 0.86, "helicopter", "helicopter", ("robot_hand", "black_can")),
     TestingScene("office_kitchen", "CSL Studio @ UIUC", 0.87, "spam", "spam", ("orange_mug", "green_apple")),
-    TestingScene("classroom", "Siebel CS Building (RM 1302) @ UIUC", 0.92, "cleaner bottle", "cleaner_bottle",
-                 ("book", "water_bottle")),
+    TestingScene(
+        "classroom",
+        "Siebel CS Building (RM 1302) @ UIUC",
+        0.92,
+        "cleaner bottle",
+        "cleaner_bottle",
+        ("book", "water_bottle"),
+    ),
 )
 
 
@@ -89,8 +115,9 @@ CLUTTER_LAYOUTS: tuple[ClutterLayout, ...] = (
     ClutterLayout("clutter_fruit", "red apple", "red_apple", ("green_apple", "orange", "orange_cube")),
     ClutterLayout("clutter_bottles", "hand soap", "hand_soap", ("cleaner_bottle", "olive_oil_bottle", "water_bottle")),
     ClutterLayout("clutter_toys", "red piranha plant", "piranha_plant", ("toy_dog", "carrot", "estop_button")),
-    ClutterLayout("clutter_desk", "game cartridge", "game_cartridge", ("spam", "orange_mug", "robot_hand"),
-                  TABLE_SHORT),
+    ClutterLayout(
+        "clutter_desk", "game cartridge", "game_cartridge", ("spam", "orange_mug", "robot_hand"), TABLE_SHORT
+    ),
 )
 
 # The language pair of the appendix "Language Sensitivity": both apples on the table, one queried.
@@ -105,8 +132,10 @@ TABLE_SETUPS: dict[str, float] = {"standard": TABLE_STANDARD, "short": TABLE_SHO
 # table while the robot reaches (ours: placed to one side and slid towards the midline, so it stays in reach of the
 # same hand and in the head camera's view; slid outwards it leaves the view, as the paper notes of its field of view).
 MOVING_SCENES: dict[str, tuple[str, float]] = {
-    "moving_coke_can": ("coke_can", TABLE_STANDARD), "moving_chip_can": ("chip_can", TABLE_STANDARD),
-    "moving_orange_cube": ("orange_cube", TABLE_STANDARD), "moving_hand_soap": ("hand_soap", TABLE_STANDARD),
+    "moving_coke_can": ("coke_can", TABLE_STANDARD),
+    "moving_chip_can": ("chip_can", TABLE_STANDARD),
+    "moving_orange_cube": ("orange_cube", TABLE_STANDARD),
+    "moving_hand_soap": ("hand_soap", TABLE_STANDARD),
     "moving_water_bottle": ("water_bottle", TABLE_SHORT),
 }
 MOVING_SIDE_RANGE = (0.18, 0.24)  # m, |y| of the object before it slides
@@ -116,8 +145,13 @@ MOVING_DURATION = 1.0  # s
 
 
 def scene_names() -> tuple[str, ...]:
-    return (tuple(TABLE_SETUPS) + tuple(s.name for s in TESTING_SCENES) + tuple(c.name for c in CLUTTER_LAYOUTS)
-            + tuple(LANGUAGE_PAIRS) + tuple(MOVING_SCENES))
+    return (
+        tuple(TABLE_SETUPS)
+        + tuple(s.name for s in TESTING_SCENES)
+        + tuple(c.name for c in CLUTTER_LAYOUTS)
+        + tuple(LANGUAGE_PAIRS)
+        + tuple(MOVING_SCENES)
+    )
 
 
 @dataclass(frozen=True)
@@ -149,12 +183,27 @@ class GraspSetup:
 
     def describe(self) -> dict:
         return {
-            "scene": self.name, "query": self.query, "target": self.target, "seed": self.seed,
-            "table_height_m": self.table.height, "table_edge_x_m": round(self.table.edge_x, 4),
-            "objects": [{"name": p.name, "x": round(p.x, 4), "y": round(p.y, 4), "yaw_rad": round(p.yaw, 4)}
-                        for p in self.placements],
-            **({"slide": {"start_s": round(self.motion.start, 3), "duration_s": self.motion.duration,
-                          "displacement_m": [round(v, 4) for v in self.motion.displacement]}} if self.motion else {}),
+            "scene": self.name,
+            "query": self.query,
+            "target": self.target,
+            "seed": self.seed,
+            "table_height_m": self.table.height,
+            "table_edge_x_m": round(self.table.edge_x, 4),
+            "objects": [
+                {"name": p.name, "x": round(p.x, 4), "y": round(p.y, 4), "yaw_rad": round(p.yaw, 4)}
+                for p in self.placements
+            ],
+            **(
+                {
+                    "slide": {
+                        "start_s": round(self.motion.start, 3),
+                        "duration_s": self.motion.duration,
+                        "displacement_m": [round(v, 4) for v in self.motion.displacement],
+                    }
+                }
+                if self.motion
+                else {}
+            ),
         }
 
 
@@ -197,9 +246,14 @@ class _Placer:
         raise InvalidInputError(f"could not place distractor {name!r} in the layout")
 
 
-def place_objects(rng: np.random.Generator, height: float, target: str, distractors: tuple[str, ...] = (),
-                  spread: float = 0.40, side_range: tuple[float, float] = SIDE_RANGE
-                  ) -> tuple[TableConfig, list[ObjectPlacement]]:
+def place_objects(
+    rng: np.random.Generator,
+    height: float,
+    target: str,
+    distractors: tuple[str, ...] = (),
+    spread: float = 0.40,
+    side_range: tuple[float, float] = SIDE_RANGE,
+) -> tuple[TableConfig, list[ObjectPlacement]]:
     """A table ``height`` high 10–20 cm from the robot's toes, the target on its front within ``side_range`` of the
     midline, and the distractors (largest first) within ``spread`` of it, all drawn from ``rng``."""
     gap = float(rng.uniform(*ROBOT_TABLE_GAP))
@@ -226,8 +280,9 @@ def make_setup(scene: str, seed: int = 0, target: str | None = None, table_heigh
     if target is not None:
         get_object(target)
         if scene not in TABLE_SETUPS:
-            raise InvalidInputError(f"scene {scene!r} fixes its own object; --object applies to: "
-                                    f"{', '.join(TABLE_SETUPS)}")
+            raise InvalidInputError(
+                f"scene {scene!r} fixes its own object; --object applies to: {', '.join(TABLE_SETUPS)}"
+            )
     rng = np.random.default_rng([seed, zlib.crc32(scene.encode()), zlib.crc32((target or "").encode())])
     distractors: tuple[str, ...] = ()
     spread = 0.0
@@ -253,6 +308,10 @@ def make_setup(scene: str, seed: int = 0, target: str | None = None, table_heigh
     motion = None
     if scene in MOVING_SCENES:
         distance = float(rng.uniform(*MOVING_DISTANCE))
-        motion = ObjectSlide(target, float(rng.uniform(*MOVING_START)), MOVING_DURATION,
-                             (0.0, -float(np.sign(placements[0].y)) * distance))
+        motion = ObjectSlide(
+            target,
+            float(rng.uniform(*MOVING_START)),
+            MOVING_DURATION,
+            (0.0, -float(np.sign(placements[0].y)) * distance),
+        )
     return GraspSetup(scene, query, target, table, tuple(placements), seed, motion)

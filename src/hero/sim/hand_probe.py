@@ -47,15 +47,25 @@ class ProbeResult:
     pushed_on_approach: float  # m, horizontal displacement of the object before the fingers close
 
 
-def _build(hand: Hand, placement: ObjectPlacement, table_height: float, table_xy: tuple[float, float],
-           T_world_palm0: np.ndarray, timestep: float) -> mujoco.MjModel:
+def _build(
+    hand: Hand,
+    placement: ObjectPlacement,
+    table_height: float,
+    table_xy: tuple[float, float],
+    T_world_palm0: np.ndarray,
+    timestep: float,
+) -> mujoco.MjModel:
     robot = build_robot_spec()
     spec = mujoco.MjSpec()
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     set_contact_model(spec, GRASP_FRICTION_CONE, GRASP_IMPRATIO)
-    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.7, table_height / 2],
-                            pos=[table_xy[0], table_xy[1], table_height / 2], friction=[1.0, 0.005, 0.0001])
+    spec.worldbody.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.3, 0.7, table_height / 2],
+        pos=[table_xy[0], table_xy[1], table_height / 2],
+        friction=[1.0, 0.005, 0.0001],
+    )
     add_object(spec, placement)
     pos, quat = list(T_world_palm0[:3, 3]), list(quat_from_matrix(T_world_palm0[:3, :3]))
     spec.worldbody.add_body(name="probe_mocap", mocap=True, pos=pos, quat=quat)
@@ -67,8 +77,9 @@ def _build(hand: Hand, placement: ObjectPlacement, table_height: float, table_xy
     wrist.pos = list(-np.array(g1.PALM_OFFSET_IN_WRIST_YAW[hand]))  # palm site at the base origin
     wrist.quat = [1.0, 0.0, 0.0, 0.0]
     spec.delete(spec.joint(_PREFIX + g1.ARM_JOINTS[hand][-1]))  # the wrist yaw joint came along; the hand is rigid
-    eq = spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, name1="probe_mocap", name2="probe_base",
-                           objtype=mujoco.mjtObj.mjOBJ_BODY)
+    eq = spec.add_equality(
+        type=mujoco.mjtEq.mjEQ_WELD, name1="probe_mocap", name2="probe_base", objtype=mujoco.mjtObj.mjOBJ_BODY
+    )
     eq.solref = [0.02, 1.0]
     eq.data[:11] = [0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1]  # anchor, relative pose = identity, torque scale
     for j in g1.HAND_JOINTS[hand]:  # the plant's finger PD (sim.scene)
@@ -83,9 +94,16 @@ def _build(hand: Hand, placement: ObjectPlacement, table_height: float, table_xy
     return spec.compile()
 
 
-def probe_grasp(hand: Hand, placement: ObjectPlacement, table_height: float, T_world_palm: np.ndarray,
-                T_world_pregrasp: np.ndarray, closure: float = 1.0, table_xy: tuple[float, float] | None = None,
-                cfg: ProbeConfig | None = None) -> ProbeResult:
+def probe_grasp(
+    hand: Hand,
+    placement: ObjectPlacement,
+    table_height: float,
+    T_world_palm: np.ndarray,
+    T_world_pregrasp: np.ndarray,
+    closure: float = 1.0,
+    table_xy: tuple[float, float] | None = None,
+    cfg: ProbeConfig | None = None,
+) -> ProbeResult:
     """Approach from the pre-grasp to the palm target, close, lift and hold; judge the object's rise."""
     cfg = cfg or ProbeConfig()
     table_xy = table_xy or (placement.x + 0.1, placement.y)

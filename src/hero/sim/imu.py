@@ -41,7 +41,7 @@ class ImuConfig:
                 raise InvalidInputError(f"IMU {name} must lie in [0, 1] (SI units), got {v}")
 
     @classmethod
-    def ideal(cls) -> "ImuConfig":
+    def ideal(cls) -> ImuConfig:
         """No errors at all: the simulator's exact pelvis orientation, rate and specific force."""
         return cls(0.0, 0.0, 0.0, 0.0, 0.0)
 
@@ -56,8 +56,9 @@ class ImuModel:
         self.yaw_error = 0.0
         self._time: float | None = None
 
-    def measure(self, time: float, quat_true: np.ndarray, gyro_true: np.ndarray,
-                accel_true: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def measure(
+        self, time: float, quat_true: np.ndarray, gyro_true: np.ndarray, accel_true: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(quaternion w, x, y, z; gyro rad/s; accelerometer m/s²) at ``time``; yaw drift accumulates between calls."""
         c, rng = self.cfg, self._rng
         dt = 0.0 if self._time is None else max(time - self._time, 0.0)

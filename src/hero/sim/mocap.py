@@ -24,20 +24,41 @@ KABSCH_RMSE_LIMIT = 0.0015  # m; paper §3.2 / appendix: link poses from markers
 
 # Marker offsets in each tracked frame (m), "carefully measured" (paper appendix). Our layout: asymmetric
 # so the pose is unambiguous, spread over a few centimetres like markers on the back of a hand.
-PALM_MARKERS = np.array([
-    [0.000, 0.000, 0.030], [0.040, 0.020, 0.028], [0.035, -0.025, 0.031],
-    [-0.030, 0.015, 0.026], [0.010, -0.035, 0.018],
-])
-PELVIS_MARKERS = np.array([
-    [-0.08, 0.00, 0.05], [-0.07, 0.09, 0.02], [-0.07, -0.09, 0.03],
-    [-0.10, 0.04, -0.04], [-0.09, -0.05, -0.05], [-0.06, 0.00, 0.10],
-])
-BOARD_MARKERS = np.array([  # corners of a 0.2 m board plus one raised off its plane
-    [0.0, 0.0, 0.0], [0.20, 0.0, 0.0], [0.20, 0.15, 0.0], [0.0, 0.15, 0.0], [0.05, 0.10, 0.02],
-])
+PALM_MARKERS = np.array(
+    [
+        [0.000, 0.000, 0.030],
+        [0.040, 0.020, 0.028],
+        [0.035, -0.025, 0.031],
+        [-0.030, 0.015, 0.026],
+        [0.010, -0.035, 0.018],
+    ]
+)
+PELVIS_MARKERS = np.array(
+    [
+        [-0.08, 0.00, 0.05],
+        [-0.07, 0.09, 0.02],
+        [-0.07, -0.09, 0.03],
+        [-0.10, 0.04, -0.04],
+        [-0.09, -0.05, -0.05],
+        [-0.06, 0.00, 0.10],
+    ]
+)
+BOARD_MARKERS = np.array(
+    [  # corners of a 0.2 m board plus one raised off its plane
+        [0.0, 0.0, 0.0],
+        [0.20, 0.0, 0.0],
+        [0.20, 0.15, 0.0],
+        [0.0, 0.15, 0.0],
+        [0.05, 0.10, 0.02],
+    ]
+)
 
-MARKER_SETS = {"pelvis": PELVIS_MARKERS, "palm_left": PALM_MARKERS, "palm_right": PALM_MARKERS * [1, -1, 1],
-               "board": BOARD_MARKERS}
+MARKER_SETS = {
+    "pelvis": PELVIS_MARKERS,
+    "palm_left": PALM_MARKERS,
+    "palm_right": PALM_MARKERS * [1, -1, 1],
+    "board": BOARD_MARKERS,
+}
 
 
 @dataclass(frozen=True)

@@ -24,8 +24,9 @@ class ObjectSlide:
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.start <= 60.0 and 0.1 <= self.duration <= 10.0):
-            raise InvalidInputError(f"a slide starts within [0, 60] s and lasts [0.1, 10] s, got {self.start}, "
-                                    f"{self.duration}")
+            raise InvalidInputError(
+                f"a slide starts within [0, 60] s and lasts [0.1, 10] s, got {self.start}, {self.duration}"
+            )
         if not all(math.isfinite(v) for v in self.displacement) or math.hypot(*self.displacement) > 0.5:
             raise InvalidInputError(f"a slide moves an object at most 0.5 m, got {self.displacement}")
 

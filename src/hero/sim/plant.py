@@ -53,7 +53,7 @@ class PlantConfig:
     imu: ImuConfig | None = None
     push: PushConfig | None = None
     seed: int = 0
-    twin: "DigitalTwin | None" = None  # hidden deviations of a 'real' robot (sim.twin); None: the nominal model
+    twin: DigitalTwin | None = None  # hidden deviations of a 'real' robot (sim.twin); None: the nominal model
 
     def __post_init__(self) -> None:
         if not 0 <= self.control_delay_steps <= 2:
@@ -89,7 +89,11 @@ class Plant:
         self._gyro_adr = m.sensor_adr[m.sensor("imu-pelvis-angular-velocity").id]
         self._accel_adr = m.sensor_adr[m.sensor("imu-pelvis-linear-acceleration").id]
         self._vel_limit = np.array([mot.velocity for mot in g1.BODY_MOTORS])
-        imu = self.cfg.imu if self.cfg.imu is not None else (ImuConfig() if self.cfg.twin is not None else ImuConfig.ideal())
+        imu = (
+            self.cfg.imu
+            if self.cfg.imu is not None
+            else (ImuConfig() if self.cfg.twin is not None else ImuConfig.ideal())
+        )
         self._imu_cfg = imu
         self._camera = None
         self.reset()
@@ -137,7 +141,7 @@ class Plant:
             self._camera.close()
             self._camera = None
 
-    def __enter__(self) -> "Plant":
+    def __enter__(self) -> Plant:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -160,9 +164,13 @@ class Plant:
         if c.joint_vel_noise:
             dq += self._rng.normal(0, c.joint_vel_noise, dq.shape)
         return Proprioception(
-            time=self.time, q=q, dq=dq,
+            time=self.time,
+            q=q,
+            dq=dq,
             q_hands={h: d.qpos[r.hands[h].qpos].copy() for h in Hand},
-            quat_imu=quat, gyro=gyro, accel=accel,
+            quat_imu=quat,
+            gyro=gyro,
+            accel=accel,
         )
 
     def send(self, command: JointCommand) -> None:

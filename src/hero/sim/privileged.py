@@ -29,13 +29,27 @@ if TYPE_CHECKING:
 
 # Modules (prefixes) that may read privileged state; everything else is robot-side.
 ALLOWED_READERS: tuple[str, ...] = (
-    "hero.sim", "hero.tasks.judging", "hero.bench", "hero.train", "hero.estimation.oracle",
-    "hero.perception.oracle", "hero.deploy.sim_server", "hero.deploy.sim_camera", "hero.deploy.faults",
+    "hero.sim",
+    "hero.tasks.judging",
+    "hero.bench",
+    "hero.train",
+    "hero.estimation.oracle",
+    "hero.perception.oracle",
+    "hero.deploy.sim_server",
+    "hero.deploy.sim_camera",
+    "hero.deploy.faults",
     "hero.deploy.viewer",
 )
 # The robot side: code that runs on a robot as well and must never read the simulator's truth.
-ROBOT_SIDE: tuple[str, ...] = ("hero.robot", "hero.kinematics", "hero.planning", "hero.estimation", "hero.control",
-                               "hero.perception", "hero.tasks")
+ROBOT_SIDE: tuple[str, ...] = (
+    "hero.robot",
+    "hero.kinematics",
+    "hero.planning",
+    "hero.estimation",
+    "hero.control",
+    "hero.perception",
+    "hero.tasks",
+)
 
 _audit_log: list[tuple[str, str]] | None = None
 
@@ -139,8 +153,9 @@ class PrivilegedState:
         R = d.xmat[r.pelvis_body].reshape(3, 3)
         yaw = np.arctan2(R[1, 0], R[0, 0])
         c, s = np.cos(yaw), np.sin(yaw)
-        return make_pose(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]),
-                         [ankles[:, 0].mean(), ankles[:, 1].mean(), 0.0])
+        return make_pose(
+            np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), [ankles[:, 0].mean(), ankles[:, 1].mean(), 0.0]
+        )
 
     def max_velocity_ratio(self) -> float:
         """The largest |q̇| / velocity limit over the body joints since reset."""

@@ -58,8 +58,9 @@ class RandomizationConfig:
         _range("friction", self.friction, 0.05, 3.0)
         lo, hi = self.control_delay_steps
         if not (isinstance(lo, int) and isinstance(hi, int) and 0 <= lo <= hi <= 2):
-            raise InvalidInputError(f"control delay must be a range of whole steps within [0, 2], got "
-                                    f"{self.control_delay_steps}")
+            raise InvalidInputError(
+                f"control delay must be a range of whole steps within [0, 2], got {self.control_delay_steps}"
+            )
         if not 0 <= self.push_probability <= 1:
             raise InvalidInputError(f"push probability must lie in [0, 1], got {self.push_probability}")
         _range("push_force", self.push_force, 0.0, 500.0)
@@ -68,10 +69,17 @@ class RandomizationConfig:
             raise InvalidInputError(f"push duration must lie in (0, 2] s, got {self.push_duration}")
 
     @classmethod
-    def nominal(cls) -> "RandomizationConfig":
+    def nominal(cls) -> RandomizationConfig:
         """No randomisation: the nominal robot, no delay, no push."""
-        return cls(base_com_offset=(0.0, 0.0, 0.0), link_com_offset=0.0, ee_mass_scale=(1.0, 1.0),
-                   ee_added_mass=(0.0, 0.0), friction=(1.0, 1.0), control_delay_steps=(0, 0), push_probability=0.0)
+        return cls(
+            base_com_offset=(0.0, 0.0, 0.0),
+            link_com_offset=0.0,
+            ee_mass_scale=(1.0, 1.0),
+            ee_added_mass=(0.0, 0.0),
+            friction=(1.0, 1.0),
+            control_delay_steps=(0, 0),
+            push_probability=0.0,
+        )
 
 
 @dataclass(frozen=True)
@@ -104,11 +112,15 @@ class Randomization:
 
     def summary(self) -> dict[str, object]:
         """The drawn values, for logs."""
-        return {"palm_mass_kg": dict(self.palm_mass), "friction": self.friction,
-                "control_delay_steps": self.control_delay_steps,
-                "push": None if self.push is None else {"force_n": list(self.push.force), "start_s": self.push.start,
-                                                        "duration_s": self.push.duration},
-                "com_offset_m": {k: list(v) for k, v in self.com_offsets}}
+        return {
+            "palm_mass_kg": dict(self.palm_mass),
+            "friction": self.friction,
+            "control_delay_steps": self.control_delay_steps,
+            "push": None
+            if self.push is None
+            else {"force_n": list(self.push.force), "start_s": self.push.start, "duration_s": self.push.duration},
+            "com_offset_m": {k: list(v) for k, v in self.com_offsets},
+        }
 
 
 def _set_friction(geom, mu: float) -> None:
@@ -131,26 +143,33 @@ def robot_bodies(spec: mujoco.MjSpec) -> list[str]:
     return out
 
 
-def sample_randomization(cfg: RandomizationConfig, rng: np.random.Generator, bodies: list[str],
-                         palm_masses: dict[str, float]) -> Randomization:
+def sample_randomization(
+    cfg: RandomizationConfig, rng: np.random.Generator, bodies: list[str], palm_masses: dict[str, float]
+) -> Randomization:
     """Draw one episode's values. ``bodies`` are the robot's links (:func:`robot_bodies`), ``palm_masses`` the
     nominal mass of each palm link."""
     offsets = []
     for name in bodies:
         half = np.asarray(cfg.base_com_offset) if name == g1.PELVIS_BODY else np.full(3, cfg.link_com_offset)
         offsets.append((name, tuple(float(v) for v in rng.uniform(-half, half))))
-    palms = tuple((name, float(m * rng.uniform(*cfg.ee_mass_scale) + rng.uniform(*cfg.ee_added_mass)))
-                  for name, m in palm_masses.items())
+    palms = tuple(
+        (name, float(m * rng.uniform(*cfg.ee_mass_scale) + rng.uniform(*cfg.ee_added_mass)))
+        for name, m in palm_masses.items()
+    )
     friction = float(rng.uniform(*cfg.friction))
     delay = int(rng.integers(cfg.control_delay_steps[0], cfg.control_delay_steps[1] + 1))
     push = None
     if rng.random() < cfg.push_probability:
         angle = rng.uniform(-np.pi, np.pi)
         f = rng.uniform(*cfg.push_force)
-        push = PushConfig(force=(float(f * np.cos(angle)), float(f * np.sin(angle)), 0.0),
-                          start=float(rng.uniform(*cfg.push_start)), duration=cfg.push_duration)
-    return Randomization(com_offsets=tuple(offsets), palm_mass=palms, friction=friction,
-                         control_delay_steps=delay, push=push)
+        push = PushConfig(
+            force=(float(f * np.cos(angle)), float(f * np.sin(angle)), 0.0),
+            start=float(rng.uniform(*cfg.push_start)),
+            duration=cfg.push_duration,
+        )
+    return Randomization(
+        com_offsets=tuple(offsets), palm_mass=palms, friction=friction, control_delay_steps=delay, push=push
+    )
 
 
 def palm_bodies() -> list[str]:

@@ -41,7 +41,9 @@ _CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCo
 class SceneConfig:
     tables: tuple[TableConfig, ...] = ()
     boxes: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = ()  # (center, half)
-    gains: str = "real"  # "real" (the authors' sim2sim/plant_params.py) or "stiff" (Menagerie-like kp = 500, for debugging only)
+    gains: str = (
+        "real"  # "real" (the authors' sim2sim/plant_params.py) or "stiff" (Menagerie-like kp = 500, for debugging only)
+    )
     model_file: str | None = None
     timestep: float = 0.002  # 500 Hz physics (paper appendix "Policy Training")
     # friction cone and impratio (MuJoCo's ratio of frictional to normal constraint impedance). The defaults,
@@ -88,28 +90,45 @@ def build_scene(cfg: SceneConfig) -> mujoco.MjSpec:
     spec.visual.global_.offheight = 960
     world = spec.worldbody
     spec.add_texture(
-        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-        rgb1=[0.2, 0.3, 0.4], rgb2=[0.1, 0.2, 0.3], width=300, height=300,
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.2, 0.3, 0.4],
+        rgb2=[0.1, 0.2, 0.3],
+        width=300,
+        height=300,
     )
     spec.add_material(name="floor", textures=["", "grid"], texrepeat=[5, 5], texuniform=True)
     world.add_geom(
-        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], material="floor",
-        contype=FLOOR_CONTYPE, conaffinity=FLOOR_CONAFFINITY, friction=[1.0, 0.005, 0.0001],
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0, 0, 0.05],
+        material="floor",
+        contype=FLOOR_CONTYPE,
+        conaffinity=FLOOR_CONAFFINITY,
+        friction=[1.0, 0.005, 0.0001],
     )
     for light in spec.lights:
         light.castshadow = False  # shadows off: offscreen CPU rendering is much faster without them
     for i, t in enumerate(cfg.tables):
         world.add_geom(
-            name=f"table_{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
+            name=f"table_{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
             size=[t.depth / 2, t.width / 2, t.height / 2],
             pos=[t.edge_x + t.depth / 2, t.center_y, t.height / 2],
             rgba=[0.55, 0.4, 0.25, 1] if t.collides else [0.55, 0.4, 0.25, 0.5],
-            contype=WORLD_CONTYPE if t.collides else 0, conaffinity=WORLD_CONAFFINITY if t.collides else 0,
+            contype=WORLD_CONTYPE if t.collides else 0,
+            conaffinity=WORLD_CONAFFINITY if t.collides else 0,
         )
     for i, (center, half) in enumerate(cfg.boxes):
         world.add_geom(
-            name=f"box_{i}", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half), pos=list(center),
-            rgba=[0.4, 0.4, 0.6, 1], contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY,
+            name=f"box_{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=list(half),
+            pos=list(center),
+            rgba=[0.4, 0.4, 0.6, 1],
+            contype=WORLD_CONTYPE,
+            conaffinity=WORLD_CONAFFINITY,
         )
     world.add_camera(name="overview", pos=[1.9, -1.6, 1.5], xyaxes=[0.64, 0.77, 0, -0.3, 0.25, 0.92])
     motors = dict(zip(g1.BODY_JOINTS, g1.BODY_MOTORS))

@@ -50,18 +50,26 @@ class TwinProfile:
     "Analytical FK"); ``hero bench fk`` reports what a profile actually produces.
     """
 
-    encoder_offset: dict[str, float] = field(default_factory=lambda: {
-        "leg": np.deg2rad(0.3), "waist": np.deg2rad(0.5), "arm": np.deg2rad(0.5), "wrist": np.deg2rad(3.0)})
+    encoder_offset: dict[str, float] = field(
+        default_factory=lambda: {
+            "leg": np.deg2rad(0.3),
+            "waist": np.deg2rad(0.5),
+            "arm": np.deg2rad(0.5),
+            "wrist": np.deg2rad(3.0),
+        }
+    )
     # m per axis, on the body each joint moves. None on the legs: our model-based balance controller does
     # not survive mismatched leg lengths (3 mm per axis on the legs, stiffer legs: 21 falls in 10 simulated
     # minutes of `hero collect`, docs/decisions.md); the legs get encoder, axis and elastic errors.
-    link_offset: dict[str, float] = field(default_factory=lambda: {
-        "leg": 0.0, "waist": 0.001, "arm": 0.001, "wrist": 0.001})
+    link_offset: dict[str, float] = field(
+        default_factory=lambda: {"leg": 0.0, "waist": 0.001, "arm": 0.001, "wrist": 0.001}
+    )
     palm_offset: float = 0.0015  # m per axis, the true palm point against the nominal one
     axis_tilt: float = np.deg2rad(0.3)  # rad, tilt of each hinge axis
     # Series elasticity: stiffness k = ratio · kp of the joint's motor; the link lags the motor by τ/k.
-    stiffness_ratio: dict[str, float] = field(default_factory=lambda: {
-        "leg": 16.0, "waist": 60.0, "arm": 60.0, "wrist": 40.0})
+    stiffness_ratio: dict[str, float] = field(
+        default_factory=lambda: {"leg": 16.0, "waist": 60.0, "arm": 60.0, "wrist": 40.0}
+    )
     mass_scale: float = 0.08  # each link's mass × U(1 − a, 1 + a)
     com_offset: float = 0.005  # m per axis, each link's centre of mass
     camera_pitch: tuple[float, float] = (np.deg2rad(2.0), np.deg2rad(6.0))  # U(lo, hi): passive neck pitch
@@ -84,14 +92,24 @@ class TwinProfile:
             raise InvalidInputError(f"mass_scale must lie in [0, 0.5), got {self.mass_scale}")
         lo, hi = self.camera_pitch
         if not -0.5 <= lo <= hi <= 0.5:
-            raise InvalidInputError(f"camera pitch range must satisfy −0.5 ≤ lo ≤ hi ≤ 0.5 rad, got {self.camera_pitch}")
+            raise InvalidInputError(
+                f"camera pitch range must satisfy −0.5 ≤ lo ≤ hi ≤ 0.5 rad, got {self.camera_pitch}"
+            )
 
     @classmethod
-    def nominal(cls) -> "TwinProfile":
+    def nominal(cls) -> TwinProfile:
         """No deviations at all: the twin equals the nominal model (for tests)."""
         zero = {"leg": 0.0, "waist": 0.0, "arm": 0.0, "wrist": 0.0}
-        return cls(encoder_offset=dict(zero), link_offset=dict(zero), palm_offset=0.0, axis_tilt=0.0,
-                   stiffness_ratio=dict(zero), mass_scale=0.0, com_offset=0.0, camera_pitch=(0.0, 0.0))
+        return cls(
+            encoder_offset=dict(zero),
+            link_offset=dict(zero),
+            palm_offset=0.0,
+            axis_tilt=0.0,
+            stiffness_ratio=dict(zero),
+            mass_scale=0.0,
+            com_offset=0.0,
+            camera_pitch=(0.0, 0.0),
+        )
 
 
 @dataclass(frozen=True)
@@ -130,7 +148,8 @@ def resolve_seed(robot: str | int) -> int:
     if robot.startswith("twin:") and robot[5:].isdigit():
         return int(robot[5:])
     raise InvalidInputError(
-        f"unknown twin robot {robot!r}; choose one of {sorted(TWIN_ROBOTS)}, {NOMINAL!r} or 'twin:<seed>'")
+        f"unknown twin robot {robot!r}; choose one of {sorted(TWIN_ROBOTS)}, {NOMINAL!r} or 'twin:<seed>'"
+    )
 
 
 class DigitalTwin:
@@ -151,6 +170,7 @@ class DigitalTwin:
         kp = np.array([m.kp for m in g1.BODY_MOTORS])
         stiffness = np.array([p.stiffness_ratio[g] for g in groups]) * kp
         spec = _nominal_bodies()
+
         # Per-name sub-streams so a change in one kind of deviation leaves the others of a robot unchanged.
         def sub(tag: str) -> np.random.Generator:
             return np.random.default_rng([self.seed, zlib.crc32(tag.encode())])
@@ -165,8 +185,9 @@ class DigitalTwin:
         mass_scale = {b: float(r.uniform(1 - p.mass_scale, 1 + p.mass_scale)) for b in spec["massive"]}
         com_offset = {b: r.normal(0.0, p.com_offset, 3) for b in spec["massive"]}
         camera_pitch = float(sub("camera").uniform(*p.camera_pitch))
-        return TwinParameters(offset, stiffness, body_offset, axis_rotation, palm_offset, mass_scale,
-                              com_offset, camera_pitch)
+        return TwinParameters(
+            offset, stiffness, body_offset, axis_rotation, palm_offset, mass_scale, com_offset, camera_pitch
+        )
 
     def hidden(self) -> TwinParameters:
         """The true deviations: for judges and reports only, never for a controller or an estimator."""

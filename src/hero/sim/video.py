@@ -11,8 +11,9 @@ from hero.sim.rendering import offscreen_renderer
 class VideoRecorder:
     """Call with the plant after each control step; writes every ``every``-th frame to an MP4."""
 
-    def __init__(self, plant, path: str | Path, width: int = 640, height: int = 480, every: int = 2,
-                 camera: str = "overview"):
+    def __init__(
+        self, plant, path: str | Path, width: int = 640, height: int = 480, every: int = 2, camera: str = "overview"
+    ):
         import imageio.v2 as imageio
 
         self._model, self._data = plant.privileged.model, plant.privileged.data

@@ -55,8 +55,12 @@ def run_camera_calibration(cfg: CameraCalibrationConfig, out: Path, command: str
     out.mkdir(parents=True, exist_ok=True)
     board_cfg = ArucoBoardConfig()
     cam_cfg = HeadCameraConfig()
-    plant = Plant(PlantConfig(twin=DigitalTwin(cfg.robot),
-                              scene=SceneConfig(builders=(HeadCameraMount(cam_cfg), ArucoBoardMount(board_cfg)))))
+    plant = Plant(
+        PlantConfig(
+            twin=DigitalTwin(cfg.robot),
+            scene=SceneConfig(builders=(HeadCameraMount(cam_cfg), ArucoBoardMount(board_cfg))),
+        )
+    )
     mocap = Mocap(plant)
     holder = BoardHolder(plant)
     kin = Kinematics()
@@ -75,9 +79,9 @@ def run_camera_calibration(cfg: CameraCalibrationConfig, out: Path, command: str
         half_h = 0.6 * d * np.tan(np.deg2rad(cam_cfg.intrinsics.fovy_deg / 2)) - 0.08
         p = np.array([rng.uniform(-1, 1) * max(half_w, 0.0), rng.uniform(-1, 1) * max(half_h, 0.0), d])
         # board z toward the camera, tilted and spun at random
-        R = np.diag([1.0, -1.0, -1.0]) @ matrix_from_rpy(rng.uniform(-cfg.tilt, cfg.tilt),
-                                                          rng.uniform(-cfg.tilt, cfg.tilt),
-                                                          rng.uniform(-cfg.spin, cfg.spin))
+        R = np.diag([1.0, -1.0, -1.0]) @ matrix_from_rpy(
+            rng.uniform(-cfg.tilt, cfg.tilt), rng.uniform(-cfg.tilt, cfg.tilt), rng.uniform(-cfg.spin, cfg.spin)
+        )
         T_world_board = holder.hold(T_pelvis_cam_nominal @ make_pose(R, p))
         seen = board_pose_in_camera(cam.capture().rgb, K, board)
         if seen is None:
@@ -93,23 +97,46 @@ def run_camera_calibration(cfg: CameraCalibrationConfig, out: Path, command: str
     te, re = pose_error(T_est, T_true)
     te0, re0 = pose_error(T_pelvis_cam_nominal, T_true)
     T_torso_cam = inverse(T_pelvis_torso) @ T_est
-    (out / "extrinsic.json").write_text(json.dumps({
-        "T_base_camera": T_est.tolist(), "T_torso_camera": T_torso_cam.tolist(),
-        "note": "T_torso_camera = T_base_camera in the torso frame of nominal FK from the encoders at calibration: "
-                "the robot's calibrated camera mount (hero grasp --camera-calibration)", "command": command}, indent=2))
+    (out / "extrinsic.json").write_text(
+        json.dumps(
+            {
+                "T_base_camera": T_est.tolist(),
+                "T_torso_camera": T_torso_cam.tolist(),
+                "note": "T_torso_camera = T_base_camera in the torso frame of nominal FK from the encoders at calibration: "
+                "the robot's calibrated camera mount (hero grasp --camera-calibration)",
+                "command": command,
+            },
+            indent=2,
+        )
+    )
     summary = {
-        "command": command, "config": asdict(cfg), "views_used": len(used), "views_total": cfg.poses,
-        "error_mm": 1e3 * te, "error_deg": float(np.rad2deg(re)),
-        "nominal_extrinsic_error_mm": 1e3 * te0, "nominal_extrinsic_error_deg": float(np.rad2deg(re0)),
+        "command": command,
+        "config": asdict(cfg),
+        "views_used": len(used),
+        "views_total": cfg.poses,
+        "error_mm": 1e3 * te,
+        "error_deg": float(np.rad2deg(re)),
+        "nominal_extrinsic_error_mm": 1e3 * te0,
+        "nominal_extrinsic_error_deg": float(np.rad2deg(re0)),
         "target_met": bool(te <= TARGET_TRANSLATION_M and re <= TARGET_ROTATION_RAD),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    (out / "report.md").write_text("\n".join([
-        "# Head-camera calibration on the twin (ArUco board + MOCAP, Tsai–Lenz)", "",
-        f"Command: `{command}`", "",
-        "| extrinsic | translation error (mm) | rotation error (deg) |", "|---|---|---|",
-        f"| nominal mount (before calibration) | {1e3 * te0:.2f} | {np.rad2deg(re0):.2f} |",
-        f"| calibrated ({len(used)} of {cfg.poses} views) | {1e3 * te:.2f} | {np.rad2deg(re):.3f} |",
-        "", f"Target: within {TARGET_TRANSLATION_M * 1e3:.0f} mm / {np.rad2deg(TARGET_ROTATION_RAD):.1f}° of the "
-        f"twin's hidden camera pose — {'met' if summary['target_met'] else '**missed**'}.", ""]))
+    (out / "report.md").write_text(
+        "\n".join(
+            [
+                "# Head-camera calibration on the twin (ArUco board + MOCAP, Tsai–Lenz)",
+                "",
+                f"Command: `{command}`",
+                "",
+                "| extrinsic | translation error (mm) | rotation error (deg) |",
+                "|---|---|---|",
+                f"| nominal mount (before calibration) | {1e3 * te0:.2f} | {np.rad2deg(re0):.2f} |",
+                f"| calibrated ({len(used)} of {cfg.poses} views) | {1e3 * te:.2f} | {np.rad2deg(re):.3f} |",
+                "",
+                f"Target: within {TARGET_TRANSLATION_M * 1e3:.0f} mm / {np.rad2deg(TARGET_ROTATION_RAD):.1f}° of the "
+                f"twin's hidden camera pose — {'met' if summary['target_met'] else '**missed**'}.",
+                "",
+            ]
+        )
+    )
     return summary

@@ -91,7 +91,9 @@ class CollectConfig:
 
         resolve_seed(self.robot)
         if self.odometry not in ODOMETRIES or self.odometry.startswith("learned"):
-            raise InvalidInputError(f"the sweep's odometry must be leg_fk, mocap or ground_truth, got {self.odometry!r}")
+            raise InvalidInputError(
+                f"the sweep's odometry must be leg_fk, mocap or ground_truth, got {self.odometry!r}"
+            )
 
     @property
     def n_chunks(self) -> int:
@@ -108,9 +110,23 @@ def chunk_path(out: Path, i: int) -> Path:
 
 class _Recorder:
     def __init__(self):
-        self.rows: dict[str, list] = {k: [] for k in (
-            "time", "segment", "q", "dq", "quat_imu", "gyro", "hand", "T_room_pelvis", "T_room_palm",
-            "mocap_rmse", "true_T_world_pelvis", "true_T_world_palm")}
+        self.rows: dict[str, list] = {
+            k: []
+            for k in (
+                "time",
+                "segment",
+                "q",
+                "dq",
+                "quat_imu",
+                "gyro",
+                "hand",
+                "T_room_pelvis",
+                "T_room_palm",
+                "mocap_rmse",
+                "true_T_world_pelvis",
+                "true_T_world_palm",
+            )
+        }
 
     def mark(self) -> int:
         return len(self.rows["time"])
@@ -165,8 +181,15 @@ def collect_chunk(cfg: CollectConfig, index: int) -> dict[str, np.ndarray]:
     mocap_seed = int(rng.integers(1 << 31))
 
     def new_loop():  # after every stand-up: the odometry is anchored again from the standing robot
-        return make_hero_loop(plant, cfg.controller, (), LoopConfig(goal_adjust=False), odometry=cfg.odometry,
-                              kinematics=kin, mocap_seed=mocap_seed)
+        return make_hero_loop(
+            plant,
+            cfg.controller,
+            (),
+            LoopConfig(goal_adjust=False),
+            odometry=cfg.odometry,
+            kinematics=kin,
+            mocap_seed=mocap_seed,
+        )
 
     loop = new_loop()
     rec = _Recorder()
@@ -244,8 +267,12 @@ _EXTENSIBLE = ("hours", "train_fraction")
 def write_metadata(out: Path, cfg: CollectConfig, command: str) -> dict:
     meta_path = out / "metadata.json"
     meta = {
-        "format": FORMAT_VERSION, "config": asdict(cfg), "command": command,
-        "n_chunks": cfg.n_chunks, "n_train_chunks": cfg.n_train_chunks, "control_rate_hz": 50,
+        "format": FORMAT_VERSION,
+        "config": asdict(cfg),
+        "command": command,
+        "n_chunks": cfg.n_chunks,
+        "n_train_chunks": cfg.n_train_chunks,
+        "control_rate_hz": 50,
         "split": "chunks [0, n_train_chunks) train, the rest validation (paper §3.2: first 2 h / last 1 h)",
     }
     if meta_path.exists():
@@ -255,7 +282,8 @@ def write_metadata(out: Path, cfg: CollectConfig, command: str) -> dict:
         if {k: v for k, v in old.get("config", {}).items() if k not in _EXTENSIBLE} != same:
             raise InvalidInputError(
                 f"{out} holds a collection with another configuration ({old.get('config')}); "
-                "use a new --out folder or the same options to resume")
+                "use a new --out folder or the same options to resume"
+            )
         if old["config"] == meta["config"]:
             meta["command"] = old.get("command", command)
     meta_path.write_text(json.dumps(meta, indent=2))
@@ -271,8 +299,14 @@ def run_collect(cfg: CollectConfig, out: Path, workers: int = 1, command: str = 
     todo = [i for i in range(cfg.n_chunks) if not chunk_path(out, i).exists()]
     done = cfg.n_chunks - len(todo)
     minutes = cfg.chunk_seconds / 60
-    bar = tqdm(total=cfg.n_chunks * minutes, initial=done * minutes, desc="collect", unit="sim min",
-               file=sys.stderr, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} simulated min [{elapsed}<{remaining}]")
+    bar = tqdm(
+        total=cfg.n_chunks * minutes,
+        initial=done * minutes,
+        desc="collect",
+        unit="sim min",
+        file=sys.stderr,
+        bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} simulated min [{elapsed}<{remaining}]",
+    )
     jobs = [(cfg, i, str(out)) for i in todo]
     if workers <= 1:
         for job in jobs:
@@ -355,18 +389,25 @@ def summarize(ds: MocapDataset, out: Path, stride: int = 10) -> str:
     errs = np.array(errs)
     rate = float(ds.metadata.get("control_rate_hz", 50))
     summary = {
-        "command": ds.metadata.get("command", ""), "robot": ds.metadata["config"]["robot"],
-        "steps": len(ds), "train_hours": float(ds.train.sum() / rate / 3600),
+        "command": ds.metadata.get("command", ""),
+        "robot": ds.metadata["config"]["robot"],
+        "steps": len(ds),
+        "train_hours": float(ds.train.sum() / rate / 3600),
         "val_hours": float((~ds.train).sum() / rate / 3600),
-        "chunks": int(len(np.unique(ds.chunk))), "trajectories": int(len(np.unique(ds.trajectory_id()))),
+        "chunks": int(len(np.unique(ds.chunk))),
+        "trajectories": int(len(np.unique(ds.trajectory_id()))),
         "mocap_rmse_mm": {"mean": 1e3 * float(a["mocap_rmse"].mean()), "max": 1e3 * float(a["mocap_rmse"].max())},
-        "mocap_palm_in_pelvis_error": {"mean_mm": 1e3 * float(errs[:, 0].mean()),
-                                       "mean_deg": float(np.rad2deg(errs[:, 1].mean()))},
+        "mocap_palm_in_pelvis_error": {
+            "mean_mm": 1e3 * float(errs[:, 0].mean()),
+            "mean_deg": float(np.rad2deg(errs[:, 1].mean())),
+        },
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    return (f"{summary['steps']} steps at 50 Hz: {summary['train_hours'] * 60:.1f} min train, "
-            f"{summary['val_hours'] * 60:.1f} min validation, {summary['trajectories']} trajectories; MOCAP marker "
-            f"fit RMSE {summary['mocap_rmse_mm']['mean']:.2f} mm (max {summary['mocap_rmse_mm']['max']:.2f}, limit "
-            f"{KABSCH_LIMIT_MM} mm); MOCAP palm-in-pelvis vs the simulator's truth "
-            f"{summary['mocap_palm_in_pelvis_error']['mean_mm']:.2f} mm / "
-            f"{summary['mocap_palm_in_pelvis_error']['mean_deg']:.2f}°; wrote {out}/summary.json")
+    return (
+        f"{summary['steps']} steps at 50 Hz: {summary['train_hours'] * 60:.1f} min train, "
+        f"{summary['val_hours'] * 60:.1f} min validation, {summary['trajectories']} trajectories; MOCAP marker "
+        f"fit RMSE {summary['mocap_rmse_mm']['mean']:.2f} mm (max {summary['mocap_rmse_mm']['max']:.2f}, limit "
+        f"{KABSCH_LIMIT_MM} mm); MOCAP palm-in-pelvis vs the simulator's truth "
+        f"{summary['mocap_palm_in_pelvis_error']['mean_mm']:.2f} mm / "
+        f"{summary['mocap_palm_in_pelvis_error']['mean_deg']:.2f}°; wrote {out}/summary.json"
+    )

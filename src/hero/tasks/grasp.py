@@ -18,8 +18,8 @@ from __future__ import annotations
 import itertools
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
-from typing import Callable
 
 import numpy as np
 
@@ -93,7 +93,9 @@ class GraspStrategy:
             if not 0.0 <= getattr(self, name) <= 0.05:
                 raise InvalidInputError(f"{name} must lie in [0, 0.05] m, got {getattr(self, name)}")
         if not 0.005 <= self.object_column_cell <= 0.2 or not 0.005 <= self.moved_threshold <= 0.5:
-            raise InvalidInputError("object_column_cell must lie in [0.005, 0.2] m and moved_threshold in [0.005, 0.5] m")
+            raise InvalidInputError(
+                "object_column_cell must lie in [0.005, 0.2] m and moved_threshold in [0.005, 0.5] m"
+            )
         if not all(0.0 < f <= 1.0 for f in self.pregrasp_fractions + self.lift_fractions):
             raise InvalidInputError("pre-grasp and lift fractions must lie in (0, 1]")
 
@@ -148,13 +150,15 @@ class GraspConfig:
         if self.query is not None:
             check_query(self.query)
         if self.stall_trigger_distance is not None and not (
-                self.loop.grasp_threshold < self.stall_trigger_distance <= 0.1):
-            raise InvalidInputError(f"stall trigger distance must lie in (δ = {self.loop.grasp_threshold} m, 0.1] m "
-                                    f"or be None, got {self.stall_trigger_distance}")
+            self.loop.grasp_threshold < self.stall_trigger_distance <= 0.1
+        ):
+            raise InvalidInputError(
+                f"stall trigger distance must lie in (δ = {self.loop.grasp_threshold} m, 0.1] m "
+                f"or be None, got {self.stall_trigger_distance}"
+            )
         if not (0.0 < self.stall_seconds <= 10.0 and 0.0 <= self.stall_progress <= 0.05):
             raise InvalidInputError("stall seconds must lie in (0, 10] s and stall progress in [0, 0.05] m")
-        for name in ("pregrasp_timeout", "approach_timeout", "close_seconds", "lift_settle_seconds",
-                     "hold_seconds"):
+        for name in ("pregrasp_timeout", "approach_timeout", "close_seconds", "lift_settle_seconds", "hold_seconds"):
             v = getattr(self, name)
             if not (np.isfinite(v) and 0.0 <= v <= 120.0):
                 raise InvalidInputError(f"{name} must lie in [0, 120] s, got {v}")
@@ -236,11 +240,16 @@ class GraspLog:
     closure: list[float] = field(default_factory=list)
 
     def save_npz(self, path) -> None:
-        np.savez_compressed(path, time=np.array(self.time), phase=np.array(self.phase, dtype=np.int8),
-                            palm_world=np.array(self.palm_world).reshape(-1, 3),
-                            object_world=np.array(self.object_world).reshape(-1, 3),
-                            goal_error_estimated=np.array(self.goal_error_estimated),
-                            closure=np.array(self.closure), phases=np.array(PHASES))
+        np.savez_compressed(
+            path,
+            time=np.array(self.time),
+            phase=np.array(self.phase, dtype=np.int8),
+            palm_world=np.array(self.palm_world).reshape(-1, 3),
+            object_world=np.array(self.object_world).reshape(-1, 3),
+            goal_error_estimated=np.array(self.goal_error_estimated),
+            closure=np.array(self.closure),
+            phases=np.array(PHASES),
+        )
 
 
 class StageFailed(Exception):
@@ -304,21 +313,41 @@ class GraspEpisode:
         self.query = check_query(cfg.query or self.setup.query)
         noise = SENSOR_NOISE if cfg.sensor_noise else {}
         twin = None if cfg.robot is None else DigitalTwin(cfg.robot)
-        self.plant = Plant(PlantConfig(scene=self.setup.scene_config(HeadCameraConfig()), seed=cfg.seed, twin=twin,
-                                       control_delay_steps=cfg.control_delay_steps, **noise))
+        self.plant = Plant(
+            PlantConfig(
+                scene=self.setup.scene_config(HeadCameraConfig()),
+                seed=cfg.seed,
+                twin=twin,
+                control_delay_steps=cfg.control_delay_steps,
+                **noise,
+            )
+        )
         self.judge = GraspJudge(self.plant, self.setup)
         self.T_world_heading = self.judge.heading_frame()  # the judge's frame for the robot's goals
         self.mover = ObjectMover(self.plant, self.setup.motion) if self.setup.motion is not None else None
         # the robot side
         self.kinematics = Kinematics()
-        self.camera_belief = (CameraExtrinsicBelief.from_calibration(self.kinematics, cfg.camera_calibration)
-                              if cfg.camera_calibration else CameraExtrinsicBelief(self.kinematics))
+        self.camera_belief = (
+            CameraExtrinsicBelief.from_calibration(self.kinematics, cfg.camera_calibration)
+            if cfg.camera_calibration
+            else CameraExtrinsicBelief(self.kinematics)
+        )
         self.collision_config = CollisionConfig(hand_obstacle_clearance=s.hand_clearance)
         self.planner_config = PlannerConfig(palm_line_steps=s.palm_line_steps)
-        self.loop: HeroLoop = make_hero_loop(self.plant, cfg.controller, (), cfg.loop, cfg.odometry, self.kinematics,
-                                             collision=self.collision_config, ee=cfg.ee, models=cfg.models,
-                                             mocap_seed=cfg.seed, planner=self.planner_config,
-                                             ik=IkConfig(min_shoulder_abduction=s.shoulder_abduction))
+        self.loop: HeroLoop = make_hero_loop(
+            self.plant,
+            cfg.controller,
+            (),
+            cfg.loop,
+            cfg.odometry,
+            self.kinematics,
+            collision=self.collision_config,
+            ee=cfg.ee,
+            models=cfg.models,
+            mocap_seed=cfg.seed,
+            planner=self.planner_config,
+            ik=IkConfig(min_shoulder_abduction=s.shoulder_abduction),
+        )
         # Lifting starts with the fingers around an object on the table top, inside the table clearance the
         # reach planner keeps; the straight-up lift is planned against self-collision only.
         self.lift_planner = ReferencePlanner(CollisionWorld(), PlannerConfig())
@@ -335,25 +364,41 @@ class GraspEpisode:
         self._retargets = 0
 
     # ------------------------------------------------------------------ the trial
-    def run(self, on_step: Callable[[Plant], None] | None = None,
-            on_phase: Callable[[str, dict], None] | None = None
-            ) -> tuple[GraspResult, GraspLog, PerceptionResult | None, RGBDFrame | None]:
+    def run(
+        self, on_step: Callable[[Plant], None] | None = None, on_phase: Callable[[str, dict], None] | None = None
+    ) -> tuple[GraspResult, GraspLog, PerceptionResult | None, RGBDFrame | None]:
         """The whole trial. ``on_step`` is called after every control step (video, viewer), ``on_phase`` when a
         phase ends with what it measured (the CLI prints it)."""
         cfg = self.cfg
         self.on_step = on_step
         note = on_phase or (lambda name, info: None)
         wall0 = time.perf_counter()
-        res = GraspResult(scene=self.setup.name, query=self.query, target=self.setup.target, setup=self.setup.describe(),
-                          perception=cfg.perception.label, odometry=cfg.odometry, ee=cfg.ee,
-                          oracles=cfg.oracles)
+        res = GraspResult(
+            scene=self.setup.name,
+            query=self.query,
+            target=self.setup.target,
+            setup=self.setup.describe(),
+            perception=cfg.perception.label,
+            odometry=cfg.odometry,
+            ee=cfg.ee,
+            oracles=cfg.oracles,
+        )
         res.timings_s["model_load"] = self.model_load_seconds
         perceived = None
         try:
             perceived = self.perceive(res)
-            note("perceive", {"object": res.detected, "hand": res.hand, "seconds": perceived.result.perception_time,
-                              "timings": perceived.result.timings, "perception": perceived.result,
-                              "frame": perceived.frame, "T_heading_pelvis": perceived.T_heading_pelvis})
+            note(
+                "perceive",
+                {
+                    "object": res.detected,
+                    "hand": res.hand,
+                    "seconds": perceived.result.perception_time,
+                    "timings": perceived.result.timings,
+                    "perception": perceived.result,
+                    "frame": perceived.frame,
+                    "T_heading_pelvis": perceived.T_heading_pelvis,
+                },
+            )
             plan = self.choose(perceived, res)
             object0 = self.judge.object_pose()
             if self.mover is not None:
@@ -364,9 +409,18 @@ class GraspEpisode:
                 self.look_again()
             approach = self.approach(res)
             res.grasp_trigger = approach.trigger
-            res.translation_error_cm, res.rotation_error_deg = approach.translation_error_cm, approach.rotation_error_deg
-            note("approach", {"seconds": self.plant.time, "translation_error_cm": approach.translation_error_cm,
-                              "trigger": approach.trigger})
+            res.translation_error_cm, res.rotation_error_deg = (
+                approach.translation_error_cm,
+                approach.rotation_error_deg,
+            )
+            note(
+                "approach",
+                {
+                    "seconds": self.plant.time,
+                    "translation_error_cm": approach.translation_error_cm,
+                    "trigger": approach.trigger,
+                },
+            )
             knocked = self.judge.knocked(object0, cfg.knock_over_shift, cfg.knock_over_tilt)
             closer = self.close()
             res.lift_planned_m = self.lift(closer)
@@ -397,8 +451,9 @@ class GraspEpisode:
         self.loop.odometry.reset(obs)
         T_heading_pelvis = self.loop.odometry.T_heading_pelvis(obs)
         try:
-            result = self.pipeline.run(frame, self.query, palm_positions_base=self._palms(obs),
-                                       floor_height=-float(T_heading_pelvis[2, 3]))
+            result = self.pipeline.run(
+                frame, self.query, palm_positions_base=self._palms(obs), floor_height=-float(T_heading_pelvis[2, 3])
+            )
         except NoMatchError as exc:
             raise StageFailed("no_match", str(exc)) from None
         except PerceptionError as exc:  # NoGraspError included
@@ -406,8 +461,9 @@ class GraspEpisode:
         res.timings_s.update({f"perception_{k}": v for k, v in result.timings.items()})
         res.timings_s["perception_total"] = result.perception_time
         res.detected, res.hand = result.detection.label, result.dex3.hand.value
-        res.detected_target = self.judge.chose_target(result.selection.grasp.T_base_grasp, T_heading_pelvis,
-                                                      self.T_world_heading)
+        res.detected_target = self.judge.chose_target(
+            result.selection.grasp.T_base_grasp, T_heading_pelvis, self.T_world_heading
+        )
         table = result.table.in_heading(T_heading_pelvis)
         dh, de = self.judge.table_errors(table.height, table.edge_x)
         res.table_height_error_cm, res.table_edge_error_cm = 100.0 * dh, 100.0 * de
@@ -473,17 +529,24 @@ class GraspEpisode:
                     trigger = "delta"
                     break
                 errors.append(st.goal_error_est)
-                if (cfg.stall_trigger_distance is not None and self.loop.reference_ended
-                        and len(errors) > n_stall and errors[-1] <= cfg.stall_trigger_distance
-                        and errors[0] - errors[-1] < cfg.stall_progress):
+                if (
+                    cfg.stall_trigger_distance is not None
+                    and self.loop.reference_ended
+                    and len(errors) > n_stall
+                    and errors[-1] <= cfg.stall_trigger_distance
+                    and errors[0] - errors[-1] < cfg.stall_progress
+                ):
                     trigger = "stall"
                     break
         finally:
             self.loop.goal_source = None
         if trigger is None:
             err = self.log.goal_error_estimated[-1] if self.log.goal_error_estimated else float("nan")
-            raise StageFailed("not_reached", f"the palm never came within δ = {100 * cfg.loop.grasp_threshold:.1f} cm "
-                                             f"of the grasp in {cfg.approach_timeout:.0f} s (last estimate {100 * err:.1f} cm)")
+            raise StageFailed(
+                "not_reached",
+                f"the palm never came within δ = {100 * cfg.loop.grasp_threshold:.1f} cm "
+                f"of the grasp in {cfg.approach_timeout:.0f} s (last estimate {100 * err:.1f} cm)",
+            )
         plan = self._plan  # visual replanning may have moved the goal
         te, re = self.judge.palm_error(plan.hand, self.loop.T_heading_target, self.T_world_heading)
         return ApproachResult(trigger, 100.0 * te, float(np.rad2deg(re)))
@@ -554,9 +617,12 @@ class GraspEpisode:
         elif knocked:
             raise StageFailed("knocked_over", knocked)
         else:
-            raise StageFailed("slipped", f"the object ended {100 * hold.object_lift:.1f} cm above its start and touched "
-                                         f"the hand in {100 * hold.in_hand_fraction:.0f} % of the hold (success: "
-                                         f"≥ {100 * cfg.success_lift:.0f} cm at the end, in the hand throughout)")
+            raise StageFailed(
+                "slipped",
+                f"the object ended {100 * hold.object_lift:.1f} cm above its start and touched "
+                f"the hand in {100 * hold.in_hand_fraction:.0f} % of the hold (success: "
+                f"≥ {100 * cfg.success_lift:.0f} cm at the end, in the hand throughout)",
+            )
 
     # ------------------------------------------------------------------ control steps
     def _step(self, phase: str) -> LoopStep:
@@ -593,15 +659,17 @@ class GraspEpisode:
         pre-grasp the object's depth points as columns on the table."""
         table = result.table.in_heading(T_heading_pelvis)
         box = table.box()
-        self.reach_planner = ReferencePlanner(CollisionWorld(boxes=(box,), config=self.collision_config),
-                                              self.planner_config)
+        self.reach_planner = ReferencePlanner(
+            CollisionWorld(boxes=(box,), config=self.collision_config), self.planner_config
+        )
         self.loop.planner = self.reach_planner
         s = self.cfg.strategy
         if s.pregrasp_avoids_object:
             pts = result.object_cloud.points @ T_heading_pelvis[:3, :3].T + T_heading_pelvis[:3, 3]
             columns = column_boxes(pts, table.height, s.object_column_cell, margin=s.object_column_margin)
             self.pregrasp_planner = ReferencePlanner(
-                CollisionWorld(boxes=(box, *columns), config=self.collision_config), self.planner_config)
+                CollisionWorld(boxes=(box, *columns), config=self.collision_config), self.planner_config
+            )
         else:
             self.pregrasp_planner = self.reach_planner
 
@@ -616,15 +684,22 @@ class GraspEpisode:
             frame = capture_frame(self.plant, self.camera_belief)
             T_heading_pelvis = self.loop.odometry.T_heading_pelvis(obs)
             try:
-                result = self.pipeline.run(frame, self.query, palm_positions_base=self._palms(obs),
-                                           floor_height=-float(T_heading_pelvis[2, 3]))
+                result = self.pipeline.run(
+                    frame, self.query, palm_positions_base=self._palms(obs), floor_height=-float(T_heading_pelvis[2, 3])
+                )
             except PerceptionError:
                 return None  # nothing better seen (the hand may hide the object): keep the goal
             centroid = T_heading_pelvis[:3, :3] @ result.geometry.centroid + T_heading_pelvis[:3, 3]
             if np.linalg.norm(centroid[:2] - plan.object_centroid[:2]) < self.cfg.strategy.moved_threshold:
                 return None
-            found = self._feasible_for_hand(result, self._retarget(result, plan.hand, obs), obs, T_heading_pelvis,
-                                            [], direct=not plan.dex3.pregrasp_required)
+            found = self._feasible_for_hand(
+                result,
+                self._retarget(result, plan.hand, obs),
+                obs,
+                T_heading_pelvis,
+                [],
+                direct=not plan.dex3.pregrasp_required,
+            )
             if isinstance(found, int):
                 return None
             self._plan = replace(found, candidates_tried=plan.candidates_tried)
@@ -640,8 +715,9 @@ class GraspEpisode:
         sel = select_grasp(list(result.grasps), result.geometry, hand, self._palms(obs)[hand], self.pipeline.selection)
         return retarget_to_dex3(sel.grasp, hand, self._palms(obs)[hand], self.pipeline.retarget)
 
-    def _feasible_grasp(self, result: PerceptionResult, obs: Proprioception,
-                        T_heading_pelvis: np.ndarray) -> GraspPlan | str:
+    def _feasible_grasp(
+        self, result: PerceptionResult, obs: Proprioception, T_heading_pelvis: np.ndarray
+    ) -> GraspPlan | str:
         """The first feasible grasp: the hand on the object's side first, then the other one
         (``other_hand_fallback``), then both without a pre-grasp (``direct_approach_fallback``); or why none is."""
         s = self.cfg.strategy
@@ -661,8 +737,15 @@ class GraspEpisode:
             tried += found
         return "no selected grasp is reachable without collision (" + "; ".join(why) + ")"
 
-    def _feasible_for_hand(self, result: PerceptionResult, dex3: Dex3Grasp, obs: Proprioception,
-                           T_heading_pelvis: np.ndarray, why: list[str], direct: bool = False) -> GraspPlan | int:
+    def _feasible_for_hand(
+        self,
+        result: PerceptionResult,
+        dex3: Dex3Grasp,
+        obs: Proprioception,
+        T_heading_pelvis: np.ndarray,
+        why: list[str],
+        direct: bool = False,
+    ) -> GraspPlan | int:
         """The first feasible grasp for ``dex3``'s hand, starting with ``dex3`` and going down the selection's ranking;
         else the number of candidates tried (reasons added to ``why``). ``direct``: without a pre-grasp."""
         s, pipe = self.cfg.strategy, self.pipeline
@@ -685,12 +768,19 @@ class GraspEpisode:
             if not quick.reachable:
                 why.append(f"{tag} {k + 1}: {quick.reason}")
                 continue
-            dex3, T_grasp, pitch, sol = self._steeper_if_near_table(dex3, T_grasp, palm, obs, T_heading_pelvis,
-                                                                    geometry.up)
+            dex3, T_grasp, pitch, sol = self._steeper_if_near_table(
+                dex3, T_grasp, palm, obs, T_heading_pelvis, geometry.up
+            )
             sol, raised = self._clear_of_table(T_grasp, dex3.hand, obs, T_heading_pelvis, 0.5 * geometry.height, sol)
             if not sol.success or self._in_collision(sol):
-                why.append(f"{tag} {k + 1}: " + ("no IK solution within tolerance (residual "
-                           f"{100 * sol.translation_residual:.1f} cm)" if not sol.success else "every IK solution collides"))
+                why.append(
+                    f"{tag} {k + 1}: "
+                    + (
+                        f"no IK solution within tolerance (residual {100 * sol.translation_residual:.1f} cm)"
+                        if not sol.success
+                        else "every IK solution collides"
+                    )
+                )
                 continue
             T_pre = T_heading_pelvis @ dex3.T_base_pregrasp
             T_grasp[2, 3] += raised
@@ -716,21 +806,42 @@ class GraspEpisode:
     def _in_collision(self, sol: IkSolution, world: CollisionWorld | None = None) -> bool:
         return (world or self.reach_planner.world).in_collision(sol.q_body, sol.T_heading_pelvis)
 
-    def _solve(self, T_grasp: np.ndarray, hand: Hand, obs: Proprioception, T_heading_pelvis: np.ndarray,
-               world: CollisionWorld | None = None) -> IkSolution:
+    def _solve(
+        self,
+        T_grasp: np.ndarray,
+        hand: Hand,
+        obs: Proprioception,
+        T_heading_pelvis: np.ndarray,
+        world: CollisionWorld | None = None,
+    ) -> IkSolution:
         """Whole-body IK for a palm goal, free of collision in ``world`` (default: the reach planner's)."""
-        return self.loop.ik.solve(T_grasp, hand, obs.q, T_heading_pelvis, waist=self.cfg.loop.waist,
-                                  accept=lambda s: not self._in_collision(s, world))
+        return self.loop.ik.solve(
+            T_grasp,
+            hand,
+            obs.q,
+            T_heading_pelvis,
+            waist=self.cfg.loop.waist,
+            accept=lambda s: not self._in_collision(s, world),
+        )
 
     def _table_rise(self, sol: IkSolution) -> float:
         """How far (m) the hand of an IK solution must rise to keep its clearance from the obstacles (0: clear)."""
-        hits = [h for h in self.reach_planner.world.contacts(sol.q_body, sol.T_heading_pelvis)
-                if h.geom1.startswith("obstacle") or h.geom2.startswith("obstacle")]
+        hits = [
+            h
+            for h in self.reach_planner.world.contacts(sol.q_body, sol.T_heading_pelvis)
+            if h.geom1.startswith("obstacle") or h.geom2.startswith("obstacle")
+        ]
         return max(h.clearance - h.distance for h in hits) + self.cfg.strategy.raise_margin if hits else 0.0
 
-    def _steeper_if_near_table(self, dex3: Dex3Grasp, T_grasp: np.ndarray, palm: np.ndarray, obs: Proprioception,
-                               T_heading_pelvis: np.ndarray, up_base: np.ndarray
-                               ) -> tuple[Dex3Grasp, np.ndarray, float, IkSolution]:
+    def _steeper_if_near_table(
+        self,
+        dex3: Dex3Grasp,
+        T_grasp: np.ndarray,
+        palm: np.ndarray,
+        obs: Proprioception,
+        T_heading_pelvis: np.ndarray,
+        up_base: np.ndarray,
+    ) -> tuple[Dex3Grasp, np.ndarray, float, IkSolution]:
         """(Dex-3 grasp, T_heading_grasp, extra pitch in rad, its IK solution): the grasp as selected when its hand
         clears the table, else the first steeper approach to the same contacts whose hand does."""
         sol = self._solve(T_grasp, dex3.hand, obs, T_heading_pelvis)
@@ -744,8 +855,15 @@ class GraspEpisode:
                 return d, T, pitch, s
         return dex3, T_grasp, 0.0, sol
 
-    def _clear_of_table(self, T_grasp: np.ndarray, hand: Hand, obs: Proprioception, T_heading_pelvis: np.ndarray,
-                        max_raise: float, first: IkSolution | None = None) -> tuple[IkSolution, float]:
+    def _clear_of_table(
+        self,
+        T_grasp: np.ndarray,
+        hand: Hand,
+        obs: Proprioception,
+        T_heading_pelvis: np.ndarray,
+        max_raise: float,
+        first: IkSolution | None = None,
+    ) -> tuple[IkSolution, float]:
         """(IK solution, height in m to raise the palm by) so that the hand keeps its clearance from the obstacles at
         the grasp; the raise is capped at ``max_raise``. ``first``: the solution at ``T_grasp`` when the caller has
         it (the IK is deterministic)."""

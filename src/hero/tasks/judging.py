@@ -44,8 +44,9 @@ class ReachJudge:
         """The goal in the world: given in the true heading frame of the start ("heading", the paper's robot
         frame), the true pelvis frame of the start ("pelvis") or the world itself ("world")."""
         T = np.asarray(T_goal, float)
-        self.T_world_goal = {"heading": self.T_world_heading0 @ T, "pelvis": self.T_world_pelvis0 @ T,
-                             "world": T}[frame]
+        self.T_world_goal = {"heading": self.T_world_heading0 @ T, "pelvis": self.T_world_pelvis0 @ T, "world": T}[
+            frame
+        ]
         return self.T_world_goal
 
     def world_point(self, p_heading: np.ndarray) -> np.ndarray:
@@ -80,8 +81,17 @@ class GraspJudge:
         target = setup.target
         model = truth.model
         self._object = truth.body_id(BODY_PREFIX + target)
-        self._hand_bodies = {h: np.array([b for b in range(model.nbody) if model.body(b).name.startswith(f"{h.value}_hand")
-                                          or model.body(b).name == f"{h.value}_wrist_yaw_link"]) for h in Hand}
+        self._hand_bodies = {
+            h: np.array(
+                [
+                    b
+                    for b in range(model.nbody)
+                    if model.body(b).name.startswith(f"{h.value}_hand")
+                    or model.body(b).name == f"{h.value}_wrist_yaw_link"
+                ]
+            )
+            for h in Hand
+        }
         self._round = all(p.kind in ("sphere", "ellipsoid") for p in get_object(target).parts)
 
     def object_pose(self) -> np.ndarray:
@@ -120,8 +130,10 @@ class GraspJudge:
         the scene placed it: within its footprint and height."""
         p = (T_world_heading @ T_heading_pelvis @ T_base_grasp)[:3, 3]
         target = self.setup.placement(self.setup.target)
-        return bool(np.hypot(p[0] - target.x, p[1] - target.y) <= target.spec.footprint_radius
-                    and target.z - 0.01 <= p[2] <= target.z + target.spec.height + 0.01)
+        return bool(
+            np.hypot(p[0] - target.x, p[1] - target.y) <= target.spec.footprint_radius
+            and target.z - 0.01 <= p[2] <= target.z + target.spec.height + 0.01
+        )
 
     def table_errors(self, height: float, edge_x: float) -> tuple[float, float]:
         """(m, m) of a perceived table's top height and near edge against the scene's table."""

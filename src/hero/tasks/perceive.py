@@ -32,8 +32,10 @@ class PerceptionChoice:
         if self.segmenter not in SEGMENTERS:
             raise InvalidInputError(f"segmenter must be one of {SEGMENTERS}, got {self.segmenter!r}")
         if self.perception in ("grounding-dino", "owlv2") and not self.detector_model:
-            raise InvalidInputError(f"--perception {self.perception} needs --detector-model DIR (a local "
-                                    "save_pretrained folder; nothing is downloaded)")
+            raise InvalidInputError(
+                f"--perception {self.perception} needs --detector-model DIR (a local "
+                "save_pretrained folder; nothing is downloaded)"
+            )
         if self.segmenter == "sam" and not self.segmenter_model:
             raise InvalidInputError("--segmenter sam needs --segmenter-model DIR (a local save_pretrained folder)")
 
@@ -60,8 +62,11 @@ def make_pipeline(choice: PerceptionChoice, plant=None) -> PerceptionPipeline:
         from hero.perception.grasp_proposer import AntipodalGraspProposer
         from hero.perception.segmenter import BoxSegmenter
 
-        det = (GroundingDinoDetector(choice.detector_model) if choice.perception == "grounding-dino"
-               else Owlv2Detector(choice.detector_model))
+        det = (
+            GroundingDinoDetector(choice.detector_model)
+            if choice.perception == "grounding-dino"
+            else Owlv2Detector(choice.detector_model)
+        )
         pipe = PerceptionPipeline(det, BoxSegmenter(), AntipodalGraspProposer())
     if choice.segmenter == "sam":
         from hero.perception.segmenter import SamSegmenter

@@ -9,9 +9,9 @@ true palm against it.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -27,7 +27,7 @@ from hero.kinematics.fk import Kinematics
 from hero.kinematics.ik import BaseTarget, IkConfig, ReachIK, target_rotation
 from hero.planning.collision import CollisionConfig, CollisionWorld
 from hero.planning.planner import PlannerConfig, ReferencePlanner
-from hero.robot.g1 import ARM_SLICE, Hand, UPPER_BODY_SLICE
+from hero.robot.g1 import ARM_SLICE, UPPER_BODY_SLICE, Hand
 from hero.sim import Plant, PlantConfig, PushConfig, SceneConfig, TableConfig
 from hero.sim.imu import ImuConfig
 from hero.sim.twin import DigitalTwin, resolve_seed
@@ -44,7 +44,9 @@ ODOMETRIES = ("leg_fk", "learned", "learned_paper", "learned_imu", "learned_legs
 ORACLE_ESTIMATORS = ORACLES  # privileged: every result that uses one says so
 # the learned odometries and the ξ variant each loads (estimation.learned.load_learned_odometry keywords)
 LEARNED_ODOMETRY_VARIANTS: dict[str, dict[str, bool]] = {
-    "learned": {"both_legs": True, "imu": True}, "learned_paper": {}, "learned_imu": {"imu": True},
+    "learned": {"both_legs": True, "imu": True},
+    "learned_paper": {},
+    "learned_imu": {"imu": True},
     "learned_legs": {"both_legs": True},
 }
 HOLD_SECONDS = 3.0  # s, the hold after the reach (the authors' data_tools/reach_specs.py bench_hold_s)
@@ -58,13 +60,19 @@ class ReachConfig:
 
     hand: Hand = Hand.RIGHT
     position: tuple[float, float, float] = (0.40, -0.20, 0.85)
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)  # roll, pitch, yaw (rad), the authors' convention (data_tools/reach_specs.py)
+    rpy: tuple[float, float, float] = (
+        0.0,
+        0.0,
+        0.0,
+    )  # roll, pitch, yaw (rad), the authors' convention (data_tools/reach_specs.py)
     frame: str = "heading"
     table_height: float | None = 0.74
     table_edge_x: float = 0.30
     controller: str = "wbc"
     seconds: float = 14.0
-    pad_horizon: bool = False  # benchmark horizon: max(seconds, reach + hold + 6 s) (the authors' sim2sim/bench/replan.py)
+    pad_horizon: bool = (
+        False  # benchmark horizon: max(seconds, reach + hold + 6 s) (the authors' sim2sim/bench/replan.py)
+    )
     loop: LoopConfig = field(default_factory=LoopConfig)
     odometry: str = "leg_fk"  # one of ODOMETRIES
     ee: str = "analytical"  # one of EE_ESTIMATORS
@@ -174,8 +182,9 @@ def robot_goal(cfg: ReachConfig, T_heading_pelvis0: np.ndarray, judge: ReachJudg
 SENSOR_NOISE = dict(joint_pos_noise=0.002, joint_vel_noise=0.02, imu=ImuConfig())
 
 
-def make_estimators(robot, ee: str, odometry: str, kinematics: Kinematics, models: str | None = None,
-                    mocap_seed: int = 0) -> tuple[EndEffectorEstimator, BaseOdometry]:
+def make_estimators(
+    robot, ee: str, odometry: str, kinematics: Kinematics, models: str | None = None, mocap_seed: int = 0
+) -> tuple[EndEffectorEstimator, BaseOdometry]:
     """The loop's palm estimate and base odometry by name (EE_ESTIMATORS, ODOMETRIES). Every odometry is anchored
     at the standing estimate from the encoders now; the oracles (``mocap``, ``ground_truth``) need a simulated
     plant (``estimation.oracle``)."""
@@ -191,8 +200,9 @@ def make_estimators(robot, ee: str, odometry: str, kinematics: Kinematics, model
     if odometry == "leg_fk":
         odo: BaseOdometry = LegOdometry(kinematics, T0)
     elif odometry in LEARNED_ODOMETRY_VARIANTS:
-        odo = load_learned_odometry(_models(models), kinematics, T_heading_pelvis0=T0,
-                                    **LEARNED_ODOMETRY_VARIANTS[odometry])
+        odo = load_learned_odometry(
+            _models(models), kinematics, T_heading_pelvis0=T0, **LEARNED_ODOMETRY_VARIANTS[odometry]
+        )
     elif odometry in ORACLE_ESTIMATORS:
         odo = oracle_odometry(odometry, robot, kinematics, T0, mocap_seed)
     else:
@@ -218,8 +228,10 @@ def check_models(ee: str, odometry: str, models: str | os.PathLike | None) -> No
         raise InvalidInputError("learned estimators need a models folder (`hero train` output): --models DIR")
     missing = sorted(p.name for p in required_checkpoints(ee, odometry, models) if not p.is_file())
     if missing:
-        raise InvalidInputError(f"{models} lacks {', '.join(missing)}; train them with `hero train fk` and "
-                                "`hero train odometry` (--both-legs --imu for the default ξ)")
+        raise InvalidInputError(
+            f"{models} lacks {', '.join(missing)}; train them with `hero train fk` and "
+            "`hero train odometry` (--both-legs --imu for the default ξ)"
+        )
 
 
 def _models(models: str | None) -> str:
@@ -228,10 +240,20 @@ def _models(models: str | None) -> str:
     return models
 
 
-def make_hero_loop(robot, controller: str, tables: tuple[TableConfig, ...], loop: LoopConfig,
-                   odometry: str = "leg_fk", kinematics: Kinematics | None = None,
-                   collision: CollisionConfig | None = None, ee: str = "analytical", models: str | None = None,
-                   mocap_seed: int = 0, planner: PlannerConfig | None = None, ik: IkConfig | None = None) -> HeroLoop:
+def make_hero_loop(
+    robot,
+    controller: str,
+    tables: tuple[TableConfig, ...],
+    loop: LoopConfig,
+    odometry: str = "leg_fk",
+    kinematics: Kinematics | None = None,
+    collision: CollisionConfig | None = None,
+    ee: str = "analytical",
+    models: str | None = None,
+    mocap_seed: int = 0,
+    planner: PlannerConfig | None = None,
+    ik: IkConfig | None = None,
+) -> HeroLoop:
     """The HERO loop on a robot: the named EE estimator and odometry, reach IK (``ik``'s settings), a planner
     (``planner``'s limits) whose collision world holds ``tables``, and the named tracker. On a simulated plant
     the oracle estimators (``mocap``, ``ground_truth``) are available too."""
@@ -249,17 +271,35 @@ class ReachEpisode:
         if cfg.robot == DDS_ROBOT:
             raise InvalidInputError("a reach on a G1 over DDS runs in hero.deploy.reach (hero reach --robot dds)")
         self.cfg = cfg
-        tables = () if cfg.table_height is None else (
-            TableConfig(height=cfg.table_height, edge_x=cfg.table_edge_x, collides=cfg.table_collides),)
+        tables = (
+            ()
+            if cfg.table_height is None
+            else (TableConfig(height=cfg.table_height, edge_x=cfg.table_edge_x, collides=cfg.table_collides),)
+        )
         noise = SENSOR_NOISE if cfg.sensor_noise else {}
         twin = None if cfg.robot is None else DigitalTwin(cfg.robot)
-        self.plant = Plant(PlantConfig(
-            scene=SceneConfig(tables=tables, model_file=cfg.model_file, builders=tuple(cfg.scene_builders)),
-            control_delay_steps=cfg.control_delay_steps, push=cfg.push, seed=cfg.seed, twin=twin, **noise,
-        ))
+        self.plant = Plant(
+            PlantConfig(
+                scene=SceneConfig(tables=tables, model_file=cfg.model_file, builders=tuple(cfg.scene_builders)),
+                control_delay_steps=cfg.control_delay_steps,
+                push=cfg.push,
+                seed=cfg.seed,
+                twin=twin,
+                **noise,
+            )
+        )
         self.judge = ReachJudge(self.plant, cfg.hand)
-        self.loop = make_hero_loop(self.plant, cfg.controller, tables, cfg.loop, cfg.odometry, kinematics,
-                                   ee=cfg.ee, models=cfg.models, mocap_seed=cfg.seed)
+        self.loop = make_hero_loop(
+            self.plant,
+            cfg.controller,
+            tables,
+            cfg.loop,
+            cfg.odometry,
+            kinematics,
+            ee=cfg.ee,
+            models=cfg.models,
+            mocap_seed=cfg.seed,
+        )
         self.kinematics = self.loop.ik.kin
         self.ik, self.planner, self.tracker = self.loop.ik, self.loop.planner, self.loop.tracker
         self.collision = self.planner.world
@@ -268,7 +308,9 @@ class ReachEpisode:
         # the judge's goal: where the user put it, in the true frames of the start
         self.T_world_goal = self.judge.world_goal(goal_pose(cfg), cfg.frame)
 
-    def run(self, progress: Callable[[float], None] | None = None, frame_callback: Callable[[Plant], None] | None = None) -> ReachLog:
+    def run(
+        self, progress: Callable[[float], None] | None = None, frame_callback: Callable[[Plant], None] | None = None
+    ) -> ReachLog:
         cfg, plant, judge = self.cfg, self.plant, self.judge
         sol = self.loop.start(self.T_heading_goal, cfg.hand, base=cfg.base)
         first_plan = self.loop.trajectory
@@ -279,9 +321,24 @@ class ReachEpisode:
         if cfg.run_after_reach is not None:
             seconds = reach_end + cfg.run_after_reach
         n_steps = int(round(seconds / plant.control_dt))
-        per_step = ("time", "translation_error", "rotation_error", "joint_error", "arm_joint_error", "palm_world",
-                    "pelvis_world", "reference_pelvis_world", "goal_error_estimated", "q", "q_ref", "tau_ff", "fell",
-                    "q_measured", "q_hands", "pelvis_estimated")
+        per_step = (
+            "time",
+            "translation_error",
+            "rotation_error",
+            "joint_error",
+            "arm_joint_error",
+            "palm_world",
+            "pelvis_world",
+            "reference_pelvis_world",
+            "goal_error_estimated",
+            "q",
+            "q_ref",
+            "tau_ff",
+            "fell",
+            "q_measured",
+            "q_hands",
+            "pelvis_estimated",
+        )
         rec: dict[str, list] = {k: [] for k in per_step}  # ReachLog's per-step fields
         fell_latched = False
         for i in range(n_steps):
@@ -294,8 +351,10 @@ class ReachEpisode:
             rec["rotation_error"].append(truth.rotation_error)
             rec["joint_error"].append(float(np.mean(np.abs(ref.q_body[UPPER_BODY_SLICE] - truth.q[UPPER_BODY_SLICE]))))
             ref0 = first_plan.at(i)
-            arms = np.r_[ref0.q_body[ARM_SLICE[Hand.LEFT]] - truth.q[ARM_SLICE[Hand.LEFT]],
-                         ref0.q_body[ARM_SLICE[Hand.RIGHT]] - truth.q[ARM_SLICE[Hand.RIGHT]]]
+            arms = np.r_[
+                ref0.q_body[ARM_SLICE[Hand.LEFT]] - truth.q[ARM_SLICE[Hand.LEFT]],
+                ref0.q_body[ARM_SLICE[Hand.RIGHT]] - truth.q[ARM_SLICE[Hand.RIGHT]],
+            ]
             rec["arm_joint_error"].append(float(np.mean(np.abs(arms))))
             rec["palm_world"].append(truth.palm_world)
             rec["pelvis_world"].append(truth.pelvis_world)
@@ -316,10 +375,14 @@ class ReachEpisode:
                 break
         ev = self.loop.events
         return ReachLog(
-            **{k: np.array(v) for k, v in rec.items()}, reach_end_time=float(reach_end),
-            replan_times=list(ev.replans), failed_replans=[f"t={t:.2f} s: {why}" for t, why in ev.failed_replans],
+            **{k: np.array(v) for k, v in rec.items()},
+            reach_end_time=float(reach_end),
+            replan_times=list(ev.replans),
+            failed_replans=[f"t={t:.2f} s: {why}" for t, why in ev.failed_replans],
             goal_adjust_times=[t for t, _ in ev.goal_adjustments],
-            grasp_trigger_time=ev.grasp_trigger, T_world_goal=self.T_world_goal,
-            ik_translation_residual=sol.translation_residual, ik_rotation_residual=sol.rotation_residual,
+            grasp_trigger_time=ev.grasp_trigger,
+            T_world_goal=self.T_world_goal,
+            ik_translation_residual=sol.translation_residual,
+            ik_rotation_residual=sol.rotation_residual,
             max_velocity_ratio=judge.max_velocity_ratio(),
         )

@@ -32,17 +32,25 @@ from pathlib import Path
 import numpy as np
 
 from hero.control.policy_contract import (
-    ACTION_CLIP, ACTION_DIM, FRAME_DIM, HISTORY_LENGTH, LOWER_ACTIONS, PolicyState, action_from_targets,
-    history_index, joint_targets, kd, kp,
+    ACTION_CLIP,
+    ACTION_DIM,
+    FRAME_DIM,
+    HISTORY_LENGTH,
+    LOWER_ACTIONS,
+    PolicyState,
+    action_from_targets,
+    history_index,
+    joint_targets,
+    kd,
+    kp,
 )
 from hero.control.tracker import TrackerInput
 from hero.errors import HeroError, InvalidInputError
-from hero.robot.g1 import Hand
 from hero.robot.interface import JointCommand, Proprioception
 from hero.sim.randomization import RandomizationConfig
 
 FORMAT_VERSION = "hero-dagger-1"
-TEACHERS = ("wbc", "wbc_limits")
+TEACHERS = ("wbc", "wbc_plain")  # control.registry names: wbc limit-aware, wbc_plain the plain ΔE step
 # Training targets are drawn with reach-benchmark seeds from this base up (TARGET_SEED_BASE + 10⁸·seed +
 # 10⁵·iteration + episode); the benchmarks use seed 0 (reach, stress) and 123 (speed), so the sets never meet.
 TARGET_SEED_BASE = 7_000_000
@@ -102,8 +110,10 @@ class DaggerConfig:
         if not (0 <= self.updates <= 10**6 and 0 <= self.final_updates <= 10**6):
             raise InvalidInputError(f"updates must lie in [0, 1e6], got {self.updates} / {self.final_updates}")
         if not (0 <= self.action_noise <= 1 and 0 <= self.noise_correlation < 1):
-            raise InvalidInputError(f"action noise must lie in [0, 1] and its correlation in [0, 1), got "
-                                    f"{self.action_noise} / {self.noise_correlation}")
+            raise InvalidInputError(
+                f"action noise must lie in [0, 1] and its correlation in [0, 1), got "
+                f"{self.action_noise} / {self.noise_correlation}"
+            )
         from hero.train.policy_network import SKIPS
 
         if self.action_skip not in SKIPS:
@@ -113,7 +123,9 @@ class DaggerConfig:
         if not (0 < self.learning_rate <= 1 and 0 <= self.weight_decay <= 1 and 0 < self.huber_delta <= 100):
             raise InvalidInputError("learning rate must lie in (0, 1], weight decay in [0, 1], Huber δ in (0, 100]")
         if not 0 <= self.seed < 10:
-            raise InvalidInputError(f"seed must lie in [0, 9] (it selects a block of training target seeds), got {self.seed}")
+            raise InvalidInputError(
+                f"seed must lie in [0, 9] (it selects a block of training target seeds), got {self.seed}"
+            )
         if not 1 <= self.workers <= 64:
             raise InvalidInputError(f"workers must lie in [1, 64], got {self.workers}")
         if not 0 <= self.nominal_fraction <= 1:
@@ -126,10 +138,18 @@ class DaggerConfig:
         return self.final_updates if iteration == self.iterations - 1 else self.updates
 
     @classmethod
-    def quick(cls, **overrides) -> "DaggerConfig":
+    def quick(cls, **overrides) -> DaggerConfig:
         """A few seconds per episode, two iterations, two updates each: for tests and smoke runs."""
-        base = dict(iterations=2, episodes=4, goals_per_episode=1, hold_seconds=(0.5, 0.5), updates=2,
-                    final_updates=2, batch_size=256, beta=(1.0, 0.5))
+        base = dict(
+            iterations=2,
+            episodes=4,
+            goals_per_episode=1,
+            hold_seconds=(0.5, 0.5),
+            updates=2,
+            final_updates=2,
+            batch_size=256,
+            beta=(1.0, 0.5),
+        )
         base.update(overrides)
         return cls(**base)
 
@@ -182,8 +202,9 @@ def make_teacher(name: str):
     with loads the student only sees through its own previous actions)."""
     from hero.control.wbc import WBCConfig, WholeBodyController
 
-    return WholeBodyController(WBCConfig(limit_aware_correction=name == "wbc_limits",
-                                         max_correction=TEACHER_MAX_CORRECTION), robot=_robot_model())
+    return WholeBodyController(
+        WBCConfig(limit_aware_correction=name == "wbc", max_correction=TEACHER_MAX_CORRECTION), robot=_robot_model()
+    )
 
 
 # ---------------------------------------------------------------------------------------------- the tracker
@@ -192,8 +213,16 @@ class DaggerTracker:
 
     name = "dagger"
 
-    def __init__(self, plant, teacher, student, beta: float, rng: np.random.Generator, noise: float = 0.0,
-                 correlation: float = 0.0):
+    def __init__(
+        self,
+        plant,
+        teacher,
+        student,
+        beta: float,
+        rng: np.random.Generator,
+        noise: float = 0.0,
+        correlation: float = 0.0,
+    ):
         from hero.kinematics.fk import Kinematics
 
         self.plant, self.teacher, self.student = plant, teacher, student
@@ -250,8 +279,9 @@ class DaggerTracker:
         self._prev = (joint_targets(intended, inp.ref.q_body), np.asarray(inp.ref.q_body, dtype=float).copy(), ff)
         self.frames.append(self.state.history.vector()[-FRAME_DIM:].copy())
         self.labels.append(label.astype(np.float32))
-        self.student_actions.append(np.full(ACTION_DIM, np.nan, np.float32) if a_student is None
-                                    else a_student.astype(np.float32))
+        self.student_actions.append(
+            np.full(ACTION_DIM, np.nan, np.float32) if a_student is None else a_student.astype(np.float32)
+        )
         self.teacher_executed.append(bool(use_teacher))
         return JointCommand(q_target=q_target, hand_closure=dict(cmd.hand_closure))
 
@@ -297,20 +327,44 @@ def rollout_episode(cfg: DaggerConfig, iteration: int, episode: int, student_pat
     rand = sample_randomization(dr, rng, robot_bodies(spec), {n: float(spec.body(n).mass) for n in palm_bodies()})
     table_height = round(float(rng.uniform(*cfg.table_heights)), 3)
     n_cand = 2 * MAX_TARGET_TRIES * cfg.goals_per_episode
-    cands = sample_reach_targets(table_heights=(table_height,), per_height=n_cand, seed=seed,
-                                 neutral_rotation=neutral_palm_rotation, max_candidates=n_cand)
+    cands = sample_reach_targets(
+        table_heights=(table_height,),
+        per_height=n_cand,
+        seed=seed,
+        neutral_rotation=neutral_palm_rotation,
+        max_candidates=n_cand,
+    )
     order = rng.permutation(len(cands))
     table = TableConfig(height=table_height, edge_x=cands[order[0]].table_edge_x)
-    plant = Plant(PlantConfig(scene=SceneConfig(tables=(table,), builders=(rand,)),
-                              control_delay_steps=rand.control_delay_steps, push=rand.push,
-                              seed=int(rng.integers(1 << 31))))
+    plant = Plant(
+        PlantConfig(
+            scene=SceneConfig(tables=(table,), builders=(rand,)),
+            control_delay_steps=rand.control_delay_steps,
+            push=rand.push,
+            seed=int(rng.integers(1 << 31)),
+        )
+    )
     kin = Kinematics(_robot_model())
     ee_est, odometry = make_estimators(plant, "analytical", "leg_fk", kin)
     student = _OnnxStudent(student_path) if student_path else None
-    tracker = DaggerTracker(plant, make_teacher(cfg.teacher), student, cfg.beta_at(iteration) if student else 1.0,
-                            rng, cfg.action_noise, cfg.noise_correlation)
-    loop = HeroLoop(plant, tracker, ee_est, odometry, ReachIK(kin, IkConfig()),
-                    ReferencePlanner(CollisionWorld(tables=(table,)), PlannerConfig()), LoopConfig())
+    tracker = DaggerTracker(
+        plant,
+        make_teacher(cfg.teacher),
+        student,
+        cfg.beta_at(iteration) if student else 1.0,
+        rng,
+        cfg.action_noise,
+        cfg.noise_correlation,
+    )
+    loop = HeroLoop(
+        plant,
+        tracker,
+        ee_est,
+        odometry,
+        ReachIK(kin, IkConfig()),
+        ReferencePlanner(CollisionWorld(tables=(table,)), PlannerConfig()),
+        LoopConfig(),
+    )
     goal_errors: list[tuple[float, float]] = []
     fell = False
     refused = 0
@@ -384,8 +438,14 @@ def run_rollouts(cfg: DaggerConfig, out: Path, iteration: int, student: str | No
     from tqdm import tqdm
 
     todo = [e for e in range(cfg.episodes) if not episode_path(out, iteration, e).exists()]
-    bar = tqdm(total=cfg.episodes, initial=cfg.episodes - len(todo), desc=f"DAgger {iteration} rollouts",
-               unit="episode", file=sys.stderr, disable=not progress)
+    bar = tqdm(
+        total=cfg.episodes,
+        initial=cfg.episodes - len(todo),
+        desc=f"DAgger {iteration} rollouts",
+        unit="episode",
+        file=sys.stderr,
+        disable=not progress,
+    )
     jobs = [(cfg, iteration, e, student, str(out)) for e in todo]
     if cfg.workers <= 1:
         _init_worker()
@@ -439,8 +499,13 @@ def load_dataset(out: Path, iterations: int, episodes: int = VALIDATION_EVERY) -
     if not labels:
         raise InvalidInputError(f"{out} has no recorded DAgger steps")
     f = np.concatenate([np.zeros((1, FRAME_DIM), np.float32)] + frames)
-    return Dataset(frames=f, labels=np.concatenate(labels), history=history_index(np.array(lengths)),
-                   validation=np.concatenate(val), iteration=np.concatenate(its))
+    return Dataset(
+        frames=f,
+        labels=np.concatenate(labels),
+        history=history_index(np.array(lengths)),
+        validation=np.concatenate(val),
+        iteration=np.concatenate(its),
+    )
 
 
 def normalization(ds: Dataset, skip_mask: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -470,8 +535,9 @@ def hold_mask(ds: Dataset, idx: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------- training
-def train_student(cfg: DaggerConfig, ds: Dataset, model, updates: int, progress=None, seed: int = 0,
-                  report_every: int = 100) -> list[dict]:
+def train_student(
+    cfg: DaggerConfig, ds: Dataset, model, updates: int, progress=None, seed: int = 0, report_every: int = 100
+) -> list[dict]:
     """AdamW on the Huber loss of the heads' normalised outputs, cosine learning rate over ``updates`` gradient
     steps; every ``report_every`` steps a record: train and validation loss, validation RMSE of the joint targets
     (rad) over all steps and over the holds."""
@@ -515,8 +581,11 @@ def train_student(cfg: DaggerConfig, ds: Dataset, model, updates: int, progress=
             rec["val_loss"] = vl / n
             for key, acc, m in (("val_rmse_rad", sq, n), ("val_hold_rmse_rad", sq_hold, int(val_hold.sum()))):
                 rms = torch.sqrt(acc / max(m, 1))
-                rec[key] = {"legs": float(rms[:12].mean()), "waist": float(rms[12:15].mean()),
-                            "arms": float(rms[15:].mean())}
+                rec[key] = {
+                    "legs": float(rms[:12].mean()),
+                    "waist": float(rms[12:15].mean()),
+                    "arms": float(rms[15:].mean()),
+                }
         records.append(rec)
         if progress is not None:
             progress(rec)
@@ -552,8 +621,10 @@ def write_metadata(out: Path, cfg: DaggerConfig, command: str) -> None:
     if path.exists():
         old = json.loads(path.read_text())
         if old.get("format") != FORMAT_VERSION or old.get("config") != meta["config"]:
-            raise InvalidInputError(f"{out} holds a DAgger run with another configuration; use a new --out folder "
-                                    "or the same options to resume")
+            raise InvalidInputError(
+                f"{out} holds a DAgger run with another configuration; use a new --out folder "
+                "or the same options to resume"
+            )
         meta["command"] = old.get("command", command)
     path.write_text(json.dumps(meta, indent=2) + "\n")
 
@@ -580,7 +651,10 @@ def _episode_stats(out: Path, iteration: int) -> dict:
             teacher.append(z["teacher_executed"].mean() if len(z["teacher_executed"]) else 1.0)
     errs = np.array(errs).reshape(-1, 2)
     return {
-        "episodes": len(files), "steps": steps, "falls": falls, "goals_held": len(errs),
+        "episodes": len(files),
+        "steps": steps,
+        "falls": falls,
+        "goals_held": len(errs),
         "median_goal_error_cm": float(100 * np.median(errs[:, 0])) if len(errs) else None,
         "median_goal_error_deg": float(np.rad2deg(np.median(errs[:, 1]))) if len(errs) else None,
         "p90_goal_error_cm": float(100 * np.percentile(errs[:, 0], 90)) if len(errs) else None,
@@ -622,21 +696,33 @@ def run_dagger(cfg: DaggerConfig, out: Path, command: str = "", progress: bool =
                 model.set_normalization(*normalization(ds, model.cfg.skip_mask()))
             updates = cfg.updates_at(it)
             every = max(1, min(100, updates))
-            bar = tqdm(total=updates, desc=f"DAgger {it} training ({len(ds):,} steps)", unit="update",
-                       file=sys.stderr, disable=not progress)
+            bar = tqdm(
+                total=updates,
+                desc=f"DAgger {it} training ({len(ds):,} steps)",
+                unit="update",
+                file=sys.stderr,
+                disable=not progress,
+            )
 
             def show(rec: dict, _bar=bar) -> None:
                 hold = rec.get("val_hold_rmse_rad", {})
-                _bar.set_postfix(val=f"{rec.get('val_loss', float('nan')):.4f}",
-                                 hold_arms_mrad=f"{1e3 * hold.get('arms', float('nan')):.2f}",
-                                 hold_legs_mrad=f"{1e3 * hold.get('legs', float('nan')):.2f}")
+                _bar.set_postfix(
+                    val=f"{rec.get('val_loss', float('nan')):.4f}",
+                    hold_arms_mrad=f"{1e3 * hold.get('arms', float('nan')):.2f}",
+                    hold_legs_mrad=f"{1e3 * hold.get('legs', float('nan')):.2f}",
+                )
                 _bar.update(rec["update"] - _bar.n)
 
             records = train_student(cfg, ds, model, updates, show, seed=cfg.seed * 1000 + it, report_every=every)
             bar.close()
             stats = _episode_stats(out, it)
-            training = {"iteration": it, "dataset_steps": len(ds), "beta": cfg.beta_at(it) if it else 1.0,
-                        "updates": records, "rollouts": stats}
+            training = {
+                "iteration": it,
+                "dataset_steps": len(ds),
+                "beta": cfg.beta_at(it) if it else 1.0,
+                "updates": records,
+                "rollouts": stats,
+            }
             save_checkpoint(ck, model, training)
             export_onnx(model, ck.parent, {"iteration": it, "dataset_steps": len(ds)})
             history["iterations"] = [r for r in history["iterations"] if r["iteration"] != it] + [training]
@@ -649,9 +735,14 @@ def run_dagger(cfg: DaggerConfig, out: Path, command: str = "", progress: bool =
     history["command"] = json.loads((out / "metadata.json").read_text())["command"]
     history["wall_seconds_total"] = float(sum(wall.values()))
     hist_path.write_text(json.dumps(history, indent=2) + "\n")
-    training = {"route": "A: DAgger from the model-based controller", "teacher": cfg.teacher,
-                "command": history["command"], "iterations": cfg.iterations, "dataset_steps": ds_steps,
-                "wall_seconds": history["wall_seconds_total"]}
+    training = {
+        "route": "A: DAgger from the model-based controller",
+        "teacher": cfg.teacher,
+        "command": history["command"],
+        "iterations": cfg.iterations,
+        "dataset_steps": ds_steps,
+        "wall_seconds": history["wall_seconds_total"],
+    }
     model, _ = load_checkpoint(last / "student.pt")
     export_onnx(model, out, training)
     shutil.copyfile(last / "student.pt", out / "student.pt")
@@ -674,7 +765,9 @@ def plot_curves(history: dict, png: Path) -> None:
         xs = x0 + np.array([e["update"] for e in ep])
         ax1.semilogy(xs, [e["train_loss"] for e in ep], color="C0", label="train" if r["iteration"] == 0 else None)
         if ep and "val_loss" in ep[0]:
-            ax1.semilogy(xs, [e["val_loss"] for e in ep], color="C1", label="validation" if r["iteration"] == 0 else None)
+            ax1.semilogy(
+                xs, [e["val_loss"] for e in ep], color="C1", label="validation" if r["iteration"] == 0 else None
+            )
         ax1.axvline(x0, color="0.85", lw=0.8)
         x0 += ep[-1]["update"] if ep else 0
     ax1.set_xlabel("gradient update (grey lines: a DAgger iteration starts)")

@@ -13,7 +13,12 @@ from pathlib import Path
 import numpy as np
 
 from hero.control.policy_contract import (
-    ACTION_DIM, OBS_DIM, ONNX_INPUT, ONNX_OUTPUT, contract_metadata, encode_metadata,
+    ACTION_DIM,
+    OBS_DIM,
+    ONNX_INPUT,
+    ONNX_OUTPUT,
+    contract_metadata,
+    encode_metadata,
 )
 from hero.errors import InvalidInputError, ModelNotFoundError
 
@@ -28,8 +33,15 @@ def save_checkpoint(path: str | os.PathLike, model, training: dict | None = None
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
-    torch.save({"format": CHECKPOINT_FORMAT, "network": model.config_dict(), "state_dict": model.state_dict(),
-                "training": training or {}}, tmp)
+    torch.save(
+        {
+            "format": CHECKPOINT_FORMAT,
+            "network": model.config_dict(),
+            "state_dict": model.state_dict(),
+            "training": training or {},
+        },
+        tmp,
+    )
     os.replace(tmp, path)
     return path
 
@@ -73,8 +85,16 @@ def export_onnx(model, out_dir: str | os.PathLike, training: dict | None = None)
     # it deprecated, and the dynamo exporter gives the same graph in several times the time
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
-        torch.onnx.export(model, (dummy,), str(tmp), input_names=[ONNX_INPUT], output_names=[ONNX_OUTPUT],
-                          opset_version=OPSET, dynamo=False, dynamic_axes={})
+        torch.onnx.export(
+            model,
+            (dummy,),
+            str(tmp),
+            input_names=[ONNX_INPUT],
+            output_names=[ONNX_OUTPUT],
+            opset_version=OPSET,
+            dynamo=False,
+            dynamic_axes={},
+        )
     proto = onnx.load(str(tmp))
     del proto.metadata_props[:]
     for k, v in encode_metadata(meta).items():

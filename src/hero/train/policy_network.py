@@ -37,8 +37,9 @@ class NetworkConfig:
         if self.action_skip not in SKIPS:
             raise InvalidInputError(f"action_skip must be one of {SKIPS}, got {self.action_skip!r}")
         if self.action_skip != "none" and self.obs_dim != OBS_DIM:
-            raise InvalidInputError("the action skip reads the contract's observation layout; obs_dim must be "
-                                    f"{OBS_DIM}")
+            raise InvalidInputError(
+                f"the action skip reads the contract's observation layout; obs_dim must be {OBS_DIM}"
+            )
 
     def skip_mask(self) -> np.ndarray:
         """(29,) 1 where the previous action is added to the output."""
@@ -103,7 +104,7 @@ class DualActor(nn.Module):
         return asdict(self.cfg)
 
     @classmethod
-    def from_config(cls, d: dict) -> "DualActor":
+    def from_config(cls, d: dict) -> DualActor:
         d = dict(d)
         d["hidden"] = tuple(d.get("hidden", HIDDEN))
         return cls(NetworkConfig(**d))

@@ -53,7 +53,8 @@ class PpoConfig:
         if not Path(self.references).is_file():
             raise InvalidInputError(
                 f"reference library {self.references} not found; build it with `hero train references --out "
-                f"{self.references}`")
+                f"{self.references}`"
+            )
         if self.init_from is not None and not Path(self.init_from).is_file():
             raise InvalidInputError(f"--init-from checkpoint not found: {self.init_from}")
 
@@ -76,9 +77,17 @@ def add_ppo_arguments(parser: argparse.ArgumentParser) -> None:
 def config_from_args(args: argparse.Namespace) -> PpoConfig:
     out = args.out if args.out is not None else DEFAULT_OUT
     seed = args.seed if args.seed is not None else DEFAULT_SEED
-    return PpoConfig(references=args.references, out=out, device=args.device, num_envs=args.num_envs,
-                     max_iterations=args.max_iterations, gpus=args.gpus, init_from=args.init_from, seed=seed,
-                     save_interval=args.save_interval)
+    return PpoConfig(
+        references=args.references,
+        out=out,
+        device=args.device,
+        num_envs=args.num_envs,
+        max_iterations=args.max_iterations,
+        gpus=args.gpus,
+        init_from=args.init_from,
+        seed=seed,
+        save_interval=args.save_interval,
+    )
 
 
 def mjlab_python() -> Path:
@@ -92,14 +101,31 @@ def mjlab_python() -> Path:
     if not p.is_file():
         raise MissingEnvironmentError(
             f"the mjlab environment is missing ({p}); create it with `make mjlab-env` (on a GPU machine: "
-            f"`make mjlab-env TORCH=torch`) or point {MJLAB_PYTHON_ENV_VAR} at its python")
+            f"`make mjlab-env TORCH=torch`) or point {MJLAB_PYTHON_ENV_VAR} at its python"
+        )
     return p
 
 
 def trainer_command(cfg: PpoConfig, python: Path) -> list[str]:
-    cmd = [str(python), "-m", "hero.train.mjlab_task.train", "--references", str(Path(cfg.references).resolve()),
-           "--num-envs", str(cfg.num_envs), "--max-iterations", str(cfg.max_iterations), "--device", cfg.device,
-           "--gpus", cfg.gpus, "--log-root", str(Path(cfg.out).resolve()), "--seed", str(cfg.seed)]
+    cmd = [
+        str(python),
+        "-m",
+        "hero.train.mjlab_task.train",
+        "--references",
+        str(Path(cfg.references).resolve()),
+        "--num-envs",
+        str(cfg.num_envs),
+        "--max-iterations",
+        str(cfg.max_iterations),
+        "--device",
+        cfg.device,
+        "--gpus",
+        cfg.gpus,
+        "--log-root",
+        str(Path(cfg.out).resolve()),
+        "--seed",
+        str(cfg.seed),
+    ]
     if cfg.init_from:
         cmd += ["--init-from", str(Path(cfg.init_from).resolve())]
     if cfg.save_interval is not None:

@@ -64,13 +64,19 @@ class RecognizerDataConfig:
 
     def __post_init__(self) -> None:
         if not 1 <= self.scenes <= 100_000 or not 1 <= self.views <= 20:
-            raise InvalidInputError(f"scenes must lie in [1, 100000] and views in [1, 20], got {self.scenes}, {self.views}")
+            raise InvalidInputError(
+                f"scenes must lie in [1, 100000] and views in [1, 20], got {self.scenes}, {self.views}"
+            )
         last = self.first_seed + self.scenes
         if self.first_seed < BENCHMARK_SEEDS.stop and last > BENCHMARK_SEEDS.start:
-            raise InvalidInputError(f"training scene seeds must not meet the benchmarks' seeds "
-                                    f"({BENCHMARK_SEEDS.start}–{BENCHMARK_SEEDS.stop - 1}); got {self.first_seed}–{last - 1}")
+            raise InvalidInputError(
+                f"training scene seeds must not meet the benchmarks' seeds "
+                f"({BENCHMARK_SEEDS.start}–{BENCHMARK_SEEDS.stop - 1}); got {self.first_seed}–{last - 1}"
+            )
         if not 1 <= self.objects[0] <= self.objects[1] <= len(OBJECTS):
-            raise InvalidInputError(f"objects per scene must satisfy 1 ≤ min ≤ max ≤ {len(OBJECTS)}, got {self.objects}")
+            raise InvalidInputError(
+                f"objects per scene must satisfy 1 ≤ min ≤ max ≤ {len(OBJECTS)}, got {self.objects}"
+            )
         if not 0.1 <= self.distance[0] <= self.distance[1] <= 3.0:
             raise InvalidInputError(f"camera distance must lie in [0.1, 3] m, got {self.distance}")
 
@@ -88,7 +94,9 @@ class RecognizerTrainConfig:
 
     def __post_init__(self) -> None:
         if not 1 <= self.epochs <= 1000 or not 1 <= self.batch <= 4096:
-            raise InvalidInputError(f"epochs must lie in [1, 1000] and batch in [1, 4096], got {self.epochs}, {self.batch}")
+            raise InvalidInputError(
+                f"epochs must lie in [1, 1000] and batch in [1, 4096], got {self.epochs}, {self.batch}"
+            )
         if not 0.0 < self.lr < 1.0 or not 0.0 <= self.validation_share < 1.0:
             raise InvalidInputError("lr must lie in (0, 1) and validation_share in [0, 1)")
 
@@ -104,30 +112,47 @@ class TrainingScene:
         spec.visual.global_.offwidth, spec.visual.global_.offheight = self.intr.width, self.intr.height
         spec.stat.extent = 2.0  # m: the renderer's near plane is 1 % of it
         rng = np.random.default_rng(0)
-        builtins = (mujoco.mjtBuiltin.mjBUILTIN_CHECKER, mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-                    mujoco.mjtBuiltin.mjBUILTIN_FLAT)
+        builtins = (
+            mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+            mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+            mujoco.mjtBuiltin.mjBUILTIN_FLAT,
+        )
         self.materials = []
         for i in range(9):
             b = builtins[i % 3]
-            tex = spec.add_texture(name=f"tex{i}", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=b,
-                                   rgb1=rng.uniform(0.2, 1.0, 3).tolist(), rgb2=rng.uniform(0.0, 0.8, 3).tolist(),
-                                   width=256, height=256, mark=mujoco.mjtMark.mjMARK_RANDOM if i % 2 else
-                                   mujoco.mjtMark.mjMARK_NONE, random=0.02, markrgb=rng.uniform(0, 1, 3).tolist())
-            spec.add_material(name=f"mat{i}", textures=["", tex.name], texrepeat=[float(1 + i % 4)] * 2,
-                              texuniform=True)
+            tex = spec.add_texture(
+                name=f"tex{i}",
+                type=mujoco.mjtTexture.mjTEXTURE_2D,
+                builtin=b,
+                rgb1=rng.uniform(0.2, 1.0, 3).tolist(),
+                rgb2=rng.uniform(0.0, 0.8, 3).tolist(),
+                width=256,
+                height=256,
+                mark=mujoco.mjtMark.mjMARK_RANDOM if i % 2 else mujoco.mjtMark.mjMARK_NONE,
+                random=0.02,
+                markrgb=rng.uniform(0, 1, 3).tolist(),
+            )
+            spec.add_material(
+                name=f"mat{i}", textures=["", tex.name], texrepeat=[float(1 + i % 4)] * 2, texuniform=True
+            )
             self.materials.append(f"mat{i}")
         w = spec.worldbody
         w.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], material="mat0")
-        w.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.7, 0.37], pos=[0.3, 0, 0.37],
-                   material="mat1")
+        w.add_geom(
+            name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.7, 0.37], pos=[0.3, 0, 0.37], material="mat1"
+        )
         for i in range(2):
             w.add_light(name=f"light{i}", pos=[0, 0, 3], dir=[0, 0, -1], castshadow=False)
         w.add_camera(name="cam", pos=[0, 0, 1], fovy=self.intr.fovy_deg)
         for i, o in enumerate(OBJECTS):
             add_object(spec, ObjectPlacement(o.name, 0.3 * i, 0.0, _PARK))
-        kinds = {"box": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
-                 "sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID,
-                 "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE}
+        kinds = {
+            "box": mujoco.mjtGeom.mjGEOM_BOX,
+            "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+            "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+            "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+            "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+        }
         self.unknown_kinds = _UNKNOWN_KINDS[:n_unknown]
         for i, k in enumerate(self.unknown_kinds):
             b = w.add_body(name=f"unknown_{i}", pos=[0.3 * i, 1.0, _PARK])
@@ -164,9 +189,9 @@ class TrainingScene:
         m, d = self.model, self.data
         d.qpos[:] = m.qpos0
         for i, o in enumerate(OBJECTS):  # everything parked away first
-            d.qpos[self.free_qpos[o.name]: self.free_qpos[o.name] + 3] = [0.3 * i, 0.0, _PARK]
+            d.qpos[self.free_qpos[o.name] : self.free_qpos[o.name] + 3] = [0.3 * i, 0.0, _PARK]
         for i, a in enumerate(self.unknown_qpos):
-            d.qpos[a: a + 3] = [0.3 * i, 1.0, _PARK]
+            d.qpos[a : a + 3] = [0.3 * i, 1.0, _PARK]
         h = float(rng.uniform(*cfg.table_height))
         depth, width = float(rng.uniform(0.5, 1.0)), float(rng.uniform(0.9, 1.6))
         m.geom_size[self.table_geom] = [depth / 2, width / 2, h / 2]
@@ -193,14 +218,19 @@ class TrainingScene:
                 continue
             yaw = float(rng.uniform(-math.pi, math.pi))
             a = self.free_qpos[o.name]
-            d.qpos[a: a + 7] = [pos[0], pos[1], h + 1e-4, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+            d.qpos[a : a + 7] = [pos[0], pos[1], h + 1e-4, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
             names.append(o.name)
         for i in rng.choice(len(self.unknown_qpos), size=n_unknown, replace=False):
             g = self.unknown_geom[i]
             size = rng.uniform(0.015, 0.06, 3)
             kind = self.unknown_kinds[i]
-            half_h = {"box": size[2], "cylinder": size[1], "sphere": size[0], "ellipsoid": size[2],
-                      "capsule": size[0] + size[1]}[kind]
+            half_h = {
+                "box": size[2],
+                "cylinder": size[1],
+                "sphere": size[0],
+                "ellipsoid": size[2],
+                "capsule": size[0] + size[1],
+            }[kind]
             m.geom_size[g] = size
             m.geom_rgba[g] = [*rng.uniform(0, 1, 3), 1.0]
             pos = self._free_spot(rng, float(np.linalg.norm(size[:2])), placed, x_hi, width, cfg)
@@ -208,7 +238,7 @@ class TrainingScene:
                 continue
             yaw = float(rng.uniform(-math.pi, math.pi))
             a = self.unknown_qpos[i]
-            d.qpos[a: a + 7] = [pos[0], pos[1], h + half_h + 1e-4, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+            d.qpos[a : a + 7] = [pos[0], pos[1], h + half_h + 1e-4, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         # lights: direction, colour and strength; the headlight's share
         for li in range(m.nlight):
             m.light_pos[li] = [rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(1.5, 3.5)]
@@ -273,8 +303,9 @@ class TrainingScene:
         return rgb, depth, cls
 
 
-def add_sensor_noise(rgb: NDArray[np.uint8], depth: NDArray[np.float32], rng: np.random.Generator,
-                     cfg: RecognizerDataConfig) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
+def add_sensor_noise(
+    rgb: NDArray[np.uint8], depth: NDArray[np.float32], rng: np.random.Generator, cfg: RecognizerDataConfig
+) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
     """Colour gain and noise; depth noise growing with depth², dropped pixels, no return beyond 3 m."""
     img = rgb.astype(np.float32) * rng.uniform(0.92, 1.08, 3) * rng.uniform(0.8, 1.2)
     img += rng.normal(0.0, rng.uniform(*cfg.rgb_noise), img.shape)
@@ -301,8 +332,9 @@ def label_proposal(mask: NDArray[np.bool_], classes: NDArray[np.int64]) -> int |
     return c if share >= 0.8 and iou >= 0.5 else None
 
 
-def render_shard(scene: TrainingScene, seeds: range, cfg: RecognizerDataConfig,
-                 proposals: ProposalConfig | None = None) -> dict[str, NDArray]:
+def render_shard(
+    scene: TrainingScene, seeds: range, cfg: RecognizerDataConfig, proposals: ProposalConfig | None = None
+) -> dict[str, NDArray]:
     """Crops, features, labels and scene seeds of every labelled proposal in the scenes ``seeds``."""
     images, feats, labels, where = [], [], [], []
     for s in seeds:
@@ -325,9 +357,12 @@ def render_shard(scene: TrainingScene, seeds: range, cfg: RecognizerDataConfig,
                 feats.append(proposal_features(p))
                 labels.append(lab)
                 where.append(s)
-    return {"images": np.array(images, np.uint8).reshape(-1, 4, CROP_SIZE, CROP_SIZE),
-            "features": np.array(feats, np.float32).reshape(-1, len(FEATURES)),
-            "labels": np.array(labels, np.int64), "scenes": np.array(where, np.int64)}
+    return {
+        "images": np.array(images, np.uint8).reshape(-1, 4, CROP_SIZE, CROP_SIZE),
+        "features": np.array(feats, np.float32).reshape(-1, len(FEATURES)),
+        "labels": np.array(labels, np.int64),
+        "scenes": np.array(where, np.int64),
+    }
 
 
 def render_dataset(cfg: RecognizerDataConfig, folder: Path, progress: bool = True) -> dict[str, NDArray]:
@@ -342,8 +377,9 @@ def render_dataset(cfg: RecognizerDataConfig, folder: Path, progress: bool = Tru
     if todo:
         scene = TrainingScene()
         try:
-            bar = tqdm(total=len(starts), initial=len(starts) - len(todo), desc="render", unit="shard",
-                       disable=not progress)
+            bar = tqdm(
+                total=len(starts), initial=len(starts) - len(todo), desc="render", unit="shard", disable=not progress
+            )
             for s in todo:
                 t = time.perf_counter()
                 shard = render_shard(scene, range(s, min(s + SHARD_SCENES, cfg.first_seed + cfg.scenes)), cfg)
@@ -371,7 +407,7 @@ def _augment(images, features, gen):
     pad = torch.nn.functional.pad(x, (4, 4, 4, 4), value=0.0)
     pad[:, :3][pad[:, 3:4].expand(-1, 3, -1, -1) == 0] = 128.0
     dx, dy = torch.randint(0, 9, (2,), generator=gen).tolist()
-    x = pad[:, :, dy:dy + CROP_SIZE, dx:dx + CROP_SIZE]
+    x = pad[:, :, dy : dy + CROP_SIZE, dx : dx + CROP_SIZE]
     gain = 1.0 + 0.15 * (torch.rand(n, 3, 1, 1, generator=gen) - 0.5)
     m = x[:, 3:4] > 0
     x[:, :3] = torch.where(m, (x[:, :3] * gain).clamp(0, 255), x[:, :3])
@@ -390,7 +426,7 @@ def train_recognizer(data: dict[str, NDArray], cfg: RecognizerTrainConfig, progr
     gen = torch.Generator().manual_seed(cfg.seed)
     scenes = np.unique(data["scenes"])
     n_val = int(round(cfg.validation_share * len(scenes)))
-    val_scenes = scenes[len(scenes) - n_val:] if n_val else scenes[:0]
+    val_scenes = scenes[len(scenes) - n_val :] if n_val else scenes[:0]
     val = np.isin(data["scenes"], val_scenes)
     X, F, Y = (torch.from_numpy(data[k]) for k in ("images", "features", "labels"))
     tr, va = np.flatnonzero(~val), np.flatnonzero(val)
@@ -407,7 +443,7 @@ def train_recognizer(data: dict[str, NDArray], cfg: RecognizerTrainConfig, progr
         order = torch.from_numpy(tr)[torch.randperm(len(tr), generator=gen)]
         total, correct, n = 0.0, 0, 0
         for i in range(0, len(order), cfg.batch):
-            idx = order[i:i + cfg.batch]
+            idx = order[i : i + cfg.batch]
             x, f = _augment(X[idx], F[idx], gen)
             logits = net(x, f)
             loss = loss_fn(logits, Y[idx])
@@ -422,8 +458,12 @@ def train_recognizer(data: dict[str, NDArray], cfg: RecognizerTrainConfig, progr
         history["train_loss"].append(total / n)
         history["train_accuracy"].append(correct / n)
         history["val_accuracy"].append(_accuracy(net, X, F, Y, va) if len(va) else None)
-    ckpt = {"state_dict": net.state_dict(), "classes": list(CLASSES), "features": list(FEATURES),
-            "crop_size": CROP_SIZE}
+    ckpt = {
+        "state_dict": net.state_dict(),
+        "classes": list(CLASSES),
+        "features": list(FEATURES),
+        "crop_size": CROP_SIZE,
+    }
     history["val_confusion"] = _confusion(net, X, F, Y, va) if len(va) else None
     return ckpt, history
 
@@ -435,7 +475,7 @@ def _predict(net, X, F, idx) -> NDArray[np.int64]:
     out = []
     with torch.inference_mode():
         for i in range(0, len(idx), 512):
-            j = torch.from_numpy(idx[i:i + 512])
+            j = torch.from_numpy(idx[i : i + 512])
             out.append(net(X[j], F[j]).argmax(1).numpy())
     return np.concatenate(out) if out else np.zeros(0, np.int64)
 
@@ -454,8 +494,13 @@ def _confusion(net, X, F, Y, idx) -> dict[str, dict[str, int]]:
     return out
 
 
-def run_training(data_cfg: RecognizerDataConfig, train_cfg: RecognizerTrainConfig, out: Path, command: str = "",
-                 progress: bool = True) -> dict:
+def run_training(
+    data_cfg: RecognizerDataConfig,
+    train_cfg: RecognizerTrainConfig,
+    out: Path,
+    command: str = "",
+    progress: bool = True,
+) -> dict:
     """Render (or reuse) the data in ``out/data``, train, and write ``recognizer.pt`` and ``recognizer.json``."""
     import torch
 
@@ -468,13 +513,18 @@ def run_training(data_cfg: RecognizerDataConfig, train_cfg: RecognizerTrainConfi
     counts = np.bincount(data["labels"], minlength=len(CLASSES))
     meta = {
         "command": command,
-        "data": asdict(data_cfg) | {"scene_seeds": [data_cfg.first_seed, data_cfg.first_seed + data_cfg.scenes - 1],
-                                    "crops": len(data["labels"]),
-                                    "crops_per_class": {c: int(k) for c, k in zip(CLASSES, counts)}},
+        "data": asdict(data_cfg)
+        | {
+            "scene_seeds": [data_cfg.first_seed, data_cfg.first_seed + data_cfg.scenes - 1],
+            "crops": len(data["labels"]),
+            "crops_per_class": {c: int(k) for c, k in zip(CLASSES, counts)},
+        },
         "training": asdict(train_cfg),
         "parameters": int(sum(v.numel() for v in ckpt["state_dict"].values() if v.dtype.is_floating_point)),
-        "render_wall_s": None if np.isnan(t_render) else round(t_render, 1), "train_wall_s": round(t_train, 1),
-        "final_train_accuracy": history["train_accuracy"][-1], "final_val_accuracy": history["val_accuracy"][-1],
+        "render_wall_s": None if np.isnan(t_render) else round(t_render, 1),
+        "train_wall_s": round(t_train, 1),
+        "final_train_accuracy": history["train_accuracy"][-1],
+        "final_val_accuracy": history["val_accuracy"][-1],
     }
     ckpt["meta"] = {k: v for k, v in meta.items() if isinstance(v, (str, int, float))}
     torch.save(ckpt, out / "recognizer.pt")

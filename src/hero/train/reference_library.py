@@ -107,8 +107,9 @@ def sample_target(cfg: LibraryConfig, rng: np.random.Generator) -> tuple[Hand, N
     side_lo, side_hi = (-cfg.max_cross_midline, hi) if hand is Hand.LEFT else (lo, cfg.max_cross_midline)
     y = rng.uniform(max(lo, side_lo), min(hi, side_hi))
     p = (rng.uniform(*cfg.x_range), y, rng.uniform(*cfg.z_range))
-    return hand, target_pose(hand, p, roll=rng.uniform(*cfg.roll_range), pitch=rng.uniform(*cfg.pitch_range),
-                             yaw=rng.uniform(*cfg.yaw_range))
+    return hand, target_pose(
+        hand, p, roll=rng.uniform(*cfg.roll_range), pitch=rng.uniform(*cfg.pitch_range), yaw=rng.uniform(*cfg.yaw_range)
+    )
 
 
 def build_library(cfg: LibraryConfig, progress: Callable[[int, int], None] | None = None) -> dict[str, np.ndarray]:
@@ -146,7 +147,8 @@ def build_library(cfg: LibraryConfig, progress: Callable[[int, int], None] | Non
             break
         else:
             raise InvalidInputError(
-                f"no reachable, plannable target in {cfg.max_attempts_per_clip} draws; widen the sampling box")
+                f"no reachable, plannable target in {cfg.max_attempts_per_clip} draws; widen the sampling box"
+            )
         q = traj.q_body
         q_walk = q.copy()
         q_walk[:, g1.WAIST_SLICE] = 0.0
@@ -201,13 +203,26 @@ def load_library(path: str | Path) -> ReferenceLibrary:
         if "format" not in z or str(z["format"]) != LIBRARY_FORMAT:
             raise InvalidInputError(f"{p} is not a {LIBRARY_FORMAT} file")
         lib = ReferenceLibrary(
-            q_body=z["q_body"], base_height=z["base_height"], palm_pos=z["palm_pos"], palm_quat=z["palm_quat"],
-            palm_pos_walk=z["palm_pos_walk"], palm_quat_walk=z["palm_quat_walk"], clip_start=z["clip_start"],
-            clip_length=z["clip_length"], clip_hand=z["clip_hand"], dt=float(z["dt"]),
+            q_body=z["q_body"],
+            base_height=z["base_height"],
+            palm_pos=z["palm_pos"],
+            palm_quat=z["palm_quat"],
+            palm_pos_walk=z["palm_pos_walk"],
+            palm_quat_walk=z["palm_quat_walk"],
+            clip_start=z["clip_start"],
+            clip_length=z["clip_length"],
+            clip_hand=z["clip_hand"],
+            dt=float(z["dt"]),
         )
     n = lib.num_frames
-    shapes = {"q_body": (n, 29), "base_height": (n,), "palm_pos": (n, 2, 3), "palm_quat": (n, 2, 4),
-              "palm_pos_walk": (n, 2, 3), "palm_quat_walk": (n, 2, 4)}
+    shapes = {
+        "q_body": (n, 29),
+        "base_height": (n,),
+        "palm_pos": (n, 2, 3),
+        "palm_quat": (n, 2, 4),
+        "palm_pos_walk": (n, 2, 3),
+        "palm_quat_walk": (n, 2, 4),
+    }
     for name, shape in shapes.items():
         if getattr(lib, name).shape != shape:
             raise InvalidInputError(f"{p}: {name} has shape {getattr(lib, name).shape}, expected {shape}")

@@ -21,8 +21,13 @@ def register() -> None:
 
     if TASK_ID in list_tasks():
         return
-    register_mjlab_task(task_id=TASK_ID, env_cfg=hero_env_cfg(), play_env_cfg=hero_env_cfg(play=True),
-                        rl_cfg=hero_ppo_cfg(), runner_cls=HeroPpoRunner)
+    register_mjlab_task(
+        task_id=TASK_ID,
+        env_cfg=hero_env_cfg(),
+        play_env_cfg=hero_env_cfg(play=True),
+        rl_cfg=hero_ppo_cfg(),
+        runner_cls=HeroPpoRunner,
+    )
 
 
 if importlib.util.find_spec("mjlab") is not None:

@@ -137,8 +137,17 @@ class HeroCommand(CommandTerm):
     @property
     def command(self) -> torch.Tensor:
         """(N, 22): yaw rate, height, vx, vy, walk flag, waist (3), arms (14)."""
-        return torch.cat([self.ang_vel[:, None], self.height[:, None], self.lin_vel, self.walk[:, None],
-                          self.ref_waist, self.ref_arms], dim=-1)
+        return torch.cat(
+            [
+                self.ang_vel[:, None],
+                self.height[:, None],
+                self.lin_vel,
+                self.walk[:, None],
+                self.ref_waist,
+                self.ref_arms,
+            ],
+            dim=-1,
+        )
 
     # ------------------------------------------------------------------ CommandTerm
     def reset(self, env_ids):

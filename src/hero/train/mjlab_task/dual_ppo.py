@@ -42,8 +42,14 @@ class TwoHeadMLP(nn.Module):
 class GroupGaussianDistribution(GaussianDistribution):
     """Diagonal Gaussian with one learnable std vector per head (initial 0.8 lower / 0.6 upper, facts §6)."""
 
-    def __init__(self, output_dim: int, lower_dim: int = 15, init_std_lower: float = 0.8,
-                 init_std_upper: float = 0.6, std_range: tuple[float, float] = (1e-6, 1e6)):
+    def __init__(
+        self,
+        output_dim: int,
+        lower_dim: int = 15,
+        init_std_lower: float = 0.8,
+        init_std_upper: float = 0.6,
+        std_range: tuple[float, float] = (1e-6, 1e6),
+    ):
         super().__init__(output_dim, init_std=1.0, std_range=std_range, std_type="scalar")
         if not 0 < lower_dim < output_dim:
             raise ValueError(f"lower_dim must lie in (0, {output_dim}), got {lower_dim}")
@@ -75,11 +81,20 @@ class GroupGaussianDistribution(GaussianDistribution):
 class DualActorModel(MLPModel):
     """rsl-rl actor with the two heads; ``distribution_cfg`` must name GroupGaussianDistribution."""
 
-    def __init__(self, obs: TensorDict, obs_groups, obs_set: str, output_dim: int,
-                 hidden_dims=(512, 256, 128), activation: str = "elu", obs_normalization: bool = False,
-                 distribution_cfg: dict | None = None):
-        super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims, activation, obs_normalization,
-                         distribution_cfg)
+    def __init__(
+        self,
+        obs: TensorDict,
+        obs_groups,
+        obs_set: str,
+        output_dim: int,
+        hidden_dims=(512, 256, 128),
+        activation: str = "elu",
+        obs_normalization: bool = False,
+        distribution_cfg: dict | None = None,
+    ):
+        super().__init__(
+            obs, obs_groups, obs_set, output_dim, hidden_dims, activation, obs_normalization, distribution_cfg
+        )
         if not isinstance(self.distribution, GroupGaussianDistribution):
             raise TypeError("DualActorModel needs distribution_cfg class_name GroupGaussianDistribution")
         k = self.distribution.lower_dim
@@ -100,8 +115,16 @@ class MultiHeadValue(nn.Module):
 class DualCriticModel(MLPModel):
     """rsl-rl critic with one value head per reward group (``output_dim`` = number of groups)."""
 
-    def __init__(self, obs: TensorDict, obs_groups, obs_set: str, output_dim: int,
-                 hidden_dims=(512, 256, 128), activation: str = "elu", obs_normalization: bool = False):
+    def __init__(
+        self,
+        obs: TensorDict,
+        obs_groups,
+        obs_set: str,
+        output_dim: int,
+        hidden_dims=(512, 256, 128),
+        activation: str = "elu",
+        obs_normalization: bool = False,
+    ):
         super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims, activation, obs_normalization)
         self.mlp = MultiHeadValue(self._get_latent_dim(), output_dim, hidden_dims, activation)
 
@@ -110,8 +133,15 @@ class GroupRolloutStorage(RolloutStorage):
     """Rollout storage whose rewards, values, returns, advantages and log-probabilities have one column per
     reward group."""
 
-    def __init__(self, num_envs: int, num_transitions_per_env: int, obs: TensorDict, actions_shape, device: str,
-                 num_groups: int = NUM_GROUPS):
+    def __init__(
+        self,
+        num_envs: int,
+        num_transitions_per_env: int,
+        obs: TensorDict,
+        actions_shape,
+        device: str,
+        num_groups: int = NUM_GROUPS,
+    ):
         super().__init__("rl", num_envs, num_transitions_per_env, obs, actions_shape, device)
         shape = (num_transitions_per_env, num_envs, num_groups)
         for name in ("rewards", "values", "returns", "advantages", "actions_log_prob"):
@@ -129,7 +159,8 @@ class GroupRolloutStorage(RolloutStorage):
         if self.distribution_params is None:
             self.distribution_params = tuple(
                 torch.zeros(self.num_transitions_per_env, *p.shape, device=self.device)
-                for p in transition.distribution_params)
+                for p in transition.distribution_params
+            )
         for i, p in enumerate(transition.distribution_params):
             self.distribution_params[i][self.step].copy_(p)
         self.step += 1
@@ -262,7 +293,10 @@ class DualCriticPPO(PPO):
         return {
             "actor_state_dict": self._raw_actor.state_dict(),
             "critic_state_dict": self._raw_critic.state_dict(),
-            "optimizer_state_dict": {"upper": self.optimizers[0].state_dict(), "lower": self.optimizers[1].state_dict()},
+            "optimizer_state_dict": {
+                "upper": self.optimizers[0].state_dict(),
+                "lower": self.optimizers[1].state_dict(),
+            },
             "learning_rates": list(self.learning_rates),
         }
 

@@ -14,8 +14,13 @@ if TYPE_CHECKING:
 
 
 @requires_model_fields("body_mass", recompute=RecomputeLevel.set_const)
-def scaled_added_mass(env: ManagerBasedRlEnv, env_ids: torch.Tensor | None, bodies: tuple[str, ...],
-                      scale_range: tuple[float, float], add_range: tuple[float, float]) -> None:
+def scaled_added_mass(
+    env: ManagerBasedRlEnv,
+    env_ids: torch.Tensor | None,
+    bodies: tuple[str, ...],
+    scale_range: tuple[float, float],
+    add_range: tuple[float, float],
+) -> None:
     """mass = default mass · U(scale_range) + U(add_range) kg, per environment and body (clamped ≥ 10 g)."""
     robot = env.scene["robot"]
     if env_ids is None:
@@ -48,8 +53,18 @@ class penalty_curriculum:
         for name, w in self._base.items():
             env.reward_manager.get_term_cfg(name).weight = w * self.scale
 
-    def __call__(self, env: ManagerBasedRlEnv, env_ids, terms, initial: float, rate: float, short_steps: int,
-                 long_steps: int, low: float, high: float) -> torch.Tensor:
+    def __call__(
+        self,
+        env: ManagerBasedRlEnv,
+        env_ids,
+        terms,
+        initial: float,
+        rate: float,
+        short_steps: int,
+        long_steps: int,
+        low: float,
+        high: float,
+    ) -> torch.Tensor:
         steps = env.episode_length_buf[env_ids].float()
         if steps.numel() > 0 and float(steps.max()) > 0:
             mean = float(steps.mean())

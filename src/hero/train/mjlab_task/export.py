@@ -61,8 +61,17 @@ def export_onnx(actor: nn.Module, path: str | Path, run_path: str = "") -> Path:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     model = DeployPolicy(actor).eval()
-    torch.onnx.export(model, (torch.zeros(1, layout.ACTOR_DIM),), str(p), export_params=True, opset_version=18,
-                      input_names=["obs"], output_names=["actions"], dynamic_axes={}, dynamo=False)
+    torch.onnx.export(
+        model,
+        (torch.zeros(1, layout.ACTOR_DIM),),
+        str(p),
+        export_params=True,
+        opset_version=18,
+        input_names=["obs"],
+        output_names=["actions"],
+        dynamic_axes={},
+        dynamo=False,
+    )
     proto = onnx.load(str(p))
     for k, v in deploy_metadata(run_path).items():
         entry = proto.metadata_props.add()

@@ -34,7 +34,8 @@ COMMAND_NAME = "hero"
 PALM_SITES = (g1.PALM_SITE[Hand.LEFT], g1.PALM_SITE[Hand.RIGHT])
 # The 14 tracked bodies of the privileged critic (facts §2: 14 body positions and 6D orientations).
 TRACKED_BODIES = tuple(
-    f"{side}_{link}_link" for side in ("left", "right")
+    f"{side}_{link}_link"
+    for side in ("left", "right")
     for link in ("hip_roll", "knee", "ankle_roll", "shoulder_roll", "elbow", "wrist_yaw")
 ) + ("waist_yaw_link", "torso_link")
 

@@ -49,8 +49,12 @@ def hero_g1_actuators(control_delay: bool = True) -> tuple[BuiltinPositionActuat
     return tuple(
         BuiltinPositionActuatorCfg(
             target_names_expr=tuple(f"^{n}$" for n in names),
-            stiffness=kp, damping=kd, effort_limit=effort, armature=armature,
-            delay_min_lag=0, delay_max_lag=delay,
+            stiffness=kp,
+            damping=kd,
+            effort_limit=effort,
+            armature=armature,
+            delay_min_lag=0,
+            delay_max_lag=delay,
         )
         for (kp, kd, effort, armature), names in groups.items()
     )

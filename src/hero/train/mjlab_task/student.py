@@ -62,10 +62,14 @@ def read_student_checkpoint(path: str | Path) -> StudentWeights:
         raise InvalidInputError(f"{p} is not a {STUDENT_FORMAT} checkpoint")
     cfg = ckpt.get("config", {})
     if (cfg.get("obs_dim"), cfg.get("lower_dim"), cfg.get("upper_dim")) != (
-            layout.ACTOR_DIM, layout.LOWER_ACTIONS, layout.UPPER_ACTIONS):
+        layout.ACTOR_DIM,
+        layout.LOWER_ACTIONS,
+        layout.UPPER_ACTIONS,
+    ):
         raise InvalidInputError(
             f"{p}: student has obs_dim/lower_dim/upper_dim {cfg.get('obs_dim')}/{cfg.get('lower_dim')}/"
-            f"{cfg.get('upper_dim')}, the task needs {layout.ACTOR_DIM}/{layout.LOWER_ACTIONS}/{layout.UPPER_ACTIONS}")
+            f"{cfg.get('upper_dim')}, the task needs {layout.ACTOR_DIM}/{layout.LOWER_ACTIONS}/{layout.UPPER_ACTIONS}"
+        )
     if cfg.get("activation", "elu") != "elu":
         raise InvalidInputError(f"{p}: student activation must be elu, got {cfg.get('activation')!r}")
     in_layout = cfg.get("input_layout", layout.DEPLOY_LAYOUT)
@@ -83,8 +87,12 @@ def read_student_checkpoint(path: str | Path) -> StudentWeights:
     lower = ((to_train(lower[0][0], 1), lower[0][1]),) + lower[1:]
     upper = ((to_train(upper[0][0], 1), upper[0][1]),) + upper[1:]
     mean, std = ckpt.get("obs_mean"), ckpt.get("obs_std")
-    return StudentWeights(lower, upper, to_train(None if mean is None else torch.as_tensor(mean), 0),
-                          to_train(None if std is None else torch.as_tensor(std), 0))
+    return StudentWeights(
+        lower,
+        upper,
+        to_train(None if mean is None else torch.as_tensor(mean), 0),
+        to_train(None if std is None else torch.as_tensor(std), 0),
+    )
 
 
 def apply_student(actor: nn.Module, weights: StudentWeights) -> None:
@@ -96,8 +104,9 @@ def apply_student(actor: nn.Module, weights: StudentWeights) -> None:
         with torch.no_grad():
             for lin, (w, b) in zip(linears, layers):
                 if lin.weight.shape != w.shape or lin.bias.shape != b.shape:
-                    raise InvalidInputError(f"student {head} layer {tuple(w.shape)} does not match the actor's "
-                                            f"{tuple(lin.weight.shape)}")
+                    raise InvalidInputError(
+                        f"student {head} layer {tuple(w.shape)} does not match the actor's {tuple(lin.weight.shape)}"
+                    )
                 lin.weight.copy_(w)
                 lin.bias.copy_(b)
     norm = getattr(actor, "obs_normalizer", None)

@@ -38,7 +38,9 @@ def main(argv: list[str] | None = None) -> int:
     cfg.agent.init_from = str(Path(args.init_from).resolve()) if args.init_from else ""
     if args.save_interval is not None:
         cfg.agent.save_interval = args.save_interval
-    gpu_ids = None if args.device == "cpu" else ("all" if args.gpus == "all" else [int(g) for g in args.gpus.split(",")])
+    gpu_ids = (
+        None if args.device == "cpu" else ("all" if args.gpus == "all" else [int(g) for g in args.gpus.split(",")])
+    )
     cfg = TrainConfig(**{**cfg.__dict__, "log_root": str(Path(args.log_root).resolve()), "gpu_ids": gpu_ids})
     launch_training(task_id=TASK_ID, args=cfg)
     return 0
