@@ -66,6 +66,11 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
     return float((a & b).sum() / max(1, (a | b).sum()))
 
 
+def floor_height(plant) -> float:
+    """The floor along up in the base frame, as the robot knows it: minus the standing pelvis height from leg FK."""
+    return -float(kinematics().standing_pelvis_pose(plant.read().q)[2, 3])
+
+
 def to_world(plant, p_base: np.ndarray) -> np.ndarray:
     T = plant.privileged.pelvis_pose()
     return np.asarray(p_base) @ T[:3, :3].T + T[:3, 3]

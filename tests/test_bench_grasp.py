@@ -6,17 +6,27 @@ import json
 
 import pytest
 
-from hero.bench.grasp import GraspBenchConfig, grasp_trials, report_markdown, summarise, write_outputs
+from hero.bench.grasp import SUITES, GraspBenchConfig, grasp_trials, report_markdown, summarise, write_outputs
 from hero.errors import InvalidInputError
 
 
 def test_full_protocol_has_the_papers_trial_counts():
     trials = grasp_trials(GraspBenchConfig(controllers=("wbc",)))
-    by_suite = {s: sum(t.suite == s for t in trials) for s in ("objects", "scenes", "clutter", "language", "moving")}
-    assert by_suite == {"objects": 60, "scenes": 30, "clutter": 15, "language": 6, "moving": 15}
+    by_suite = {s: sum(t.suite == s for t in trials) for s in SUITES}
+    # the paper's: Table 1's 10 objects × 2 tables × 3, ten scenes × 3, five layouts × 3, the apple pair, and the
+    # appendix's moving objects; ours: Table 1's objects asked for in other words, and absent objects, × 3
+    assert by_suite == {
+        "objects": 60,
+        "scenes": 30,
+        "clutter": 15,
+        "language": 6,
+        "moving": 15,
+        "paraphrase": 30,
+        "absent": 30,
+    }
     assert len({t.key for t in trials}) == len(trials)
     quick = grasp_trials(GraspBenchConfig(controllers=("wbc",), quick=True))
-    assert len(quick) == 6 and {t.suite for t in quick} == set(by_suite)
+    assert len(quick) == 8 and {t.suite for t in quick} == set(by_suite)
     held_out = grasp_trials(GraspBenchConfig(controllers=("wbc",), first_seed=3))
     assert {t.seed for t in held_out} == {3, 4, 5} and len(held_out) == len(trials)
 

@@ -187,14 +187,19 @@ def test_twin_bench_refuses_missing_models_and_sets_without_the_twin(tmp_path):
         ReachBenchConfig(robot="twin-z", estimators=("fk/fk",))
 
 
-def test_nominal_bench_runs_with_leg_odometry_on_request():
-    from hero.bench.reach import _group_name, _job
+def test_the_policy_runs_the_full_loop_beside_wbc_with_the_robots_own_estimates():
+    from hero.bench.reach import group_name
 
-    cfg = ReachBenchConfig(controllers=("policy", "wbc"), ablations=("full",), estimators=("fk/fk",))
-    assert cfg.groups() == [("policy", "full", "fk/fk"), ("wbc", "full", "fk/fk")]
-    assert _group_name(cfg, "policy", "full", "fk/fk") == "policy fk/fk (full)"
-    assert _group_name(ReachBenchConfig(), "wbc", "full", "sim") == "wbc (full)"
-    assert callable(_job)
+    cfg = ReachBenchConfig(controllers=("policy", "wbc"), ablations=("full", "no_replan"), estimators=("fk/fk",))
+    # the ablations run for the first controller; every row is scored with its open loop beside it
+    assert cfg.groups() == [
+        ("policy", "full", "fk/fk", "visual"),
+        ("policy", "no_replan", "fk/fk", "visual"),
+        ("wbc", "full", "fk/fk", "visual"),
+    ]
+    assert ("wbc", "no_replan", "fk/fk", "visual") in cfg.run_groups()
+    assert group_name(cfg, ("policy", "full", "fk/fk", "visual")) == "policy fk/fk (full)"
+    assert group_name(cfg, ("wbc", "full", "fk/truth", "solid")).endswith("— privileged")
 
 
 def test_twin_ablations_run_with_the_chosen_estimator_sets():

@@ -27,7 +27,7 @@ def test_jitter_sees_oscillation_not_drift():
 
 
 def test_palm_mass_hook():
-    m = Plant(PlantConfig(scene=SceneConfig(builders=(palm_mass(PALM_HEAVY_KG),)))).model
+    m = Plant(PlantConfig(scene=SceneConfig(builders=(palm_mass(PALM_HEAVY_KG),)))).privileged.model
     for name in ("left_wrist_yaw_link", "right_wrist_yaw_link"):
         assert m.body_mass[m.body(name).id] == pytest.approx(PALM_HEAVY_KG)
 

@@ -79,7 +79,7 @@ def test_teacher_labels_are_its_motor_setpoints():
     assert checks[:, 0].max() < 1e-6 and checks[:, 1].max() < 1e-6
     # in the nominal simulation analytical FK is exact: the privileged ΔE equals the loop's
     assert checks[:, 2].max() < 1e-9
-    assert len(spy.frames) == 60 and not plant.fell()
+    assert len(spy.frames) == 60 and not plant.privileged.fell()
     np.testing.assert_allclose(np.array(spy.frames)[1:, :29], np.array(spy.labels)[:-1], atol=1e-5)
 
 

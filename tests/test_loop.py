@@ -64,7 +64,7 @@ class FakeIK:
     def __init__(self):
         self.goals = []
 
-    def solve_or_raise(self, T_goal, hand, q, T_pelvis, waist=True, accept=None):
+    def solve_or_raise(self, T_goal, hand, q, T_pelvis, waist=True, accept=None, base=None):
         self.goals.append(T_goal.copy())
         return SimpleNamespace(q_body=q, T_heading_pelvis=T_pelvis, translation_residual=0.0, rotation_residual=0.0)
 

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from _perception_scene import pipeline_for, rendered, to_world
+from _perception_scene import floor_height, pipeline_for, rendered, to_world
 from hero.cli.main import main
 from hero.errors import NoMatchError
 from hero.robot.g1 import Hand
@@ -15,7 +15,7 @@ from hero.robot.g1 import Hand
 def test_the_chain_picks_a_grasp_on_the_queried_object(scene):
     setup, plant, frame = rendered(scene)
     pipe = pipeline_for(scene)
-    res = pipe.run(frame, setup.query)
+    res = pipe.run(frame, setup.query, floor_height=floor_height(plant))
     assert res.detection.label == setup.target
     target = setup.placement(setup.target)
     p = to_world(plant, res.selection.grasp.position)
@@ -24,14 +24,14 @@ def test_the_chain_picks_a_grasp_on_the_queried_object(scene):
     assert res.geometry.height == pytest.approx(target.spec.height, abs=0.015)  # gravity-aligned, from depth
     assert res.dex3.hand is (Hand.RIGHT if target.y < 0 else Hand.LEFT)
     assert abs(res.dex3.yaw_deg) <= 70.0 + 1e-9
-    assert set(res.timings) == {"detect", "segment", "cloud", "propose", "select", "retarget"}
+    assert set(res.timings) == {"table", "detect", "segment", "cloud", "propose", "select", "retarget"}
     json.dumps(res.summary())  # JSON-ready
 
 
 def test_a_query_for_nothing_in_view_is_refused_with_the_best_candidate():
     setup, plant, frame = rendered("clutter_cans")
     with pytest.raises(NoMatchError, match="no object in view matches 'a purple elephant'") as exc:
-        pipeline_for("clutter_cans").run(frame, "a purple elephant")
+        pipeline_for("clutter_cans").run(frame, "a purple elephant", floor_height=floor_height(plant))
     assert exc.value.best_label is not None and exc.value.best_score < 0.55
 
 
@@ -74,7 +74,7 @@ def test_hero_perceive_runs_the_transformers_models_from_local_directories(tmp_p
             "red coke can",
             "--scene",
             "standard",
-            "--detector",
+            "--perception",
             "grounding-dino",
             "--detector-model",
             str(gd),
@@ -87,9 +87,9 @@ def test_hero_perceive_runs_the_transformers_models_from_local_directories(tmp_p
         ]
     )
     rec = json.loads((out / "perception.json").read_text())
-    assert "--detector grounding-dino" in rec["command"]
+    assert "--perception grounding-dino" in rec["command"]
     assert (rc == 0 and rec["success"]) or (rc == 3 and not rec["success"])
-    assert main(["perceive", "red coke can", "--detector", "owlv2", "--out", str(tmp_path / "x")]) == 2
+    assert main(["perceive", "red coke can", "--perception", "owlv2", "--out", str(tmp_path / "x")]) == 2
     assert "--detector-model" in capsys.readouterr().err
 
 
@@ -126,7 +126,7 @@ def test_the_other_hand_is_selected_when_no_grasp_suits_the_hand_on_the_objects_
         return real(grasps, geometry, hand, palm, cfg)
 
     monkeypatch.setattr(pipeline_module, "select_grasp", refuse_first)
-    res = pipe.run(frame, setup.query)
+    res = pipe.run(frame, setup.query, floor_height=floor_height(plant))
     assert res.dex3.hand is not first and res.selection.hand is res.dex3.hand
     monkeypatch.setattr(
         pipeline_module,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hero.cli.main import main
@@ -15,15 +16,15 @@ from hero.train import ppo
 @pytest.fixture()
 def refs(tmp_path):
     p = tmp_path / "refs.npz"
-    p.write_bytes(b"x")  # existence is what the config checks; the trainer reads it
+    np.savez(p, clip_length=np.array([1]))  # an NPZ is what the config checks; the trainer reads it
     return str(p)
 
 
 def test_bad_options_exit_2_with_the_valid_range(refs, capsys):
-    assert main(["train", "policy", "--references", refs, "--num-envs", "0"]) == 2
+    assert main(["train", "policy", "--algo", "ppo", "--references", refs, "--num-envs", "0"]) == 2
     assert "--num-envs must lie in [1, 65536]" in capsys.readouterr().err
-    assert main(["train", "policy", "--references", refs, "--device", "cpu", "--gpus", "0,1"]) == 2
-    assert main(["train", "policy", "--references", str(Path(refs).with_name("none.npz"))]) == 2
+    assert main(["train", "policy", "--algo", "ppo", "--references", refs, "--device", "cpu", "--gpus", "0,1"]) == 2
+    assert main(["train", "policy", "--algo", "ppo", "--references", str(Path(refs).with_name("none.npz"))]) == 2
     assert "hero train references" in capsys.readouterr().err
 
 

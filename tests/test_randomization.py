@@ -42,9 +42,9 @@ def test_draws_stay_in_range(spec_info):
 def test_hook_reaches_the_compiled_plant(spec_info):
     bodies, palms = spec_info
     r = sample_randomization(RandomizationConfig(), np.random.default_rng(3), bodies, palms)
-    nominal = Plant(PlantConfig()).model
+    nominal = Plant(PlantConfig()).privileged.model
     plant = Plant(PlantConfig(scene=SceneConfig(builders=(r,)), control_delay_steps=r.control_delay_steps, push=r.push))
-    m = plant.model
+    m = plant.privileged.model
     for name, mass in r.palm_mass:
         b = m.body(name).id
         assert m.body_mass[b] == pytest.approx(mass)
@@ -62,7 +62,7 @@ def test_nominal_config_leaves_the_robot_as_it_is(spec_info):
     bodies, palms = spec_info
     r = sample_randomization(RandomizationConfig.nominal(), np.random.default_rng(0), bodies, palms)
     assert r.push is None and r.control_delay_steps == 0
-    a, b = Plant(PlantConfig()).model, Plant(PlantConfig(scene=SceneConfig(builders=(r,)))).model
+    a, b = Plant(PlantConfig()).privileged.model, Plant(PlantConfig(scene=SceneConfig(builders=(r,)))).privileged.model
     np.testing.assert_allclose(a.body_mass, b.body_mass)
     np.testing.assert_allclose(a.body_ipos, b.body_ipos)
 

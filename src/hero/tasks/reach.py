@@ -131,10 +131,8 @@ class ReachLog:
     translation_error: np.ndarray  # true world palm vs goal (m)
     rotation_error: np.ndarray  # rad
     joint_error: np.ndarray  # mean |q_ref − q| over the 17 upper-body joints (rad)
-    arm_joint_error: np.ndarray  # mean |q_ref0 − q| over the 14 arm joints against the first plan (rad)
     palm_world: np.ndarray  # (T, 3)
     pelvis_world: np.ndarray  # (T, 3)
-    reference_pelvis_world: np.ndarray  # (T, 3), the first plan's pelvis placed in the true start heading frame
     goal_error_estimated: np.ndarray  # what the loop believed (m)
     q: np.ndarray  # (T, 29)
     q_ref: np.ndarray  # (T, 29)
@@ -151,6 +149,9 @@ class ReachLog:
     max_velocity_ratio: float
     # what the robot measured and believed, for replays (`hero view`): encoder readings, finger angles
     # (left 7, right 7) and the loop's odometry estimate T_heading_pelvis (== world at the start)
+    # the authors' protocol's inputs (hero bench reach); a reach over DDS records neither
+    arm_joint_error: np.ndarray | None = None  # mean |q_ref0 − q| over the 14 arm joints against the first plan (rad)
+    reference_pelvis_world: np.ndarray | None = None  # (T, 3), the first plan's pelvis in the true start heading frame
     q_measured: np.ndarray | None = None  # (T, 29)
     q_hands: np.ndarray | None = None  # (T, 14)
     pelvis_estimated: np.ndarray | None = None  # (T, 4, 4)

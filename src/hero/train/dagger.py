@@ -164,8 +164,8 @@ def teacher_input(plant, inp: TrackerInput, kinematics) -> TrackerInput:
     Every privileged read of the teacher's inputs happens here."""
     from hero.geometry import inverse_compose, make_pose, matrix_from_quat
 
-    qpos = plant.true_qpos()
-    r = plant.robot
+    qpos = plant.privileged.qpos()
+    r = plant.privileged.robot
     base = qpos[r.free_qpos : r.free_qpos + 7]
     T_world_pelvis = make_pose(matrix_from_quat(base[3:]), base[:3])
     q = qpos[r.body.qpos]
@@ -175,7 +175,7 @@ def teacher_input(plant, inp: TrackerInput, kinematics) -> TrackerInput:
 
 def episode_failed(plant) -> bool:
     """Judging: the robot fell (the simulator's pelvis pose)."""
-    return plant.fell()
+    return plant.privileged.fell()
 
 
 # The teacher's bound on its ΔE integral (rad per joint). The controller's own 0.3 rad cannot hold the heaviest
@@ -312,7 +312,7 @@ def rollout_episode(cfg: DaggerConfig, iteration: int, episode: int, student_pat
     from hero.control.loop import HeroLoop, LoopConfig
     from hero.geometry import pose_error
     from hero.kinematics.fk import Kinematics
-    from hero.kinematics.ik import IkConfig, ReachIK, neutral_palm_rotation
+    from hero.kinematics.ik import IkConfig, ReachIK
     from hero.planning.collision import CollisionWorld
     from hero.planning.planner import PlannerConfig, ReferencePlanner
     from hero.robot.model import build_robot_spec
@@ -331,7 +331,6 @@ def rollout_episode(cfg: DaggerConfig, iteration: int, episode: int, student_pat
         table_heights=(table_height,),
         per_height=n_cand,
         seed=seed,
-        neutral_rotation=neutral_palm_rotation,
         max_candidates=n_cand,
     )
     order = rng.permutation(len(cands))
@@ -391,7 +390,7 @@ def rollout_episode(cfg: DaggerConfig, iteration: int, episode: int, student_pat
                 fell = True
                 break
             if i >= n_steps - last:
-                errs.append(pose_error(plant.true_palm_pose(started.hand), started.T_heading_palm))
+                errs.append(pose_error(plant.privileged.palm_pose(started.hand), started.T_heading_palm))
         if fell:
             break
         goal_errors.append(tuple(np.mean(errs, axis=0)) if errs else (np.nan, np.nan))

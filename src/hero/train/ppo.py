@@ -13,6 +13,7 @@ import os
 import shlex
 import subprocess
 import sys
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,6 +55,10 @@ class PpoConfig:
             raise InvalidInputError(
                 f"reference library {self.references} not found; build it with `hero train references --out "
                 f"{self.references}`"
+            )
+        if not zipfile.is_zipfile(self.references):  # an NPZ is a zip archive of arrays
+            raise InvalidInputError(
+                f"{self.references} is not a reference library (an NPZ from `hero train references`)"
             )
         if self.init_from is not None and not Path(self.init_from).is_file():
             raise InvalidInputError(f"--init-from checkpoint not found: {self.init_from}")
