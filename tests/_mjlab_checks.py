@@ -1,7 +1,7 @@
 """Checks that need mjlab, run inside the mjlab environment by tests/test_mjlab_task.py.
 
 Usage: ``.venv-mjlab/bin/python tests/_mjlab_checks.py LIBRARY.npz OUT_DIR``. Writes ``OUT_DIR/results.json``
-(facts read off the mjlab side) and ``OUT_DIR/parity.npz`` (inputs and outputs the test compares against ONNX).
+(values read off the mjlab side) and ``OUT_DIR/parity.npz`` (inputs and outputs the test compares against ONNX).
 """
 
 from __future__ import annotations

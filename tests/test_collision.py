@@ -185,7 +185,7 @@ def test_palm_poses_are_those_of_the_last_query(table_world, kin, standing):
 
 
 def test_every_checked_pair_gets_the_clearance_of_its_links(table_world):
-    """Upper-arm links keep 1 cm, everything else 2 cm (facts §5), pair by pair as compiled."""
+    """Upper-arm links keep 1 cm, everything else 2 cm (hero_reach_generator.py), pair by pair as compiled."""
     m, f = table_world.model, table_world._filter
     for k, (a, b) in enumerate(f.pair_geoms):
         names = (m.geom(int(a)).name, m.geom(int(b)).name)

@@ -1,4 +1,4 @@
-"""The LowCmd/LowState CRC: the SDK's bit loop, the fast CRC-32/MPEG-2 path, and the deployment facts' vectors."""
+"""The LowCmd/LowState CRC: the SDK's bit loop, the fast CRC-32/MPEG-2 path, and vectors of the SDK's algorithm."""
 
 import struct
 
@@ -9,7 +9,7 @@ from hero.deploy.crc import crc32_mpeg2, crc32_words_reference, struct_crc
 from hero.deploy.messages import LowCmd_, LowState_
 from hero.errors import InvalidInputError
 
-LOWCMD_FMT = "<2B2x" + "B3x5fI" * 35 + "5I"  # the C layout of the facts (A4), 1004 bytes
+LOWCMD_FMT = "<2B2x" + "B3x5fI" * 35 + "5I"  # the C struct unitree_sdk2's crc32_core hashes, 1004 bytes
 LOWSTATE_FMT = "<2I2B2xI" + "13fh2x" + "B3x4f2hf7I" * 35 + "40B5I"  # 2092 bytes
 
 
@@ -51,7 +51,7 @@ def test_vector_mode_pr():
     assert m.compute_crc() == 1479217965
 
 
-def test_c_layout_matches_the_facts_format():
+def test_c_layout_matches_the_sdk_struct_format():
     rng = np.random.default_rng(1)
     m = LowCmd_(mode_pr=1, mode_machine=6, reserve=[1, 2, 3, 4], crc=99)
     flat = [1, 6]

@@ -6,7 +6,8 @@ import pytest
 
 from hero.deploy import messages as m
 
-# deployment facts A3: the C++ SDK's TypeIdentifiers (minimal EK_MINIMAL, complete EK_COMPLETE)
+# the C++ SDK's TypeIdentifiers (minimal EK_MINIMAL, complete EK_COMPLETE), from the type_info_blob() of its
+# generated headers (unitree_sdk2 include/unitree/idl/)
 SDK_HASHES = {
     "LowCmd_": ("6569fc15f0d47aa8600b9e91fbbc", "42b0283aa7e1bb592ec898a0dbed"),
     "LowState_": ("2f38296b52aa0230b92d378b1e39", "2be9706c9587e8d8afd8bfc6de7b"),

@@ -145,7 +145,7 @@ def test_quat_known_rotation_and_batch():
 @given(rotations())
 def test_rot6d_round_trip(R):
     r6 = rot6d_from_matrix(R)
-    np.testing.assert_allclose(r6, [R[0, 0], R[0, 1], R[1, 0], R[1, 1], R[2, 0], R[2, 1]])  # facts §8 h08
+    np.testing.assert_allclose(r6, [R[0, 0], R[0, 1], R[1, 0], R[1, 1], R[2, 0], R[2, 1]])  # h08, ee_residual.py
     np.testing.assert_allclose(matrix_from_rot6d(r6), R, atol=1e-9)
 
 

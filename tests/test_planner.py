@@ -81,7 +81,7 @@ def test_duration_floor_is_applied(far_table, start):
     q1 = q0.copy()
     q1[R_ELBOW] += 0.05  # a tiny move: Ruckig alone would take ~0.2 s
     traj = far_table.plan(q0, T0, q1, T0, Hand.RIGHT)
-    assert traj.duration >= 1.5 - 1e-9  # facts §5: T_reach ≥ 1.5 s
+    assert traj.duration >= 1.5 - 1e-9  # T_reach ≥ 1.5 s (data_tools/hero_reach_generator.py)
     cfg = PlannerConfig()
     assert cfg.duration_floor(0.0, 0.0) == pytest.approx(1.5)
     assert cfg.duration_floor(1.0, 0.0) == pytest.approx(2.4)

@@ -184,7 +184,7 @@ def test_stands_for_one_second_with_stiff_gains():
         p.send(_hold(p))
     assert not p.privileged.fell()
     assert p.privileged.pelvis_pose()[2, 3] > 0.6
-    assert p.control_dt == pytest.approx(0.02)  # 500 Hz / decimation 10 (facts §1)
+    assert p.control_dt == pytest.approx(0.02)  # 500 Hz / decimation 10 (paper appendix)
 
 
 def test_renderers_left_open_close_quietly_at_exit(tmp_path):

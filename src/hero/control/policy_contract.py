@@ -113,7 +113,8 @@ def effort_limit() -> np.ndarray:
 
 
 def action_scale() -> np.ndarray:
-    """0.25 · effort / kp per joint (facts §1: 0.3507 hips/knees, 0.5475 hip yaw and waist yaw, …)."""
+    """0.25 · effort / kp per joint (the authors' `sim2sim/plant_params.py`: 0.3507 hips/knees, 0.5475 hip yaw
+    and waist yaw, …)."""
     return ACTION_SCALE_FACTOR * effort_limit() / kp()
 
 

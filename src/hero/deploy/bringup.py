@@ -53,7 +53,7 @@ class Phase(str, Enum):
 @dataclass(frozen=True)
 class BringUpConfig:
     state_timeout: float = 5.0  # s to wait for the first LowState_
-    ramp_seconds: float = 3.0  # measured pose -> default pose (examples ramp over 2–3 s, deployment facts A5)
+    ramp_seconds: float = 3.0  # measured pose -> default pose (unitree_sdk2_python's G1 low-level examples: 3 s)
     hold_seconds: float = 1.0
     return_seconds: float = 3.0
     ramp: str = "tracker"  # "tracker": the controller balances along the ramp; "pd": joint targets, robot hoisted

@@ -3,7 +3,8 @@
 On the robot's network Cyclone uses standard SPDP multicast on the interface the operator names (Unitree's
 ``ChannelFactoryInitialize(0, "enp3s0")``). For the simulator server on loopback the configuration is unicast only:
 multicast off, the peers at 127.0.0.1 — Cyclone 11 otherwise probes multicast on ``lo`` and picks random ports,
-which a 0.10 peer cannot find (deployment facts A3, A6 (b)). Nothing in that configuration leaves 127.0.0.1.
+which a 0.10 peer cannot find (eclipse-cyclonedds/cyclonedds PR #1943; unitree_sdk2_python PR #161). Nothing
+in that configuration leaves 127.0.0.1.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ SIM_DOMAIN = 1  # the simulator convention (unitree_mujoco simulate/config.yaml:
 LOOPBACK = "lo"
 MAX_DOMAIN = 230  # Cyclone's default port mapping (7400 + 250·domain + …) stays below 65535 up to here
 
-# Unitree's topics (deployment facts A1)
+# Unitree's topics (unitree_sdk2: `include/unitree/dds_wrapper/robots/g1/g1_pub.h`,
+# `example/g1/dex3/g1_dex3_example.cpp`, `example/g1/low_level/g1_ankle_swing_example.cpp`)
 TOPIC_LOWCMD = "rt/lowcmd"
 TOPIC_LOWSTATE = "rt/lowstate"
 TOPIC_HAND_CMD = {"left": "rt/dex3/left/cmd", "right": "rt/dex3/right/cmd"}
@@ -58,7 +60,7 @@ class DdsConfig:
         return self.interface == LOOPBACK
 
     def xml(self) -> str:
-        """The Cyclone configuration for this domain (facts A6 (b) for loopback)."""
+        """The Cyclone configuration for this domain (on loopback: multicast off, a unicast peer at 127.0.0.1)."""
         if self.interface is None:
             general = ""
         elif self.loopback:

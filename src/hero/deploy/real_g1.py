@@ -38,7 +38,7 @@ from hero.robot.interface import JointCommand, Proprioception
 
 log = logging.getLogger("hero.deploy.real_g1")
 
-MOTOR_ENABLE = 1  # motor_cmd[i].mode (deployment facts A5)
+MOTOR_ENABLE = 1  # motor_cmd[i].mode: 1 enable, 0 disable (unitree_sdk2_python example/g1/low_level/)
 MODE_PR = 0  # pitch/roll control of ankles and waist, the joint order of robot.g1
 # Dex-3 joints on the wire (unitree_mujoco g1_joint_index_dds.md) vs robot.g1.HAND_JOINTS:
 # wire thumb_0 thumb_1 thumb_2 index_0 index_1 middle_0 middle_1; ours thumb_0..2, middle_0, middle_1, index_0, index_1

@@ -118,8 +118,8 @@ class IkConfig:
     pelvis_roll_max: float = 0.05  # rad, |pelvis roll| bound ("roll ≈ 0")
     pelvis_yaw_max: float = 0.10  # rad, |pelvis yaw − start yaw| bound ("yaw ≈ start")
     sole_tolerance: float = 5e-4  # m (and rad) sole drift accepted at the end
-    # Task weights: the authors' data_tools/hero_reach_generator.py (mink tasks): palm 20 / 8, CoM xy 20, pelvis orientation 6,
-    # posture legs 0.5, waist 0.8, active arm 0.3, idle arm 3. The facts' pelvis position weight
+    # Task weights: the authors' data_tools/hero_reach_generator.py (mink tasks): palm 20 / 8, CoM xy 20, pelvis
+    # orientation 6, posture legs 0.5, waist 0.8, active arm 0.3, idle arm 3. Their pelvis position weight
     # (0.5, 0.5, 20) tracks a sampled height reference; here the height is an output, so z is light.
     palm_position_weight: float = 20.0
     palm_orientation_weight: float = 8.0

@@ -6,7 +6,8 @@ fingers' direction, z = the axis the finger joints turn about, y = the palm norm
    thumb-to-finger line runs diagonally in the palm's x–y plane (−45° for the right hand, whose palm
    faces +y, +45° for the left);
 2. of the two equivalent jaw orientations (closing axis ±y), keep the one nearer the hand's neutral pose;
-3. clip the palm yaw to ±70° (facts §8 convention R = Rz(yaw)·Ry(−pitch)·Rx(roll) on the neutral palm);
+3. clip the palm yaw to ±70° (the convention of the authors' ``data_tools/reach_specs.py``,
+   R = Rz(yaw)·Ry(−pitch)·Rx(roll) on the neutral palm);
 4. place the palm so the grasp point sits at the hand's grasp centre (``grasp_centre_in_palm``);
 5. a pre-grasp pose backed off along the approach, needed when the straight path from the hand's current
    position would come at the object from another direction than the grasp's approach.
@@ -34,7 +35,7 @@ def _rz(theta: float) -> NDArray[np.float64]:
 @dataclass(frozen=True)
 class RetargetConfig:
     thumb_rotation_deg: float = 45.0  # paper §4: "rotate the AnyGrasp pose by 45° around the z-axis"
-    yaw_limit_deg: float = 70.0  # paper §4 / appendix: yaw clipped within 70° (facts §5: "clipped at 70°")
+    yaw_limit_deg: float = 70.0  # paper §4 / appendix: yaw clipped within 70° (also data_tools/reach_specs.py)
     # Where the grasped object's centre sits in the right palm frame when the Dex-3 closes on it: between
     # the thumb pad and the two finger pads, in front of the palm face (+y); mirrored for the left hand.
     # (0.09, 0.05) is the pads' midpoint at half closure (tests/test_retarget.py). Ours, measured on the
@@ -85,7 +86,8 @@ class Dex3Grasp:
 
 
 def palm_yaw(R_base_palm: NDArray) -> float:
-    """Yaw (rad) of a palm orientation in the facts §8 convention (neutral palm = identity)."""
+    """Yaw (rad) of a palm orientation in the convention of the authors' ``data_tools/reach_specs.py`` (neutral
+    palm = identity)."""
     return float(rpy_from_matrix(R_base_palm)[2])
 
 

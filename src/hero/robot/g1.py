@@ -87,8 +87,8 @@ def _motor(name: str) -> MotorParams:
 
 BODY_MOTORS: tuple[MotorParams, ...] = tuple(_motor(j) for j in BODY_JOINTS)
 
-# Dex-3 finger motors: the facts file gives none; small PD gains keep the light fingers stable at
-# 500 Hz while their effort limits (1.4–2.45 N·m) come from the model file.
+# Dex-3 finger motors: the paper gives no gains (the authors train with fixed fingers); small PD gains keep the
+# light fingers stable at 500 Hz while their effort limits (1.4–2.45 N·m) come from the model file.
 HAND_KP = 3.0
 HAND_KD = 0.08
 HAND_ARMATURE = 0.001

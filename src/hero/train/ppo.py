@@ -26,7 +26,8 @@ DEVICES = ("cuda", "cpu")
 
 @dataclass(frozen=True)
 class PpoConfig:
-    """One PPO run (facts §6: 4096 environments; paper appendix: 20 K iterations)."""
+    """One PPO run (4096 environments: the authors' ``hero_isaacsim/config_values/experiment.py``; 20 K
+    iterations: paper appendix)."""
 
     references: str = "runs/ppo/references.npz"
     out: str = "runs/ppo"

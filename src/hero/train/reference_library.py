@@ -11,8 +11,9 @@ imports the IK and planner.
 NPZ fields (F frames over C clips, concatenated clip after clip):
 ``q_body`` (F, 29) BODY_JOINTS order; ``base_height`` (F,) m; ``palm_pos`` (F, 2, 3) and ``palm_quat`` (F, 2, 4,
 w x y z) of the left and right palm in the pelvis frame; ``palm_pos_walk`` / ``palm_quat_walk`` the same with the
-waist at zero (the arm reference while walking, facts §8 "zero-waist FK while walking"); ``clip_start`` and
-``clip_length`` (C,); ``clip_hand`` (C,) 0 = left, 1 = right; ``dt`` (s); ``format`` (LIBRARY_FORMAT).
+waist at zero (the arm reference while walking, as in the authors' ``hero_isaacsim/utils/ee_residual.py``);
+``clip_start`` and ``clip_length`` (C,); ``clip_hand`` (C,) 0 = left, 1 = right; ``dt`` (s); ``format``
+(LIBRARY_FORMAT).
 """
 
 from __future__ import annotations
@@ -44,7 +45,8 @@ class LibraryConfig:
     y_range: tuple[float, float] = (-0.5, 0.5)
     z_range: tuple[float, float] = (0.65, 1.15)
     yaw_range: tuple[float, float] = (float(np.deg2rad(-60.0)), float(np.deg2rad(60.0)))
-    # The paper gives no pitch / roll range; facts §7's benchmark placement uses pitch −15°..10°, roll ±10°.
+    # The paper gives no pitch / roll range; the authors' benchmark placement (data_tools/reach_specs.py) uses
+    # pitch −15°..10°, roll ±10°.
     pitch_range: tuple[float, float] = (float(np.deg2rad(-15.0)), float(np.deg2rad(10.0)))
     roll_range: tuple[float, float] = (float(np.deg2rad(-10.0)), float(np.deg2rad(10.0)))
     # a target's y must not lie further than this across the midline from its hand (m): the box's far

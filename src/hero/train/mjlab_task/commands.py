@@ -1,14 +1,14 @@
 """The tracking command: stand/walk mode, velocity and height commands, and the upper-body / palm reference
 read from a library of HERO reference clips (``hero.train.reference_library``).
 
-Command sampling follows the authors' default "h1" generator (``hero_isaacsim/managers/command/hero.py``,
-facts §5): P(walk) = 0.6; v ~ U[−1, 1]² with a 0.1 dead zone; yaw rate = clip(0.5·heading error, ±1) towards a
+Command sampling follows the authors' default "h1" generator (``hero_isaacsim/managers/command/hero.py``):
+P(walk) = 0.6; v ~ U[−1, 1]² with a 0.1 dead zone; yaw rate = clip(0.5·heading error, ±1) towards a
 heading ~ U(±π); the upper-body reference is frozen with probability 0.3; resampled every 5 s; the reference
 is read one frame ahead; a clip holds its last frame. The base-height command is the clip's planned pelvis
 height h_t while standing (paper appendix reward table, "Base height exp" against h^base(Ref)); the authors'
 h1 rule, 0.75 + U(−0.25, 0)·curriculum·(1 − walk) with a per-environment curriculum, is the option
 ``height_source="random"``. While walking the waist reference is zero and the palm reference is the clip's
-zero-waist FK (facts §8).
+zero-waist FK (``hero_isaacsim/utils/ee_residual.py``).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 
 @dataclass(kw_only=True)
 class HeroCommandCfg(CommandTermCfg):
-    """Settings of :class:`HeroCommand` (facts §5 unless noted)."""
+    """Settings of :class:`HeroCommand` (the authors' h1 generator unless noted)."""
 
     entity_name: str = "robot"
     library_file: str = "runs/ppo/references.npz"

@@ -1,4 +1,4 @@
-"""Dual-actor, dual-critic PPO on rsl-rl 5.4.2 (``hero_isaacsim/agents/ppo_dual``, facts §6).
+"""Dual-actor, dual-critic PPO on rsl-rl 5.4.2 (the authors' ``hero_isaacsim/agents/ppo_dual``).
 
 rsl-rl's PPO has one critic and one reward. Here the two reward groups (``env_cfg.REWARD_GROUPS``: upper,
 lower) each get a critic, a GAE, normalised advantages, a clipped surrogate on their own head's log-probability,
@@ -40,7 +40,8 @@ class TwoHeadMLP(nn.Module):
 
 
 class GroupGaussianDistribution(GaussianDistribution):
-    """Diagonal Gaussian with one learnable std vector per head (initial 0.8 lower / 0.6 upper, facts §6)."""
+    """Diagonal Gaussian with one learnable std vector per head (initial 0.8 lower / 0.6 upper, the authors'
+    ``agents/ppo_dual/modules.py``)."""
 
     def __init__(
         self,

@@ -1,5 +1,6 @@
 """The HERO end-effector tracking task on mjlab: scene, observations, actions, commands, rewards, events,
-terminations and curriculum, and the PPO configuration (paper §3.1 and appendix; facts §2–§6).
+terminations and curriculum, and the PPO configuration (paper §3.1 and appendix; the authors'
+``hero_isaacsim/config_values/`` and ``agents/ppo_dual``).
 
 Reward terms are named ``upper_*`` or ``lower_*``: the prefix is the reward group, one critic per group.
 """
@@ -31,7 +32,7 @@ from hero.train.mjlab_task.commands import HeroCommandCfg
 from hero.train.mjlab_task.robot_cfg import hero_g1_entity_cfg
 
 REWARD_GROUPS = ("upper", "lower")  # the order of the critics' outputs
-# The terms under the penalty curriculum (facts §3: torque / acc / vel / action-rate / limit terms).
+# The terms under the penalty curriculum (PENALTY_CURRICULUM_NAMES in hero_isaacsim/config_values/reward.py).
 CURRICULUM_TERMS = (
     "upper_torques",
     "upper_dof_vel",
@@ -75,7 +76,7 @@ def _actor_terms(history: int) -> dict[str, ObservationTermCfg]:
 
 
 def _observations() -> dict[str, ObservationGroupCfg]:
-    critic = _actor_terms(0)  # facts §2: the critic sees the actor terms without history …
+    critic = _actor_terms(0)  # config_values/observation.py: the critic sees the actor terms without history …
     critic.update(
         {  # … plus privileged state
             "critic_base_lin_vel": ObservationTermCfg(func=obs.critic_base_lin_vel, scale=2.0),
@@ -87,7 +88,7 @@ def _observations() -> dict[str, ObservationGroupCfg]:
     return {
         "actor": ObservationGroupCfg(
             terms=_actor_terms(layout.HISTORY), concatenate_terms=True, enable_corruption=False
-        ),  # facts §2: no noise by default
+        ),  # no noise by default (config_values/observation.py)
         "critic": ObservationGroupCfg(terms=critic, concatenate_terms=True, enable_corruption=False),
     }
 
@@ -98,7 +99,7 @@ def _r(func, weight: float, **params) -> RewardTermCfg:
 
 def _rewards() -> dict[str, RewardTermCfg]:
     # Paper appendix reward table; σ, soft limits, splits and the extra authors' terms from
-    # hero_isaacsim/config_values/reward.py (facts §3).
+    # hero_isaacsim/config_values/reward.py.
     terms = {
         # upper group: tracking
         "upper_tracking_upper_body_dofs": _r(rw.tracking_upper_body_dofs, 4.0, sigma=0.1),
@@ -151,7 +152,7 @@ def _rewards() -> dict[str, RewardTermCfg]:
 
 
 def _events() -> dict[str, EventTermCfg]:
-    # config_values/randomization.py and config_values/command.py (facts §4)
+    # the authors' hero_isaacsim/config_values/randomization.py and config_values/command.py
     robot = SceneEntityCfg("robot")
     return {
         "reset_base": EventTermCfg(
@@ -248,7 +249,7 @@ def _events() -> dict[str, EventTermCfg]:
 
 
 def _bad_gravity(env, limit: float):
-    """facts §5: terminate when |g_x| or |g_y| of the pelvis exceeds ``limit``."""
+    """Terminate when |g_x| or |g_y| of the pelvis exceeds ``limit`` (``config_values/termination.py``)."""
     g = env.scene["robot"].data.projected_gravity_b
     return (g[:, :2].abs() > limit).any(dim=-1)
 
@@ -293,7 +294,7 @@ def hero_env_cfg(play: bool = False, library_file: str = "runs/ppo/references.np
             "penalty_scale": CurriculumTermCfg(
                 func=events.penalty_curriculum,
                 params={
-                    # facts §3: start 0.1, range [0, 1], ×(1 ∓ 1e−5) under 40 / over 210 steps
+                    # config_values/curriculum.py: start 0.1, range [0, 1], ×(1 ∓ 1e−5) under 40 / over 210 steps
                     "terms": CURRICULUM_TERMS,
                     "initial": 0.1,
                     "rate": 1e-5,

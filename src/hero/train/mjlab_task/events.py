@@ -1,4 +1,5 @@
-"""Custom randomisation event and the penalty curriculum of the tracking task (facts §3, §4)."""
+"""Custom randomisation event and the penalty curriculum of the tracking task (the authors'
+``hero_isaacsim/config_values/randomization.py``, ``curriculum.py``)."""
 
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ def scaled_added_mass(
 
 
 class penalty_curriculum:
-    """Scales the tagged penalty terms' weights by one shared factor (facts §3 "Penalty curriculum").
+    """Scales the tagged penalty terms' weights by one shared factor (``hero_isaacsim/config_values/curriculum.py``).
 
     The factor starts at ``initial`` and, at every reset, is multiplied by (1 − rate) when the resetting
     episodes averaged fewer than ``short_steps`` steps and by (1 + rate) when more than ``long_steps``; it stays

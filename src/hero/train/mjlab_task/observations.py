@@ -4,7 +4,8 @@ Actor terms (layout.ACTOR_TERMS) use only what the robot measures or is commande
 (angular velocity, orientation → gravity, roll, pitch), the previous action, the commands and the reference,
 and the palm residual ΔE_t = f_EE(x_t) ⊖ ee_t (paper §3), where f_EE is forward kinematics of the joints, i.e.
 the palm pose in the pelvis frame. Critic-only terms (``critic_*``) are privileged simulator state: base
-linear velocity, base orientation, tracked-body poses in the pelvis frame (facts §2).
+linear velocity, base orientation, tracked-body poses in the pelvis frame (the authors'
+``hero_isaacsim/config_values/observation.py``).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ if TYPE_CHECKING:
 
 COMMAND_NAME = "hero"
 PALM_SITES = (g1.PALM_SITE[Hand.LEFT], g1.PALM_SITE[Hand.RIGHT])
-# The 14 tracked bodies of the privileged critic (facts §2: 14 body positions and 6D orientations).
+# The 14 tracked bodies of the privileged critic (config_values/observation.py: 14 body positions, 6D orientations).
 TRACKED_BODIES = tuple(
     f"{side}_{link}_link"
     for side in ("left", "right")
@@ -62,7 +63,8 @@ def command(env: ManagerBasedRlEnv) -> HeroCommand:
 
 
 def rot6d(R: torch.Tensor) -> torch.Tensor:
-    """First two columns of R flattened row by row, [R00, R01, R10, R11, R20, R21] (facts §8)."""
+    """First two columns of R flattened row by row, [R00, R01, R10, R11, R20, R21] (the authors' h08,
+    ``hero_isaacsim/utils/ee_residual.py``)."""
     return R[..., :, :2].reshape(*R.shape[:-2], 6)
 
 

@@ -1,5 +1,5 @@
 """Reward terms of the tracking task (paper appendix, reward table; σ and splits from the authors'
-``hero_isaacsim/config_values/reward.py`` and ``managers/reward/hero.py``, facts §3).
+``hero_isaacsim/config_values/reward.py`` and ``managers/reward/hero.py``).
 
 Every term returns an (N,) tensor; its weight lives in ``env_cfg``. Terms are grouped into an upper-body group
 (arms: tracking, palm residual, arm regularisation) and a lower-body group (legs + waist: locomotion, height,
@@ -181,7 +181,7 @@ def track_waist(env: ManagerBasedRlEnv, sigma: float, walking: bool) -> torch.Te
 
 
 def lin_vel_z_l2(env: ManagerBasedRlEnv) -> torch.Tensor:
-    """Base vertical velocity², while walking (facts §3)."""
+    """Base vertical velocity², while walking (``walk_only`` in ``config_values/reward.py``)."""
     return _data(env).root_link_lin_vel_w[:, 2].square() * _walk(env)
 
 

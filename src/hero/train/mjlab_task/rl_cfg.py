@@ -1,4 +1,5 @@
-"""PPO configuration of the tracking task (paper appendix "Policy Training"; facts §6)."""
+"""PPO configuration of the tracking task (paper appendix "Policy Training"; the authors'
+``hero_isaacsim/config_values/experiment.py``)."""
 
 from __future__ import annotations
 
@@ -31,14 +32,15 @@ def hero_ppo_cfg() -> HeroPpoRunnerCfg:
                 "lower_dim": layout.LOWER_ACTIONS,
                 "init_std_lower": 0.8,
                 "init_std_upper": 0.6,
-            },  # facts §6: per-joint std 0.8 / 0.6
+            },  # per-joint std 0.8 / 0.6 (hero_isaacsim/agents/ppo_dual/modules.py)
         ),
         critic=RslRlModelCfg(
             class_name=f"{_MODULE}:DualCriticModel", hidden_dims=hidden, activation="elu", obs_normalization=True
         ),
         algorithm=RslRlPpoAlgorithmCfg(
             class_name=f"{_MODULE}:DualCriticPPO",
-            # paper appendix: AdamW, lr 1e-4, weight decay 1e-2 (torch's AdamW default); facts §6 the rest
+            # paper appendix: AdamW, lr 1e-4, weight decay 1e-2 (torch's AdamW default); the rest as in
+            # hero_isaacsim/config_values/experiment.py
             optimizer="adamw",
             learning_rate=1e-4,
             schedule="adaptive",
