@@ -107,7 +107,7 @@ def test_mjlab_robot_has_the_plants_gains_limits_and_default_pose(mjlab_results)
     assert r["actuator_joints"] == list(g1.BODY_JOINTS) == r["entity_joints"]
     assert r["hinge_count"] == g1.NUM_BODY_JOINTS  # the fingers are rigid
     plant = Plant()
-    m = plant.model
+    m = plant.privileged.model
     body = np.arange(g1.NUM_BODY_JOINTS)  # the plant's body actuators come first, in BODY_JOINTS order
     np.testing.assert_allclose(r["kp"], m.actuator_gainprm[body, 0], rtol=1e-9)
     np.testing.assert_allclose(r["kd"], -m.actuator_biasprm[body, 2], rtol=1e-9)
@@ -116,7 +116,9 @@ def test_mjlab_robot_has_the_plants_gains_limits_and_default_pose(mjlab_results)
     np.testing.assert_allclose(r["joint_range"], m.jnt_range[jids], atol=1e-9)
     np.testing.assert_allclose(r["armature"], m.dof_armature[m.jnt_dofadr[jids]], rtol=1e-9)
     np.testing.assert_allclose(r["default_pose"], g1.default_body_pose(), atol=1e-9)
-    assert r["pelvis_height"] == pytest.approx(plant.robot.standing_qpos()[plant.robot.free_qpos + 2], abs=1e-6)
+    assert r["pelvis_height"] == pytest.approx(
+        plant.privileged.robot.standing_qpos()[plant.privileged.robot.free_qpos + 2], abs=1e-6
+    )
 
 
 def test_env_observations_rewards_and_actions_follow_the_contract(mjlab_results):
