@@ -692,9 +692,13 @@ class GraspEpisode:
             centroid = T_heading_pelvis[:3, :3] @ result.geometry.centroid + T_heading_pelvis[:3, 3]
             if np.linalg.norm(centroid[:2] - plan.object_centroid[:2]) < self.cfg.strategy.moved_threshold:
                 return None
+            try:
+                dex3 = self._retarget(result, plan.hand, obs)
+            except NoGraspError:
+                return None  # no grasp for this hand in the new view: keep the goal
             found = self._feasible_for_hand(
                 result,
-                self._retarget(result, plan.hand, obs),
+                dex3,
                 obs,
                 T_heading_pelvis,
                 [],
