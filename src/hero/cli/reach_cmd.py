@@ -160,8 +160,7 @@ def screen_target(cfg) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
+    from hero.cli.progress import percent_bar
     from hero.tasks.reach import ReachEpisode
 
     cfg = config_from_args(args)  # validates everything before anything runs
@@ -189,20 +188,7 @@ def run(args: argparse.Namespace) -> int:
                 truth=(lambda: simulator_truth(episode.plant)) if args.view_truth else None,
             )
         out.mkdir(parents=True, exist_ok=True)
-        with tqdm(
-            total=100,
-            desc=f"reach ({cfg.controller}, {cfg.hand.value} hand)",
-            unit="%",
-            file=sys.stderr,
-            bar_format="{l_bar}{bar}| {elapsed}<{remaining}",
-            mininterval=0.5,
-        ) as bar:
-
-            def progress(frac: float) -> None:
-                pct = int(frac * 100)
-                if pct > bar.n:
-                    bar.update(pct - bar.n)
-
+        with percent_bar(f"reach ({cfg.controller}, {cfg.hand.value} hand)") as (bar, progress):
             log = episode.run(progress=progress, frame_callback=view_cmd.chain(recorder, follower))
         if recorder is not None:
             recorder.close()

@@ -57,11 +57,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, cfg) -> int:
-    from tqdm import tqdm
-
     from hero.bench.plots import plot_episode
     from hero.bench.reach import summarise_episode
     from hero.bench.report import write_json
+    from hero.cli.progress import percent_bar
     from hero.deploy.bringup import BringUpConfig
     from hero.deploy.dds import DdsConfig
     from hero.deploy.reach import check_robot_estimators, judge_reach, run_reach
@@ -99,19 +98,7 @@ def run(args: argparse.Namespace, cfg) -> int:
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    with tqdm(
-        total=100,
-        desc=f"reach over DDS ({cfg.controller}, {cfg.hand.value} hand)",
-        unit="%",
-        file=sys.stderr,
-        bar_format="{l_bar}{bar}| {elapsed}<{remaining}",
-        mininterval=0.5,
-    ) as bar:
-
-        def progress(frac: float) -> None:
-            pct = int(frac * 100)
-            if pct > bar.n:
-                bar.update(pct - bar.n)
+    with percent_bar(f"reach over DDS ({cfg.controller}, {cfg.hand.value} hand)") as (bar, progress):
 
         def phase(p) -> None:
             bar.set_postfix_str(p.value)
