@@ -104,9 +104,9 @@ def add_parser(sub) -> None:
     p.add_argument("--out", default="runs/reach", help="output folder (default: runs/reach)")
     p.add_argument("--video", action="store_true", help="also render an MP4 offscreen")
     view_cmd.add_view_options(p)
-    from hero.cli import reach_dds
+    from hero.cli import dds_options
 
-    reach_dds.add_arguments(p)
+    dds_options.add_arguments(p)
     p.set_defaults(func=run)
 
 

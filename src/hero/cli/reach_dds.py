@@ -15,87 +15,20 @@ from pathlib import Path
 import numpy as np
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    from hero.cli.main import finite_float
-    from hero.deploy.dds import LOOPBACK, SIM_DOMAIN
-
-    g = p.add_argument_group("a G1 over DDS (--robot dds)")
-    g.add_argument(
-        "--domain",
-        type=int,
-        default=SIM_DOMAIN,
-        help=f"DDS domain (default {SIM_DOMAIN}: the simulator server; the robot is 0)",
-    )
-    g.add_argument(
-        "--network-interface",
-        default=LOOPBACK,
-        help=f"the interface on the robot's network (default {LOOPBACK}: the simulator server)",
-    )
-    g.add_argument("--lockstep", action="store_true", help="drive `hero sim-server --lockstep` step by step")
-    g.add_argument("--truth-log", default=None, help="the simulator server's truth log, to judge the reach")
-    g.add_argument("--ramp-seconds", type=finite_float, default=3.0, help="ramp to the default pose (s; 0: none)")
-    g.add_argument("--hold-seconds", type=finite_float, default=1.0, help="hold the default pose before the task (s)")
-    g.add_argument("--return-seconds", type=finite_float, default=3.0, help="return to the default pose after (s)")
-    g.add_argument(
-        "--ramp",
-        choices=["tracker", "pd"],
-        default="tracker",
-        help="tracker (default): the controller balances along the ramps; pd: joint targets, the robot "
-        "hangs on its hoist",
-    )
-    g.add_argument(
-        "--debug-mode",
-        action="store_true",
-        help="the robot is in debug mode (L2+R2 on the remote): do not ask the motion switcher",
-    )
-    g.add_argument(
-        "--rt-priority",
-        type=int,
-        default=None,
-        help="run the LowCmd publisher (the wire process) under SCHED_FIFO at this priority (1–99)",
-    )
-
-
 def run(args: argparse.Namespace, cfg) -> int:
     from hero.bench.plots import plot_episode
     from hero.bench.reach import summarise_episode
     from hero.bench.report import write_json
+    from hero.cli.dds_options import bringup_config, refuse_simulator_options, robot_config
     from hero.cli.progress import percent_bar
-    from hero.deploy.bringup import BringUpConfig
-    from hero.deploy.dds import DdsConfig
     from hero.deploy.reach import check_robot_estimators, judge_reach, run_reach
-    from hero.deploy.real_g1 import RealG1Config
-    from hero.errors import InvalidInputError
 
     check_robot_estimators(cfg.ee, cfg.odometry)
-    sim_only = [
-        flag
-        for flag, on in (
-            ("--video", args.video),
-            ("--delay", args.delay),
-            ("--noise", args.noise),
-            ("--push", args.push is not None),
-        )
-        if on
-    ]
-    if sim_only:
-        raise InvalidInputError(
-            f"{', '.join(sim_only)}: for the in-process simulator only; a robot over DDS has no "
-            "such option (`hero sim-server` has its own)"
-        )
-    robot_cfg = RealG1Config(
-        dds=DdsConfig(domain=args.domain, interface=args.network_interface),
-        lockstep=args.lockstep,
-        model_file=cfg.model_file,
-        rt_priority=args.rt_priority,
+    refuse_simulator_options(
+        [("--video", args.video), ("--delay", args.delay), ("--noise", args.noise), ("--push", args.push is not None)]
     )
-    bring = BringUpConfig(
-        ramp_seconds=args.ramp_seconds,
-        hold_seconds=args.hold_seconds,
-        return_seconds=args.return_seconds,
-        ramp=args.ramp,
-        motion_switcher="skip" if args.debug_mode else "release",
-    )
+    robot_cfg = robot_config(args, cfg.model_file)
+    bring = bringup_config(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     with percent_bar(f"reach over DDS ({cfg.controller}, {cfg.hand.value} hand)") as (bar, progress):

@@ -221,6 +221,14 @@ class RealG1:
         self._check_tripped()
 
     # ------------------------------------------------------------------ more than the interface
+    @property
+    def time(self) -> float:
+        """The robot's time (s) of the latest LowState_ (its tick)."""
+        s = self.latest_state()
+        if s is None:
+            raise RobotConnectionError(self._no_state_message())
+        return s.tick * 1e-3
+
     def latest_state(self) -> LowStateSample | None:
         with self._lock:
             return self._state

@@ -93,6 +93,8 @@ class SimServerConfig:
 
         if self.scene not in SCENES_BUILTIN + scene_names():
             raise InvalidInputError(f"unknown scene {self.scene!r}; valid: {', '.join(SCENES_BUILTIN + scene_names())}")
+        if self.scene not in SCENES_BUILTIN and self.grasp_setup().motion is not None:
+            raise InvalidInputError(f"{self.scene}: its object is moved by the in-process grasp task only")
         if self.robot is not None:
             from hero.sim.twin import resolve_seed
 
@@ -114,6 +116,14 @@ class SimServerConfig:
         if not 0.004 <= self.control_dt <= 0.1:
             raise InvalidInputError(f"control_dt must lie in [0.004, 0.1] s, got {self.control_dt}")
 
+    def grasp_setup(self):
+        """The grasp scene's setup (``hero.sim.grasp_scenes.GraspSetup``), or None for the reach and empty scenes."""
+        if self.scene in SCENES_BUILTIN:
+            return None
+        from hero.sim.grasp_scenes import make_setup
+
+        return make_setup(self.scene, seed=self.scene_seed)
+
     def plant_config(self):
         """The plant the server steps: 500 Hz physics, one physics step per ``send`` (the server is the motor
         driver), the scene, the twin."""
@@ -131,9 +141,7 @@ class SimServerConfig:
         else:
             from dataclasses import replace
 
-            from hero.sim.grasp_scenes import make_setup
-
-            scene = replace(make_setup(self.scene, seed=self.scene_seed).scene_config(), model_file=self.model_file)
+            scene = replace(self.grasp_setup().scene_config(), model_file=self.model_file)
         if self.camera_hz > 0 and not any(isinstance(b, HeadCameraMount) for b in scene.builders):
             from dataclasses import replace
 
@@ -143,17 +151,24 @@ class SimServerConfig:
 
 
 class SimulatorTruth:
-    """The simulator's truth, for judging only (the robot has none of it): true palm, pelvis and sole poses, the
-    fall flag, and the state snapshot the camera process renders. Writes the truth log (JSONL, one line per
-    control period, flushed as written)."""
+    """The simulator's truth, for judging only (the robot has none of it): true palm, pelvis and heading poses, the
+    fall flag, in a grasp scene the target object's pose and whether it touches each hand, and the state snapshot
+    the camera process renders. Writes the truth log (JSONL: a ``scene`` line, then one line per control period,
+    flushed as written)."""
 
-    def __init__(self, plant, path: str | None):
+    def __init__(self, plant, path: str | None, scene: dict | None = None, grasp_setup=None):
         self.plant = plant
         self._file = None
+        self._grasp = None
+        if grasp_setup is not None:
+            from hero.tasks.judging import GraspJudge
+
+            self._grasp = GraspJudge(plant, grasp_setup)
         if path is not None:
             p = Path(path)
             p.parent.mkdir(parents=True, exist_ok=True)
             self._file = p.open("w", buffering=1)
+            self.mark("scene", **(scene or {}))
 
     def record(self, tick: int, seq: int, kind: str, faults: list[str] | None = None) -> None:
         """One control period: ``kind`` is the command applied during it, ``faults`` those the published state shows."""
@@ -170,8 +185,13 @@ class SimulatorTruth:
         }
         if faults:
             line["faults"] = faults
+        line["heading"] = _pose_list(pl.privileged.heading_frame())
         for h in Hand:
             line[f"palm_{h.value}"] = _pose_list(pl.privileged.palm_pose(h))
+        if self._grasp is not None:
+            line["object"] = _pose_list(self._grasp.object_pose())
+            for h in Hand:
+                line[f"in_hand_{h.value}"] = self._grasp.in_hand(h)
         self._file.write(json.dumps(line) + "\n")
 
     def mark(self, event: str, **values) -> None:
@@ -231,7 +251,11 @@ class SimServer:
 
         self.cfg = cfg
         self.plant = Plant(cfg.plant_config())
-        self.truth = SimulatorTruth(self.plant, cfg.truth_log)
+        setup = cfg.grasp_setup()
+        scene = {"scene": cfg.scene, "scene_seed": cfg.scene_seed, "seed": cfg.seed, "robot": cfg.robot or "nominal"}
+        if setup is not None:
+            scene["target"] = setup.target
+        self.truth = SimulatorTruth(self.plant, cfg.truth_log, scene, setup)
         self.physics_dt = float(self.plant.privileged.model.opt.timestep)
         self.steps_per_control = max(1, round(cfg.control_dt / self.physics_dt))
         self._kp = np.array([m.kp for m in g1.BODY_MOTORS])

@@ -52,6 +52,17 @@ from hero.tasks.reach import EE_ESTIMATORS, ODOMETRIES, ORACLE_ESTIMATORS, SENSO
 FAILURES = ("no_match", "no_grasp", "unreachable", "not_reached", "knocked_over", "slipped", "robot_fell")
 BEFORE_MOTION = ("no_match", "no_grasp", "unreachable")
 PHASES = ("perceive", "pregrasp", "approach", "close", "lift", "hold", "done")
+# what only a judge can say (left None on a robot without a truth to judge by)
+_TRUTH_FIELDS = (
+    "detected_target",
+    "table_height_error_cm",
+    "table_edge_error_cm",
+    "translation_error_cm",
+    "rotation_error_deg",
+    "object_lift_m",
+    "min_hold_lift_m",
+    "hold_in_hand_fraction",
+)
 
 
 @dataclass(frozen=True)
@@ -195,6 +206,7 @@ class GraspResult:
     query: str
     target: str  # the object the query names (ground truth, for the judge)
     success: bool = False
+    judged: bool = True  # False: a robot without a truth to judge by (success, truth errors unknown)
     failure_reason: str | None = None  # one of FAILURES
     failure_detail: str = ""
     perception: str = ""  # which chain ran ('embedded', 'oracle', 'grounding-dino + sam', …)
@@ -304,27 +316,51 @@ class HoldResult:
 
 class GraspEpisode:
     """Builds the scene (table, objects, head camera), the plant, the robot-side perception and HERO loop, and the
-    judge; :meth:`run` plays the stages."""
+    judge; :meth:`run` plays the stages.
 
-    def __init__(self, cfg: GraspConfig, pipeline: PerceptionPipeline | None = None, setup: GraspSetup | None = None):
+    ``robot`` and ``judge`` replace the in-process plant and its judge: a G1 over DDS (``hero.deploy.grasp``) with a
+    head camera, judged from the simulator server's truth log (or not at all on a real robot: ``judge.judged`` is
+    False)."""
+
+    def __init__(
+        self,
+        cfg: GraspConfig,
+        pipeline: PerceptionPipeline | None = None,
+        setup: GraspSetup | None = None,
+        robot=None,
+        judge=None,
+    ):
         self.cfg = cfg
         s = cfg.strategy
-        self.setup = setup or make_setup(cfg.scene, seed=cfg.seed, target=cfg.object, table_height=cfg.table_height)
+        if robot is not None and judge is not None and not judge.judged:
+            if cfg.query is None:
+                raise InvalidInputError("a robot without a scene to take a query from needs one: what to pick up")
+            self.setup = None  # a real robot's table: no scene to read
+        else:
+            self.setup = setup or make_setup(cfg.scene, seed=cfg.seed, target=cfg.object, table_height=cfg.table_height)
         self.query = check_query(cfg.query or self.setup.query)
-        noise = SENSOR_NOISE if cfg.sensor_noise else {}
-        twin = None if cfg.robot is None else DigitalTwin(cfg.robot)
-        self.plant = Plant(
-            PlantConfig(
-                scene=self.setup.scene_config(HeadCameraConfig()),
-                seed=cfg.seed,
-                twin=twin,
-                control_delay_steps=cfg.control_delay_steps,
-                **noise,
+        if robot is None:
+            noise = SENSOR_NOISE if cfg.sensor_noise else {}
+            twin = None if cfg.robot is None else DigitalTwin(cfg.robot)
+            self.plant: Plant | None = Plant(
+                PlantConfig(
+                    scene=self.setup.scene_config(HeadCameraConfig()),
+                    seed=cfg.seed,
+                    twin=twin,
+                    control_delay_steps=cfg.control_delay_steps,
+                    **noise,
+                )
             )
-        )
-        self.judge = GraspJudge(self.plant, self.setup)
+            self.robot = self.plant
+            self.judge = GraspJudge(self.plant, self.setup)
+        else:
+            if judge is None:
+                raise InvalidInputError("a grasp on a robot of its own needs a judge (or an unjudged one)")
+            if self.setup is not None and self.setup.motion is not None:
+                raise InvalidInputError(f"{self.setup.name}: objects are moved by the in-process simulator only")
+            self.plant, self.robot, self.judge = None, robot, judge
         self.T_world_heading = self.judge.heading_frame()  # the judge's frame for the robot's goals
-        self.mover = ObjectMover(self.plant, self.setup.motion) if self.setup.motion is not None else None
+        self.mover = ObjectMover(self.plant, self.setup.motion) if self.plant and self.setup.motion else None
         # the robot side
         self.kinematics = Kinematics()
         self.camera_belief = (
@@ -335,7 +371,7 @@ class GraspEpisode:
         self.collision_config = CollisionConfig(hand_obstacle_clearance=s.hand_clearance)
         self.planner_config = PlannerConfig(palm_line_steps=s.palm_line_steps)
         self.loop: HeroLoop = make_hero_loop(
-            self.plant,
+            self.robot,
             cfg.controller,
             (),
             cfg.loop,
@@ -374,10 +410,10 @@ class GraspEpisode:
         note = on_phase or (lambda name, info: None)
         wall0 = time.perf_counter()
         res = GraspResult(
-            scene=self.setup.name,
+            scene="robot" if self.setup is None else self.setup.name,
             query=self.query,
-            target=self.setup.target,
-            setup=self.setup.describe(),
+            target="" if self.setup is None else self.setup.target,
+            setup={} if self.setup is None else self.setup.describe(),
             perception=cfg.perception.label,
             odometry=cfg.odometry,
             ee=cfg.ee,
@@ -405,7 +441,7 @@ class GraspEpisode:
                 self.mover.start()
             if plan.dex3.pregrasp_required:
                 self.pregrasp(plan)
-                note("pregrasp", {"seconds": self.plant.time})
+                note("pregrasp", {"seconds": self.robot.time})
                 self.look_again()
             approach = self.approach(res)
             res.grasp_trigger = approach.trigger
@@ -416,7 +452,7 @@ class GraspEpisode:
             note(
                 "approach",
                 {
-                    "seconds": self.plant.time,
+                    "seconds": self.robot.time,
                     "translation_error_cm": approach.translation_error_cm,
                     "trigger": approach.trigger,
                 },
@@ -427,7 +463,7 @@ class GraspEpisode:
             hold = self.hold(closer, object0)
             res.object_lift_m, res.min_hold_lift_m = hold.object_lift, hold.min_lift
             res.hold_in_hand_fraction = hold.in_hand_fraction
-            note("hold", {"seconds": self.plant.time, "object_lift_m": hold.object_lift})
+            note("hold", {"seconds": self.robot.time, "object_lift_m": hold.object_lift})
             self._judge_hold(res, hold, knocked)
         except StageFailed as f:
             res.success, res.failure_reason, res.failure_detail = False, f.reason, f.detail
@@ -435,19 +471,23 @@ class GraspEpisode:
             self.loop.planner = self.reach_planner
         if self.judge.fell():
             res.success, res.failure_reason = False, "robot_fell"
-            res.failure_detail = f"the robot fell at t = {self.plant.time:.2f} s"
+            res.failure_detail = f"the robot fell at t = {self.robot.time:.2f} s"
+        if not self.judge.judged:
+            res.judged = False
+            for name in _TRUTH_FIELDS:
+                setattr(res, name, None)
         res.retargets = self._retargets
         res.timings_s.update(self._timings)
         res.fell = self.judge.fell()
         res.timings_s["episode_wall"] = time.perf_counter() - wall0
-        res.timings_s["simulated"] = self.plant.time
+        res.timings_s["simulated"] = self.robot.time
         return res, self.log, None if perceived is None else perceived.result, self.frame
 
     # ------------------------------------------------------------------ stages
     def perceive(self, res: GraspResult) -> Perceived:
         """Look at the table: detection, mask, table, grasps, selection, retargeting."""
-        obs = self.plant.read()
-        frame = self.frame = capture_frame(self.plant, self.camera_belief)
+        obs = self.robot.read()
+        frame = self.frame = capture_frame(self.robot, self.camera_belief)
         self.loop.odometry.reset(obs)
         T_heading_pelvis = self.loop.odometry.T_heading_pelvis(obs)
         try:
@@ -473,7 +513,7 @@ class GraspEpisode:
     def choose(self, perceived: Perceived, res: GraspResult) -> GraspPlan:
         """The best-ranked grasp whose grasp and pre-grasp have collision-free whole-body solutions, checked before
         anything moves; the next-best one when not."""
-        obs = self.plant.read()
+        obs = self.robot.read()
         t = time.perf_counter()
         plan = self._feasible_grasp(perceived.result, obs, perceived.T_heading_pelvis)
         res.timings_s["ik_check"] = time.perf_counter() - t
@@ -489,7 +529,7 @@ class GraspEpisode:
 
     def pregrasp(self, plan: GraspPlan) -> None:
         """Reach the pre-grasp, around the perceived object, until the palm settles there."""
-        cfg, dt = self.cfg, self.plant.control_dt
+        cfg, dt = self.cfg, self.robot.control_dt
         self.loop.planner = self.pregrasp_planner
         try:
             self._start(plan.T_pregrasp, "pregrasp", plan.hand)
@@ -497,7 +537,7 @@ class GraspEpisode:
             for _ in range(int(cfg.pregrasp_timeout / dt)):
                 st = self._step("pregrasp")
                 if self.judge.fell():
-                    raise StageFailed("robot_fell", f"the robot fell at t = {self.plant.time:.2f} s")
+                    raise StageFailed("robot_fell", f"the robot fell at t = {self.robot.time:.2f} s")
                 if self.loop.reference_ended and st.goal_error_est <= cfg.pregrasp_tolerance:
                     break
         finally:
@@ -509,12 +549,12 @@ class GraspEpisode:
         (visual replanning; the approach's own replans look again too)."""
         source = self._goal_source("approach")
         if source is not None:
-            source(self.plant.read())
+            source(self.robot.read())
 
     def approach(self, res: GraspResult) -> ApproachResult:
         """From the pre-grasp (or from where the hand is) to the grasp, until the grasp trigger: |ΔE| ≤ δ at the end
         of the reference (the paper's), or a stalled approach near the grasp (ours)."""
-        cfg, dt, plan = self.cfg, self.plant.control_dt, self._plan
+        cfg, dt, plan = self.cfg, self.robot.control_dt, self._plan
         self._start(plan.T_grasp, "approach", plan.hand)
         self.loop.goal_source = self._goal_source("approach")
         n_stall = max(1, int(round(cfg.stall_seconds / dt)))
@@ -524,7 +564,7 @@ class GraspEpisode:
             for _ in range(int(cfg.approach_timeout / dt)):
                 st = self._step("approach")
                 if self.judge.fell():
-                    raise StageFailed("robot_fell", f"the robot fell at t = {self.plant.time:.2f} s")
+                    raise StageFailed("robot_fell", f"the robot fell at t = {self.robot.time:.2f} s")
                 if st.grasp_triggered:
                     trigger = "delta"
                     break
@@ -554,14 +594,14 @@ class GraspEpisode:
     def close(self) -> FingerCloser:
         """Close the fingers (stopping at contact) while the palm holds the grasp."""
         cfg, plan = self.cfg, self._plan
-        n_close = max(1, int(cfg.close_seconds / self.plant.control_dt))
+        n_close = max(1, int(cfg.close_seconds / self.robot.control_dt))
         closer = FingerCloser(plan.hand, plan.dex3.closure, max(1, int(0.75 * n_close)), cfg.fingers)
-        q_fingers = self.plant.read().q_hands[plan.hand]
+        q_fingers = self.robot.read().q_hands[plan.hand]
         for _ in range(n_close):
             self.loop.hand_closure[plan.hand] = closer.next(q_fingers)
             q_fingers = self._step("close").obs.q_hands[plan.hand]
             if self.judge.fell():
-                raise StageFailed("robot_fell", f"the robot fell at t = {self.plant.time:.2f} s")
+                raise StageFailed("robot_fell", f"the robot fell at t = {self.robot.time:.2f} s")
         return closer
 
     def lift(self, closer: FingerCloser) -> float:
@@ -586,12 +626,12 @@ class GraspEpisode:
             break
         if lifted is None:
             raise StageFailed("unreachable", why)
-        q_fingers = self.plant.read().q_hands[plan.hand]
-        for _ in range(len(self.loop.trajectory) + int(cfg.lift_settle_seconds / self.plant.control_dt)):
+        q_fingers = self.robot.read().q_hands[plan.hand]
+        for _ in range(len(self.loop.trajectory) + int(cfg.lift_settle_seconds / self.robot.control_dt)):
             self.loop.hand_closure[plan.hand] = closer.next(q_fingers, follow=True)
             q_fingers = self._step("lift").obs.q_hands[plan.hand]
             if self.judge.fell():
-                raise StageFailed("robot_fell", f"the robot fell at t = {self.plant.time:.2f} s")
+                raise StageFailed("robot_fell", f"the robot fell at t = {self.robot.time:.2f} s")
         return lifted
 
     def hold(self, closer: FingerCloser, object0: np.ndarray) -> HoldResult:
@@ -599,19 +639,21 @@ class GraspEpisode:
         cfg, plan = self.cfg, self._plan
         z0 = object0[2, 3]
         lifts, touching = [], []
-        q_fingers = self.plant.read().q_hands[plan.hand]
-        for _ in range(max(1, int(cfg.hold_seconds / self.plant.control_dt))):
+        q_fingers = self.robot.read().q_hands[plan.hand]
+        for _ in range(max(1, int(cfg.hold_seconds / self.robot.control_dt))):
             self.loop.hand_closure[plan.hand] = closer.next(q_fingers, follow=True)
             q_fingers = self._step("hold").obs.q_hands[plan.hand]
             lifts.append(self.judge.object_pose()[2, 3] - z0)
             touching.append(self.judge.in_hand(plan.hand))
             if self.judge.fell():
-                raise StageFailed("robot_fell", f"the robot fell at t = {self.plant.time:.2f} s")
+                raise StageFailed("robot_fell", f"the robot fell at t = {self.robot.time:.2f} s")
         return HoldResult(float(lifts[-1]), float(min(lifts)), float(np.mean(touching)))
 
     def _judge_hold(self, res: GraspResult, hold: HoldResult, knocked: str) -> None:
         """Success: the object ends ≥ ``success_lift`` up, and in the hand (touching it) through the hold."""
         cfg = self.cfg
+        if not self.judge.judged:
+            return  # a robot without a truth to judge by: the trial ran to its end, success unknown
         if hold.in_hand_fraction == 1.0 and hold.object_lift >= cfg.success_lift:
             res.success = True
         elif knocked:
@@ -630,14 +672,14 @@ class GraspEpisode:
         if self.mover is not None:
             self.mover.step()
         log, hand = self.log, self._plan.hand
-        log.time.append(self.plant.time)
+        log.time.append(self.robot.time)
         log.phase.append(PHASES.index(phase))
         log.palm_world.append(self.judge.palm_position(hand))
         log.object_world.append(self.judge.object_pose()[:3, 3].copy())
         log.goal_error_estimated.append(st.goal_error_est)
         log.closure.append(self.loop.hand_closure[hand])
         if self.on_step is not None:
-            self.on_step(self.plant)
+            self.on_step(self.robot)
         return st
 
     def _start(self, goal: np.ndarray, phase: str, hand: Hand) -> None:
@@ -681,7 +723,7 @@ class GraspEpisode:
 
         def source(obs: Proprioception) -> np.ndarray | None:
             plan = self._plan
-            frame = capture_frame(self.plant, self.camera_belief)
+            frame = capture_frame(self.robot, self.camera_belief)
             T_heading_pelvis = self.loop.odometry.T_heading_pelvis(obs)
             try:
                 result = self.pipeline.run(

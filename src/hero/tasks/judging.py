@@ -71,16 +71,54 @@ class ReachJudge:
         return self.truth.max_velocity_ratio()
 
 
-class GraspJudge:
-    """The target object's truth during a grasp: its pose, whether it is in the hand, knocked over, the robot fell;
-    and how perception's choices compare with the scene (``setup``: the ``hero.sim.grasp_scenes.GraspSetup``)."""
+class SceneChecks:
+    """The checks of a grasp against the scene as it was placed (``setup``: the ``hero.sim.grasp_scenes.GraspSetup``):
+    whether perception chose the queried object, the perceived table's error, whether the object was knocked over.
+    A judge supplies :meth:`object_pose`, from the live simulator or from the simulator server's truth log."""
+
+    def __init__(self, setup):
+        self.setup = setup
+        self._round = all(p.kind in ("sphere", "ellipsoid") for p in get_object(setup.target).parts)
+
+    def object_pose(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def knocked(self, object0: np.ndarray, shift_limit: float, tilt_limit: float) -> str:
+        """Why the object counts as knocked over against its pose ``object0`` before the hand closed, or ''."""
+        T = self.object_pose()
+        shift = float(np.linalg.norm(T[:2, 3] - object0[:2, 3]))
+        tilt = 0.0 if self._round else float(np.arccos(np.clip(T[:3, 2] @ object0[:3, 2], -1.0, 1.0)))
+        if shift > shift_limit or tilt > tilt_limit:  # a sphere that rolls has not fallen over
+            return f"the object moved {100 * shift:.1f} cm and tilted {np.rad2deg(tilt):.0f}° before the hand closed"
+        return ""
+
+    def chose_target(self, T_base_grasp: np.ndarray, T_heading_pelvis: np.ndarray, T_world_heading: np.ndarray) -> bool:
+        """Whether a grasp the robot chose (base frame, placed through its odometry) lies on the queried object as
+        the scene placed it: within its footprint and height."""
+        p = (T_world_heading @ T_heading_pelvis @ T_base_grasp)[:3, 3]
+        target = self.setup.placement(self.setup.target)
+        return bool(
+            np.hypot(p[0] - target.x, p[1] - target.y) <= target.spec.footprint_radius
+            and target.z - 0.01 <= p[2] <= target.z + target.spec.height + 0.01
+        )
+
+    def table_errors(self, height: float, edge_x: float) -> tuple[float, float]:
+        """(m, m) of a perceived table's top height and near edge against the scene's table."""
+        t = self.setup.table
+        return height - t.height, edge_x - t.edge_x
+
+
+class GraspJudge(SceneChecks):
+    """The target object's truth during a grasp in the live simulator: its pose, whether it is in the hand, the
+    palm, the robot's fall — and the scene checks."""
+
+    judged = True
 
     def __init__(self, plant, setup):
+        super().__init__(setup)
         self.truth = truth = plant.privileged
-        self.setup = setup
-        target = setup.target
         model = truth.model
-        self._object = truth.body_id(BODY_PREFIX + target)
+        self._object = truth.body_id(BODY_PREFIX + setup.target)
         self._hand_bodies = {
             h: np.array(
                 [
@@ -92,7 +130,6 @@ class GraspJudge:
             )
             for h in Hand
         }
-        self._round = all(p.kind in ("sphere", "ellipsoid") for p in get_object(target).parts)
 
     def object_pose(self) -> np.ndarray:
         """T_world_object of the target."""
@@ -113,32 +150,8 @@ class GraspJudge:
         """Whether the target touches the hand (palm, fingers) now."""
         return self.truth.touching(self._object, self._hand_bodies[hand])
 
-    def knocked(self, object0: np.ndarray, shift_limit: float, tilt_limit: float) -> str:
-        """Why the object counts as knocked over against its pose ``object0`` before the hand closed, or ''."""
-        T = self.object_pose()
-        shift = float(np.linalg.norm(T[:2, 3] - object0[:2, 3]))
-        tilt = 0.0 if self._round else float(np.arccos(np.clip(T[:3, 2] @ object0[:3, 2], -1.0, 1.0)))
-        if shift > shift_limit or tilt > tilt_limit:  # a sphere that rolls has not fallen over
-            return f"the object moved {100 * shift:.1f} cm and tilted {np.rad2deg(tilt):.0f}° before the hand closed"
-        return ""
-
     def fell(self) -> bool:
         return self.truth.fell()
-
-    def chose_target(self, T_base_grasp: np.ndarray, T_heading_pelvis: np.ndarray, T_world_heading: np.ndarray) -> bool:
-        """Whether a grasp the robot chose (base frame, placed through its odometry) lies on the queried object as
-        the scene placed it: within its footprint and height."""
-        p = (T_world_heading @ T_heading_pelvis @ T_base_grasp)[:3, 3]
-        target = self.setup.placement(self.setup.target)
-        return bool(
-            np.hypot(p[0] - target.x, p[1] - target.y) <= target.spec.footprint_radius
-            and target.z - 0.01 <= p[2] <= target.z + target.spec.height + 0.01
-        )
-
-    def table_errors(self, height: float, edge_x: float) -> tuple[float, float]:
-        """(m, m) of a perceived table's top height and near edge against the scene's table."""
-        t = self.setup.table
-        return height - t.height, edge_x - t.edge_x
 
 
 class TruthRecorder:
