@@ -105,3 +105,27 @@ def test_realsense_without_pyrealsense2(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_rs)
     with pytest.raises(HeroError, match=r"hero\[realsense\]"):
         RealSenseCamera()
+
+
+@pytest.mark.slow
+def test_perceive_a_recorded_frame_as_the_rendered_one(tmp_path):
+    """`hero perceive --camera-file`: a recording of the head camera gives the palm target the live camera gives."""
+    import json
+
+    from hero.cli.main import main
+    from hero.sim import Plant, PlantConfig
+    from hero.sim.grasp_scenes import make_setup
+
+    plant = Plant(PlantConfig(scene=make_setup("standard", seed=0).scene_config()))
+    record_frames(plant.head_camera, tmp_path / "frames.npz", 1)
+    plant.close()
+    assert (
+        main(["perceive", "coke can", "--camera-file", str(tmp_path / "frames.npz"), "--out", str(tmp_path / "rec")])
+        == 0
+    )
+    assert main(["perceive", "coke can", "--out", str(tmp_path / "live")]) == 0
+    rec = json.loads((tmp_path / "rec" / "perception.json").read_text())
+    live = json.loads((tmp_path / "live" / "perception.json").read_text())
+    assert rec["object"] == "coke_can" and rec["assumed_pose"].startswith("default")
+    assert np.allclose(rec["T_base_palm"], live["T_base_palm"], atol=0.005)
+    assert main(["perceive", "coke can", "--camera-file", str(tmp_path / "frames.npz"), "--frame", "3"]) == 2

@@ -41,7 +41,7 @@ def _camera(args: argparse.Namespace):
     from hero.errors import InvalidInputError
 
     if args.camera_file is not None:
-        return RecordedCamera(args.camera_file)
+        return RecordedCamera(args.camera_file, loop=True)  # every look replays the next frame
     if args.camera == "realsense":
         return RealSenseCamera()
     if not 0.02 <= args.camera_max_age <= 5.0:

@@ -1,11 +1,13 @@
-"""`hero perceive "<query>"`: render the head camera in a grasping scene and run the perception chain
-(detect → segment → propose → select → retarget to the Dex-3); save the annotated image, depth and a JSON."""
+"""`hero perceive "<query>"`: render the head camera in a grasping scene — or replay a recorded frame
+(``--camera-file``, real data offline) — and run the perception chain (detect → segment → propose → select →
+retarget to the Dex-3); save the annotated image, depth and a JSON."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import shlex
+import sys
 import time
 from pathlib import Path
 
@@ -50,6 +52,13 @@ def add_parser(sub) -> None:
         default=None,
         help="`hero calibrate camera` output (folder or extrinsic.json): the believed camera mount",
     )
+    p.add_argument(
+        "--camera-file",
+        default=None,
+        help="a recorded RGB-D file (.npz, `hero robot record-camera`) instead of a rendered scene: perception on "
+        "real data offline, the robot standing in its default pose (no scene, no truth to judge by)",
+    )
+    p.add_argument("--frame", type=int, default=0, help="--camera-file: the frame to perceive (default: the first)")
     p.add_argument("--list-scenes", action="store_true", help="list scenes and objects, then exit")
     p.set_defaults(func=run)
 
@@ -63,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
         print("objects:", ", ".join(o.name for o in OBJECTS))
         return 0
     t_start = time.perf_counter()
+    if args.camera_file is not None:
+        return run_recorded(args)
     setup = make_setup(args.scene, seed=args.seed, target=args.object, table_height=args.table_height)
 
     import imageio.v2 as imageio
@@ -162,6 +173,73 @@ def run(args: argparse.Namespace) -> int:
     )
     print(
         f"  perception {result.perception_time * 1000:.0f} ms; wrote {out}/annotated.png, depth.png, mask.png, perception.json"
+    )
+    return 0
+
+
+def run_recorded(args: argparse.Namespace) -> int:
+    """Perception on one frame of a recording, the robot standing in its default pose with its IMU upright (the
+    pose the frame is placed from; a recording carries no encoders)."""
+    import imageio.v2 as imageio
+
+    from hero.deploy.camera import RecordedCamera
+    from hero.errors import InvalidInputError
+    from hero.estimation.camera import CameraExtrinsicBelief
+    from hero.kinematics.fk import Kinematics
+    from hero.perception.detector import check_query
+    from hero.perception.pipeline import annotate
+    from hero.robot import g1
+    from hero.robot.interface import Proprioception
+    from hero.tasks.perceive import PerceptionChoice, make_pipeline
+
+    if args.query is None:
+        raise InvalidInputError('name the object to find, e.g. hero perceive "red apple" --camera-file F.npz')
+    if args.object is not None or args.table_height is not None:
+        raise InvalidInputError("--object and --table-height place a simulated scene; a recording has its own")
+    query = check_query(args.query)
+    choice = PerceptionChoice(args.perception, args.detector_model, args.segmenter, args.segmenter_model)
+    camera = RecordedCamera(args.camera_file)
+    if not 0 <= args.frame < len(camera):
+        raise InvalidInputError(f"--frame must lie in [0, {len(camera) - 1}] for {args.camera_file}, got {args.frame}")
+    camera.index = args.frame
+    image = camera.capture()
+    kin = Kinematics()
+    q = g1.default_body_pose()
+    hands = {h: g1.hand_pose(h, 0.0) for h in g1.Hand}
+    obs = Proprioception(0.0, q, np.zeros_like(q), hands, np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
+    belief = (
+        CameraExtrinsicBelief.from_calibration(kin, args.camera_calibration)
+        if args.camera_calibration
+        else CameraExtrinsicBelief(kin)
+    )
+    frame = belief.frame(image, obs)
+    palms = {h: kin.T_pelvis_palm(h, q)[:3, 3] for h in g1.Hand}
+    pipe = make_pipeline(choice)
+    pipe.warm_up()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    imageio.imwrite(out / "rgb.png", frame.rgb)
+    imageio.imwrite(out / "depth.png", np.clip(frame.depth * 1000.0, 0, 65535).astype(np.uint16))  # millimetres
+    record = {
+        "command": "hero " + shlex.join(sys.argv[1:]),
+        "camera_file": str(args.camera_file),
+        "frame": args.frame,
+        "assumed_pose": "default standing pose, IMU upright",
+        "perception": choice.label,
+    }
+    result = pipe.run(frame, query, palms, floor_height=-float(kin.standing_pelvis_pose(q)[2, 3]))
+    for stage, secs in result.timings.items():
+        print(f"  {stage:13s} {secs * 1000:7.1f} ms")
+    record.update({"success": True, **result.summary()})
+    imageio.imwrite(out / "annotated.png", annotate(frame, result))
+    imageio.imwrite(out / "mask.png", (result.mask * 255).astype(np.uint8))
+    (out / "perception.json").write_text(json.dumps(record, indent=2))
+    d = result.dex3
+    p = d.T_base_palm[:3, 3]
+    print(
+        f"frame {args.frame} of {args.camera_file}: detected {result.detection.label} (score "
+        f"{result.detection.score:.2f}); {d.hand.value} hand, palm target (base) [{p[0]:.3f}, {p[1]:.3f}, "
+        f"{p[2]:.3f}] m; wrote {out}/annotated.png, depth.png, mask.png, perception.json"
     )
     return 0
 
