@@ -207,13 +207,13 @@ def test_twin_ablations_run_with_the_chosen_estimator_sets():
         controllers=("wbc",),
         robot="twin-a",
         estimators=("fk/fk", "mocap/mocap"),
-        ablations=("full", "quiet_replan"),
+        ablations=("full", "paper_replan"),
         ablate_with=("mocap/mocap",),
     )
     assert cfg.groups() == [
         ("wbc", "full", "fk/fk", "visual"),
         ("wbc", "full", "mocap/mocap", "visual"),
-        ("wbc", "quiet_replan", "mocap/mocap", "visual"),
+        ("wbc", "paper_replan", "mocap/mocap", "visual"),
     ]
     # by default the ablations run with η / ξ, so a twin run without them has the full loop only
     plain = ReachBenchConfig(

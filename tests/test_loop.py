@@ -119,7 +119,8 @@ def make_loop(error=(0.0, 0.0, 0.0), length=50, **cfg):
 
 
 def test_replans_at_reach_end_then_every_k_steps():
-    loop, robot, ik, planner, _ = make_loop(length=50, replan_every_steps=30)
+    # the paper's schedule (a settled palm on its goal replans too)
+    loop, robot, ik, planner, _ = make_loop(length=50, replan_every_steps=30, replan_only_beyond=None)
     replans = [i for i in range(200) if loop.step().replanned]
     # first reach lasts 50 samples, then every 30 steps
     assert replans == [50, 80, 110, 140, 170]
@@ -177,7 +178,7 @@ def test_goal_adjust_waits_for_a_settled_palm():
 
 def test_replan_tells_the_tracker_its_reference_restarted():
     seen = []
-    loop, *_ = make_loop(length=10, replan_every_steps=20)
+    loop, *_ = make_loop(length=10, replan_every_steps=20, replan_only_beyond=None)
     original = loop.tracker.step
     loop.tracker.step = lambda inp: (seen.append(inp.reference_restarted), original(inp))[1]
     for _ in range(40):
@@ -298,9 +299,9 @@ def test_holding_the_goal_removes_the_offset_the_paper_loop_leaves_in_simulation
     from hero.tasks.reach import ReachConfig, ReachEpisode
 
     err = {}
-    for hold in (True, False):
-        cfg = ReachConfig(seconds=14.0, loop=LoopConfig(hold_goal_after_reach=hold))
-        err[hold] = summarise_episode(ReachEpisode(cfg).run())["translation_error_cm"]
+    for hold in (True, False):  # the default loop against the paper's (bench ablation "paper_loop")
+        loop = LoopConfig() if hold else LoopConfig(hold_goal_after_reach=False, replan_only_beyond=None)
+        err[hold] = summarise_episode(ReachEpisode(ReachConfig(seconds=14.0, loop=loop)).run())["translation_error_cm"]
     # with the default, honest leg odometry; what is left of the held error is the soles' 0.3 mm sinkage into
     # the floor contact, which leg odometry cannot see
     assert err[True] < 0.05 and err[True] < 0.6 * err[False] and err[False] < 1.0, err  # cm
@@ -308,8 +309,6 @@ def test_holding_the_goal_removes_the_offset_the_paper_loop_leaves_in_simulation
 
 @pytest.mark.parametrize("error,expected", [((0.01, 0.0, 0.0), []), ((0.03, 0.0, 0.0), [50, 80, 110])])
 def test_quiet_replan_skips_replans_only_while_the_settled_palm_is_within_the_limit(error, expected):
-    # 1 cm off (within δ = 1.5 cm): no replan ever; 3 cm off: the paper's schedule
-    loop, robot, ik, planner, _ = make_loop(
-        error=error, length=50, replan_every_steps=30, goal_adjust=False, replan_only_beyond=0.015
-    )
+    # the default: 1 cm off (within δ = 1.5 cm): no replan ever; 3 cm off: the paper's schedule
+    loop, robot, ik, planner, _ = make_loop(error=error, length=50, replan_every_steps=30, goal_adjust=False)
     assert [i for i in range(140) if loop.step().replanned] == expected

@@ -69,13 +69,14 @@ ABLATIONS: dict[str, LoopConfig] = {
     # protocol's open loop: S7.5 / S5 of every row come from it
     "no_replan": LoopConfig(replan=False, hold_goal_after_reach=False),
     "no_goal_adjust": LoopConfig(goal_adjust=False),
-    # the paper's loop exactly: ΔE against the plan until the next replan (ours holds the goal after the reach)
-    "paper_loop": LoopConfig(hold_goal_after_reach=False),
-    # ours: the full loop, but a due replan is skipped while the settled palm is within δ of the goal
-    "quiet_replan": LoopConfig(replan_only_beyond=LoopConfig.grasp_threshold),
+    # the paper's loop exactly: ΔE against the plan until the next replan, a replan every k steps whatever the
+    # error (ours holds the goal after the reach and skips replans while the settled palm is within δ)
+    "paper_loop": LoopConfig(hold_goal_after_reach=False, replan_only_beyond=None),
+    # the full loop with the paper's replanning schedule: every k steps, also from a palm settled within δ
+    "paper_replan": LoopConfig(replan_only_beyond=None),
 }
 OPEN_LOOP = "no_replan"
-DEFAULT_ABLATIONS = ("full", "no_replan", "no_goal_adjust", "paper_loop")
+DEFAULT_ABLATIONS = ("full", "no_replan", "no_goal_adjust", "paper_loop", "paper_replan")
 CONTROLLERS = TRACKERS
 DEFAULT_CONTROLLERS = ("wbc", "pd")
 # The table of a run: "visual" — nothing collides with it, in the plant or in the planner's world, the authors'

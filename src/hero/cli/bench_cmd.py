@@ -38,8 +38,8 @@ def add_parser(sub) -> None:
         choices=list(ABLATIONS),
         help="loop ablations, run for the first controller (and on the twin the learned estimators); "
         "no_replan is the protocol's open loop, which every row's S7.5 / S5 come from; paper_loop: "
-        "the paper's ΔE against the plan until the next replan; quiet_replan (ours): no replan while "
-        "the settled palm is within δ = 1.5 cm of the goal",
+        "the paper's ΔE against the plan until the next replan and its replanning schedule; paper_replan: "
+        "the full loop replanning every k steps even while the settled palm is within δ = 1.5 cm of the goal",
     )
     r.add_argument(
         "--per-height",

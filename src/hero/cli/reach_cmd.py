@@ -61,6 +61,12 @@ def add_parser(sub) -> None:
     p.add_argument("--no-goal-adjust", action="store_true", help="ablation: no goal adjustment")
     p.add_argument("--replan-every", type=int, default=300, help="replan every k control steps (paper: 300)")
     p.add_argument(
+        "--replan-settled",
+        action="store_true",
+        help="the paper's schedule: replan every k steps even while the settled palm is within δ of the goal "
+        "(default: such a replan is skipped)",
+    )
+    p.add_argument(
         "--paper-loop",
         action="store_true",
         help="the paper's loop exactly: ΔE against the plan until the next replan (default: after the "
@@ -127,6 +133,7 @@ def config_from_args(args: argparse.Namespace):
             goal_adjust=not args.no_goal_adjust,
             replan_every_steps=args.replan_every,
             hold_goal_after_reach=not (args.paper_loop or args.no_replan),
+            replan_only_beyond=None if (args.paper_loop or args.replan_settled) else LoopConfig.replan_only_beyond,
         ),
         odometry=args.odometry,
         ee=args.ee,
@@ -229,6 +236,7 @@ def _write_outputs(args: argparse.Namespace, cfg, out: Path, log) -> None:
         "robot": cfg.robot,
         "oracles": [x for x in (cfg.odometry, cfg.ee) if x in ORACLE_ESTIMATORS],
         "hold_goal_after_reach": cfg.loop.hold_goal_after_reach,
+        "replan_only_beyond": cfg.loop.replan_only_beyond,
         "seed": cfg.seed,
     }
     write_json(out / "summary.json", summary)

@@ -40,10 +40,11 @@ class LoopConfig:
     # from the current odometry estimate (T_heading_pelvis⁻¹ · g), so a pelvis that settled away from where the
     # plan put it is corrected at once instead of at the next replan. Off: the paper's ΔE against the plan.
     hold_goal_after_reach: bool = True
-    # Ours, beyond the paper, off by default: a due replan is skipped while the reference has ended and the
-    # estimated palm is within this distance (m) of the goal. A replan from a settled palm restarts a reference
-    # that moves it by a centimetre or more before the hold brings it back. None: replan every k steps (§3.3).
-    replan_only_beyond: float | None = None
+    # Ours, beyond the paper: a due replan is skipped while the reference has ended and the estimated palm is
+    # within this distance (m) of the goal — δ, the grasp threshold. A replan from a settled palm restarts a
+    # reference that moves it by a centimetre or more before the hold brings it back (docs/decisions.md, "quiet
+    # replanning"). None: replan every k steps whatever the error (§3.3).
+    replan_only_beyond: float | None = 0.015
 
     def __post_init__(self) -> None:
         if self.goal_adjust_settle_steps < 0:

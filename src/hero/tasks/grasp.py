@@ -133,10 +133,9 @@ class GraspConfig:
     models: str | None = None  # `hero train` folder of the learned η / ξ
     camera_calibration: str | None = None  # `hero calibrate camera` output: the believed camera mount
     strategy: GraspStrategy = field(default_factory=GraspStrategy)
-    # the paper's loop, except that a due replan is skipped while the settled palm is within δ of its goal
-    # (LoopConfig.replan_only_beyond, ours): a replan at the grasp trigger or at the end of the lift restarts a
-    # reference under the closing or loaded hand
-    loop: LoopConfig = field(default_factory=lambda: LoopConfig(replan_only_beyond=LoopConfig.grasp_threshold))
+    # the loop (its default skips a due replan while the settled palm is within δ of its goal: a replan at the grasp
+    # trigger or at the end of the lift would restart a reference under the closing or loaded hand)
+    loop: LoopConfig = field(default_factory=LoopConfig)
     pregrasp_timeout: float = 8.0  # s to settle at the pre-grasp
     pregrasp_tolerance: float = 0.02  # m, estimated palm error that counts as "at the pre-grasp"
     approach_timeout: float = 10.0  # s for the palm to come within δ of the grasp (the grasp trigger)
@@ -457,7 +456,7 @@ class GraspEpisode:
                     "trigger": approach.trigger,
                 },
             )
-            knocked = self.judge.knocked(object0, cfg.knock_over_shift, cfg.knock_over_tilt)
+            knocked = self.judge.knocked(self._placed_pose(object0), cfg.knock_over_shift, cfg.knock_over_tilt)
             closer = self.close()
             res.lift_planned_m = self.lift(closer)
             hold = self.hold(closer, object0)
@@ -634,6 +633,15 @@ class GraspEpisode:
                 raise StageFailed("robot_fell", f"the robot fell at t = {self.robot.time:.2f} s")
         return lifted
 
+    def _placed_pose(self, object0: np.ndarray) -> np.ndarray:
+        """Where the object was left for the robot (judge side): its start, moved along the slide of a moving
+        scene — the slide itself is not the robot knocking it over."""
+        if self.setup is None or self.setup.motion is None:
+            return object0
+        T = object0.copy()
+        T[:2, 3] += np.asarray(self.setup.motion.displacement, float)
+        return T
+
     def hold(self, closer: FingerCloser, object0: np.ndarray) -> HoldResult:
         """Hold the object up while the judge watches its height and whether it touches the hand."""
         cfg, plan = self.cfg, self._plan
@@ -700,20 +708,24 @@ class GraspEpisode:
         """The planners' collision worlds from perception: the table box from depth, and for the way to the
         pre-grasp the object's depth points as columns on the table."""
         table = result.table.in_heading(T_heading_pelvis)
-        box = table.box()
+        self._table_box, self._table_height = table.box(), table.height
         self.reach_planner = ReferencePlanner(
-            CollisionWorld(boxes=(box,), config=self.collision_config), self.planner_config
+            CollisionWorld(boxes=(self._table_box,), config=self.collision_config), self.planner_config
         )
         self.loop.planner = self.reach_planner
+        self._set_object(result, T_heading_pelvis)
+
+    def _set_object(self, result: PerceptionResult, T_heading_pelvis: np.ndarray) -> None:
+        """The way to the pre-grasp avoids the object where this view sees it (the table stays as first seen)."""
         s = self.cfg.strategy
-        if s.pregrasp_avoids_object:
-            pts = result.object_cloud.points @ T_heading_pelvis[:3, :3].T + T_heading_pelvis[:3, 3]
-            columns = column_boxes(pts, table.height, s.object_column_cell, margin=s.object_column_margin)
-            self.pregrasp_planner = ReferencePlanner(
-                CollisionWorld(boxes=(box, *columns), config=self.collision_config), self.planner_config
-            )
-        else:
+        if not s.pregrasp_avoids_object:
             self.pregrasp_planner = self.reach_planner
+            return
+        pts = result.object_cloud.points @ T_heading_pelvis[:3, :3].T + T_heading_pelvis[:3, 3]
+        columns = column_boxes(pts, self._table_height, s.object_column_cell, margin=s.object_column_margin)
+        self.pregrasp_planner = ReferencePlanner(
+            CollisionWorld(boxes=(self._table_box, *columns), config=self.collision_config), self.planner_config
+        )
 
     def _goal_source(self, phase: str) -> Callable[[Proprioception], np.ndarray | None] | None:
         """Visual replanning: perceive again; when the object's points moved, choose the grasp anew for the same hand
@@ -738,16 +750,18 @@ class GraspEpisode:
                 dex3 = self._retarget(result, plan.hand, obs)
             except NoGraspError:
                 return None  # no grasp for this hand in the new view: keep the goal
+            old_pregrasp_planner = self.pregrasp_planner
+            self._set_object(result, T_heading_pelvis)  # the pre-grasp must clear the object where it is now
             found = self._feasible_for_hand(
-                result,
-                dex3,
-                obs,
-                T_heading_pelvis,
-                [],
-                direct=not plan.dex3.pregrasp_required,
+                result, dex3, obs, T_heading_pelvis, [], direct=not plan.dex3.pregrasp_required
             )
+            if isinstance(found, int) and plan.dex3.pregrasp_required and self.cfg.strategy.direct_approach_fallback:
+                found = self._feasible_for_hand(result, dex3, obs, T_heading_pelvis, [], direct=True)
             if isinstance(found, int):
+                self.pregrasp_planner = old_pregrasp_planner
                 return None
+            if phase == "pregrasp":
+                self.loop.planner = self.pregrasp_planner
             self._plan = replace(found, candidates_tried=plan.candidates_tried)
             self._retargets += 1
             return found.T_pregrasp if phase == "pregrasp" else found.T_grasp
