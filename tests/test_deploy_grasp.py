@@ -151,3 +151,21 @@ def test_grasp_over_dds_succeeds_on_the_standard_scene(tmp_path):
     assert summary["object_lift_m"] >= 0.05 and summary["hold_in_hand_fraction"] == 1.0
     assert summary["translation_error_cm"] < 1.0 and summary["robot"] == "dds"
     assert (out / "perception.png").is_file()
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--video"], "--video"),
+        (["--object", "chip_can"], "--object"),
+        (["--odometry", "ground_truth"], "no 'ground_truth' odometry"),
+        ([], "say what to pick up"),
+        (["--truth-log", "/nonexistent/truth.jsonl"], "truth log not found"),
+    ],
+)
+def test_grasp_over_dds_refuses_bad_input_before_connecting(args, message, capsys):
+    from hero.cli.main import main
+
+    assert main(["grasp", "--robot", "dds", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
