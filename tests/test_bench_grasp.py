@@ -56,6 +56,9 @@ def test_report_counts_successes_failures_and_misses(tmp_path):
     assert "| coke can | 2/3 / 0/3 | 3/3 / 3/3 | 2/3 / 3/3 |" in md
     assert "| scenes | 0.0 % | ≥ 85 % | **no** |" in md  # a miss is shown as a miss
     assert "| objects | 83.3 % | ≥ 95 % | **no** |" in md
+    twin = report_markdown(recs, summary, "hero bench grasp --robot twin-a", robot="twin-a")
+    assert "digital twin twin-a" in twin and "| objects | 83.3 % | ≥ 90 % | **no** |" in twin  # the twin's targets
+    assert "| scenes | 0.0 % | ≥ 80 % | **no** |" in twin and "| language |" not in twin
     out = write_outputs(GraspBenchConfig(controllers=("wbc",)), tmp_path, recs, "cmd")
     assert json.loads((tmp_path / "results.json").read_text())["summary"]["wbc"]["overall"]["trials"] == 7
     assert (tmp_path / "success_rates.png").stat().st_size > 1000

@@ -32,6 +32,7 @@ from hero.bench.paper_numbers import (
     PAPER_GRASP_SCENES,
     PAPER_TABLE1_GRASP,
     PERCEPTION_BUDGET_S,
+    TWIN_GRASP_TARGETS,
 )
 from hero.bench.report import read_episode_records, write_json
 from hero.control.registry import TRACKERS
@@ -261,7 +262,10 @@ def _target_line(name: str, rate: float | None, target: float) -> str:
     return f"| {name} | {100 * rate:.1f} % | ≥ {100 * target:.0f} % | {'yes' if rate >= target else '**no**'} |"
 
 
-def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], command: str) -> str:
+def report_markdown(
+    records: list[dict[str, Any]], summary: dict[str, Any], command: str, robot: str | None = None
+) -> str:
+    """The report; ``robot``: the twin the trials ran on (None: the nominal robot), whose targets apply."""
     by = {(r["controller"], r["suite"], r["scene"], r["object"]): [] for r in records}
     for r in records:
         by[(r["controller"], r["suite"], r["scene"], r["object"])].append(r)
@@ -278,7 +282,7 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
         "",
         f"Command: `{command}`",
         "",
-        f"Simulated G1 + Dex-3 ({first.get('setup', {}).get('robot') or 'nominal robot'}), head-camera RGB-D, "
+        f"Simulated G1 + Dex-3 ({'digital twin ' + robot if robot else 'nominal robot'}), head-camera RGB-D, "
         f"perception `{first.get('perception', '?')}`, odometry `{first.get('odometry', '?')}`, palm estimate "
         f"`{first.get('ee', '?')}`"
         + (f" — **privileged: {', '.join(oracles)}**" if oracles else " — what a real G1 has, nothing more")
@@ -398,11 +402,17 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
         )
         lines += [f"| **total** | | | {totals} |", ""]
     main = ctrls[0] if ctrls else "wbc"
-    lines += [f"## Targets ({main})", "", "| suite | ours | target | met |", "|---|---|---|---|"]
+    targets = TWIN_GRASP_TARGETS if robot else GRASP_TARGETS
+    lines += [
+        f"## Targets ({main}{', on the twin' if robot else ''})",
+        "",
+        "| suite | ours | target | met |",
+        "|---|---|---|---|",
+    ]
     wbc = summary.get(main, {"suites": {}})
     for s in SUITES:
-        if s in GRASP_TARGETS:
-            lines.append(_target_line(s, wbc["suites"].get(s, {}).get("rate"), GRASP_TARGETS[s]))
+        if s in targets:
+            lines.append(_target_line(s, wbc["suites"].get(s, {}).get("rate"), targets[s]))
     lines += [
         "",
         "## Failure modes",
@@ -460,7 +470,7 @@ def report_markdown(records: list[dict[str, Any]], summary: dict[str, Any], comm
 
 def write_outputs(cfg: GraspBenchConfig, out: Path, records: list[dict[str, Any]], command: str) -> dict[str, Any]:
     summary = summarise(records)
-    (out / "report.md").write_text(report_markdown(records, summary, command))
+    (out / "report.md").write_text(report_markdown(records, summary, command, cfg.robot))
     write_json(
         out / "results.json",
         {
