@@ -90,13 +90,13 @@ def test_a_log_without_a_grasp_scene_is_refused(tmp_path):
     path.write_text(json.dumps(_scene("reach", None)) + "\n" + json.dumps(line) + "\n")
     tail = TruthLogTail(path)
     with pytest.raises(InvalidInputError, match="no object to grasp"):
-        server_setup(tail, "standard", None)
+        server_setup(tail, "standard")
     with pytest.raises(InvalidInputError, match="not a grasp scene"):
         TruthLogGraspJudge(tail, make_setup("standard", seed=0))
     other = tmp_path / "other.jsonl"
     other.write_text(json.dumps(_scene("kitchen_counter")) + "\n")
     with pytest.raises(InvalidInputError, match="pass --scene kitchen_counter"):
-        server_setup(TruthLogTail(other), "standard", None)
+        server_setup(TruthLogTail(other), "standard")
     empty = tmp_path / "empty.jsonl"
     empty.write_text("")
     with pytest.raises(InvalidInputError, match="no scene line"):

@@ -73,7 +73,7 @@ def run(args: argparse.Namespace, cfg) -> int:
     if args.truth_log is not None:
         tail = TruthLogTail(args.truth_log)
         try:
-            setup = server_setup(tail, cfg.scene, cfg.query)
+            setup = server_setup(tail, cfg.scene)
         finally:
             tail.close()
     elif cfg.query is None:

@@ -76,13 +76,10 @@ def run(args: argparse.Namespace) -> int:
         return run_recorded(args)
     setup = make_setup(args.scene, seed=args.seed, target=args.object, table_height=args.table_height)
 
-    import imageio.v2 as imageio
-
     from hero.errors import InvalidInputError
     from hero.estimation.camera import CameraExtrinsicBelief
     from hero.kinematics.fk import Kinematics
     from hero.perception.detector import check_query
-    from hero.perception.pipeline import annotate
     from hero.robot.g1 import Hand
     from hero.sim.plant import Plant, PlantConfig
     from hero.tasks.judging import GraspJudge
@@ -111,8 +108,7 @@ def run(args: argparse.Namespace) -> int:
     t = time.perf_counter()
     pipe.warm_up()
     t_load = time.perf_counter() - t
-    imageio.imwrite(out / "rgb.png", frame.rgb)
-    imageio.imwrite(out / "depth.png", np.clip(frame.depth * 1000.0, 0, 65535).astype(np.uint16))  # millimetres
+    _write_frame(out, frame)
     record = {
         "command": _command(args),
         "setup": setup.describe(),
@@ -157,9 +153,7 @@ def run(args: argparse.Namespace) -> int:
         }
     )
     plant.close()
-    imageio.imwrite(out / "annotated.png", annotate(frame, result))
-    imageio.imwrite(out / "mask.png", (result.mask * 255).astype(np.uint8))
-    (out / "perception.json").write_text(json.dumps(record, indent=2))
+    _write_result(out, frame, result, record)
     d = result.dex3
     p = d.T_base_palm[:3, 3]
     print(
@@ -180,14 +174,12 @@ def run(args: argparse.Namespace) -> int:
 def run_recorded(args: argparse.Namespace) -> int:
     """Perception on one frame of a recording, the robot standing in its default pose with its IMU upright (the
     pose the frame is placed from; a recording carries no encoders)."""
-    import imageio.v2 as imageio
 
     from hero.deploy.camera import RecordedCamera
     from hero.errors import InvalidInputError
     from hero.estimation.camera import CameraExtrinsicBelief
     from hero.kinematics.fk import Kinematics
     from hero.perception.detector import check_query
-    from hero.perception.pipeline import annotate
     from hero.robot import g1
     from hero.robot.interface import Proprioception
     from hero.tasks.perceive import PerceptionChoice, make_pipeline
@@ -218,8 +210,7 @@ def run_recorded(args: argparse.Namespace) -> int:
     pipe.warm_up()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    imageio.imwrite(out / "rgb.png", frame.rgb)
-    imageio.imwrite(out / "depth.png", np.clip(frame.depth * 1000.0, 0, 65535).astype(np.uint16))  # millimetres
+    _write_frame(out, frame)
     record = {
         "command": "hero " + shlex.join(sys.argv[1:]),
         "camera_file": str(args.camera_file),
@@ -231,9 +222,7 @@ def run_recorded(args: argparse.Namespace) -> int:
     for stage, secs in result.timings.items():
         print(f"  {stage:13s} {secs * 1000:7.1f} ms")
     record.update({"success": True, **result.summary()})
-    imageio.imwrite(out / "annotated.png", annotate(frame, result))
-    imageio.imwrite(out / "mask.png", (result.mask * 255).astype(np.uint8))
-    (out / "perception.json").write_text(json.dumps(record, indent=2))
+    _write_result(out, frame, result, record)
     d = result.dex3
     p = d.T_base_palm[:3, 3]
     print(
@@ -242,6 +231,24 @@ def run_recorded(args: argparse.Namespace) -> int:
         f"{p[2]:.3f}] m; wrote {out}/annotated.png, depth.png, mask.png, perception.json"
     )
     return 0
+
+
+def _write_frame(out: Path, frame) -> None:
+    import imageio.v2 as imageio
+
+    imageio.imwrite(out / "rgb.png", frame.rgb)
+    imageio.imwrite(out / "depth.png", np.clip(frame.depth * 1000.0, 0, 65535).astype(np.uint16))  # millimetres
+
+
+def _write_result(out: Path, frame, result, record: dict) -> None:
+    """annotated.png, mask.png and perception.json of one perceived frame."""
+    import imageio.v2 as imageio
+
+    from hero.perception.pipeline import annotate
+
+    imageio.imwrite(out / "annotated.png", annotate(frame, result))
+    imageio.imwrite(out / "mask.png", (result.mask * 255).astype(np.uint8))
+    (out / "perception.json").write_text(json.dumps(record, indent=2))
 
 
 def _command(args: argparse.Namespace) -> str:

@@ -30,7 +30,7 @@ def _pose(v: list[float]) -> np.ndarray:
 class TruthLogTail:
     """The simulator server's truth log (JSONL) read as it grows: its ``scene`` line and the latest step line."""
 
-    def __init__(self, path: str | Path, timeout_lines: int = 1):
+    def __init__(self, path: str | Path):
         p = Path(path)
         if not p.is_file():
             raise InvalidInputError(f"truth log not found: {p} (start `hero sim-server` with --truth-log)")
@@ -162,7 +162,7 @@ class FreshFrames:
         self.camera.close()
 
 
-def server_setup(tail: TruthLogTail, scene: str, query: str | None):
+def server_setup(tail: TruthLogTail, scene: str):
     """The scene the server serves (from its truth log's scene line), checked against the one asked for."""
     from hero.sim.grasp_scenes import make_setup
 
