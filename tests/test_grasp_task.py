@@ -17,7 +17,7 @@ from hero.errors import InvalidInputError
 from hero.sim.grasp_scenes import GraspSetup
 from hero.sim.objects import ObjectPlacement
 from hero.sim.scene import TableConfig
-from hero.tasks.grasp import FAILURES, GraspConfig, GraspEpisode, GraspResult, GraspStrategy
+from hero.tasks.grasp import FAILURES, PHASES, GraspConfig, GraspEpisode, GraspResult, GraspStrategy
 from hero.tasks.perceive import PerceptionChoice
 
 ORACLE = PerceptionChoice("oracle")
@@ -127,6 +127,26 @@ def test_visual_replanning_follows_an_object_slid_along_the_table():
     assert missed.retargets == 0 and not missed.success
     for e in (ep, blind):
         e.plant.close()
+
+
+def test_an_object_moved_during_the_approach_is_approached_again_from_its_new_pre_grasp():
+    """The bottle is slid while the hand approaches where it stood: the hand retreats the way it came, goes to the
+    new grasp's pre-grasp around the bottle and lifts it; going straight on to the new grasp sweeps the hand into
+    the bottle and tips it over."""
+
+    def trial(back_offs: int):
+        strategy = GraspStrategy(max_back_offs=back_offs)
+        ep = GraspEpisode(GraspConfig(scene="moving_water_bottle", seed=3, perception=ORACLE, strategy=strategy))
+        result, log, *_ = ep.run()
+        ep.plant.close()
+        return result, [PHASES[i] for i in log.phase]
+
+    result, phases = trial(2)
+    stages = [p for i, p in enumerate(phases) if i == 0 or p != phases[i - 1]]
+    assert stages[:4] == ["pregrasp", "approach", "pregrasp", "approach"]
+    assert result.success, result.failure_detail
+    swept, _ = trial(0)
+    assert swept.failure_reason == "knocked_over"
 
 
 def test_a_query_that_matches_nothing_is_refused_before_any_motion():

@@ -8,8 +8,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from hero.control.loop import HeroLoop, LoopConfig
-from hero.errors import InvalidInputError
+from hero.control.loop import GoalUpdate, HeroLoop, LoopConfig
+from hero.errors import InvalidInputError, PlanningError
 from hero.geometry import make_pose
 from hero.planning.trajectory import ReferenceTrajectory
 from hero.robot.g1 import Hand, default_body_pose
@@ -263,6 +263,61 @@ def test_failed_replan_keeps_the_plan_retries_after_k_steps_and_drops_the_goal_a
     assert len(loop.events.failed_replans) == 3
     assert loop.events.goal_adjustments == []
     np.testing.assert_allclose(loop.T_heading_command, GOAL)
+
+
+MOVED_GOAL = make_pose(p=[0.4, -0.1, 0.85])
+
+
+class RefusingPlanner(FakePlanner):
+    """Refuses every plan (the object's new place has no verified path from here)."""
+
+    def plan(self, *args, **kwargs):
+        self.calls += 1
+        raise PlanningError("the straight segment collides")
+
+
+def _loop_with_goal_source(planner, other, on_adopted):
+    robot = FakeRobot()
+    update = GoalUpdate(MOVED_GOAL, other, on_adopted)
+    loop = HeroLoop(
+        robot,
+        FakeTracker(),
+        FakeEE((0, 0, 0)),
+        FakeOdometry(),
+        FakeIK(),
+        planner,
+        LoopConfig(replan_every_steps=20, goal_adjust=False),
+        goal_source=lambda obs: update,
+    )
+    loop.start(GOAL, Hand.RIGHT)
+    return loop
+
+
+def test_a_new_goal_from_the_goal_source_is_adopted_with_its_planner_once_planned():
+    adopted = []
+    other = FakePlanner(10)
+    loop = _loop_with_goal_source(FakePlanner(10), other, lambda: adopted.append(True))
+    steps = [loop.step() for _ in range(10)]
+    assert steps[-1].replanned and adopted == [True]
+    assert loop.planner is other and other.calls == 1
+    np.testing.assert_allclose(loop.T_heading_target, MOVED_GOAL)
+    np.testing.assert_allclose(loop.T_heading_command, MOVED_GOAL)
+    assert len(loop.events.retargets) == 1
+
+
+def test_a_new_goal_without_a_verified_path_is_dropped_and_the_reference_held():
+    """The palm is never pulled toward a goal the planner could not reach: the goal, the planner and the reference
+    stay, and the source is asked again k steps later."""
+    planner, other, adopted = FakePlanner(10), RefusingPlanner(10), []
+    loop = _loop_with_goal_source(planner, other, lambda: adopted.append(True))
+    held = [loop.step() for _ in range(10 + 25)]
+    assert adopted == [] and loop.events.retargets == []
+    assert loop.planner is planner
+    np.testing.assert_allclose(loop.T_heading_command, GOAL)
+    # once the reference has ended the hold keeps the old goal, not the unplanned one
+    np.testing.assert_allclose(held[-1].ref.T_pelvis_palm[Hand.RIGHT], GOAL)
+    assert [t for t, _ in loop.events.failed_replans] == pytest.approx([0.18, 0.58])
+    assert other.calls == 2 and planner.calls == 1
 
 
 class ShiftedOdometry(FakeOdometry):

@@ -81,12 +81,25 @@ class LoopStep:
     grasp_triggered: bool = False
 
 
+@dataclass(frozen=True)
+class GoalUpdate:
+    """A goal source's new goal for the current reach (the object moved). The loop plans toward it at once, with
+    ``planner`` when given (a collision world that has the object where it is now), and adopts the goal, that
+    planner and the new reference only when the plan succeeds; then it calls ``on_adopted``. A goal it cannot plan
+    to is dropped: the current goal and reference stay, so the palm is never pulled toward a pose without a
+    verified path."""
+
+    T_heading_goal: np.ndarray
+    planner: ReferencePlanner | None = None
+    on_adopted: Callable[[], None] | None = None
+
+
 @dataclass
 class LoopEvents:
     replans: list[float] = field(default_factory=list)
     failed_replans: list[tuple[float, str]] = field(default_factory=list)
     goal_adjustments: list[tuple[float, float]] = field(default_factory=list)  # (time, step size m)
-    retargets: list[float] = field(default_factory=list)  # times a goal source gave a new goal
+    retargets: list[float] = field(default_factory=list)  # times a new goal from the goal source was adopted
     grasp_trigger: float | None = None
 
 
@@ -103,7 +116,7 @@ class HeroLoop:
         planner: ReferencePlanner,
         config: LoopConfig | None = None,
         on_grasp_trigger: Callable[[HeroLoop], None] | None = None,
-        goal_source: Callable[[Proprioception], np.ndarray | None] | None = None,
+        goal_source: Callable[[Proprioception], GoalUpdate | None] | None = None,
     ):
         self.robot = robot
         self.tracker = tracker
@@ -146,7 +159,6 @@ class HeroLoop:
         self._steps_since_replan_attempt = 0
         self._plans = 1
         self._looked_at_end = False  # the goal source has seen the end of the current reference
-        self._retargeted = False  # a new goal waits for its replan
         self._goal_adjust_done = False
         return solution
 
@@ -188,13 +200,11 @@ class HeroLoop:
         settled = self._steps_since_plan >= len(self.trajectory) - 1 + self.cfg.goal_adjust_settle_steps
         if self.goal_source is not None and self.cfg.replan and (self._replan_due() or self._at_end_unseen()):
             self._looked_at_end = True
-            new_goal = self.goal_source(obs)
-            if new_goal is not None:
-                self.retarget(new_goal, obs.time)
+            update = self.goal_source(obs)
+            if update is not None and self.adopt(update, obs):
                 goal_error = float(np.linalg.norm(T_heading_palm[:3, 3] - self.T_heading_target[:3, 3]))
-                settled = False
-        if self.cfg.replan and (self._replan_due() or self._retargeted) and not self._settled_on_goal(goal_error):
-            self._retargeted = False
+                settled, replanned = False, True
+        if self.cfg.replan and self._replan_due() and not self._settled_on_goal(goal_error):
             self._plans += 1
             self._steps_since_replan_attempt = 0
             command = self.T_heading_command
@@ -249,17 +259,27 @@ class HeroLoop:
         )
         return self.last_step
 
-    def retarget(self, T_heading_goal: np.ndarray, time: float) -> None:
-        """A new goal for the current reach (the object moved): goal adjustment starts over, the next replan plans
-        toward it."""
-        T = np.asarray(T_heading_goal, dtype=float)
+    def adopt(self, update: GoalUpdate, obs: Proprioception) -> bool:
+        """Plan from ``obs`` toward a goal source's new goal and adopt it when the plan succeeds (goal adjustment
+        starts over); else keep the current goal and reference. Either way it counts as a replan attempt."""
+        T = np.asarray(update.T_heading_goal, dtype=float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise InvalidInputError("the goal must be a finite 4×4 pose")
+        self._plans += 1
+        self._steps_since_replan_attempt = 0
+        planner = self.planner
+        self.planner = update.planner or planner
+        if self._plan_from(obs, T, raise_errors=False) is None:
+            self.planner = planner
+            return False
         self.T_heading_target = T.copy()
         self.T_heading_command = T.copy()
         self._goal_adjust_done = False
-        self._retargeted = True
-        self.events.retargets.append(float(time))
+        self.events.retargets.append(float(obs.time))
+        self.events.replans.append(float(obs.time))
+        if update.on_adopted is not None:
+            update.on_adopted()
+        return True
 
     @property
     def reference_ended(self) -> bool:

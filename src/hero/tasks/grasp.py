@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from hero.control.fingers import FingerCloseConfig, FingerCloser
-from hero.control.loop import HeroLoop, LoopConfig, LoopStep
+from hero.control.loop import GoalUpdate, HeroLoop, LoopConfig, LoopStep
 from hero.control.registry import TRACKERS
 from hero.errors import HeroError, InvalidInputError, NoGraspError, NoMatchError, PerceptionError
 from hero.estimation.camera import CameraExtrinsicBelief
@@ -96,6 +96,10 @@ class GraspStrategy:
     # points moved this far (m) from where the current goal was chosen
     replan_perception: bool = True
     moved_threshold: float = 0.03
+    # when the object is seen to have moved during the final approach, the hand retreats to the pre-grasp it came
+    # from, then goes to the new grasp's pre-grasp around the object where it is now and approaches again (at most
+    # this many times), instead of sweeping sideways into it; 0: straight on to the new grasp
+    max_back_offs: int = 2
 
     def __post_init__(self) -> None:
         if not 1 <= self.max_candidates <= 50:
@@ -109,6 +113,8 @@ class GraspStrategy:
             )
         if not all(0.0 < f <= 1.0 for f in self.pregrasp_fractions + self.lift_fractions):
             raise InvalidInputError("pre-grasp and lift fractions must lie in (0, 1]")
+        if not 0 <= self.max_back_offs <= 10:
+            raise InvalidInputError(f"max_back_offs must lie in [0, 10], got {self.max_back_offs}")
 
     @property
     def pitches(self) -> tuple[float, ...]:
@@ -397,6 +403,7 @@ class GraspEpisode:
         self.frame: RGBDFrame | None = None  # the first look
         self._timings: dict[str, float] = {}
         self._retargets = 0
+        self._backing_off = False  # the loop heads back to a new pre-grasp: the object moved during the approach
 
     # ------------------------------------------------------------------ the trial
     def run(
@@ -434,15 +441,11 @@ class GraspEpisode:
                     "T_heading_pelvis": perceived.T_heading_pelvis,
                 },
             )
-            plan = self.choose(perceived, res)
+            self.choose(perceived, res)
             object0 = self.judge.object_pose()
             if self.mover is not None:
                 self.mover.start()
-            if plan.dex3.pregrasp_required:
-                self.pregrasp(plan)
-                note("pregrasp", {"seconds": self.robot.time})
-                self.look_again()
-            approach = self.approach(res)
+            approach = self.reach_grasp(res, note)
             res.grasp_trigger = approach.trigger
             res.translation_error_cm, res.rotation_error_deg = (
                 approach.translation_error_cm,
@@ -526,36 +529,62 @@ class GraspEpisode:
         self._plan = plan
         return plan
 
+    def reach_grasp(self, res: GraspResult, note: Callable[[str, dict], None]) -> ApproachResult:
+        """The pre-grasp (when the grasp has one), a second look, the approach. When the object is seen to have moved
+        during the approach, the hand retreats to the pre-grasp it came from and starts again from the new grasp's
+        pre-grasp (``GraspStrategy.max_back_offs`` times at most)."""
+        back_offs = self.cfg.strategy.max_back_offs
+        while True:
+            plan = self._plan
+            if plan.dex3.pregrasp_required:
+                self.pregrasp(plan)
+                note("pregrasp", {"seconds": self.robot.time})
+                self.look_again()
+            approach = self.approach(res, back_off=back_offs > 0)
+            if approach is not None:
+                return approach
+            back_offs -= 1
+            self._settle("pregrasp")  # the loop already heads back to the former pre-grasp
+
     def pregrasp(self, plan: GraspPlan) -> None:
         """Reach the pre-grasp, around the perceived object, until the palm settles there."""
-        cfg, dt = self.cfg, self.robot.control_dt
         self.loop.planner = self.pregrasp_planner
         try:
             self._start(plan.T_pregrasp, "pregrasp", plan.hand)
             self.loop.goal_source = self._goal_source("pregrasp")
-            for _ in range(int(cfg.pregrasp_timeout / dt)):
-                st = self._step("pregrasp")
-                if self.judge.fell():
-                    raise StageFailed("robot_fell", f"the robot fell at t = {self.robot.time:.2f} s")
-                if self.loop.reference_ended and st.goal_error_est <= cfg.pregrasp_tolerance:
-                    break
+            self._settle("pregrasp")
         finally:
             self.loop.planner = self.reach_planner
             self.loop.goal_source = None
 
+    def _settle(self, phase: str) -> None:
+        """Step the loop until its reference has ended and the palm is within the pre-grasp tolerance of the goal
+        (or the pre-grasp timeout)."""
+        cfg, dt = self.cfg, self.robot.control_dt
+        for _ in range(int(cfg.pregrasp_timeout / dt)):
+            st = self._step(phase)
+            if self.judge.fell():
+                raise StageFailed("robot_fell", f"the robot fell at t = {self.robot.time:.2f} s")
+            if self.loop.reference_ended and st.goal_error_est <= cfg.pregrasp_tolerance:
+                break
+
     def look_again(self) -> None:
         """At the pre-grasp, before the final approach: perceive again and choose the grasp anew if the object moved
-        (visual replanning; the approach's own replans look again too)."""
+        (visual replanning; the approach's own replans look again too). The approach plans toward it, or fails."""
         source = self._goal_source("approach")
-        if source is not None:
-            source(self.robot.read())
+        update = None if source is None else source(self.robot.read())
+        if update is not None and update.on_adopted is not None:
+            update.on_adopted()
 
-    def approach(self, res: GraspResult) -> ApproachResult:
+    def approach(self, res: GraspResult, back_off: bool = False) -> ApproachResult | None:
         """From the pre-grasp (or from where the hand is) to the grasp, until the grasp trigger: |ΔE| ≤ δ at the end
-        of the reference (the paper's), or a stalled approach near the grasp (ours)."""
+        of the reference (the paper's), or a stalled approach near the grasp (ours). ``back_off``: when the object
+        is seen to have moved and the new grasp has a pre-grasp, head back to this grasp's pre-grasp, along the way
+        the hand came, and return None."""
         cfg, dt, plan = self.cfg, self.robot.control_dt, self._plan
         self._start(plan.T_grasp, "approach", plan.hand)
-        self.loop.goal_source = self._goal_source("approach")
+        self._backing_off = False
+        self.loop.goal_source = self._goal_source("approach", back_off)
         n_stall = max(1, int(round(cfg.stall_seconds / dt)))
         errors: deque[float] = deque(maxlen=n_stall + 1)  # the estimated goal error over the stall window
         trigger = None
@@ -564,6 +593,8 @@ class GraspEpisode:
                 st = self._step("approach")
                 if self.judge.fell():
                     raise StageFailed("robot_fell", f"the robot fell at t = {self.robot.time:.2f} s")
+                if self._backing_off:
+                    return None
                 if st.grasp_triggered:
                     trigger = "delta"
                     break
@@ -713,27 +744,28 @@ class GraspEpisode:
             CollisionWorld(boxes=(self._table_box,), config=self.collision_config), self.planner_config
         )
         self.loop.planner = self.reach_planner
-        self._set_object(result, T_heading_pelvis)
+        self.pregrasp_planner = self._pregrasp_planner(result, T_heading_pelvis)
 
-    def _set_object(self, result: PerceptionResult, T_heading_pelvis: np.ndarray) -> None:
+    def _pregrasp_planner(self, result: PerceptionResult, T_heading_pelvis: np.ndarray) -> ReferencePlanner:
         """The way to the pre-grasp avoids the object where this view sees it (the table stays as first seen)."""
         s = self.cfg.strategy
         if not s.pregrasp_avoids_object:
-            self.pregrasp_planner = self.reach_planner
-            return
+            return self.reach_planner
         pts = result.object_cloud.points @ T_heading_pelvis[:3, :3].T + T_heading_pelvis[:3, 3]
         columns = column_boxes(pts, self._table_height, s.object_column_cell, margin=s.object_column_margin)
-        self.pregrasp_planner = ReferencePlanner(
+        return ReferencePlanner(
             CollisionWorld(boxes=(self._table_box, *columns), config=self.collision_config), self.planner_config
         )
 
-    def _goal_source(self, phase: str) -> Callable[[Proprioception], np.ndarray | None] | None:
+    def _goal_source(self, phase: str, back_off: bool = False) -> Callable[[Proprioception], GoalUpdate | None] | None:
         """Visual replanning: perceive again; when the object's points moved, choose the grasp anew for the same hand
-        and give the loop the new goal of this phase (the pre-grasp or the grasp)."""
+        and give the loop the new goal of this phase (the pre-grasp or the grasp; with ``back_off`` the new
+        pre-grasp during the approach when the new grasp has one). The new grasp becomes the episode's only once the
+        loop has planned toward it."""
         if not self.cfg.strategy.replan_perception:
             return None
 
-        def source(obs: Proprioception) -> np.ndarray | None:
+        def source(obs: Proprioception) -> GoalUpdate | None:
             plan = self._plan
             frame = capture_frame(self.robot, self.camera_belief)
             T_heading_pelvis = self.loop.odometry.T_heading_pelvis(obs)
@@ -750,21 +782,30 @@ class GraspEpisode:
                 dex3 = self._retarget(result, plan.hand, obs)
             except NoGraspError:
                 return None  # no grasp for this hand in the new view: keep the goal
-            old_pregrasp_planner = self.pregrasp_planner
-            self._set_object(result, T_heading_pelvis)  # the pre-grasp must clear the object where it is now
+            pregrasp_planner = self._pregrasp_planner(result, T_heading_pelvis)  # the object where it is now
+            world = pregrasp_planner.world
             found = self._feasible_for_hand(
-                result, dex3, obs, T_heading_pelvis, [], direct=not plan.dex3.pregrasp_required
+                result, dex3, obs, T_heading_pelvis, [], direct=not plan.dex3.pregrasp_required, pregrasp_world=world
             )
             if isinstance(found, int) and plan.dex3.pregrasp_required and self.cfg.strategy.direct_approach_fallback:
-                found = self._feasible_for_hand(result, dex3, obs, T_heading_pelvis, [], direct=True)
+                found = self._feasible_for_hand(
+                    result, dex3, obs, T_heading_pelvis, [], direct=True, pregrasp_world=world
+                )
             if isinstance(found, int):
-                self.pregrasp_planner = old_pregrasp_planner
                 return None
+
+            backing_off = back_off and found.dex3.pregrasp_required and plan.dex3.pregrasp_required
+
+            def adopted() -> None:
+                self.pregrasp_planner = pregrasp_planner
+                self._plan = replace(found, candidates_tried=plan.candidates_tried)
+                self._retargets += 1
+                self._backing_off = backing_off
+
             if phase == "pregrasp":
-                self.loop.planner = self.pregrasp_planner
-            self._plan = replace(found, candidates_tried=plan.candidates_tried)
-            self._retargets += 1
-            return found.T_pregrasp if phase == "pregrasp" else found.T_grasp
+                return GoalUpdate(found.T_pregrasp, pregrasp_planner, adopted)
+            # backing off, the way the hand came is clear; the object's new columns may hold the hand itself
+            return GoalUpdate(plan.T_pregrasp if backing_off else found.T_grasp, None, adopted)
 
         return source
 
@@ -805,9 +846,11 @@ class GraspEpisode:
         T_heading_pelvis: np.ndarray,
         why: list[str],
         direct: bool = False,
+        pregrasp_world: CollisionWorld | None = None,
     ) -> GraspPlan | int:
         """The first feasible grasp for ``dex3``'s hand, starting with ``dex3`` and going down the selection's ranking;
-        else the number of candidates tried (reasons added to ``why``). ``direct``: without a pre-grasp."""
+        else the number of candidates tried (reasons added to ``why``). ``direct``: without a pre-grasp;
+        ``pregrasp_world``: the pre-grasp's collision world (default: the pre-grasp planner's)."""
         s, pipe = self.cfg.strategy, self.pipeline
         grasps, geometry = list(result.grasps), result.geometry
         palm = self._palms(obs)[dex3.hand]
@@ -849,7 +892,7 @@ class GraspEpisode:
                 dex3 = replace(dex3, pregrasp_required=False)
             if dex3.pregrasp_required:
                 # the full back-off first, then nearer the grasp (a table edge or the body can be in the way)
-                world = self.pregrasp_planner.world
+                world = pregrasp_world or self.pregrasp_planner.world
                 for fraction in s.pregrasp_fractions:
                     T_try = T_pre.copy()
                     T_try[:3, 3] = T_grasp[:3, 3] + fraction * (T_pre[:3, 3] - T_grasp[:3, 3])
