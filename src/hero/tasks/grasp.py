@@ -3,12 +3,13 @@
 The robot looks at the table with its head camera; perception turns the language query and the RGB-D frame (with
 the robot's belief of where the camera is) into a Dex-3 palm target, a pre-grasp, and the table as an obstacle; the
 HERO loop reaches the pre-grasp and then the grasp, perceiving again at every replan so the goal follows an object
-that moved; the hand closes once the palm is within δ of the grasp, the palm lifts straight up and holds. The robot
+that moved (one seen moved during the approach is approached again from its new pre-grasp); the hand closes once the palm is within δ of the grasp, the palm lifts straight up and holds. The robot
 side sees only the camera's colour and depth, the encoders and the IMU; the judge (``tasks.judging``) reads the
 simulator's object pose and contacts. Every failure gets one reason from :data:`FAILURES`.
 
 The episode runs in named stages — :meth:`GraspEpisode.perceive`, :meth:`~GraspEpisode.choose`,
-:meth:`~GraspEpisode.pregrasp`, :meth:`~GraspEpisode.approach`, :meth:`~GraspEpisode.close`,
+:meth:`~GraspEpisode.pregrasp` and :meth:`~GraspEpisode.approach` (played by :meth:`~GraspEpisode.reach_grasp`),
+:meth:`~GraspEpisode.close`,
 :meth:`~GraspEpisode.lift`, :meth:`~GraspEpisode.hold` — each returning a typed result or raising
 :class:`StageFailed` with its reason.
 """
@@ -403,7 +404,7 @@ class GraspEpisode:
         self.frame: RGBDFrame | None = None  # the first look
         self._timings: dict[str, float] = {}
         self._retargets = 0
-        self._backing_off = False  # the loop heads back to a new pre-grasp: the object moved during the approach
+        self._backing_off = False  # the loop heads back to the former pre-grasp: the object moved during the approach
 
     # ------------------------------------------------------------------ the trial
     def run(
@@ -759,9 +760,9 @@ class GraspEpisode:
 
     def _goal_source(self, phase: str, back_off: bool = False) -> Callable[[Proprioception], GoalUpdate | None] | None:
         """Visual replanning: perceive again; when the object's points moved, choose the grasp anew for the same hand
-        and give the loop the new goal of this phase (the pre-grasp or the grasp; with ``back_off`` the new
-        pre-grasp during the approach when the new grasp has one). The new grasp becomes the episode's only once the
-        loop has planned toward it."""
+        and give the loop the new goal of this phase (the pre-grasp or the grasp; with ``back_off``, during the
+        approach, the pre-grasp the hand came from when the new grasp has one). The new grasp becomes the episode's
+        only once the loop has planned toward it."""
         if not self.cfg.strategy.replan_perception:
             return None
 
