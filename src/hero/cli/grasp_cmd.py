@@ -269,6 +269,10 @@ def print_phase(name: str, info: dict) -> None:
         )
     elif name == "pregrasp":
         print(f"  pre-grasp reached at t = {info['seconds']:.1f} s")
+    elif name == "back_off":
+        print(
+            f"  the object moved during the approach (t = {info['seconds']:.1f} s): back to the pre-grasp, then the new one"
+        )
     elif name == "approach":
         why = " (the approach stalled against the object)" if info.get("trigger") == "stall" else ""
         print(

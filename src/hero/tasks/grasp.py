@@ -545,6 +545,7 @@ class GraspEpisode:
             if approach is not None:
                 return approach
             back_offs -= 1
+            note("back_off", {"seconds": self.robot.time})
             self._settle("pregrasp")  # the loop already heads back to the former pre-grasp
 
     def pregrasp(self, plan: GraspPlan) -> None:
