@@ -182,6 +182,8 @@ def test_config_and_scene_errors_are_clear():
         GraspConfig(odometry="learned")
     with pytest.raises(InvalidInputError, match="controller"):
         GraspConfig(controller="magic")
+    with pytest.raises(InvalidInputError, match=r"max_back_offs must lie in \[0, 10\]"):
+        GraspStrategy(max_back_offs=-1)
     assert set(FAILURES) >= {"no_match", "no_grasp", "unreachable", "slipped", "knocked_over", "robot_fell"}
 
 
