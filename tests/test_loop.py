@@ -276,27 +276,17 @@ class RefusingPlanner(FakePlanner):
         raise PlanningError("the straight segment collides")
 
 
-def _loop_with_goal_source(planner, other, on_adopted):
-    robot = FakeRobot()
-    update = GoalUpdate(MOVED_GOAL, other, on_adopted)
-    loop = HeroLoop(
-        robot,
-        FakeTracker(),
-        FakeEE((0, 0, 0)),
-        FakeOdometry(),
-        FakeIK(),
-        planner,
-        LoopConfig(replan_every_steps=20, goal_adjust=False),
-        goal_source=lambda obs: update,
-    )
-    loop.start(GOAL, Hand.RIGHT)
-    return loop
+def _loop_with_goal_source(other, on_adopted):
+    """A loop whose goal source always says the object moved, with ``other`` as the planner of the new view."""
+    loop, _, _, planner, _ = make_loop(length=10, replan_every_steps=20, goal_adjust=False)
+    loop.goal_source = lambda obs: GoalUpdate(MOVED_GOAL, other, on_adopted)
+    return loop, planner
 
 
 def test_a_new_goal_from_the_goal_source_is_adopted_with_its_planner_once_planned():
     adopted = []
     other = FakePlanner(10)
-    loop = _loop_with_goal_source(FakePlanner(10), other, lambda: adopted.append(True))
+    loop, _ = _loop_with_goal_source(other, lambda: adopted.append(True))
     steps = [loop.step() for _ in range(10)]
     assert steps[-1].replanned and adopted == [True]
     assert loop.planner is other and other.calls == 1
@@ -308,8 +298,8 @@ def test_a_new_goal_from_the_goal_source_is_adopted_with_its_planner_once_planne
 def test_a_new_goal_without_a_verified_path_is_dropped_and_the_reference_held():
     """The palm is never pulled toward a goal the planner could not reach: the goal, the planner and the reference
     stay, and the source is asked again k steps later."""
-    planner, other, adopted = FakePlanner(10), RefusingPlanner(10), []
-    loop = _loop_with_goal_source(planner, other, lambda: adopted.append(True))
+    other, adopted = RefusingPlanner(10), []
+    loop, planner = _loop_with_goal_source(other, lambda: adopted.append(True))
     held = [loop.step() for _ in range(10 + 25)]
     assert adopted == [] and loop.events.retargets == []
     assert loop.planner is planner
