@@ -32,7 +32,7 @@ _TRUTH: weakref.WeakKeyDictionary[Plant, dict[str, np.ndarray]] = weakref.WeakKe
 def _render(setup: GraspSetup, boxes=()):
     plant = Plant(PlantConfig(scene=setup.scene_config(boxes=tuple(boxes))))
     frame = capture_frame(plant, CameraExtrinsicBelief(kinematics()))
-    # the segmentation at once: rendering it later, after other plants' GL contexts came and went, can read garbage
+    # the truth masks of this very frame, kept beside it
     labels = SceneLabels.from_model(plant.privileged.model)
     obj = labels.object_image(plant.head_camera.segmentation())
     _TRUTH[plant] = {o.name: obj == i for i, o in enumerate(labels.objects)}

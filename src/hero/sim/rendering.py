@@ -1,8 +1,12 @@
-"""Offscreen renderers that close themselves before the interpreter exits.
+"""Offscreen renderers that free their GL objects in their own context and close before the interpreter exits.
 
-MuJoCo's ``Renderer`` frees its GL context in ``__del__``; at interpreter exit that runs after the EGL bindings are
-gone and prints a traceback. Every renderer made here is closed from an ``atexit`` hook registered after MuJoCo's
-own (so it runs first, while EGL is still there), or earlier when it is garbage-collected or closed by hand.
+MuJoCo's ``Renderer.close`` (also run from ``__del__``) frees its framebuffers and textures in whichever GL context is
+current. Several renderers live in one process (one per plant, the recorder, the recognizer's scenes); when an old
+plant is garbage-collected after a newer renderer drew, the old one's free deletes the newer one's objects of the same
+names and the newer renderer then reads garbage. ``Renderer`` here makes its own context current before freeing.
+
+At interpreter exit MuJoCo's ``__del__`` would run after the EGL bindings are gone and print a traceback, so every
+renderer made here is also closed from an ``atexit`` hook registered after MuJoCo's own (so it runs first).
 """
 
 from __future__ import annotations
@@ -15,10 +19,20 @@ import mujoco
 from hero.errors import HeroError
 
 
-def offscreen_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
-    """A ``mujoco.Renderer`` of ``model`` (EGL or OSMesa, headless), closed at exit at the latest."""
+class Renderer(mujoco.Renderer):
+    """``mujoco.Renderer`` whose ``close`` frees its GL objects in its own context, not the current one."""
+
+    def close(self) -> None:
+        gl_context = getattr(self, "_gl_context", None)
+        if gl_context is not None and getattr(self, "_mjr_context", None) is not None:
+            gl_context.make_current()
+        super().close()
+
+
+def offscreen_renderer(model: mujoco.MjModel, height: int, width: int) -> Renderer:
+    """A ``Renderer`` of ``model`` (EGL or OSMesa, headless), closed at exit at the latest."""
     try:
-        renderer = mujoco.Renderer(model, height=height, width=width)
+        renderer = Renderer(model, height=height, width=width)
     except Exception as exc:  # no EGL / OSMesa: say how to fix it
         raise HeroError(
             f"offscreen rendering is unavailable ({exc}); install libegl1 and libgl1-mesa-dri (MUJOCO_GL=egl) or "
@@ -32,7 +46,7 @@ def offscreen_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco
     return renderer
 
 
-_LIVE: weakref.WeakSet[mujoco.Renderer] = weakref.WeakSet()
+_LIVE: weakref.WeakSet[Renderer] = weakref.WeakSet()
 _HOOKED = False
 
 
