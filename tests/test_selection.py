@@ -5,7 +5,14 @@ import pytest
 
 from hero.errors import InvalidInputError, NoGraspError
 from hero.perception.grasp_proposer import Grasp
-from hero.perception.selection import ObjectGeometry, SelectionConfig, approach_elevation_deg, choose_hand, select_grasp
+from hero.perception.selection import (
+    ObjectGeometry,
+    SelectionConfig,
+    approach_elevation_deg,
+    choose_hand,
+    narrowing,
+    select_grasp,
+)
 from hero.robot.g1 import Hand
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -88,3 +95,31 @@ def test_geometry_from_depth_points_and_bad_config():
         select_grasp([], g, Hand.RIGHT, np.zeros(3))
     with pytest.raises(InvalidInputError):
         SelectionConfig(height_band=(0.9, 0.1))
+
+
+def _front_half(points, camera=(0.0, 0.0, 0.5)):
+    """The points a camera at ``camera`` sees of a convex body centred at the origin (normals facing it)."""
+    d = np.asarray(camera) - points
+    return points[np.einsum("ij,ij->i", points, d) > 0]
+
+
+def test_raised_contacts_on_a_sphere_lie_where_it_narrows():
+    rng = np.random.default_rng(0)
+    p = rng.normal(size=(20000, 3))
+    p = 0.038 * p / np.linalg.norm(p, axis=1, keepdims=True) + [0.4, 0.0, 0.0]
+    p = _front_half(p - [0.4, 0, 0], camera=(-0.4, 0.0, 0.5)) + [0.4, 0, 0]
+    axis = np.array([0.0, 1.0, 0.0])
+    assert narrowing(p, axis, UP, 0.0, 0.003) < 0.02  # at its widest part a few millimetres change nothing
+    # a 1 cm slice 1.5 cm above the equator is widest at its lower edge: 1 − √(3.8² − 1²) / 3.8 = 3.5 % narrower
+    assert narrowing(p, axis, UP, 0.0, 0.015) == pytest.approx(0.035, abs=0.01)
+    assert narrowing(p, axis, UP, 0.0, 0.025) == pytest.approx(1 - np.sqrt(3.8**2 - 2**2) / 3.8, abs=0.01)
+    assert narrowing(p, axis, UP, 0.015, -0.015) == 0.0  # lower contacts: wider, never negative
+
+
+def test_a_box_or_an_unmeasurable_slice_does_not_narrow():
+    rng = np.random.default_rng(1)
+    box = rng.uniform([-0.025, -0.025, 0.0], [0.025, 0.025, 0.05], size=(5000, 3))
+    assert narrowing(box, [0.0, 1.0, 0.0], UP, 0.02, 0.015) < 0.02
+    assert narrowing(box, [0.0, 0.0, 1.0], UP, 0.02, 0.015) == 0.0  # a vertical closing axis has no width
+    assert narrowing(box[:5], [0.0, 1.0, 0.0], UP, 0.02, 0.015) == 0.0  # too few points to tell
+    assert narrowing(box, [0.0, 1.0, 0.0], UP, 0.02, 0.2) == 0.0  # above the object: nothing to compare

@@ -76,6 +76,32 @@ class ObjectGeometry:
         return cls(pts.mean(axis=0), float(support_height), float(np.percentile(h, 99.5)), up)
 
 
+def narrowing(
+    object_points: NDArray, axis: NDArray, up: NDArray, height: float, rise: float, thickness: float = 0.01
+) -> float:
+    """How much narrower (a fraction of its extent there) the object's visible points span along ``axis``,
+    projected horizontal, in a slice ``rise`` m above ``height`` (along ``up``) than in the slice at ``height``;
+    0 when either slice holds fewer than 8 points or the axis is vertical. Contacts raised where a round object
+    narrows lie above its widest part, where closing presses it down."""
+    u = np.asarray(up, float) / np.linalg.norm(up)
+    a = np.asarray(axis, float) - (np.asarray(axis, float) @ u) * u
+    if np.linalg.norm(a) < 1e-6 or not thickness > 0.0:
+        return 0.0
+    a /= np.linalg.norm(a)
+    pts = np.asarray(object_points, float)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    h, x = pts @ u, pts @ a
+
+    def extent(z: float) -> float | None:
+        inside = np.abs(h - z) <= thickness / 2
+        return float(np.ptp(x[inside])) if inside.sum() >= 8 else None
+
+    at, above = extent(height), extent(height + rise)
+    if at is None or above is None or at <= 0.0:
+        return 0.0
+    return max(0.0, 1.0 - above / at)
+
+
 def choose_hand(geometry: ObjectGeometry, cfg: SelectionConfig | None = None) -> Hand:
     """The hand on the object's side of the body."""
     cfg = cfg or SelectionConfig()

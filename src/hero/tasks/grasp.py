@@ -35,7 +35,7 @@ from hero.kinematics.ik import IkConfig, IkSolution
 from hero.perception.detector import check_query
 from hero.perception.pipeline import PerceptionPipeline, PerceptionResult
 from hero.perception.retarget import Dex3Grasp, retarget_to_dex3
-from hero.perception.selection import select_grasp
+from hero.perception.selection import narrowing, select_grasp
 from hero.planning.collision import CollisionConfig, CollisionWorld, column_boxes
 from hero.planning.planner import PlannerConfig, ReferencePlanner
 from hero.robot.camera import RGBDFrame
@@ -81,8 +81,14 @@ class GraspStrategy:
     direct_approach_fallback: bool = True
     hand_clearance: float = 0.002  # m between the hand and the table while grasping (reaching keeps 2 cm)
     raise_margin: float = 0.003  # m added when a grasp is raised off the table
+    max_raise_fraction: float = 0.5  # of the object's height: a grasp that needs more is skipped
+    # a raise that puts the contacts where depth shows the object narrower along the closing axis than at the grasp
+    # by more than this fraction is not made (a round object gripped above its widest part is pressed down and
+    # out of the hand): the next grasp is tried instead
+    max_raise_narrowing: float = 0.05
     # a grasp whose hand would come nearer the table than its clearance is first approached more steeply (the
-    # same jaw contacts, the palm higher behind them), and raised only when none of these clears
+    # same jaw contacts, the palm higher behind them); when none of these clears, the one that needs the least
+    # raise is raised
     pitches_deg: tuple[float, ...] = (15.0, 45.0)
     palm_line_steps: int = 8  # the reach planner tries a straight palm line before its lift detours
     shoulder_abduction: float = 0.08  # rad each shoulder stays rolled outwards (IkConfig.min_shoulder_abduction)
@@ -108,6 +114,11 @@ class GraspStrategy:
         for name in ("hand_clearance", "raise_margin", "object_column_margin"):
             if not 0.0 <= getattr(self, name) <= 0.05:
                 raise InvalidInputError(f"{name} must lie in [0, 0.05] m, got {getattr(self, name)}")
+        if not (0.0 <= self.max_raise_fraction <= 1.0 and 0.0 <= self.max_raise_narrowing <= 1.0):
+            raise InvalidInputError(
+                f"max_raise_fraction and max_raise_narrowing must lie in [0, 1], got {self.max_raise_fraction}, "
+                f"{self.max_raise_narrowing}"
+            )
         if not 0.005 <= self.object_column_cell <= 0.2 or not 0.005 <= self.moved_threshold <= 0.5:
             raise InvalidInputError(
                 "object_column_cell must lie in [0.005, 0.2] m and moved_threshold in [0.005, 0.5] m"
@@ -873,10 +884,23 @@ class GraspEpisode:
             if not quick.reachable:
                 why.append(f"{tag} {k + 1}: {quick.reason}")
                 continue
-            dex3, T_grasp, pitch, sol = self._steeper_if_near_table(
-                dex3, T_grasp, palm, obs, T_heading_pelvis, geometry.up
+            dex3, T_grasp, pitch, sol, raised = self._clear_approach(
+                dex3, T_grasp, palm, obs, T_heading_pelvis, geometry.up, s.max_raise_fraction * geometry.height
             )
-            sol, raised = self._clear_of_table(T_grasp, dex3.hand, obs, T_heading_pelvis, 0.5 * geometry.height, sol)
+            if raised > 0.0:
+                narrower = narrowing(
+                    result.object_cloud.points,
+                    dex3.grasp.closing_axis,
+                    geometry.up,
+                    dex3.grasp.position @ geometry.up,
+                    raised,
+                )
+                if narrower > s.max_raise_narrowing:
+                    why.append(
+                        f"{tag} {k + 1}: raised {100 * raised:.1f} cm off the table its contacts would lie where the "
+                        f"object is {100 * narrower:.0f} % narrower"
+                    )
+                    continue
             if not sol.success or self._in_collision(sol):
                 why.append(
                     f"{tag} {k + 1}: "
@@ -938,7 +962,7 @@ class GraspEpisode:
         ]
         return max(h.clearance - h.distance for h in hits) + self.cfg.strategy.raise_margin if hits else 0.0
 
-    def _steeper_if_near_table(
+    def _clear_approach(
         self,
         dex3: Dex3Grasp,
         T_grasp: np.ndarray,
@@ -946,19 +970,31 @@ class GraspEpisode:
         obs: Proprioception,
         T_heading_pelvis: np.ndarray,
         up_base: np.ndarray,
-    ) -> tuple[Dex3Grasp, np.ndarray, float, IkSolution]:
-        """(Dex-3 grasp, T_heading_grasp, extra pitch in rad, its IK solution): the grasp as selected when its hand
-        clears the table, else the first steeper approach to the same contacts whose hand does."""
-        sol = self._solve(T_grasp, dex3.hand, obs, T_heading_pelvis)
-        if not sol.success or self._table_rise(sol) == 0.0:
-            return dex3, T_grasp, 0.0, sol
+        max_raise: float,
+    ) -> tuple[Dex3Grasp, np.ndarray, float, IkSolution, float]:
+        """(Dex-3 grasp, T_heading_grasp, extra pitch in rad, its IK solution, raise in m) of a grasp whose hand keeps
+        its clearance from the table: the grasp as selected when it does, else the first steeper approach to the same
+        contacts that does, else whichever of them needs the least raise (the contacts stay nearest where perception
+        put them; a round object gripped above its equator is pressed down and out of the hand)."""
+        s = self._solve(T_grasp, dex3.hand, obs, T_heading_pelvis)
+        if not s.success or self._table_rise(s) == 0.0:
+            return dex3, T_grasp, 0.0, s, 0.0
+        tries = [(dex3, T_grasp, 0.0, s)]
         for pitch in self.cfg.strategy.pitches:
             d = retarget_to_dex3(dex3.grasp.pitched_down(pitch, up_base), dex3.hand, palm, self.pipeline.retarget)
             T = T_heading_pelvis @ d.T_base_palm
             s = self._solve(T, d.hand, obs, T_heading_pelvis)
             if s.success and not self._in_collision(s) and self._table_rise(s) == 0.0:
-                return d, T, pitch, s
-        return dex3, T_grasp, 0.0, sol
+                return d, T, pitch, s, 0.0
+            if s.success:
+                tries.append((d, T, pitch, s))
+        best = None
+        for d, T, pitch, s in tries:
+            s, raised = self._clear_of_table(T, d.hand, obs, T_heading_pelvis, max_raise, s)
+            cleared = s.success and not self._in_collision(s)
+            if best is None or (cleared and (not best[0] or raised < best[1][4])):
+                best = (cleared, (d, T, pitch, s, raised))
+        return best[1]
 
     def _clear_of_table(
         self,
