@@ -3,9 +3,10 @@
 The robot looks at the table with its head camera; perception turns the language query and the RGB-D frame (with
 the robot's belief of where the camera is) into a Dex-3 palm target, a pre-grasp, and the table as an obstacle; the
 HERO loop reaches the pre-grasp and then the grasp, perceiving again at every replan so the goal follows an object
-that moved (one seen moved during the approach is approached again from its new pre-grasp); the hand closes once the palm is within δ of the grasp, the palm lifts straight up and holds. The robot
-side sees only the camera's colour and depth, the encoders and the IMU; the judge (``tasks.judging``) reads the
-simulator's object pose and contacts. Every failure gets one reason from :data:`FAILURES`.
+that moved (one seen moved during the approach is approached again from its new pre-grasp); the hand closes once the
+palm is within δ of the grasp, the palm lifts straight up and holds. The robot side sees only the camera's colour
+and depth, the encoders and the IMU; the judge (``tasks.judging``) reads the simulator's object pose and contacts.
+Every failure gets one reason from :data:`FAILURES`.
 
 The episode runs in named stages — :meth:`GraspEpisode.perceive`, :meth:`~GraspEpisode.choose`,
 :meth:`~GraspEpisode.pregrasp` and :meth:`~GraspEpisode.approach` (played by :meth:`~GraspEpisode.reach_grasp`),
@@ -988,13 +989,12 @@ class GraspEpisode:
                 return d, T, pitch, s, 0.0
             if s.success:
                 tries.append((d, T, pitch, s))
-        best = None
-        for d, T, pitch, s in tries:
-            s, raised = self._clear_of_table(T, d.hand, obs, T_heading_pelvis, max_raise, s)
-            cleared = s.success and not self._in_collision(s)
-            if best is None or (cleared and (not best[0] or raised < best[1][4])):
-                best = (cleared, (d, T, pitch, s, raised))
-        return best[1]
+        raised = [
+            (d, T, pitch, *self._clear_of_table(T, d.hand, obs, T_heading_pelvis, max_raise, s))
+            for d, T, pitch, s in tries
+        ]
+        cleared = [r for r in raised if r[3].success and not self._in_collision(r[3])]
+        return min(cleared, key=lambda r: r[4]) if cleared else raised[0]
 
     def _clear_of_table(
         self,
