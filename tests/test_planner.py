@@ -386,3 +386,17 @@ def test_a_loaded_machine_plans_the_same_path():
 def _burn(stop) -> None:
     while not stop.is_set():
         sum(i * i for i in range(10_000))
+
+
+def test_the_checked_samples_are_never_more_than_a_resolution_apart():
+    from hero.planning.planner import _resolution_subset
+
+    rng = np.random.default_rng(3)
+    for scale in (0.005, 0.03, 0.2):  # steps far below, near and above the resolution
+        q = np.cumsum(rng.normal(0.0, scale, (120, 29)), axis=0)
+        keep = _resolution_subset(q, 0.05)
+        assert keep[0] == 0 and keep[-1] == len(q) - 1
+        if scale < 0.01:
+            assert len(keep) < len(q) / 3  # small steps: most samples are skipped
+        for a, b in zip(keep[:-1], keep[1:]):  # a gap is one resolution at most, or one sample step
+            assert b == a + 1 or np.abs(q[b] - q[a]).max() <= 0.05

@@ -62,7 +62,7 @@ class Kinematics:
         self._scratch: mujoco.MjData | None = None
         self._data.qpos[:] = 0.0
         self._data.qpos[self.robot.free_qpos + 3] = 1.0  # pelvis at the identity
-        self._q_cached: NDArray[np.float64] | None = None
+        self._q_cached: bytes | None = None  # the q_body of the last kinematics pass
         self._com_pos_done = False
         self._mass = self.model.body_mass.copy()
         self._total_mass = float(self._mass.sum())
@@ -90,10 +90,11 @@ class Kinematics:
     def _update(self, q_body: ArrayLike, com_pos: bool = False) -> mujoco.MjData:
         q = _check_q_body(q_body)
         d = self._data
-        if self._q_cached is None or not np.array_equal(q, self._q_cached):
-            d.qpos[self.robot.body.qpos] = q
+        key = q.tobytes()
+        if key != self._q_cached:
+            self.robot.body.write_qpos(d.qpos, q)
             mujoco.mj_kinematics(self.model, d)
-            self._q_cached = q.copy()
+            self._q_cached = key
             self._com_pos_done = False
         if com_pos and not self._com_pos_done:
             mujoco.mj_comPos(self.model, d)

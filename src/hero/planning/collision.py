@@ -209,9 +209,12 @@ class _SphereFilter:
     (axis-aligned boxes in the heading frame). A pair whose bound reaches its clearance cannot collide."""
 
     pair_geoms: np.ndarray  # (P, 2) int, the robot geom first; P = self pairs then obstacle pairs
+    pair_list: tuple[tuple[int, int], ...]  # the same as Python ints (the exact checks' loop)
     clearance: np.ndarray  # (P,)
     self_a: np.ndarray  # (S,) the two robot geoms of each self pair
     self_b: np.ndarray
+    self_ab: np.ndarray  # (2S,) self_a then self_b: one gather for both
+    reach2: np.ndarray  # (P,) self_reach2 then box_reach2 (those two are views into it)
     self_reach2: np.ndarray  # (S,) (radius sum + clearance)²: closer centres may collide
     self_radii: np.ndarray  # (S,) radius sum
     box_geom: np.ndarray  # (B,) robot geom of each obstacle pair
@@ -236,19 +239,40 @@ class _SphereFilter:
         S = np.array(self_rows, dtype=float).reshape(-1, 3)
         B = np.array(box_rows, dtype=float).reshape(-1, 3)
         sa, sb, bg = S[:, 0].astype(int), S[:, 1].astype(int), B[:, 0].astype(int)
+        reach2 = np.concatenate(((rb[sa] + rb[sb] + S[:, 2]) ** 2, (rb[bg] + B[:, 2]) ** 2))
         return _SphereFilter(
             pair_geoms=np.array([(a, b) for a, b, _ in rows], dtype=int).reshape(-1, 2),
+            pair_list=tuple((int(a), int(b)) for a, b, _ in rows),
             clearance=np.array([c for _, _, c in rows], dtype=float),
             self_a=sa,
             self_b=sb,
-            self_reach2=(rb[sa] + rb[sb] + S[:, 2]) ** 2,
+            self_ab=np.concatenate((sa, sb)),
+            reach2=reach2,
+            self_reach2=reach2[: len(sa)],
             self_radii=rb[sa] + rb[sb],
             box_geom=bg,
             box_radius=rb[bg].copy(),
             box_center=np.array([boxes[int(b)][0] for b in B[:, 1]], dtype=float).reshape(-1, 3),
             box_half=np.array([boxes[int(b)][1] for b in B[:, 1]], dtype=float).reshape(-1, 3),
-            box_reach2=(rb[bg] + B[:, 2]) ** 2,
+            box_reach2=reach2[len(sa) :],
         )
+
+    def close_pairs(self, geom_xpos: np.ndarray) -> list[int]:
+        """The pairs that may be closer than their clearance, nearest bound first: :meth:`candidates` without
+        ``within``, in fewer array operations (the collision check's hot path)."""
+        n = len(self.self_a)
+        x = geom_xpos.take(self.self_ab, axis=0)
+        d = x[:n]
+        d -= x[n:]
+        g = geom_xpos.take(self.box_geom, axis=0)
+        g -= self.box_center
+        np.abs(g, out=g)
+        g -= self.box_half
+        np.maximum(g, 0.0, out=g)
+        slack = np.concatenate((np.einsum("ij,ij->i", d, d), np.einsum("ij,ij->i", g, g)))
+        slack -= self.reach2
+        close = np.flatnonzero(slack < 0.0)
+        return close[np.argsort(slack[close])].tolist()
 
     def candidates(self, geom_xpos: np.ndarray, within: float | None = None) -> np.ndarray:
         """Indices (into ``pair_geoms``) of the pairs that may be closer than their clearance (or than
@@ -316,7 +340,6 @@ class CollisionWorld:
         self._num_pairs = len(pairs)
         self._fingers_open = {h: g1.hand_pose(h, 0.0) for h in Hand}
         self._quat = np.zeros(4)
-        self._body_qpos = np.asarray(self.robot.body.qpos, dtype=int)
         for h in Hand:
             self.data.qpos[self.robot.hands[h].qpos] = self._fingers_open[h]
         clearance = {frozenset((self.model.geom(a).id, self.model.geom(b).id)): c for a, b, c in pairs}
@@ -342,7 +365,7 @@ class CollisionWorld:
         qpos[f : f + 3] = T[:3, 3]
         mujoco.mju_mat2Quat(self._quat, T[:3, :3].ravel())
         qpos[f + 3 : f + 7] = self._quat
-        qpos[self._body_qpos] = q_body  # the fingers stay open: set once in __init__
+        self.robot.body.write_qpos(qpos, q_body)  # the fingers stay open: set once in __init__
         mujoco.mj_kinematics(self.model, self.data)
 
     def in_collision(self, q_body: np.ndarray, T_heading_pelvis: np.ndarray) -> bool:
@@ -352,10 +375,11 @@ class CollisionWorld:
         only the rest get MuJoCo's exact distance, nearest first, stopping at the first pair too close.
         Same answer as ``contacts(...) != []`` (tests check this)."""
         self._pose(q_body, T_heading_pelvis)
-        f = self._filter
-        for k in f.candidates(self.data.geom_xpos):
-            c = f.clearance[k]
-            if mujoco.mj_geomDistance(self.model, self.data, f.pair_geoms[k, 0], f.pair_geoms[k, 1], c, None) < c:
+        f, m, d = self._filter, self.model, self.data
+        for k in f.close_pairs(d.geom_xpos):
+            a, b = f.pair_list[k]
+            c = f.clearance.item(k)
+            if mujoco.mj_geomDistance(m, d, a, b, c, None) < c:
                 return True
         return False
 

@@ -193,6 +193,9 @@ class _WholeBodyPath:
         # (upper joints, s) → joint-like units: s moves the legs and the pelvis progress by this much
         self.scale = np.ones(_N_UPPER + 1)
         self.scale[_N_UPPER] = max(self.pelvis_range, float(np.abs(self.legs1 - self.legs0).max(initial=0.0)))
+        # palm poses and traced palm lines already computed on this path (the lift detours share their
+        # start, goal and some lines, and each waypoint list is timed up to twice)
+        self.memo: dict[tuple, object] = {}
 
     def legs(self, s: NDArray | float) -> NDArray:
         s = np.asarray(s, dtype=float)[..., None]
@@ -292,15 +295,15 @@ class _PathTiming:
 
     def _profile(self, cruise: float) -> tuple[NDArray, NDArray]:
         """u̇² at the grid points and the time at each, with u̇ also capped at ``cruise``."""
-        cap = np.minimum(self.w_cap, cruise**2)
-        w = np.empty_like(self.u)
-        w[0] = self.w0
-        reach = 2.0 * self.acc * self.du
-        for i in range(len(self.du)):
-            w[i + 1] = min(cap[i + 1], w[i] + reach[i])
+        cap = np.minimum(self.w_cap, cruise**2).tolist()
+        reach = (2.0 * self.acc * self.du).tolist()
+        w = [float(self.w0)] + [0.0] * len(reach)  # Python floats: the same doubles, a fraction of the cost
+        for i, r in enumerate(reach):
+            w[i + 1] = min(cap[i + 1], w[i] + r)
         w[-1] = 0.0
-        for i in range(len(self.du) - 1, -1, -1):
+        for i in range(len(reach) - 1, -1, -1):
             w[i] = min(w[i], w[i + 1] + reach[i])
+        w = np.array(w)
         v = np.sqrt(w)
         dt = 2.0 * self.du / np.maximum(v[:-1] + v[1:], 1e-12)
         return w, np.concatenate([[0.0], np.cumsum(dt)])
@@ -524,9 +527,12 @@ class ReferencePlanner:
 
     def _palm(self, path: _WholeBodyPath, x: NDArray, hand: Hand) -> tuple[NDArray, NDArray]:
         """Palm position and rotation in the heading frame at x = (upper joints, s)."""
-        s = float(np.clip(x[_N_UPPER], 0.0, 1.0))
-        T = path.pelvis(s) @ self.kinematics.T_pelvis_palm(hand, path.body(x[:_N_UPPER], s))
-        return T[:3, 3], T[:3, :3]
+        key = ("palm", hand, x.tobytes())
+        if key not in path.memo:
+            s = float(np.clip(x[_N_UPPER], 0.0, 1.0))
+            T = path.pelvis(s) @ self.kinematics.T_pelvis_palm(hand, path.body(x[:_N_UPPER], s))
+            path.memo[key] = (T[:3, 3], T[:3, :3])
+        return path.memo[key]  # type: ignore[return-value]
 
     def _trace(
         self,
@@ -543,6 +549,9 @@ class ReferencePlanner:
         x_to."""
         cfg = self.config
         steps = steps or cfg.lift_steps
+        key = ("trace", hand, steps, x_from.tobytes(), x_to.tobytes(), p_end.tobytes(), R_end.tobytes())
+        if key in path.memo:
+            return path.memo[key]  # type: ignore[return-value]
         arm = _ARM[hand]
         lo, hi = self.lower[_UPPER][arm], self.upper[_UPPER][arm]
         p0, R0 = self._palm(path, x_from, hand)
@@ -558,6 +567,7 @@ class ReferencePlanner:
             for _ in range(2 if k < steps else 4):
                 x[arm] = np.clip(x[arm] + self._arm_step(path, x, hand, target_p, target_R), lo, hi)
             out[k - 1] = x
+        path.memo[key] = out
         return out
 
     def _arm_step(self, path: _WholeBodyPath, x: NDArray, hand: Hand, p: NDArray, R: NDArray) -> NDArray:
@@ -785,8 +795,9 @@ class ReferencePlanner:
             a = np.abs(np.diff(q, n=2, axis=0)) / cfg.dt**2
             if a.max() > cfg.max_acceleration * (1 + 1e-6) + 1e-6:
                 return f"acceleration limit exceeded: {a.max():.3f} > {cfg.max_acceleration} rad/s²"
-        for k in range(1, len(q)):
-            n = int(np.ceil(np.abs(q[k] - q[k - 1]).max() / cfg.collision_check_resolution))
+        steps = np.ceil(np.abs(np.diff(q, axis=0)).max(axis=1, initial=0.0) / cfg.collision_check_resolution)
+        for k in np.flatnonzero(steps > 1.0) + 1:
+            n = int(steps[k - 1])
             for j in range(1, n):  # in-between configurations when a step is coarser than the resolution
                 f = j / n
                 T = T_pelvis[k - 1] if f < 0.5 else T_pelvis[k]

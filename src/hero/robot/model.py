@@ -116,6 +116,21 @@ class JointIndex:
     qpos: np.ndarray
     dof: np.ndarray
 
+    @cached_property
+    def qpos_runs(self) -> tuple[tuple[slice, slice], ...]:
+        """(values, qpos) slice pairs, one per run of consecutive qpos addresses."""
+        breaks = np.flatnonzero(np.diff(self.qpos) != 1) + 1
+        starts, ends = np.concatenate(([0], breaks)), np.concatenate((breaks, [len(self.qpos)]))
+        return tuple(
+            (slice(int(s), int(e)), slice(int(self.qpos[s]), int(self.qpos[s]) + int(e - s)))
+            for s, e in zip(starts, ends)
+        )
+
+    def write_qpos(self, qpos: np.ndarray, values: np.ndarray) -> None:
+        """``qpos[self.qpos] = values`` by slices (a hot path: collision checks and FK)."""
+        for src, dst in self.qpos_runs:
+            qpos[dst] = values[src]
+
 
 class RobotModel:
     """A compiled G1 model (robot only, floating base) with index maps for the joint groups.
