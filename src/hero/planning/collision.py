@@ -257,9 +257,9 @@ class _SphereFilter:
             box_reach2=reach2[len(sa) :],
         )
 
-    def close_pairs(self, geom_xpos: np.ndarray) -> list[int]:
-        """The pairs that may be closer than their clearance, nearest bound first: :meth:`candidates` without
-        ``within``, in fewer array operations (the collision check's hot path)."""
+    def candidates(self, geom_xpos: np.ndarray, within: float | None = None) -> np.ndarray:
+        """Indices (into ``pair_geoms``) of the pairs that may be closer than their clearance (or than
+        ``within``), nearest bound first. The collision check's hot path: few array operations."""
         n = len(self.self_a)
         x = geom_xpos.take(self.self_ab, axis=0)
         d = x[:n]
@@ -270,30 +270,10 @@ class _SphereFilter:
         g -= self.box_half
         np.maximum(g, 0.0, out=g)
         slack = np.concatenate((np.einsum("ij,ij->i", d, d), np.einsum("ij,ij->i", g, g)))
-        slack -= self.reach2
-        close = np.flatnonzero(slack < 0.0)
-        return close[np.argsort(slack[close])].tolist()
-
-    def candidates(self, geom_xpos: np.ndarray, within: float | None = None) -> np.ndarray:
-        """Indices (into ``pair_geoms``) of the pairs that may be closer than their clearance (or than
-        ``within``), nearest bound first."""
-        d = np.take(geom_xpos, self.self_a, axis=0)
-        d -= np.take(geom_xpos, self.self_b, axis=0)
-        d *= d
-        d2_self = d[:, 0] + d[:, 1] + d[:, 2]
-        g = np.take(geom_xpos, self.box_geom, axis=0)
-        g -= self.box_center
-        np.abs(g, out=g)
-        g -= self.box_half
-        np.maximum(g, 0.0, out=g)
-        g *= g
-        d2_box = g[:, 0] + g[:, 1] + g[:, 2]
         if within is None:
-            slack = np.concatenate((d2_self - self.self_reach2, d2_box - self.box_reach2))
+            slack -= self.reach2
         else:
-            slack = np.concatenate(
-                (d2_self - (self.self_radii + within) ** 2, d2_box - (self.box_radius + within) ** 2)
-            )
+            slack -= np.concatenate(((self.self_radii + within) ** 2, (self.box_radius + within) ** 2))
         close = np.flatnonzero(slack < 0.0)
         return close[np.argsort(slack[close])]
 
@@ -376,7 +356,7 @@ class CollisionWorld:
         Same answer as ``contacts(...) != []`` (tests check this)."""
         self._pose(q_body, T_heading_pelvis)
         f, m, d = self._filter, self.model, self.data
-        for k in f.close_pairs(d.geom_xpos):
+        for k in f.candidates(d.geom_xpos).tolist():
             a, b = f.pair_list[k]
             c = f.clearance.item(k)
             if mujoco.mj_geomDistance(m, d, a, b, c, None) < c:
