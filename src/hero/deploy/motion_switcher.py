@@ -21,6 +21,7 @@ API_SELECT_MODE = 1002
 API_RELEASE_MODE = 1003
 STATUS_OK = 0
 STATUS_NOT_IMPLEMENTED = 3203
+RESEND_PERIOD = 0.5  # s between repeats of an unanswered request (CheckMode and ReleaseMode are idempotent)
 
 
 class MotionSwitcherClient:
@@ -43,20 +44,22 @@ class MotionSwitcherClient:
             header=RequestHeader_(identity=RequestIdentity_(id=ident, api_id=api_id)),
             parameter=json.dumps(parameter or {}),
         )
-        end = time.monotonic() + self.timeout
-        sent = False
+        now = time.monotonic()
+        end, next_send = now + self.timeout, now
         while time.monotonic() < end:
-            if not sent or self._writer_unmatched():
-                self._writer.write(request)  # repeated until a service has matched (discovery takes a moment)
-                sent = True
+            # sent once both directions have matched (a response written before the service has discovered this
+            # reader is lost), and again every RESEND_PERIOD until an answer comes: discovery takes a moment
+            if self._matched() and time.monotonic() >= next_send:
+                self._writer.write(request)
+                next_send = time.monotonic() + RESEND_PERIOD
             for r in self._reader.take(N=8):
                 if isinstance(r, Response_) and r.header.identity.id == ident:
                     return r
             time.sleep(0.01)
         return None
 
-    def _writer_unmatched(self) -> bool:
-        return len(self._writer.get_matched_subscriptions()) == 0
+    def _matched(self) -> bool:
+        return bool(self._writer.get_matched_subscriptions()) and bool(self._reader.get_matched_publications())
 
     def check_mode(self) -> dict | None:
         """``{"form": ..., "name": ...}``; an empty name means no built-in controller is active."""
