@@ -65,3 +65,48 @@ def test_claimed_domains_are_not_handed_out_twice():
             s.bind(("127.0.0.1", 7400 + 250 * a + 240))  # another process would skip it
     finally:
         s.close()
+
+
+def _in_a_process(code: str) -> str:
+    """Run ``code`` in a fresh interpreter (closing participants here would close the other tests' ones too)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).parents[1] / "src"))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
+    assert r.returncode == 0, r.stderr
+    return r.stdout.strip()
+
+
+def test_closing_the_participants_deletes_them_and_a_new_one_can_join():
+    out = _in_a_process(
+        "from hero.deploy.dds import DdsConfig, claim_loopback_domain, close_participants, participant\n"
+        "from cyclonedds.sub import DataReader\n"
+        "from cyclonedds.topic import Topic\n"
+        "from hero.deploy.messages import LowState_\n"
+        "cfg = DdsConfig(domain=claim_loopback_domain(), interface='lo')\n"
+        "dp = participant(cfg)\n"
+        "reader = DataReader(dp, Topic(dp, 'rt/lowstate', LowState_))\n"
+        "print(close_participants(), participant(cfg) is not dp)\n"
+    )
+    assert out == "True True"
+
+
+def test_a_teardown_that_does_not_finish_is_reported_not_waited_for():
+    out = _in_a_process(
+        "import threading, time\n"
+        "import hero.deploy.dds as dds\n"
+        "class Stuck:\n"
+        "    _hero_domain = None\n"
+        "    def __del__(self):\n"
+        "        threading.Event().wait(30)\n"
+        "stuck = Stuck()\n"
+        "dds._participants[dds.DdsConfig(domain=5, interface='lo')] = stuck\n"
+        "t = time.monotonic()\n"
+        "ok = dds.close_participants(timeout=0.3)\n"
+        "print(ok, time.monotonic() - t < 5, dds._participants == {})\n"
+        "import os; os._exit(0)\n"
+    )
+    assert out == "False True True"

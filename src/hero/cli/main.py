@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 
 from hero.errors import (
@@ -72,6 +73,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``hero`` command. Run as the program (``argv`` None) it also closes the process's DDS participants
+    before returning, and exits at once if cyclonedds does not finish that (:func:`_leave_dds`)."""
+    code = _run(argv)
+    if argv is None:
+        _leave_dds(code)
+    return code
+
+
+def _leave_dds(code: int) -> None:
+    dds = sys.modules.get("hero.deploy.dds")
+    if dds is not None and not dds.close_participants():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)  # everything is recorded and the robot was left damping; only cyclonedds' teardown is skipped
+
+
+def _run(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

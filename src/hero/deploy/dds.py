@@ -125,6 +125,23 @@ def participant(cfg: DdsConfig):
         return dp
 
 
+def close_participants(timeout: float = 5.0) -> bool:
+    """Delete this process's participants (and with them their readers and writers) in a helper thread; True when
+    cyclonedds finished within ``timeout`` s. Its shutdown can wait for a receive thread that no packet wakes (seen
+    with another DDS process on the host; cyclonedds issue #1916), so a finished command calls this rather than leave
+    the deletion to the interpreter's exit, where nothing could stop the wait."""
+    with _lock:
+        entities = [e for dp in _participants.values() for e in (dp, getattr(dp, "_hero_domain", None)) if e]
+        _participants.clear()
+    if not entities:
+        return True
+    # Entity.__del__ deletes the C entity once (it unregisters it, so the collector's later call does nothing)
+    worker = threading.Thread(target=lambda: [e.__del__() for e in entities], name="dds-close", daemon=True)
+    worker.start()
+    worker.join(timeout)
+    return not worker.is_alive()
+
+
 def qos_reliable(depth: int = 1):
     """Reliable, keep-last ``depth``: the camera's megabyte frames, the RPC and the simulator's control topics."""
     from cyclonedds.core import Policy
