@@ -208,8 +208,7 @@ class _SphereFilter:
     radii for robot–robot pairs, exact point-to-box distance minus the robot geom's radius for obstacles
     (axis-aligned boxes in the heading frame). A pair whose bound reaches its clearance cannot collide."""
 
-    pair_geoms: np.ndarray  # (P, 2) int, the robot geom first; P = self pairs then obstacle pairs
-    pair_list: tuple[tuple[int, int], ...]  # the same as Python ints (the exact checks' loop)
+    pair_geoms: tuple[tuple[int, int], ...]  # the robot geom first; P pairs, self pairs then obstacle pairs
     clearance: np.ndarray  # (P,)
     self_a: np.ndarray  # (S,) the two robot geoms of each self pair
     self_b: np.ndarray
@@ -241,8 +240,7 @@ class _SphereFilter:
         sa, sb, bg = S[:, 0].astype(int), S[:, 1].astype(int), B[:, 0].astype(int)
         reach2 = np.concatenate(((rb[sa] + rb[sb] + S[:, 2]) ** 2, (rb[bg] + B[:, 2]) ** 2))
         return _SphereFilter(
-            pair_geoms=np.array([(a, b) for a, b, _ in rows], dtype=int).reshape(-1, 2),
-            pair_list=tuple((int(a), int(b)) for a, b, _ in rows),
+            pair_geoms=tuple((int(a), int(b)) for a, b, _ in rows),
             clearance=np.array([c for _, _, c in rows], dtype=float),
             self_a=sa,
             self_b=sb,
@@ -357,7 +355,7 @@ class CollisionWorld:
         self._pose(q_body, T_heading_pelvis)
         f, m, d = self._filter, self.model, self.data
         for k in f.candidates(d.geom_xpos).tolist():
-            a, b = f.pair_list[k]
+            a, b = f.pair_geoms[k]
             c = f.clearance.item(k)
             if mujoco.mj_geomDistance(m, d, a, b, c, None) < c:
                 return True
@@ -419,7 +417,7 @@ class CollisionWorld:
         f, m, d = self._filter, self.model, self.data
         out = []
         for k in f.candidates(d.geom_xpos, within):
-            a, b = int(f.pair_geoms[k, 0]), int(f.pair_geoms[k, 1])
+            a, b = f.pair_geoms[k]
             limit = f.clearance[k] if within is None else float(within)
             dist = mujoco.mj_geomDistance(m, d, a, b, limit, None)
             if dist < limit:
